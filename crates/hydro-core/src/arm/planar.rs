@@ -1,0 +1,553 @@
+//! Rigid serial planar arm of N revolute links with a point payload at the
+//! tip: the paper's 2-link arm (65)–(70) and its n-link generalisation
+//! (SPEC.md 1.2).
+//!
+//! q_1 is measured from the horizontal, q_k (k > 1) relative to link k − 1;
+//! gravity acts along −y. With absolute angles θ = S q (S the lower
+//! triangular matrix of ones), the centre of gravity of link k is
+//! p_k = Σ_s r_ks u(θ_s), r_ks = L_s (s < k), Lc_k (s = k), 0 (s > k), and the
+//! kinetic energy is ½ θ̇ᵀ D(θ) θ̇ with
+//!
+//! ```text
+//! D_st = K_st cos(θ_s − θ_t) + δ_st I_s,
+//! K_st = Σ_k m_k r_ks r_kt + mL L_s L_t,
+//! ```
+//!
+//! so that M(q) = Sᵀ D S. The Christoffel-symbol Coriolis matrix in absolute
+//! coordinates is C̃_st = K_st sin(θ_s − θ_t) θ̇_t, which makes Ḋ − 2C̃ skew;
+//! C = Sᵀ C̃ S inherits Property 2. Gravity: G = Sᵀ (g Gc ∘ cos θ),
+//! Gc_s = Σ_k m_k r_ks + mL L_s. For N = 2 these are exactly (65)–(70) with
+//! the corrections of SPEC.md 1.2 (c12 = −h (q̇1 + q̇2), c21 = h q̇1).
+//!
+//! | symbol | field | unit |
+//! |---|---|---|
+//! | L_k | `link_length_m` | m |
+//! | Lc_k | `com_distance_m` (from joint k) | m |
+//! | m_k | `mass_kg` | kg |
+//! | I_k | `inertia_kgm2` (about the centre of gravity) | kg·m² |
+//! | mL | `payload_kg` (at the tip of link N) | kg |
+//! | g | `gravity_mps2` | m/s² |
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector, or over the active nodes 0..count with count <= H checked at build:
+// in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::dynamics::{ArmDynamics, Friction};
+use crate::error::{check, ConfigError};
+use crate::real::Real;
+use nalgebra::{SMatrix, SVector};
+
+/// Physical parameters of an N-link planar arm (plain data, SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct PlanarArmConfig<T: Real, const N: usize> {
+    /// Link lengths L_k (m).
+    pub link_length_m: SVector<T, N>,
+    /// Distance of each link's centre of gravity from its joint, Lc_k (m).
+    pub com_distance_m: SVector<T, N>,
+    /// Link masses m_k (kg).
+    pub mass_kg: SVector<T, N>,
+    /// Link inertias about their centres of gravity, I_k (kg·m²).
+    pub inertia_kgm2: SVector<T, N>,
+    /// Point payload at the tip of the last link, mL (kg).
+    pub payload_kg: T,
+    /// Gravitational acceleration g (m/s²).
+    pub gravity_mps2: T,
+    /// Joint friction (2).
+    pub friction: Friction<T, N>,
+}
+
+impl<T: Real, const N: usize> PlanarArmConfig<T, N> {
+    /// Checks the parameters: lengths positive, centres of gravity on their
+    /// links, masses/inertias/payload non-negative, g finite, M(0) positive
+    /// definite, friction valid.
+    ///
+    /// # Errors
+    /// The first failing rule, naming the field (`arm.mass_kg`, …).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::all_positive(&self.link_length_m, "arm.link_length_m")?;
+        check::all_non_negative(&self.com_distance_m, "arm.com_distance_m")?;
+        check::all_non_negative(&self.mass_kg, "arm.mass_kg")?;
+        check::all_non_negative(&self.inertia_kgm2, "arm.inertia_kgm2")?;
+        check::non_negative(self.payload_kg, "arm.payload_kg")?;
+        check::finite(self.gravity_mps2, "arm.gravity_mps2")?;
+        self.friction.validate()?;
+        if self
+            .com_distance_m
+            .iter()
+            .zip(self.link_length_m.iter())
+            .any(|(lc, l)| lc > l)
+        {
+            return Err(ConfigError::OutOfRange("arm.com_distance_m"));
+        }
+        let arm = PlanarArm::new_unchecked(*self);
+        if arm.mass_matrix(&SVector::zeros()).cholesky().is_none() {
+            // Massless links with no inertia: M is singular.
+            return Err(ConfigError::NonPositive("arm.inertia_kgm2"));
+        }
+        Ok(())
+    }
+
+    /// Validates and precomputes the model.
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    ///
+    /// ```
+    /// use hydro_core::{na::{Vector2, Matrix2}, arm::planar::PlanarArmConfig, ArmDynamics, Friction};
+    /// let arm = PlanarArmConfig {
+    ///     link_length_m: Vector2::new(0.7, 0.55), com_distance_m: Vector2::new(0.35, 0.275),
+    ///     mass_kg: Vector2::new(8.0, 4.0), inertia_kgm2: Vector2::new(0.3266666666666667, 0.10083333333333334),
+    ///     payload_kg: 2.5, gravity_mps2: 9.81, friction: Friction::zero(),
+    /// }.build()?;
+    /// // m22 = I2 + m2 Lc2² + mL L2²  (68)
+    /// let m = arm.mass_matrix(&Vector2::new(1.0, 0.1));
+    /// assert!((m[(1, 1)] - (0.10083333333333334 + 4.0 * 0.275_f64.powi(2) + 2.5 * 0.55_f64.powi(2))).abs() < 1e-12);
+    /// # Ok::<(), hydro_core::ConfigError>(())
+    /// ```
+    pub fn build(&self) -> Result<PlanarArm<T, N>, ConfigError> {
+        self.validate()?;
+        Ok(PlanarArm::new_unchecked(*self))
+    }
+
+    /// The nominal model of Section V: every mass, inertia and the payload
+    /// times `factor` (this scales M, C and G exactly) and the friction levels
+    /// α1–α3 times `factor`; lengths, g and the friction shapes are known.
+    pub fn scaled(&self, factor: T) -> Self {
+        Self {
+            mass_kg: self.mass_kg * factor,
+            inertia_kgm2: self.inertia_kgm2 * factor,
+            payload_kg: self.payload_kg * factor,
+            friction: self.friction.scaled(factor),
+            ..*self
+        }
+    }
+}
+
+/// A built planar arm: [`PlanarArmConfig`] plus the precomputed constants
+/// K, Gc and S of the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarArm<T: Real, const N: usize> {
+    config: PlanarArmConfig<T, N>,
+    /// K_st: pair coefficients of the kinetic energy.
+    k: SMatrix<T, N, N>,
+    /// g · Gc_s: gravity coefficients of the absolute angles.
+    g_c: SVector<T, N>,
+    /// S: absolute angles θ = S q (lower triangular ones).
+    s: SMatrix<T, N, N>,
+}
+
+/// Trigonometry of the absolute angles, shared by M, C, G and their rates.
+struct Trig<T: Real, const N: usize> {
+    sin: SVector<T, N>,
+    cos: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Trig<T, N> {
+    #[inline]
+    fn cos_diff(&self, s: usize, t: usize) -> T {
+        // cos(θs − θt) = cos θs cos θt + sin θs sin θt
+        self.cos[s] * self.cos[t] + self.sin[s] * self.sin[t]
+    }
+    #[inline]
+    fn sin_diff(&self, s: usize, t: usize) -> T {
+        // sin(θs − θt) = sin θs cos θt − cos θs sin θt
+        self.sin[s] * self.cos[t] - self.cos[s] * self.sin[t]
+    }
+}
+
+impl<T: Real, const N: usize> PlanarArm<T, N> {
+    /// Builds without validation (for parameters already checked, e.g. the
+    /// scaled copy of a valid model). Does not check positivity or that M is
+    /// positive definite.
+    pub fn new_unchecked(config: PlanarArmConfig<T, N>) -> Self {
+        let l = config.link_length_m;
+        let lc = config.com_distance_m;
+        // r_ks: lever of absolute angle s in the centre of gravity of link k.
+        let r = |k: usize, s: usize| {
+            if s < k {
+                l[s]
+            } else if s == k {
+                lc[k]
+            } else {
+                T::zero()
+            }
+        };
+        let k = SMatrix::from_fn(|s, t| {
+            let links = (0..N).fold(T::zero(), |acc, kk| {
+                acc + config.mass_kg[kk] * r(kk, s) * r(kk, t)
+            });
+            links + config.payload_kg * l[s] * l[t]
+        });
+        let g_c = SVector::from_fn(|s, _| {
+            let links = (0..N).fold(T::zero(), |acc, kk| acc + config.mass_kg[kk] * r(kk, s));
+            config.gravity_mps2 * (links + config.payload_kg * l[s])
+        });
+        let s = SMatrix::from_fn(|i, j| if i >= j { T::one() } else { T::zero() });
+        Self { config, k, g_c, s }
+    }
+
+    /// The parameters this model was built from.
+    pub fn config(&self) -> &PlanarArmConfig<T, N> {
+        &self.config
+    }
+
+    fn trig(&self, q: &SVector<T, N>) -> Trig<T, N> {
+        let theta = self.s * q;
+        Trig {
+            sin: theta.map(|x| x.sin()),
+            cos: theta.map(|x| x.cos()),
+        }
+    }
+
+    /// D(θ) of the module docs.
+    fn d_abs(&self, tr: &Trig<T, N>) -> SMatrix<T, N, N> {
+        SMatrix::from_fn(|s, t| {
+            let d = self.k[(s, t)] * tr.cos_diff(s, t);
+            if s == t {
+                d + self.config.inertia_kgm2[s]
+            } else {
+                d
+            }
+        })
+    }
+
+    /// Tip position (x, y) of the last link (m), for checks and plots.
+    pub fn tip_position(&self, q: &SVector<T, N>) -> (T, T) {
+        let tr = self.trig(q);
+        let l = self.config.link_length_m;
+        (l.dot(&tr.cos), l.dot(&tr.sin))
+    }
+}
+
+impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
+    fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
+        let tr = self.trig(q);
+        self.s.transpose() * self.d_abs(&tr) * self.s // (68)
+    }
+
+    fn coriolis(&self, q: &SVector<T, N>, dq: &SVector<T, N>) -> SMatrix<T, N, N> {
+        let tr = self.trig(q);
+        let omega = self.s * dq;
+        let c_abs = SMatrix::from_fn(|s, t| self.k[(s, t)] * tr.sin_diff(s, t) * omega[t]);
+        self.s.transpose() * c_abs * self.s // (69)
+    }
+
+    fn gravity(&self, q: &SVector<T, N>) -> SVector<T, N> {
+        let tr = self.trig(q);
+        self.s.transpose() * self.g_c.component_mul(&tr.cos) // (70)
+    }
+
+    fn friction(&self, dq: &SVector<T, N>) -> SVector<T, N> {
+        self.config.friction.torque(dq) // (2)
+    }
+
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        // One evaluation of the trigonometry for M, C and G.
+        let tr = self.trig(q);
+        let omega = self.s * dq;
+        let alpha = self.s * ddq;
+        let tau_abs = SVector::from_fn(|s, _| {
+            (0..N).fold(T::zero(), |acc, t| {
+                let d = self.k[(s, t)] * tr.cos_diff(s, t);
+                let inertia = if s == t {
+                    self.config.inertia_kgm2[s]
+                } else {
+                    T::zero()
+                };
+                acc + (d + inertia) * alpha[t]
+                    + self.k[(s, t)] * tr.sin_diff(s, t) * omega[t] * omega[t]
+            }) + self.g_c[s] * tr.cos[s]
+        });
+        self.s.transpose() * tau_abs + self.config.friction.torque(dq)
+    }
+
+    fn inverse_dynamics_rate(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        dddq: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        let tr = self.trig(q);
+        let omega = self.s * dq;
+        let alpha = self.s * ddq;
+        let jerk = self.s * dddq;
+        let two = T::one() + T::one();
+        let rate_abs = SVector::from_fn(|s, _| {
+            (0..N).fold(T::zero(), |acc, t| {
+                let k = self.k[(s, t)];
+                let (sd, cd) = (tr.sin_diff(s, t), tr.cos_diff(s, t));
+                let inertia = if s == t {
+                    self.config.inertia_kgm2[s]
+                } else {
+                    T::zero()
+                };
+                let dw = omega[s] - omega[t];
+                // d/dt (D α) = Ḋ α + D j
+                let d_alpha = -k * sd * dw * alpha[t] + (k * cd + inertia) * jerk[t];
+                // d/dt (K_st sin(θs − θt) ω_t²)
+                let d_cor = k * (cd * dw * omega[t] * omega[t] + two * sd * omega[t] * alpha[t]);
+                acc + d_alpha + d_cor
+            }) - self.g_c[s] * tr.sin[s] * omega[s]
+        });
+        self.s.transpose() * rate_abs + self.config.friction.slope(dq).component_mul(ddq)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2, Vector3};
+
+    pub(crate) fn paper_arm_l() -> PlanarArmConfig<f64, 2> {
+        PlanarArmConfig {
+            link_length_m: Vector2::new(0.70, 0.55),
+            com_distance_m: Vector2::new(0.35, 0.275),
+            mass_kg: Vector2::new(8.0, 4.0),
+            inertia_kgm2: Vector2::new(0.32666666666666666, 0.10083333333333334),
+            payload_kg: 2.5,
+            gravity_mps2: 9.81,
+            friction: Friction {
+                alpha1: Vector2::new(5.0, 2.5),
+                alpha2: Vector2::new(10.0, 5.0),
+                alpha3: Vector2::new(20.0, 8.0),
+                beta1: Vector2::new(100.0, 100.0),
+                beta2: Vector2::new(10.0, 10.0),
+                beta3: Vector2::new(100.0, 100.0),
+            },
+        }
+    }
+
+    /// (65)–(70) written out as in SPEC.md 1.2.
+    #[allow(non_snake_case)]
+    fn closed_form(
+        p: &PlanarArmConfig<f64, 2>,
+        q: Vector2<f64>,
+        dq: Vector2<f64>,
+    ) -> (Matrix2<f64>, Matrix2<f64>, Vector2<f64>) {
+        let (L1, L2) = (p.link_length_m[0], p.link_length_m[1]);
+        let (Lc1, Lc2) = (p.com_distance_m[0], p.com_distance_m[1]);
+        let (m1, m2, mL) = (p.mass_kg[0], p.mass_kg[1], p.payload_kg);
+        let (I1, I2, g) = (p.inertia_kgm2[0], p.inertia_kgm2[1], p.gravity_mps2);
+        let c2 = q[1].cos();
+        let m11 = I1
+            + I2
+            + m1 * Lc1 * Lc1
+            + m2 * (L1 * L1 + Lc2 * Lc2 + 2.0 * L1 * Lc2 * c2)
+            + mL * (L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * c2);
+        let m12 = I2 + m2 * (Lc2 * Lc2 + L1 * Lc2 * c2) + mL * (L2 * L2 + L1 * L2 * c2);
+        let m22 = I2 + m2 * Lc2 * Lc2 + mL * L2 * L2;
+        let h = (m2 * L1 * Lc2 + mL * L1 * L2) * q[1].sin();
+        #[rustfmt::skip]
+        let C = Matrix2::new(-h * dq[1], -h * (dq[0] + dq[1]),
+                              h * dq[0],  0.0);
+        let g2 = (m2 * Lc2 + mL * L2) * g * (q[0] + q[1]).cos();
+        let g1 = (m1 * Lc1 + m2 * L1 + mL * L1) * g * q[0].cos() + g2;
+        (Matrix2::new(m11, m12, m12, m22), C, Vector2::new(g1, g2))
+    }
+
+    fn rng_states(n: usize) -> impl Iterator<Item = [f64; 8]> {
+        // Small deterministic LCG: the tests need spread, not statistics.
+        let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+        (0..n).map(move |_| {
+            core::array::from_fn(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
+            })
+        })
+    }
+
+    #[test]
+    fn two_link_matches_closed_form_65_70() {
+        let p = paper_arm_l();
+        let arm = p.build().unwrap();
+        for s in rng_states(200) {
+            let q = Vector2::new(s[0], s[1]);
+            let dq = Vector2::new(s[2], s[3]);
+            let (m, c, g) = closed_form(&p, q, dq);
+            let have = arm.mass_matrix(&q);
+            assert!((have - m).abs().max() < 1e-12, "M: have {have} want {m}");
+            let have = arm.coriolis(&q, &dq);
+            assert!((have - c).abs().max() < 1e-12, "C: have {have} want {c}");
+            let have = arm.gravity(&q);
+            assert!((have - g).abs().max() < 1e-12, "G: have {have} want {g}");
+        }
+    }
+
+    fn three_link() -> PlanarArm<f64, 3> {
+        PlanarArmConfig {
+            link_length_m: Vector3::new(2.5, 1.6, 0.9),
+            com_distance_m: Vector3::new(1.1, 0.7, 0.4),
+            mass_kg: Vector3::new(400.0, 200.0, 150.0),
+            inertia_kgm2: Vector3::new(210.0, 45.0, 12.0),
+            payload_kg: 300.0,
+            gravity_mps2: 9.81,
+            friction: Friction::zero(),
+        }
+        .build()
+        .unwrap()
+    }
+
+    /// Property 2: Ṁ − 2C is skew symmetric (Ṁ by central difference).
+    fn check_skew<const N: usize>(
+        arm: &PlanarArm<f64, N>,
+        q: SVector<f64, N>,
+        dq: SVector<f64, N>,
+    ) {
+        let h = 1e-6;
+        let m_dot = (arm.mass_matrix(&(q + dq * h)) - arm.mass_matrix(&(q - dq * h))) / (2.0 * h);
+        let n = m_dot - arm.coriolis(&q, &dq) * 2.0;
+        let asym = (n + n.transpose()).abs().max();
+        let scale = m_dot.abs().max().max(1.0);
+        assert!(asym < 1e-7 * scale, "N + Nᵀ = {asym:e} (scale {scale:e})");
+    }
+
+    #[test]
+    fn property_2_skew_symmetry() {
+        let arm2 = paper_arm_l().build().unwrap();
+        let arm3 = three_link();
+        for s in rng_states(100) {
+            check_skew(&arm2, Vector2::new(s[0], s[1]), Vector2::new(s[2], s[3]));
+            check_skew(
+                &arm3,
+                Vector3::new(s[0], s[1], s[2]),
+                Vector3::new(s[3], s[4], s[5]),
+            );
+        }
+    }
+
+    #[test]
+    fn inverse_dynamics_matches_matrices() {
+        let arm = three_link();
+        for s in rng_states(50) {
+            let q = Vector3::new(s[0], s[1], s[2]);
+            let dq = Vector3::new(s[3], s[4], s[5]);
+            let ddq = Vector3::new(s[6], s[7], s[0] * s[1]);
+            let want = arm.mass_matrix(&q) * ddq
+                + arm.coriolis(&q, &dq) * dq
+                + arm.gravity(&q)
+                + arm.friction(&dq);
+            let have = arm.inverse_dynamics(&q, &dq, &ddq);
+            assert!((have - want).abs().max() < 1e-9 * want.abs().max().max(1.0));
+            let back = arm.forward_dynamics(&q, &dq, &have).unwrap();
+            assert!(
+                (back - ddq).abs().max() < 1e-9,
+                "forward(inverse) = {back} want {ddq}"
+            );
+        }
+    }
+
+    /// The rate against a central difference along q(t) = q + t q̇ + t²/2 q̈ + t³/6 q⃛.
+    #[test]
+    fn inverse_dynamics_rate_matches_finite_difference() {
+        let arm = paper_arm_l().build().unwrap();
+        let arm3 = three_link();
+        let h = 1e-5;
+        for s in rng_states(100) {
+            let (q, dq) = (Vector2::new(s[0], s[1]), Vector2::new(s[2], s[3]));
+            let (a, j) = (Vector2::new(s[4], s[5]), Vector2::new(s[6], s[7]));
+            let at = |t: f64| {
+                let qt = q + dq * t + a * (t * t / 2.0) + j * (t * t * t / 6.0);
+                let dqt = dq + a * t + j * (t * t / 2.0);
+                let at = a + j * t;
+                arm.inverse_dynamics(&qt, &dqt, &at)
+            };
+            let fd = (at(h) - at(-h)) / (2.0 * h);
+            let have = arm.inverse_dynamics_rate(&q, &dq, &a, &j);
+            let err = (have - fd).abs().max() / fd.abs().max().max(1.0);
+            assert!(err < 1e-6, "rate {have} fd {fd} rel {err:e}");
+
+            let (q3, dq3) = (
+                Vector3::new(s[0], s[1], s[2]),
+                Vector3::new(s[3], s[4], s[5]),
+            );
+            let (a3, j3) = (
+                Vector3::new(s[6], s[7], s[0]),
+                Vector3::new(s[1], s[2], s[3]),
+            );
+            let at3 = |t: f64| {
+                arm3.inverse_dynamics(
+                    &(q3 + dq3 * t + a3 * (t * t / 2.0) + j3 * (t * t * t / 6.0)),
+                    &(dq3 + a3 * t + j3 * (t * t / 2.0)),
+                    &(a3 + j3 * t),
+                )
+            };
+            let fd = (at3(h) - at3(-h)) / (2.0 * h);
+            let have = arm3.inverse_dynamics_rate(&q3, &dq3, &a3, &j3);
+            let err = (have - fd).abs().max() / fd.abs().max().max(1.0);
+            assert!(err < 1e-6, "3-link rate {have} fd {fd} rel {err:e}");
+        }
+    }
+
+    #[test]
+    fn scaled_model_scales_m_c_g_exactly() {
+        let p = paper_arm_l();
+        let (arm, nominal) = (p.build().unwrap(), p.scaled(0.6).build().unwrap());
+        let (q, dq) = (Vector2::new(1.1, 0.3), Vector2::new(-0.4, 0.7));
+        assert!(
+            (nominal.mass_matrix(&q) - arm.mass_matrix(&q) * 0.6)
+                .abs()
+                .max()
+                < 1e-12
+        );
+        assert!(
+            (nominal.coriolis(&q, &dq) - arm.coriolis(&q, &dq) * 0.6)
+                .abs()
+                .max()
+                < 1e-12
+        );
+        assert!((nominal.gravity(&q) - arm.gravity(&q) * 0.6).abs().max() < 1e-12);
+        assert!(
+            (nominal.friction(&dq) - arm.friction(&dq) * 0.6)
+                .abs()
+                .max()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn friction_slope_matches_finite_difference() {
+        let f = paper_arm_l().friction;
+        for s in rng_states(100) {
+            let v = Vector2::new(s[0] * 0.1, s[1]);
+            let h = 1e-7;
+            let fd = (f.torque(&v.add_scalar(h)) - f.torque(&v.add_scalar(-h))) / (2.0 * h);
+            let have = f.slope(&v);
+            assert!(
+                (have - fd).abs().max() < 1e-5 * fd.abs().max().max(1.0),
+                "{have} vs {fd}"
+            );
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut p = paper_arm_l();
+        p.link_length_m[1] = 0.0;
+        assert_eq!(
+            p.validate(),
+            Err(ConfigError::NonPositive("arm.link_length_m"))
+        );
+        let mut p = paper_arm_l();
+        p.com_distance_m[0] = 0.8;
+        assert_eq!(
+            p.validate(),
+            Err(ConfigError::OutOfRange("arm.com_distance_m"))
+        );
+        let mut p = paper_arm_l();
+        p.payload_kg = f64::NAN;
+        assert_eq!(p.validate(), Err(ConfigError::NonFinite("arm.payload_kg")));
+        let mut p = paper_arm_l();
+        p.friction.alpha3[0] = -1.0;
+        assert_eq!(p.validate(), Err(ConfigError::Negative("friction.alpha3")));
+    }
+}

@@ -1,0 +1,662 @@
+//! The backstepping controller of the paper: virtual control (33), actual
+//! control (45), with the PPF, the RBF network and the two RISE terms as
+//! parts (paper Section III, SPEC.md 2.2–2.8).
+//!
+//! One controller with two switches gives the paper's three controllers
+//! (SPEC.md 2.8):
+//!
+//! | [`Variant`] | error transform | compensator |
+//! |---|---|---|
+//! | PPF-RISE-NN | PPF (20)–(21) | RBF network (29) |
+//! | RISE-NN | identity (z1 = e, ρ = I) | RBF network |
+//! | RISE | identity | none (Δ̂d = 0) |
+//!
+//! | symbol | meaning | unit |
+//! |---|---|---|
+//! | z2 = ż1 + k1 z1 | filtered error (24) | 1/s (PPF), rad/s (identity) |
+//! | z3 = x3 − α2 | force error (24) | N (N·m rotary) |
+//! | Fn = −ρ (M0 ẍ1d + C0 ẋ1d + G0 + Tf0) | nominal compensation (27) | ρ·N·m |
+//! | α2 = ρ⁻¹ Ja⁻¹ (α2a + α2s1 + α2s2) | virtual control (33) | N |
+//! | u = ua + urise + us | valve command (45) | V |
+//! | k1, k2, k3, kr2 | rates | 1/s |
+//! | ks, kr1, β1 | torque-level gains | N·m·s, N·m·s, N·m |
+//! | β2 | force-level sign gain | N/s |
+//!
+//! # Sampling
+//! At each call the command is computed from the current measurement and
+//! state; then the two RISE integrals and the weights Ŵ advance over `dt`
+//! by forward Euler (the reference behaviour of SPEC.md 2.6), and Ŵ is
+//! clamped into [W_min, W_max].
+//!
+//! # α̇2
+//! α̇2 is the exact time derivative of (33) (SPEC.md 2.6): by the chain
+//! rule through μ(t), ρ(e, t), Ja(q), the reference up to x⃛1d, Ŵ̇ of (34)
+//! and the RISE integrand, with q̈ replaced by the nominal estimate
+//! q̈̂ = M0⁻¹(q) (Ja x3 − C0 q̇ − G0 − Tf0(q̇)).
+//!
+//! # Fault policy
+//! - Non-finite measurement, reference, `t` or `dt`, or negative `t`/`dt`:
+//!   u = 0 V on every joint (the valve closes and the actuators hold their
+//!   load up to leakage), no state advances, z2(0)/z3(0) are not latched,
+//!   `flags.nonfinite_input`. A non-finite intermediate from finite inputs
+//!   (overflow from absurd magnitudes) is treated the same way
+//!   (`flags.nonfinite_internal`).
+//! - Error outside the envelope (PPF only): λ is clamped into
+//!   (−δ + εδ, δ̄ − εδ̄), ε = 1e-9 (f64), the command stays finite and is
+//!   saturated like any other, and that joint's RISE integrals and weights
+//!   are held while it is outside (`flags.envelope_violated`). The baselines
+//!   have no domain to leave and never do this.
+//! - Valve saturation: u is clipped to ±`valve_limit_v`; while a joint is
+//!   clipped its two RISE integrals and its weights are held (anti-windup),
+//!   `flags.saturated`. A run that never saturates and stays inside the
+//!   envelope is exactly the paper's law.
+//! - Pressures outside [P_r, P_s] are flagged; φ1's square-root arguments are
+//!   floored at 1 Pa so φ1 > 0 always.
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector, or over the active nodes 0..count with count <= H checked at build:
+// in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::control::Controller;
+use crate::dynamics::ArmDynamics;
+use crate::error::{check, ConfigError};
+use crate::hydraulics::Hydraulics;
+use crate::ppc::{PpfConfig, PrescribedPerformance};
+use crate::rbf::{RbfConfig, RbfNetwork};
+use crate::real::{c, clamp, Real};
+use crate::rise::Rise;
+use crate::signals::{all_finite, Command, Diagnostics, Flags, Measurement, Reference};
+use nalgebra::{SMatrix, SVector};
+
+/// Floor of the square-root arguments of φ1 (SPEC.md 2.6), Pa.
+pub const PRESSURE_FLOOR_PA: f64 = 1.0;
+
+/// The diagonal gains of (33) and (45).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Gains<T: Real, const N: usize> {
+    /// k1 (24), 1/s.
+    pub k1: SVector<T, N>,
+    /// k2 (24), 1/s.
+    pub k2: SVector<T, N>,
+    /// k3 (24), 1/s.
+    pub k3: SVector<T, N>,
+    /// ks (33), N·m·s.
+    pub ks: SVector<T, N>,
+    /// kr1 (33), N·m·s.
+    pub kr1: SVector<T, N>,
+    /// kr2 (45), 1/s.
+    pub kr2: SVector<T, N>,
+    /// β1 (33), N·m.
+    pub beta1: SVector<T, N>,
+    /// β2 (45), N/s (N·m/s for rotary).
+    pub beta2: SVector<T, N>,
+}
+
+impl<T: Real> Gains<T, 2> {
+    /// The paper's Section V gains, verbatim (SPEC.md 3).
+    pub fn paper() -> Self {
+        let v = |a: f64, b: f64| SVector::<T, 2>::new(c(a), c(b));
+        Self {
+            k1: v(5.0, 5.0),
+            k2: v(10.0, 10.0),
+            k3: v(20.0, 20.0),
+            ks: v(1.0, 1.0),
+            kr1: v(100.0, 100.0),
+            kr2: v(8.0, 55.0),
+            beta1: v(0.05, 0.01),
+            beta2: v(0.1, 0.1),
+        }
+    }
+}
+
+impl<T: Real, const N: usize> Gains<T, N> {
+    /// Checks every gain is finite and positive (the Theorem's assumptions).
+    ///
+    /// # Errors
+    /// `NonFinite("gains.k1")`, `NonPositive("gains.beta2")`, ….
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::all_positive(&self.k1, "gains.k1")?;
+        check::all_positive(&self.k2, "gains.k2")?;
+        check::all_positive(&self.k3, "gains.k3")?;
+        check::all_positive(&self.ks, "gains.ks")?;
+        check::all_positive(&self.kr1, "gains.kr1")?;
+        check::all_positive(&self.kr2, "gains.kr2")?;
+        check::all_positive(&self.beta1, "gains.beta1")?;
+        check::all_positive(&self.beta2, "gains.beta2")
+    }
+}
+
+/// The error transform switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum ErrorTransform {
+    /// The prescribed performance transform (20)–(21).
+    Ppf,
+    /// z1 = e, ρ = I (the baselines, SPEC.md 2.8).
+    Identity,
+}
+
+/// The compensator switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Compensator {
+    /// The RBF network (29) with the update law (34).
+    Rbf,
+    /// No network: Δ̂d = 0.
+    None,
+}
+
+/// The paper's three controllers, as settings of the two switches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Variant {
+    /// PPF + RBF network + RISE: the proposed controller.
+    PpfRiseNn,
+    /// RBF network + RISE, no PPF.
+    RiseNn,
+    /// RISE alone.
+    Rise,
+}
+
+impl Variant {
+    /// All three, in the paper's order.
+    pub const ALL: [Variant; 3] = [Variant::PpfRiseNn, Variant::RiseNn, Variant::Rise];
+
+    /// The command-line name: `ppf-rise-nn`, `rise-nn`, `rise`.
+    ///
+    /// ```
+    /// use hydro_core::Variant;
+    /// assert_eq!(Variant::RiseNn.name(), "rise-nn");
+    /// assert_eq!(Variant::from_name("ppf-rise-nn"), Some(Variant::PpfRiseNn));
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::PpfRiseNn => "ppf-rise-nn",
+            Variant::RiseNn => "rise-nn",
+            Variant::Rise => "rise",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.name() == name)
+    }
+
+    /// The two switches of this variant.
+    pub fn switches(self) -> (ErrorTransform, Compensator) {
+        match self {
+            Variant::PpfRiseNn => (ErrorTransform::Ppf, Compensator::Rbf),
+            Variant::RiseNn => (ErrorTransform::Identity, Compensator::Rbf),
+            Variant::Rise => (ErrorTransform::Identity, Compensator::None),
+        }
+    }
+}
+
+/// Everything the controller needs, in SI units (plain data).
+///
+/// `H` is the compile-time capacity of nodes per joint's network.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ControllerConfig<T: Real, const N: usize, const H: usize> {
+    /// Gains of (33) and (45).
+    pub gains: Gains<T, N>,
+    /// Error transform switch.
+    pub transform: ErrorTransform,
+    /// Compensator switch.
+    pub compensator: Compensator,
+    /// PPF parameters (validated only when `transform` is `Ppf`).
+    pub ppf: PpfConfig<T, N>,
+    /// Network layout and update law (validated only when `compensator` is `Rbf`).
+    pub rbf: RbfConfig<T, N, H>,
+    /// Nominal hydraulic parameters for φ1, φ2, φ3 and Ja.
+    pub hydraulics: Hydraulics<T, N>,
+    /// Valve command limit per joint (V): u ∈ [−limit, limit].
+    pub valve_limit_v: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
+    /// The same configuration with the switches of `variant`.
+    pub fn with_variant(mut self, variant: Variant) -> Self {
+        (self.transform, self.compensator) = variant.switches();
+        self
+    }
+
+    /// The variant its switches select.
+    pub fn variant(&self) -> Variant {
+        match (self.transform, self.compensator) {
+            (ErrorTransform::Ppf, _) => Variant::PpfRiseNn,
+            (ErrorTransform::Identity, Compensator::Rbf) => Variant::RiseNn,
+            (ErrorTransform::Identity, Compensator::None) => Variant::Rise,
+        }
+    }
+
+    /// Checks gains, the enabled parts, the hydraulics and the valve limit.
+    ///
+    /// Does not check Remark 1 (it needs the initial state: see
+    /// [`BacksteppingController::check_remark1`]) nor the Theorem's gain
+    /// conditions.
+    ///
+    /// # Errors
+    /// The first failing rule, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.gains.validate()?;
+        if self.transform == ErrorTransform::Ppf {
+            self.ppf.validate()?;
+        }
+        if self.compensator == Compensator::Rbf {
+            self.rbf.validate()?;
+        }
+        self.hydraulics.validate()?;
+        check::all_positive(&self.valve_limit_v, "valve_limit_v")
+    }
+
+    /// Validates, precomputes and pairs the configuration with the nominal
+    /// arm model `model` (M0, C0, G0, Tf0).
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    pub fn build<A: ArmDynamics<T, N>>(
+        &self,
+        model: A,
+    ) -> Result<BacksteppingController<T, A, N, H>, ConfigError> {
+        self.validate()?;
+        let g = &self.gains;
+        let ppf = match self.transform {
+            ErrorTransform::Ppf => Some(self.ppf.build()?),
+            ErrorTransform::Identity => None,
+        };
+        let rbf = match self.compensator {
+            Compensator::Rbf => Some(self.rbf.build()?),
+            Compensator::None => None,
+        };
+        Ok(BacksteppingController {
+            cfg: *self,
+            model,
+            ppf,
+            rbf,
+            rise1: Rise {
+                k_r: g.ks + g.kr1,
+                k: g.k2,
+                beta: g.beta1,
+            },
+            rise2: Rise {
+                k_r: g.kr2,
+                k: g.k3,
+                beta: g.beta2,
+            },
+        })
+    }
+}
+
+/// The controller's mutable state, owned by the caller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerState<T: Real, const N: usize, const H: usize> {
+    /// ∫₀ᵗ ((ks + kr1) k2 z2 + β1 sign z2) dτ, so α2s2 = −rise1 (33).
+    pub rise1: SVector<T, N>,
+    /// ∫₀ᵗ (kr2 k3 z3 + β2 sign z3) dτ of (45).
+    pub rise2: SVector<T, N>,
+    /// Network weights Ŵ, column i = joint i (29).
+    pub w_hat: SMatrix<T, H, N>,
+    /// z2(0), latched at the first update with finite inputs.
+    pub z2_0: SVector<T, N>,
+    /// z3(0), latched with z2(0).
+    pub z3_0: SVector<T, N>,
+    /// Whether z2(0) and z3(0) hold values.
+    pub latched: bool,
+}
+
+impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, H> {
+    fn default() -> Self {
+        Self {
+            rise1: SVector::zeros(),
+            rise2: SVector::zeros(),
+            w_hat: SMatrix::zeros(),
+            z2_0: SVector::zeros(),
+            z3_0: SVector::zeros(),
+            latched: false,
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
+    /// Back to the state at t = 0: integrals and weights 0, z2(0), z3(0) cleared.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// The step-1 quantities at one instant (internal, also used by the α̇2 test).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
+    pub mu: T,
+    pub z1: SVector<T, N>,
+    pub z2: SVector<T, N>,
+    pub rho: SVector<T, N>,
+    pub delta_hat: SVector<T, N>,
+    pub alpha2: SVector<T, N>,
+    pub alpha2_dot: SVector<T, N>,
+    pub w_rate: SMatrix<T, H, N>,
+    pub violated: [bool; N],
+    pub remark1_violated: bool,
+}
+
+/// The paper's controller, built from a [`ControllerConfig`] and a nominal
+/// model `A`.
+///
+/// ```
+/// # use hydro_core::doc_example::*;
+/// use hydro_core::{Controller, Measurement, Reference, Variant};
+/// let ctrl = paper_config().with_variant(Variant::PpfRiseNn).build(paper_nominal_arm())?;
+/// let mut state = ctrl.init_state();
+/// let m = Measurement { q: Vector2::new(1.0, 0.2), dq: Vector2::zeros(),
+///                       p1: Vector2::new(5e6, 5e6), p2: Vector2::new(4e6, 5e6) };
+/// let cmd = ctrl.update(&mut state, &m, &Reference::constant(Vector2::new(1.0, 0.2)), 0.0, 1e-4);
+/// assert!(cmd.u.iter().all(|u| u.abs() <= 10.0));
+/// assert!(cmd.diagnostics.flags.is_nominal());
+/// assert_eq!(cmd.diagnostics.z1, Vector2::zeros()); // e = 0 ⇒ z1 = 0
+/// # Ok::<(), hydro_core::ConfigError>(())
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct BacksteppingController<T: Real, A, const N: usize, const H: usize> {
+    cfg: ControllerConfig<T, N, H>,
+    model: A,
+    ppf: Option<PrescribedPerformance<T, N>>,
+    rbf: Option<RbfNetwork<T, N, H>>,
+    rise1: Rise<T, N>,
+    rise2: Rise<T, N>,
+}
+
+impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
+    BacksteppingController<T, A, N, H>
+{
+    /// The configuration it was built from.
+    pub fn config(&self) -> &ControllerConfig<T, N, H> {
+        &self.cfg
+    }
+
+    /// The nominal model.
+    pub fn model(&self) -> &A {
+        &self.model
+    }
+
+    /// The PPF, when the transform is `Ppf`.
+    pub fn ppf(&self) -> Option<&PrescribedPerformance<T, N>> {
+        self.ppf.as_ref()
+    }
+
+    /// The network, when the compensator is `Rbf`.
+    pub fn network(&self) -> Option<&RbfNetwork<T, N, H>> {
+        self.rbf.as_ref()
+    }
+
+    /// Remark 1: the initial error e(0) = q(0) − x1d(0) must lie inside the
+    /// envelope at t = 0. Always `Ok` for the identity transform.
+    ///
+    /// # Errors
+    /// [`ConfigError::InitialErrorOutsideEnvelope`] for the first joint outside.
+    pub fn check_remark1(
+        &self,
+        q0: &SVector<T, N>,
+        qd0: &SVector<T, N>,
+    ) -> Result<(), ConfigError> {
+        match &self.ppf {
+            None => Ok(()),
+            Some(ppf) => match ppf
+                .contains(&(q0 - qd0), T::zero())
+                .iter()
+                .position(|inside| !inside)
+            {
+                None => Ok(()),
+                Some(joint) => Err(ConfigError::InitialErrorOutsideEnvelope { joint }),
+            },
+        }
+    }
+
+    /// The nominal acceleration estimate q̈̂ = M0⁻¹(q)(Ja x3 − C0 q̇ − G0 − Tf0)
+    /// (SPEC.md 2.6); `None` if M0(q) is not positive definite.
+    pub fn acceleration_estimate(&self, m: &Measurement<T, N>) -> Option<SVector<T, N>> {
+        let h = &self.cfg.hydraulics;
+        let torque = h.jacobian(&m.q).component_mul(&h.load_force(&m.p1, &m.p2)); // (11)
+        self.model.forward_dynamics(&m.q, &m.dq, &torque)
+    }
+
+    /// Step 1 of the design: z1, z2, ρ, Δ̂d, α2 (33) and α̇2, for joint state
+    /// (q, q̇) with acceleration estimate `ddq`.
+    pub(crate) fn step1(
+        &self,
+        s: &ControllerState<T, N, H>,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+    ) -> Step1<T, N, H> {
+        let g = &self.cfg.gains;
+        let e = q - r.q; // (15)
+        let de = dq - r.dq;
+        let dde = ddq - r.ddq;
+        let (mu, z1, dz1, ddz1, rho, drho, violated) = match &self.ppf {
+            Some(ppf) => {
+                let tr = ppf.transform(&e, &de, &dde, t); // (20)–(21)
+                (tr.mu, tr.z1, tr.dz1, tr.ddz1, tr.rho, tr.drho, tr.violated)
+            }
+            None => (
+                T::one(),
+                e,
+                de,
+                dde,
+                SVector::repeat(T::one()),
+                SVector::zeros(),
+                [false; N],
+            ),
+        };
+        let z2 = dz1 + g.k1.component_mul(&z1); // (24)
+        let dz2 = ddz1 + g.k1.component_mul(&dz1);
+        let z2_0 = if s.latched { s.z2_0 } else { z2 };
+
+        // Nominal compensation on the desired trajectory (27): Fn = −ρ B.
+        let b = self.model.inverse_dynamics(&r.q, &r.dq, &r.ddq);
+        let db = self
+            .model
+            .inverse_dynamics_rate(&r.q, &r.dq, &r.ddq, &r.dddq);
+
+        // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
+        let (delta_hat, d_delta_hat, w_rate) = match &self.rbf {
+            Some(net) => {
+                let a = net.activations(&r.q, &r.dq, &r.ddq, &r.dddq);
+                let w_rate = net.weight_rate(&s.w_hat, &a.h, &z2); // (34)–(36)
+                let d = SVector::from_fn(|i, _| {
+                    w_rate.column(i).dot(&a.h.column(i)) + s.w_hat.column(i).dot(&a.dh.column(i))
+                });
+                (net.output(&s.w_hat, &a.h), d, w_rate)
+            }
+            None => (SVector::zeros(), SVector::zeros(), SMatrix::zeros()),
+        };
+
+        // α2 ρ Ja = α2a + α2s1 + α2s2 =: S (33), with α2a = −Fn − ρ Δ̂d = ρ (B − Δ̂d).
+        let comp = b - delta_hat;
+        let s_sum = rho.component_mul(&comp) + self.rise1.term(&z2, &z2_0, &s.rise1); // (33)
+        let ds_sum = drho.component_mul(&comp)
+            + rho.component_mul(&(db - d_delta_hat))
+            + self.rise1.term_rate(&z2, &dz2);
+        let h = &self.cfg.hydraulics;
+        let ja = h.jacobian(q);
+        let dja = h.jacobian_slope(q).component_mul(dq);
+        let den = rho.component_mul(&ja);
+        let dden = drho.component_mul(&ja) + rho.component_mul(&dja);
+        let alpha2 = s_sum.component_div(&den); // (33)
+        let alpha2_dot =
+            SVector::from_fn(|i, _| ds_sum[i] / den[i] - s_sum[i] * dden[i] / (den[i] * den[i]));
+        let remark1_violated = !s.latched && violated.iter().any(|&v| v);
+        Step1 {
+            mu,
+            z1,
+            z2,
+            rho,
+            delta_hat,
+            alpha2,
+            alpha2_dot,
+            w_rate,
+            violated,
+            remark1_violated,
+        }
+    }
+
+    fn safe_command(mut diagnostics: Diagnostics<T, N>) -> Command<T, N> {
+        let flags = diagnostics.flags;
+        diagnostics = Diagnostics {
+            flags,
+            ..Diagnostics::default()
+        };
+        Command {
+            u: SVector::zeros(),
+            diagnostics,
+        }
+    }
+}
+
+impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T, N>
+    for BacksteppingController<T, A, N, H>
+{
+    type State = ControllerState<T, N, H>;
+
+    fn init_state(&self) -> Self::State {
+        ControllerState::default()
+    }
+
+    /// One step of (33) and (45); see the module docs for the sampling rule
+    /// and the fault policy.
+    ///
+    /// # Panics
+    /// Never.
+    fn update(
+        &self,
+        s: &mut Self::State,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+    ) -> Command<T, N> {
+        let mut diag = Diagnostics::<T, N>::default();
+        let timing_ok = t.is_finite() && dt.is_finite() && t >= T::zero() && dt >= T::zero();
+        if !(m.is_finite() && r.is_finite() && timing_ok) {
+            diag.flags.nonfinite_input = true;
+            return Self::safe_command(diag);
+        }
+        let g = &self.cfg.gains;
+        let h = &self.cfg.hydraulics;
+
+        let x3 = h.load_force(&m.p1, &m.p2); // (13)
+        let ddq_hat = match self.acceleration_estimate(m) {
+            Some(a) => a,
+            None => {
+                diag.flags.model_singular = true;
+                SVector::zeros()
+            }
+        };
+        let st1 = self.step1(s, &m.q, &m.dq, &ddq_hat, r, t);
+        let z3 = x3 - st1.alpha2; // (24)
+        let z3_0 = if s.latched { s.z3_0 } else { z3 };
+
+        // Step 2 (45): u φ1 = α̇2 + φ2 + φ3 − k3 z3 + urise φ1.
+        let phi = h.force_coefficients(&m.q, &m.dq, &m.p1, &m.p2, c(PRESSURE_FLOOR_PA)); // (13)
+        let rise_term = self.rise2.term(&z3, &z3_0, &s.rise2); // (45)
+        let mut flags = Flags {
+            envelope_violated: st1.violated,
+            remark1_violated: st1.remark1_violated,
+            ..diag.flags
+        };
+        let (mut u_a, mut u_s, mut u_rise, mut u_unsat, mut u) = (
+            SVector::zeros(),
+            SVector::zeros(),
+            SVector::zeros(),
+            SVector::zeros(),
+            SVector::zeros(),
+        );
+        let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
+        for i in 0..N {
+            let model_part = st1.alpha2_dot[i] + phi.phi2[i] + phi.phi3[i];
+            let feedback = -g.k3[i] * z3[i];
+            let numerator = model_part + feedback + rise_term[i];
+            // NOTE: φ1 depends on the sign of u (SPEC.md 1.7): take the sign
+            // from the numerator, then divide by φ1 for that sign.
+            let phi1 = if numerator >= T::zero() {
+                phi.phi1_pos[i]
+            } else {
+                phi.phi1_neg[i]
+            };
+            u_a[i] = model_part / phi1; // (45)
+            u_s[i] = feedback / phi1; // (45)
+            u_rise[i] = rise_term[i] / phi1; // (45)
+            u_unsat[i] = numerator / phi1; // (45)
+            let lim = self.cfg.valve_limit_v[i];
+            u[i] = clamp(u_unsat[i], -lim, lim);
+            {
+                flags.saturated[i] = u_unsat[i].abs() > lim || !u_unsat[i].is_finite();
+                flags.pressure_out_of_range[i] =
+                    !(m.p1[i] >= pr && m.p1[i] <= ps && m.p2[i] >= pr && m.p2[i] <= ps);
+            }
+        }
+        diag.flags = flags;
+        let internal_ok = all_finite(&u_unsat)
+            && all_finite(&st1.alpha2_dot)
+            && all_finite(&st1.w_rate.column_sum())
+            && all_finite(&z3);
+        if !internal_ok {
+            diag.flags.nonfinite_internal = true;
+            diag.flags.saturated = [false; N];
+            return Self::safe_command(diag);
+        }
+
+        diag = Diagnostics {
+            mu: st1.mu,
+            e: m.q - r.q,
+            z1: st1.z1,
+            z2: st1.z2,
+            z3,
+            rho: st1.rho,
+            delta_hat: st1.delta_hat,
+            x3,
+            alpha2: st1.alpha2,
+            alpha2_dot: st1.alpha2_dot,
+            rise1: s.rise1,
+            rise2: s.rise2,
+            u_a,
+            u_s,
+            u_rise,
+            u_unsat,
+            flags: diag.flags,
+        };
+
+        // Advance the controller's own states over dt (forward Euler).
+        if !s.latched {
+            s.z2_0 = st1.z2;
+            s.z3_0 = z3;
+            s.latched = true;
+        }
+        let d1 = self.rise1.integrand(&st1.z2);
+        let d2 = self.rise2.integrand(&z3);
+        for i in 0..N {
+            let hold = diag.flags.envelope_violated[i] || diag.flags.saturated[i];
+            if hold {
+                continue;
+            }
+            s.rise1[i] += d1[i] * dt; // (33)
+            s.rise2[i] += d2[i] * dt; // (45)
+            if self.rbf.is_some() {
+                let step = st1.w_rate.column(i) * dt; // (34)
+                let mut col = s.w_hat.column_mut(i);
+                col += step;
+            }
+        }
+        if let Some(net) = &self.rbf {
+            net.clamp_weights(&mut s.w_hat); // Property 5
+        }
+        Command {
+            u,
+            diagnostics: diag,
+        }
+    }
+}

@@ -1,0 +1,117 @@
+//! The controller interface shared by every control law [A1.1], and a PD
+//! baseline as its second implementation.
+//!
+//! The controller is an immutable value built from a validated
+//! configuration; its mutable state is a separate value owned by the caller,
+//! which makes reset, bumpless gain changes and batch runs trivial.
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector, or over the active nodes 0..count with count <= H checked at build:
+// in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::error::{check, ConfigError};
+use crate::real::{clamp, Real};
+use crate::signals::{Command, Diagnostics, Measurement, Reference};
+use nalgebra::SVector;
+
+/// A discrete-time joint controller.
+pub trait Controller<T: Real, const N: usize> {
+    /// The controller's mutable state (integrals, adaptive weights, latched values).
+    type State: Clone;
+
+    /// A fresh state, as at t = 0.
+    fn init_state(&self) -> Self::State;
+
+    /// One control step at time `t` (s since the controller started) over
+    /// the sample period `dt` (s) that its own states then advance by.
+    ///
+    /// Never panics, never allocates, and always returns a finite command
+    /// within the valve limit; faults are reported in the diagnostics.
+    fn update(
+        &self,
+        state: &mut Self::State,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+    ) -> Command<T, N>;
+}
+
+/// A joint-space PD law on the valve, u = −kp e − kd ė (saturated): the
+/// simplest baseline, and the second implementation of [`Controller`].
+///
+/// ```
+/// use hydro_core::{na::Vector1, Controller, Measurement, PdController, Reference};
+/// let pd = PdController::new(Vector1::new(20.0), Vector1::new(1.0), Vector1::new(10.0))?;
+/// let m = Measurement { q: Vector1::new(0.1), dq: Vector1::zeros(),
+///                       p1: Vector1::zeros(), p2: Vector1::zeros() };
+/// let cmd = pd.update(&mut (), &m, &Reference::constant(Vector1::zeros()), 0.0, 1e-3);
+/// assert_eq!(cmd.u[0], -2.0);
+/// # Ok::<(), hydro_core::ConfigError>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PdController<T: Real, const N: usize> {
+    kp: SVector<T, N>,
+    kd: SVector<T, N>,
+    limit: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> PdController<T, N> {
+    /// A PD law with gains `kp` (V/rad), `kd` (V·s/rad) and valve limit (V).
+    ///
+    /// # Errors
+    /// `NonFinite`/`Negative` for the gains, `NonPositive("valve_limit_v")`.
+    pub fn new(
+        kp: SVector<T, N>,
+        kd: SVector<T, N>,
+        limit: SVector<T, N>,
+    ) -> Result<Self, ConfigError> {
+        check::all_non_negative(&kp, "pd.kp")?;
+        check::all_non_negative(&kd, "pd.kd")?;
+        check::all_positive(&limit, "valve_limit_v")?;
+        Ok(Self { kp, kd, limit })
+    }
+}
+
+impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
+    type State = ();
+
+    fn init_state(&self) {}
+
+    fn update(
+        &self,
+        _state: &mut (),
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        _t: T,
+        _dt: T,
+    ) -> Command<T, N> {
+        let mut diagnostics = Diagnostics::default();
+        if !(m.is_finite() && r.is_finite()) {
+            diagnostics.flags.nonfinite_input = true;
+            return Command {
+                u: SVector::zeros(),
+                diagnostics,
+            };
+        }
+        let e = m.q - r.q;
+        let u_unsat = -self.kp.component_mul(&e) - self.kd.component_mul(&(m.dq - r.dq));
+        let mut u = SVector::zeros();
+        for i in 0..N {
+            let lim = self.limit[i];
+            u[i] = clamp(u_unsat[i], -lim, lim);
+            {
+                diagnostics.flags.saturated[i] = u_unsat[i].abs() > lim || !u_unsat[i].is_finite();
+            }
+        }
+        if !u_unsat.iter().all(|x| x.is_finite()) {
+            diagnostics.flags.nonfinite_internal = true;
+            u = SVector::zeros();
+        }
+        diagnostics.e = e;
+        diagnostics.z1 = e;
+        diagnostics.u_unsat = u_unsat;
+        Command { u, diagnostics }
+    }
+}

@@ -1,0 +1,178 @@
+//! The rigid-arm model shared by the controller (nominal) and the simulator
+//! (true plant): the trait [`ArmDynamics`] and the friction law (2).
+//!
+//! Paper Section II, (1)–(2):
+//! ```text
+//! M(q) q̈ + C(q, q̇) q̇ + G(q) + Tf(q̇) + τ1 = T
+//! ```
+//!
+//! | symbol | meaning | unit |
+//! |---|---|---|
+//! | M | inertia matrix, symmetric positive definite (Property 1) | kg·m² |
+//! | C | Coriolis/centrifugal matrix with Ṁ − 2C skew (Property 2) | kg·m²/s |
+//! | G | gravity torque | N·m |
+//! | Tf | friction torque (2) | N·m |
+//! | α1, α2, α3 | friction levels (Stribeck, Coulomb, viscous) | N·m, N·m, N·m·s/rad |
+//! | β1, β2, β3 | friction shape coefficients | s/rad |
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector, or over the active nodes 0..count with count <= H checked at build:
+// in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::error::{check, ConfigError};
+use crate::real::{c, Real};
+use nalgebra::{SMatrix, SVector};
+
+/// Rigid-body dynamics of an N-joint arm.
+///
+/// The controller evaluates it as its nominal model (M0, C0, G0, Tf0 of
+/// (27)); hydro-sim evaluates the same implementation, with the true
+/// parameters, as the plant. The equations are written once.
+pub trait ArmDynamics<T: Real, const N: usize> {
+    /// Inertia matrix M(q).
+    fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N>;
+
+    /// Coriolis/centrifugal matrix C(q, q̇), chosen so that Ṁ − 2C is skew
+    /// symmetric (Property 2).
+    fn coriolis(&self, q: &SVector<T, N>, dq: &SVector<T, N>) -> SMatrix<T, N, N>;
+
+    /// Gravity torque G(q).
+    fn gravity(&self, q: &SVector<T, N>) -> SVector<T, N>;
+
+    /// Friction torque Tf(q̇) (2).
+    fn friction(&self, dq: &SVector<T, N>) -> SVector<T, N>;
+
+    /// Inverse dynamics M q̈ + C q̇ + G + Tf: the torque that produces `ddq`.
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.mass_matrix(q) * ddq + self.coriolis(q, dq) * dq + self.gravity(q) + self.friction(dq)
+    }
+
+    /// Exact time derivative of [`inverse_dynamics`](Self::inverse_dynamics)
+    /// along a trajectory with the given first three derivatives. The
+    /// controller needs it for the rate of the nominal compensation (27)
+    /// inside α̇2 (SPEC.md 2.6).
+    fn inverse_dynamics_rate(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        dddq: &SVector<T, N>,
+    ) -> SVector<T, N>;
+
+    /// Forward dynamics: q̈ = M⁻¹ (torque − C q̇ − G − Tf), by Cholesky.
+    /// Returns `None` when M(q) is not positive definite [A2.4].
+    fn forward_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        torque: &SVector<T, N>,
+    ) -> Option<SVector<T, N>> {
+        let rhs = torque - self.coriolis(q, dq) * dq - self.gravity(q) - self.friction(dq);
+        self.mass_matrix(q).cholesky().map(|ch| ch.solve(&rhs))
+    }
+}
+
+/// Per-joint friction of Makkar et al., (2):
+/// Tf_i = α1_i (tanh(β1_i q̇_i) − tanh(β2_i q̇_i)) + α2_i tanh(β3_i q̇_i) + α3_i q̇_i.
+///
+/// ```
+/// use hydro_core::{na::Vector1, Friction};
+/// let f: Friction<f64, 1> = Friction { alpha1: Vector1::new(5.0), alpha2: Vector1::new(10.0),
+///                    alpha3: Vector1::new(20.0), beta1: Vector1::new(100.0),
+///                    beta2: Vector1::new(10.0), beta3: Vector1::new(100.0) };
+/// // far from zero velocity the tanh terms saturate: 5 (1 - 1) + 10 + 20 v
+/// assert!((f.torque(&Vector1::new(2.0))[0] - 50.0).abs() < 1e-6);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Friction<T: Real, const N: usize> {
+    /// α1 (N·m): Stribeck level.
+    pub alpha1: SVector<T, N>,
+    /// α2 (N·m): Coulomb level.
+    pub alpha2: SVector<T, N>,
+    /// α3 (N·m·s/rad): viscous coefficient.
+    pub alpha3: SVector<T, N>,
+    /// β1 (s/rad).
+    pub beta1: SVector<T, N>,
+    /// β2 (s/rad).
+    pub beta2: SVector<T, N>,
+    /// β3 (s/rad).
+    pub beta3: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Friction<T, N> {
+    /// No friction at all.
+    pub fn zero() -> Self {
+        let z = SVector::zeros();
+        Self {
+            alpha1: z,
+            alpha2: z,
+            alpha3: z,
+            beta1: z,
+            beta2: z,
+            beta3: z,
+        }
+    }
+
+    /// Checks that every coefficient is finite and non-negative.
+    ///
+    /// # Errors
+    /// [`ConfigError::NonFinite`] or [`ConfigError::Negative`] naming the coefficient.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::all_non_negative(&self.alpha1, "friction.alpha1")?;
+        check::all_non_negative(&self.alpha2, "friction.alpha2")?;
+        check::all_non_negative(&self.alpha3, "friction.alpha3")?;
+        check::all_non_negative(&self.beta1, "friction.beta1")?;
+        check::all_non_negative(&self.beta2, "friction.beta2")?;
+        check::all_non_negative(&self.beta3, "friction.beta3")
+    }
+
+    /// The same law with the levels α1, α2, α3 multiplied by `factor` (the
+    /// shape coefficients β stay: the paper's nominal model knows them).
+    pub fn scaled(&self, factor: T) -> Self {
+        Self {
+            alpha1: self.alpha1 * factor,
+            alpha2: self.alpha2 * factor,
+            alpha3: self.alpha3 * factor,
+            ..*self
+        }
+    }
+
+    /// Friction torque (2).
+    pub fn torque(&self, dq: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| {
+            let v = dq[i];
+            self.alpha1[i] * ((self.beta1[i] * v).tanh() - (self.beta2[i] * v).tanh()) // (2)
+                + self.alpha2[i] * (self.beta3[i] * v).tanh()
+                + self.alpha3[i] * v
+        })
+    }
+
+    /// Slope ∂Tf_i/∂q̇_i (the law is diagonal), for Tḟ = (∂Tf/∂q̇) q̈.
+    pub fn slope(&self, dq: &SVector<T, N>) -> SVector<T, N> {
+        let sech2 = |x: T| {
+            let t = x.tanh();
+            T::one() - t * t
+        };
+        SVector::from_fn(|i, _| {
+            let v = dq[i];
+            self.alpha1[i]
+                * (self.beta1[i] * sech2(self.beta1[i] * v)
+                    - self.beta2[i] * sech2(self.beta2[i] * v))
+                + self.alpha2[i] * self.beta3[i] * sech2(self.beta3[i] * v)
+                + self.alpha3[i]
+        })
+    }
+}
+
+/// Half, as the scalar type (used by several modules).
+#[inline(always)]
+pub(crate) fn half<T: Real>() -> T {
+    c(0.5)
+}

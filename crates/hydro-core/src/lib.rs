@@ -1,0 +1,63 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![forbid(unsafe_code)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::float_cmp
+    )
+)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub use nalgebra as na;
+
+pub mod arm;
+pub mod backstepping;
+pub mod control;
+pub mod dynamics;
+pub mod error;
+pub mod hydraulics;
+pub mod paper;
+pub mod ppc;
+pub mod rbf;
+pub mod real;
+pub mod rise;
+pub mod signals;
+
+#[cfg(test)]
+mod tests;
+
+pub use arm::planar::{PlanarArm, PlanarArmConfig};
+pub use backstepping::{
+    BacksteppingController, Compensator, ControllerConfig, ControllerState, ErrorTransform, Gains,
+    Variant,
+};
+pub use control::{Controller, PdController};
+pub use dynamics::{ArmDynamics, Friction};
+pub use error::ConfigError;
+pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
+pub use ppc::{PpfConfig, PrescribedPerformance};
+pub use rbf::{RbfConfig, RbfLayout, RbfNetwork};
+pub use real::Real;
+pub use rise::Rise;
+pub use signals::{Command, Diagnostics, Flags, Measurement, Reference};
+
+/// Items the doctests share (the paper's configuration); not part of the API.
+#[doc(hidden)]
+pub mod doc_example {
+    pub use crate::na::Vector2;
+    /// The paper's PPF-RISE-NN configuration in f64.
+    pub fn paper_config() -> crate::ControllerConfig<f64, 2, { crate::paper::NODES }> {
+        crate::paper::controller_config()
+    }
+    /// The paper's nominal arm in f64.
+    pub fn paper_nominal_arm() -> crate::PlanarArm<f64, 2> {
+        crate::paper::nominal_arm()
+    }
+}

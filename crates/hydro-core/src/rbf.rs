@@ -1,0 +1,466 @@
+//! The RBF network compensator (29)–(31) and its adaptation law with
+//! projection and norm saturation (34)–(36) (paper Section III-B,
+//! SPEC.md 2.3–2.4).
+//!
+//! | symbol | meaning | unit |
+//! |---|---|---|
+//! | χ_i = [1, q_id, q̇_id, q̈_id] | network input of joint i (31) | 1, rad, rad/s, rad/s² |
+//! | c_ij, b_ij | centre and width of node j of joint i | as χ |
+//! | h_ij = exp(−‖χ_i − c_ij‖²/(2 b_ij²)) | activation (30) | 1 |
+//! | Ŵ_i | weights, Δ̂d_i = Ŵ_iᵀ h_i (29) | N·m |
+//! | Γ_i | adaptation gain (34) | N·m per unit z2 per s |
+//! | W_min, W_max, Ẇ_M | projection bounds (35) and rate bound (36) | N·m, N·m/s |
+//!
+//! Each joint has its own node count H_i ≤ `H` (the compile-time capacity):
+//! the paper uses 27 and 19. Nodes beyond H_i are inactive (h = 0) and their
+//! weights stay 0. The constant input "1" of χ has centre coordinate 1, so it
+//! drops out of the distance and centres are stored as 3-vectors.
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector, or over the active nodes 0..count with count <= H checked at build:
+// in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::error::{check, ConfigError};
+use crate::real::{c, Real};
+use nalgebra::{SMatrix, SVector, Vector3};
+
+/// Node layout of one joint's network.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct RbfLayout<T: Real, const H: usize> {
+    /// Number of active nodes H_i (≤ H).
+    pub count: usize,
+    /// Column j: centre (q, q̇, q̈) of node j.
+    pub centres: SMatrix<T, 3, H>,
+    /// Width b_ij of node j (> 0 for active nodes).
+    pub widths: SVector<T, H>,
+}
+
+impl<T: Real, const H: usize> RbfLayout<T, H> {
+    /// The default layout of SPEC.md 2.3: a 3×3×3 grid over the box
+    /// `centre ± half_span` in (q_d, q̇_d, q̈_d), optionally without its 8
+    /// corners (27 or 19 nodes), every width the mean of the half-spans.
+    ///
+    /// # Errors
+    /// [`ConfigError::Capacity`] if the nodes do not fit in `H`;
+    /// `NonPositive` for a half-span ≤ 0.
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector3, RbfLayout};
+    /// // Joint 2 of the paper: box [0, 0.4] × [−0.4, 0.4] × [−0.8, 0.8] minus corners.
+    /// let l = RbfLayout::<f64, 27>::grid(Vector3::new(0.2, 0.0, 0.0), Vector3::new(0.2, 0.4, 0.8), true)?;
+    /// assert_eq!(l.count, 19);
+    /// assert!((l.widths[0] - 0.4666666666666667).abs() < 1e-15);
+    /// # Ok::<(), hydro_core::ConfigError>(())
+    /// ```
+    pub fn grid(
+        centre: Vector3<T>,
+        half_span: Vector3<T>,
+        drop_corners: bool,
+    ) -> Result<Self, ConfigError> {
+        check::all_finite(&centre, "rbf.centres")?;
+        check::all_positive(&half_span, "rbf.half_span")?;
+        let count = if drop_corners { 19 } else { 27 };
+        if count > H {
+            return Err(ConfigError::Capacity("rbf.count"));
+        }
+        let width = half_span.sum() / c(3.0);
+        let mut centres = SMatrix::<T, 3, H>::zeros();
+        let mut n = 0;
+        for a in -1i8..=1 {
+            for b in -1i8..=1 {
+                for d in -1i8..=1 {
+                    if drop_corners && a != 0 && b != 0 && d != 0 {
+                        continue;
+                    }
+                    let off = Vector3::new(c::<T>(f64::from(a)), c(f64::from(b)), c(f64::from(d)));
+                    // n < count <= H, checked above.
+                    centres.set_column(n, &(centre + off.component_mul(&half_span)));
+                    n += 1;
+                }
+            }
+        }
+        let widths = SVector::from_fn(|j, _| if j < count { width } else { T::zero() });
+        Ok(Self {
+            count,
+            centres,
+            widths,
+        })
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.count > H {
+            return Err(ConfigError::Capacity("rbf.count"));
+        }
+        for j in 0..self.count {
+            check::all_finite(&self.centres.column(j).into_owned(), "rbf.centres")?;
+            check::positive(self.widths[j], "rbf.widths")?;
+        }
+        Ok(())
+    }
+}
+
+/// Configuration of the per-joint networks and their update law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct RbfConfig<T: Real, const N: usize, const H: usize> {
+    /// Node layout per joint.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
+    pub layout: [RbfLayout<T, H>; N],
+    /// Γ_i (34): Γ_i = gamma_i · I.
+    pub gamma: SVector<T, N>,
+    /// Lower weight bound W_min per joint (35).
+    pub w_min: SVector<T, N>,
+    /// Upper weight bound W_max per joint (35).
+    pub w_max: SVector<T, N>,
+    /// Rate bound Ẇ_M per joint (36).
+    pub w_dot_max: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize, const H: usize> RbfConfig<T, N, H> {
+    /// Checks node counts, centres, widths, Γ > 0, W_min < 0 < W_max (the
+    /// initial weights 0 must lie inside, Property 5) and Ẇ_M > 0.
+    ///
+    /// # Errors
+    /// The first failing rule: `Capacity("rbf.count")`, `NonPositive("rbf.widths")`,
+    /// `InvertedRange("rbf.w_min")`, ….
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.layout.iter().try_for_each(RbfLayout::validate)?;
+        check::all_positive(&self.gamma, "rbf.gamma")?;
+        check::all_finite(&self.w_min, "rbf.w_min")?;
+        check::all_finite(&self.w_max, "rbf.w_max")?;
+        check::all_positive(&self.w_dot_max, "rbf.w_dot_max")?;
+        if self
+            .w_min
+            .iter()
+            .zip(self.w_max.iter())
+            .any(|(lo, hi)| lo >= hi)
+        {
+            return Err(ConfigError::InvertedRange("rbf.w_min"));
+        }
+        if self
+            .w_min
+            .iter()
+            .zip(self.w_max.iter())
+            .any(|(lo, hi)| *lo > T::zero() || *hi < T::zero())
+        {
+            return Err(ConfigError::OutOfRange("rbf.w_min"));
+        }
+        Ok(())
+    }
+
+    /// Validates and precomputes 1/(2 b²).
+    ///
+    /// # Errors
+    /// As [`validate`](Self::validate).
+    pub fn build(&self) -> Result<RbfNetwork<T, N, H>, ConfigError> {
+        self.validate()?;
+        let two: T = c(2.0);
+        let inv_two_b2 = SMatrix::<T, H, N>::from_fn(|j, i| {
+            let l = layout(&self.layout, i);
+            if j < l.count {
+                T::one() / (two * l.widths[j] * l.widths[j])
+            } else {
+                T::zero()
+            }
+        });
+        Ok(RbfNetwork {
+            cfg: *self,
+            inv_two_b2,
+        })
+    }
+}
+
+/// Activations of every joint's nodes (column i = joint i) and their time
+/// derivatives along the reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Activations<T: Real, const N: usize, const H: usize> {
+    /// h_i(χ_i) (30), zero for inactive nodes.
+    pub h: SMatrix<T, H, N>,
+    /// ḣ_i along χ̇_i = [0, q̇_d, q̈_d, q⃛_d].
+    pub dh: SMatrix<T, H, N>,
+}
+
+/// A validated network (built from [`RbfConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RbfNetwork<T: Real, const N: usize, const H: usize> {
+    cfg: RbfConfig<T, N, H>,
+    inv_two_b2: SMatrix<T, H, N>,
+}
+
+impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
+    /// The configuration it was built from.
+    pub fn config(&self) -> &RbfConfig<T, N, H> {
+        &self.cfg
+    }
+
+    /// Activations h (30) at χ_i = [1, q_d, q̇_d, q̈_d] and their rates along
+    /// the reference (which needs q⃛_d).
+    pub fn activations(
+        &self,
+        qd: &SVector<T, N>,
+        dqd: &SVector<T, N>,
+        ddqd: &SVector<T, N>,
+        dddqd: &SVector<T, N>,
+    ) -> Activations<T, N, H> {
+        let mut h = SMatrix::<T, H, N>::zeros();
+        let mut dh = SMatrix::<T, H, N>::zeros();
+        let two: T = c(2.0);
+        for (i, l) in self.cfg.layout.iter().enumerate() {
+            let chi = Vector3::new(qd[i], dqd[i], ddqd[i]); // (31)
+            let dchi = Vector3::new(dqd[i], ddqd[i], dddqd[i]);
+            for j in 0..l.count.min(H) {
+                let d = chi - l.centres.column(j);
+                let k = self.inv_two_b2[(j, i)];
+                let hij = (-d.norm_squared() * k).exp(); // (30)
+                h[(j, i)] = hij;
+                dh[(j, i)] = -hij * two * k * d.dot(&dchi);
+            }
+        }
+        Activations { h, dh }
+    }
+
+    /// Network output Δ̂d_i = Ŵ_iᵀ h_i (29).
+    pub fn output(&self, w_hat: &SMatrix<T, H, N>, h: &SMatrix<T, H, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| w_hat.column(i).dot(&h.column(i))) // (29)
+    }
+
+    /// The weight rate Ŵ̇_i = sat(Proj(Γ_i h_i z2_i)) of (34)–(36).
+    ///
+    /// ```
+    /// use hydro_core::{na::{SMatrix, Vector1, Vector3}, RbfConfig, RbfLayout};
+    /// let net = RbfConfig::<f64, 1, 27> {
+    ///     layout: [RbfLayout::grid(Vector3::new(1.0, 0.0, 0.0), Vector3::new(0.4, 0.48, 0.576), false)?],
+    ///     gamma: Vector1::new(30.0), w_min: Vector1::new(-300.0), w_max: Vector1::new(300.0),
+    ///     w_dot_max: Vector1::new(2e6),
+    /// }.build()?;
+    /// let a = net.activations(&Vector1::new(1.0), &Vector1::zeros(), &Vector1::zeros(), &Vector1::zeros());
+    /// let rate = net.weight_rate(&SMatrix::zeros(), &a.h, &Vector1::new(0.5));
+    /// assert_eq!(rate[(13, 0)], 30.0 * 1.0 * 0.5); // the centre node has h = 1
+    /// # Ok::<(), hydro_core::ConfigError>(())
+    /// ```
+    pub fn weight_rate(
+        &self,
+        w_hat: &SMatrix<T, H, N>,
+        h: &SMatrix<T, H, N>,
+        z2: &SVector<T, N>,
+    ) -> SMatrix<T, H, N> {
+        let mut rate = SMatrix::<T, H, N>::zeros();
+        for i in 0..N {
+            let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
+            let mut zeta = h.column(i) * (self.cfg.gamma[i] * z2[i]); // Γ τ (34)
+            for (z, w) in zeta.iter_mut().zip(w_hat.column(i).iter()) {
+                if (*w >= hi && *z > T::zero()) || (*w <= lo && *z < T::zero()) {
+                    *z = T::zero(); // Proj (35)
+                }
+            }
+            let norm = zeta.norm();
+            let wm = self.cfg.w_dot_max[i];
+            if norm > wm {
+                zeta *= wm / norm; // sat (36)
+            }
+            rate.set_column(i, &zeta);
+        }
+        rate
+    }
+
+    /// Clamps every weight into [W_min, W_max] (after a discrete update, so
+    /// that Property 5 holds exactly, SPEC.md 2.4).
+    pub fn clamp_weights(&self, w_hat: &mut SMatrix<T, H, N>) {
+        for (i, mut col) in w_hat.column_iter_mut().enumerate() {
+            let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
+            col.apply(|w| *w = w.clamp(lo, hi));
+        }
+    }
+}
+
+#[inline]
+fn layout<T: Real, const N: usize, const H: usize>(
+    l: &[RbfLayout<T, H>; N],
+    i: usize,
+) -> &RbfLayout<T, H> {
+    &l[i]
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+    use proptest::prelude::*;
+
+    pub(crate) fn paper_rbf() -> RbfConfig<f64, 2, 27> {
+        RbfConfig {
+            layout: [
+                RbfLayout::grid(
+                    Vector3::new(1.0, 0.0, 0.0),
+                    Vector3::new(0.4, 0.48, 0.576),
+                    false,
+                )
+                .unwrap(),
+                RbfLayout::grid(
+                    Vector3::new(0.2, 0.0, 0.0),
+                    Vector3::new(0.2, 0.4, 0.8),
+                    true,
+                )
+                .unwrap(),
+            ],
+            gamma: Vector2::new(30.0, 25.0),
+            w_min: Vector2::new(-300.0, -200.0),
+            w_max: Vector2::new(300.0, 200.0),
+            w_dot_max: Vector2::repeat(2e6),
+        }
+    }
+
+    #[test]
+    fn layout_matches_spec_counts_and_widths() {
+        let cfg = paper_rbf();
+        assert_eq!(cfg.layout[0].count, 27);
+        assert_eq!(cfg.layout[1].count, 19);
+        assert!((cfg.layout[0].widths[26] - 0.48533333333333334).abs() < 1e-15);
+        assert!((cfg.layout[1].widths[18] - 0.4666666666666667).abs() < 1e-15);
+        // No corner in joint 2's layout: every centre has at least one coordinate at the box centre.
+        let centre = Vector3::new(0.2, 0.0, 0.0);
+        for j in 0..19 {
+            let d = cfg.layout[1].centres.column(j) - centre;
+            assert!(
+                d.iter().any(|x| x.abs() < 1e-15),
+                "node {j} is a corner: {d}"
+            );
+        }
+    }
+
+    #[test]
+    fn activation_is_closed_form_gaussian() {
+        let net = paper_rbf().build().unwrap();
+        let (q, dq, ddq) = (
+            Vector2::new(1.1, 0.3),
+            Vector2::new(0.2, -0.1),
+            Vector2::new(-0.3, 0.5),
+        );
+        let a = net.activations(&q, &dq, &ddq, &Vector2::zeros());
+        for i in 0..2 {
+            let l = &net.config().layout[i];
+            for j in 0..27 {
+                let want = if j < l.count {
+                    let c = l.centres.column(j);
+                    let d2 =
+                        (q[i] - c[0]).powi(2) + (dq[i] - c[1]).powi(2) + (ddq[i] - c[2]).powi(2);
+                    (-d2 / (2.0 * l.widths[j].powi(2))).exp()
+                } else {
+                    0.0
+                };
+                assert!(
+                    (a.h[(j, i)] - want).abs() < 1e-15,
+                    "h[{j},{i}] have {} want {want}",
+                    a.h[(j, i)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn activation_rate_matches_finite_difference() {
+        let net = paper_rbf().build().unwrap();
+        let (q, dq, ddq, j) = (
+            Vector2::new(1.1, 0.3),
+            Vector2::new(0.2, -0.1),
+            Vector2::new(-0.3, 0.5),
+            Vector2::new(0.7, -2.0),
+        );
+        let at = |t: f64| {
+            net.activations(
+                &(q + dq * t + ddq * (t * t / 2.0)),
+                &(dq + ddq * t + j * (t * t / 2.0)),
+                &(ddq + j * t),
+                &j,
+            )
+        };
+        let h = 1e-6;
+        let fd = (at(h).h - at(-h).h) / (2.0 * h);
+        let have = at(0.0).dh;
+        assert!(
+            (have - fd).abs().max() < 1e-8,
+            "max diff {:e}",
+            (have - fd).abs().max()
+        );
+    }
+
+    #[test]
+    fn projection_at_both_bounds() {
+        let net = paper_rbf().build().unwrap();
+        let a = net.activations(
+            &Vector2::new(1.0, 0.2),
+            &Vector2::zeros(),
+            &Vector2::zeros(),
+            &Vector2::zeros(),
+        );
+        let mut w = SMatrix::<f64, 27, 2>::zeros();
+        w[(13, 0)] = 300.0; // at W_max
+        w[(12, 0)] = -300.0; // at W_min
+                             // z2 > 0 pushes every weight up: the one at W_max is stopped, the one at W_min moves.
+        let up = net.weight_rate(&w, &a.h, &Vector2::new(1.0, 0.0));
+        assert_eq!(up[(13, 0)], 0.0);
+        assert!(up[(12, 0)] > 0.0);
+        // z2 < 0: the reverse.
+        let down = net.weight_rate(&w, &a.h, &Vector2::new(-1.0, 0.0));
+        assert!(down[(13, 0)] < 0.0);
+        assert_eq!(down[(12, 0)], 0.0);
+    }
+
+    #[test]
+    fn saturation_scales_to_rate_bound() {
+        let mut cfg = paper_rbf();
+        cfg.w_dot_max = Vector2::new(1.0, 2e6);
+        let net = cfg.build().unwrap();
+        let a = net.activations(
+            &Vector2::new(1.0, 0.2),
+            &Vector2::zeros(),
+            &Vector2::zeros(),
+            &Vector2::zeros(),
+        );
+        let z2 = Vector2::new(5.0, 5.0);
+        let rate = net.weight_rate(&SMatrix::zeros(), &a.h, &z2);
+        let unsat = a.h.column(0) * (30.0 * 5.0);
+        assert!(
+            (rate.column(0).norm() - 1.0).abs() < 1e-12,
+            "‖Ŵ̇‖ = {}",
+            rate.column(0).norm()
+        );
+        // direction kept: s0 ζ
+        assert!((rate.column(0) - unsat / unsat.norm()).abs().max() < 1e-12);
+        // below the bound: untouched (s0 = 1)
+        assert!((rate.column(1) - a.h.column(1) * (25.0 * 5.0)).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn validate_rules() {
+        let mut c = paper_rbf();
+        c.layout[1].widths[3] = 0.0;
+        assert_eq!(c.validate(), Err(ConfigError::NonPositive("rbf.widths")));
+        let mut c = paper_rbf();
+        c.w_min[0] = 300.0;
+        assert_eq!(c.validate(), Err(ConfigError::InvertedRange("rbf.w_min")));
+        let mut c = paper_rbf();
+        c.layout[0].count = 28;
+        assert_eq!(c.validate(), Err(ConfigError::Capacity("rbf.count")));
+        assert_eq!(
+            RbfLayout::<f64, 18>::grid(Vector3::zeros(), Vector3::repeat(1.0), true),
+            Err(ConfigError::Capacity("rbf.count"))
+        );
+    }
+
+    proptest! {
+        /// Activations lie in (0, 1] for active nodes, whatever the input.
+        #[test]
+        fn activations_in_unit_interval(q in -3.0f64..3.0, dq in -3.0f64..3.0, ddq in -3.0f64..3.0) {
+            let net = paper_rbf().build().unwrap();
+            let a = net.activations(&Vector2::repeat(q), &Vector2::repeat(dq), &Vector2::repeat(ddq), &Vector2::zeros());
+            for i in 0..2 {
+                for j in 0..net.config().layout[i].count {
+                    prop_assert!(a.h[(j, i)] >= 0.0 && a.h[(j, i)] <= 1.0);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,226 @@
+//! The signals that cross the controller's boundary: what it measures, what
+//! it is asked to track, and what it commands and reports.
+//!
+//! | symbol | field | meaning | unit |
+//! |---|---|---|---|
+//! | q, q̇ | `q`, `dq` | joint angles and rates | rad, rad/s |
+//! | P1, P2 | `p1`, `p2` | chamber pressures (1 = the side that extends / turns positive) | Pa |
+//! | x1d … x⃛1d | `Reference::{q, dq, ddq, dddq}` | desired trajectory and its first three derivatives (Assumption 2) | rad, rad/s, rad/s², rad/s³ |
+//! | u | `Command::u` | servo-valve command | V |
+
+use crate::real::Real;
+use nalgebra::SVector;
+
+/// One sample of the sensors, in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement<T: Real, const N: usize> {
+    /// Joint angles q (rad).
+    pub q: SVector<T, N>,
+    /// Joint rates q̇ (rad/s).
+    pub dq: SVector<T, N>,
+    /// Pressure of chamber 1 of each actuator (Pa).
+    pub p1: SVector<T, N>,
+    /// Pressure of chamber 2 of each actuator (Pa).
+    pub p2: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Measurement<T, N> {
+    /// `true` if every number of the sample is finite.
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector2, Measurement};
+    /// let mut m = Measurement { q: Vector2::new(1.0, 0.1), dq: Vector2::zeros(),
+    ///                           p1: Vector2::repeat(5e6), p2: Vector2::repeat(5e6) };
+    /// assert!(m.is_finite());
+    /// m.p2[1] = f64::NAN;
+    /// assert!(!m.is_finite());
+    /// ```
+    pub fn is_finite(&self) -> bool {
+        all_finite(&self.q) && all_finite(&self.dq) && all_finite(&self.p1) && all_finite(&self.p2)
+    }
+}
+
+/// The desired trajectory x1d at one instant with its first three time
+/// derivatives (the third is needed by α̇2, SPEC.md 2.6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference<T: Real, const N: usize> {
+    /// Desired angles x1d (rad).
+    pub q: SVector<T, N>,
+    /// First derivative ẋ1d (rad/s).
+    pub dq: SVector<T, N>,
+    /// Second derivative ẍ1d (rad/s²).
+    pub ddq: SVector<T, N>,
+    /// Third derivative x⃛1d (rad/s³).
+    pub dddq: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Reference<T, N> {
+    /// A constant set-point (all derivatives zero).
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector2, Reference};
+    /// let r = Reference::constant(Vector2::new(1.0_f64, 0.2));
+    /// assert_eq!(r.ddq.norm(), 0.0);
+    /// ```
+    pub fn constant(q: SVector<T, N>) -> Self {
+        Self {
+            q,
+            dq: SVector::zeros(),
+            ddq: SVector::zeros(),
+            dddq: SVector::zeros(),
+        }
+    }
+
+    /// `true` if every number is finite.
+    pub fn is_finite(&self) -> bool {
+        all_finite(&self.q)
+            && all_finite(&self.dq)
+            && all_finite(&self.ddq)
+            && all_finite(&self.dddq)
+    }
+}
+
+/// What went wrong (or was limited) during one control step. Every flag is
+/// `false` in normal operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Flags<const N: usize> {
+    /// Per joint: the error left the prescribed envelope (17), λ was clamped
+    /// by ε (SPEC.md 2.6) and the joint's integrals and weights were held.
+    /// Always `false` for the identity transform (the baselines).
+    pub envelope_violated: [bool; N],
+    /// Per joint: the valve command was clipped to the configured limit.
+    pub saturated: [bool; N],
+    /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
+    /// controller still runs; φ1's square roots are floored at 1 Pa).
+    pub pressure_out_of_range: [bool; N],
+    /// A measurement, reference, `t` or `dt` was not finite (or `t`, `dt` was
+    /// negative): the command is 0 V on every joint and no state advanced.
+    pub nonfinite_input: bool,
+    /// The inputs were finite but an intermediate value overflowed: the
+    /// command is 0 V on every joint and no state advanced.
+    pub nonfinite_internal: bool,
+    /// The nominal mass matrix M0(q) was not positive definite; the
+    /// acceleration estimate of α̇2 used q̈̂ = 0 for this step.
+    pub model_singular: bool,
+    /// Remark 1 failed at the first update: the initial error lay outside the
+    /// envelope (the run continues with the clamp policy).
+    pub remark1_violated: bool,
+}
+
+impl<const N: usize> Default for Flags<N> {
+    fn default() -> Self {
+        Self {
+            envelope_violated: [false; N],
+            saturated: [false; N],
+            pressure_out_of_range: [false; N],
+            nonfinite_input: false,
+            nonfinite_internal: false,
+            model_singular: false,
+            remark1_violated: false,
+        }
+    }
+}
+
+impl<const N: usize> Flags<N> {
+    /// `true` if the step produced its command by the normal law on every
+    /// joint: nothing clamped, held, saturated or replaced.
+    ///
+    /// ```
+    /// let mut f = hydro_core::Flags::<2>::default();
+    /// assert!(f.is_nominal());
+    /// f.saturated[1] = true;
+    /// assert!(!f.is_nominal());
+    /// ```
+    pub fn is_nominal(&self) -> bool {
+        !(self.nonfinite_input
+            || self.nonfinite_internal
+            || self.model_singular
+            || self.remark1_violated
+            || self.envelope_violated.iter().any(|&b| b)
+            || self.saturated.iter().any(|&b| b)
+            || self.pressure_out_of_range.iter().any(|&b| b))
+    }
+
+    /// `true` if the command was replaced by the safe command (0 V).
+    pub fn is_safe_command(&self) -> bool {
+        self.nonfinite_input || self.nonfinite_internal
+    }
+}
+
+/// Everything the controller computed on one step, for plots and firmware
+/// telemetry. After a safe-command step the signal fields hold zeros.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnostics<T: Real, const N: usize> {
+    /// Performance function μ(t) (16); 1 for the identity transform.
+    pub mu: T,
+    /// Tracking error e = x1 − x1d (15) (rad).
+    pub e: SVector<T, N>,
+    /// Transformed error z1 (20) (e itself for the identity transform).
+    pub z1: SVector<T, N>,
+    /// Filtered error z2 = ż1 + k1 z1 (24).
+    pub z2: SVector<T, N>,
+    /// Actuator-force error z3 = x3 − α2 (24) (N for cylinders, N·m for rotary).
+    pub z3: SVector<T, N>,
+    /// The diagonal of ρ (21) (1/rad); ones for the identity transform.
+    pub rho: SVector<T, N>,
+    /// Network output Δ̂d (29) (N·m); zero without the network.
+    pub delta_hat: SVector<T, N>,
+    /// Load force x3 = A1 P1 − A2 P2 from the measured pressures (13).
+    pub x3: SVector<T, N>,
+    /// Virtual control α2 (33).
+    pub alpha2: SVector<T, N>,
+    /// Its time derivative α̇2 (SPEC.md 2.6).
+    pub alpha2_dot: SVector<T, N>,
+    /// First RISE integral ∫((ks + kr1) k2 z2 + β1 sign z2) of (33), before this step advanced it.
+    pub rise1: SVector<T, N>,
+    /// Second RISE integral ∫(kr2 k3 z3 + β2 sign z3) of (45), before this step advanced it.
+    pub rise2: SVector<T, N>,
+    /// Model-compensation part ua of (45) (V).
+    pub u_a: SVector<T, N>,
+    /// Feedback part us of (45) (V).
+    pub u_s: SVector<T, N>,
+    /// RISE part urise of (45) (V).
+    pub u_rise: SVector<T, N>,
+    /// The command before saturation, ua + urise + us (V).
+    pub u_unsat: SVector<T, N>,
+    /// What went wrong or was limited.
+    pub flags: Flags<N>,
+}
+
+impl<T: Real, const N: usize> Default for Diagnostics<T, N> {
+    fn default() -> Self {
+        let z = SVector::zeros();
+        Self {
+            mu: T::one(),
+            e: z,
+            z1: z,
+            z2: z,
+            z3: z,
+            rho: SVector::repeat(T::one()),
+            delta_hat: z,
+            x3: z,
+            alpha2: z,
+            alpha2_dot: z,
+            rise1: z,
+            rise2: z,
+            u_a: z,
+            u_s: z,
+            u_rise: z,
+            u_unsat: z,
+            flags: Flags::default(),
+        }
+    }
+}
+
+/// The output of one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command<T: Real, const N: usize> {
+    /// Valve command u (V), always finite and within the configured limit.
+    pub u: SVector<T, N>,
+    /// What the controller computed and what happened on this step.
+    pub diagnostics: Diagnostics<T, N>,
+}
+
+pub(crate) fn all_finite<T: Real, const N: usize>(v: &SVector<T, N>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}

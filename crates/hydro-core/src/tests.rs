@@ -1,0 +1,1 @@
+//! Controller-level tests (see below).
