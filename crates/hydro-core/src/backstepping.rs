@@ -364,8 +364,8 @@ pub struct BacksteppingController<T: Real, A, const N: usize, const H: usize> {
     model: A,
     ppf: Option<PrescribedPerformance<T, N>>,
     rbf: Option<RbfNetwork<T, N, H>>,
-    rise1: Rise<T, N>,
-    rise2: Rise<T, N>,
+    pub(crate) rise1: Rise<T, N>,
+    pub(crate) rise2: Rise<T, N>,
 }
 
 impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>

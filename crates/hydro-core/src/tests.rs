@@ -1,1 +1,534 @@
-//! Controller-level tests (see below).
+//! Controller-level tests: α̇2 against a finite difference of α2, both
+//! scalars, the three variants, and the fault policy.
+
+use crate::backstepping::{BacksteppingController, ControllerState};
+use crate::real::Real;
+use crate::{paper, Controller, Measurement, PlanarArm, Reference, Variant};
+use nalgebra::{SMatrix, SVector, Vector2};
+
+/// Small deterministic generator (xorshift64*): spread, not statistics.
+pub(crate) struct Rng(u64);
+impl Rng {
+    pub(crate) fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+    /// Uniform in [lo, hi).
+    pub(crate) fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
+        lo + (hi - lo) * ((x >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A sinusoidal reference a sin(ω t + φ) + b per joint, with exact derivatives.
+#[derive(Clone, Copy)]
+struct Sine {
+    a: Vector2<f64>,
+    w: Vector2<f64>,
+    phase: Vector2<f64>,
+    b: Vector2<f64>,
+}
+impl Sine {
+    fn paper() -> Self {
+        // (71): x1d = [0.4 sin(1.2 t) + 1, 0.2 sin(2 t) + 0.2]
+        Self {
+            a: Vector2::new(0.4, 0.2),
+            w: Vector2::new(1.2, 2.0),
+            phase: Vector2::zeros(),
+            b: Vector2::new(1.0, 0.2),
+        }
+    }
+    fn random(rng: &mut Rng) -> Self {
+        Self {
+            a: Vector2::new(rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.3)),
+            w: Vector2::new(rng.uniform(0.5, 3.0), rng.uniform(0.5, 3.0)),
+            phase: Vector2::new(
+                rng.uniform(0.0, core::f64::consts::TAU),
+                rng.uniform(0.0, core::f64::consts::TAU),
+            ),
+            b: Vector2::new(rng.uniform(0.8, 1.2), rng.uniform(0.0, 0.4)),
+        }
+    }
+    fn at(&self, t: f64) -> Reference<f64, 2> {
+        let arg = |i: usize| self.w[i] * t + self.phase[i];
+        Reference {
+            q: Vector2::from_fn(|i, _| self.a[i] * arg(i).sin() + self.b[i]),
+            dq: Vector2::from_fn(|i, _| self.a[i] * self.w[i] * arg(i).cos()),
+            ddq: Vector2::from_fn(|i, _| -self.a[i] * self.w[i].powi(2) * arg(i).sin()),
+            dddq: Vector2::from_fn(|i, _| -self.a[i] * self.w[i].powi(3) * arg(i).cos()),
+        }
+    }
+}
+
+type Ctrl<T> = BacksteppingController<T, PlanarArm<T, 2>, 2, { paper::NODES }>;
+
+fn controller<T: Real>(v: Variant) -> Ctrl<T> {
+    paper::controller_config::<T>()
+        .with_variant(v)
+        .build(paper::nominal_arm())
+        .unwrap()
+}
+
+/// A random mid-run situation: time, reference, measurement inside the
+/// envelope (|λ| ≤ 0.7 δ), pressures inside (P_r, P_s), and a state with
+/// integrals, weights and latched z2(0), z3(0).
+fn random_case(
+    rng: &mut Rng,
+    ppf: bool,
+) -> (f64, Sine, Measurement<f64, 2>, ControllerState<f64, 2, 27>) {
+    let t = rng.uniform(0.05, 6.0);
+    let sine = Sine::random(rng);
+    let r = sine.at(t);
+    let mu = (0.8 - 0.05) * (-2.0 * t).exp() + 0.05;
+    let scale = if ppf { 0.2 * mu } else { 0.3 };
+    let q = r.q + Vector2::new(rng.uniform(-0.7, 0.7), rng.uniform(-0.7, 0.7)) * scale;
+    let dq = r.dq + Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)) * (0.5 * scale);
+    let p = |rng: &mut Rng| Vector2::new(rng.uniform(1e6, 9e6), rng.uniform(1e6, 9e6));
+    let m = Measurement {
+        q,
+        dq,
+        p1: p(rng),
+        p2: p(rng),
+    };
+    let s = ControllerState {
+        rise1: Vector2::new(rng.uniform(-50.0, 50.0), rng.uniform(-20.0, 20.0)),
+        rise2: Vector2::new(rng.uniform(-1e4, 1e4), rng.uniform(-1e3, 1e3)),
+        w_hat: SMatrix::from_fn(|_, i| rng.uniform(-100.0, 100.0) / (i as f64 + 1.0)),
+        z2_0: Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)),
+        z3_0: Vector2::new(rng.uniform(-100.0, 100.0), rng.uniform(-10.0, 10.0)),
+        latched: true,
+    };
+    (t, sine, m, s)
+}
+
+/// Relative error of α̇2 against a central difference of α2 along the
+/// closed-loop direction: q(t0+s) = q + s q̇ + s²/2 q̈̂, the reference along
+/// its own derivatives, the integral and the weights along their rates.
+fn alpha2_dot_error(
+    ctrl: &Ctrl<f64>,
+    t: f64,
+    sine: &Sine,
+    m: &Measurement<f64, 2>,
+    s: &ControllerState<f64, 2, 27>,
+    perturb: f64,
+) -> f64 {
+    let ddq = ctrl.acceleration_estimate(m).unwrap();
+    let centre = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
+    let rise1_rate = ctrl.rise1.integrand(&centre.z2);
+    let alpha2_at = |h: f64| {
+        let mut sh = *s;
+        sh.rise1 += rise1_rate * h;
+        sh.w_hat += centre.w_rate * h;
+        let q = m.q + m.dq * h + ddq * (h * h / 2.0);
+        let dq = m.dq + ddq * h;
+        ctrl.step1(&sh, &q, &dq, &ddq, &sine.at(t + h), t + h)
+            .alpha2
+    };
+    let h = 1e-5;
+    // Fourth-order central difference (the 5-point stencil): its truncation
+    // error, O(h⁴), is far below the 1e-6 being tested.
+    let fd = (alpha2_at(h) - alpha2_at(-h)) * (8.0 / (12.0 * h))
+        - (alpha2_at(2.0 * h) - alpha2_at(-2.0 * h)) / (12.0 * h);
+    let have = centre.alpha2_dot * (1.0 + perturb);
+    (0..2)
+        .map(|i| (have[i] - fd[i]).abs() / fd[i].abs().max(have[i].abs()).max(1.0))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn alpha2_dot_matches_finite_difference_of_alpha2() {
+    let mut rng = Rng::new(1);
+    for v in Variant::ALL {
+        let ctrl = controller::<f64>(v);
+        let mut worst: f64 = 0.0;
+        for _ in 0..300 {
+            let (t, sine, m, s) = random_case(&mut rng, v == Variant::PpfRiseNn);
+            let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
+            assert!(
+                err < 1e-6,
+                "{}: relative error {err:e} at t = {t}, m = {m:?}",
+                v.name()
+            );
+            worst = worst.max(err);
+        }
+        std::println!("{}: worst relative error of α̇2 = {worst:e}", v.name());
+    }
+}
+
+/// The test above can fail: a relative perturbation of 1e-5 of α̇2 is caught.
+#[test]
+fn alpha2_dot_test_detects_a_perturbation() {
+    let mut rng = Rng::new(2);
+    for v in Variant::ALL {
+        let ctrl = controller::<f64>(v);
+        for _ in 0..50 {
+            let (t, sine, m, s) = random_case(&mut rng, v == Variant::PpfRiseNn);
+            let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 1e-5);
+            assert!(err > 1e-6, "{}: perturbed α̇2 passed with {err:e}", v.name());
+        }
+    }
+}
+
+fn to32(m: &Measurement<f64, 2>) -> Measurement<f32, 2> {
+    let c = |v: &Vector2<f64>| v.map(|x| x as f32);
+    Measurement {
+        q: c(&m.q),
+        dq: c(&m.dq),
+        p1: c(&m.p1),
+        p2: c(&m.p2),
+    }
+}
+fn ref32(r: &Reference<f64, 2>) -> Reference<f32, 2> {
+    let c = |v: &Vector2<f64>| v.map(|x| x as f32);
+    Reference {
+        q: c(&r.q),
+        dq: c(&r.dq),
+        ddq: c(&r.ddq),
+        dddq: c(&r.dddq),
+    }
+}
+
+/// A first update (nothing latched yet) in f32 agrees with f64. The
+/// comparison is at the first update because later ones subtract latched
+/// values; the absolute tolerance is a fraction of the valve limit.
+#[test]
+fn f32_and_f64_agree() {
+    let mut rng = Rng::new(3);
+    for v in Variant::ALL {
+        let (c64, c32) = (controller::<f64>(v), controller::<f32>(v));
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            let (t, sine, m, _) = random_case(&mut rng, v == Variant::PpfRiseNn);
+            let r = sine.at(t);
+            let u64 = c64
+                .update(&mut c64.init_state(), &m, &r, t, 1e-4)
+                .diagnostics
+                .u_unsat;
+            let u32 = c32
+                .update(&mut c32.init_state(), &to32(&m), &ref32(&r), t as f32, 1e-4)
+                .diagnostics
+                .u_unsat;
+            for i in 0..2 {
+                let err = (f64::from(u32[i]) - u64[i]).abs() / u64[i].abs().max(0.1);
+                worst = worst.max(err);
+                assert!(err < 1e-3, "{}: u64 {} u32 {}", v.name(), u64[i], u32[i]);
+            }
+        }
+        std::println!(
+            "{}: worst f32/f64 relative difference of u = {worst:e}",
+            v.name()
+        );
+    }
+}
+
+fn paper_measurement(t: f64, dq_scale: f64) -> (Measurement<f64, 2>, Reference<f64, 2>) {
+    let r = Sine::paper().at(t);
+    let m = Measurement {
+        q: r.q + Vector2::new(0.01, -0.005),
+        dq: r.dq * dq_scale,
+        p1: Vector2::new(4e6, 6e6),
+        p2: Vector2::new(2e6, 5e6),
+    };
+    (m, r)
+}
+
+#[test]
+fn nonfinite_input_gives_safe_command_and_leaves_state() {
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (good, r) = paper_measurement(0.0, 1.0);
+    // A NaN first sample must not latch z2(0), z3(0).
+    let mut bad = good;
+    bad.p1[0] = f64::NAN;
+    let cmd = ctrl.update(&mut s, &bad, &r, 0.0, 1e-4);
+    assert_eq!(cmd.u, Vector2::zeros());
+    assert!(cmd.diagnostics.flags.nonfinite_input);
+    assert!(!s.latched);
+    // A good sample latches, and the state advances.
+    let cmd = ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
+    assert!(
+        cmd.diagnostics.flags.is_nominal(),
+        "{:?}",
+        cmd.diagnostics.flags
+    );
+    assert!(s.latched);
+    let before = s;
+    for (field, value) in [(0, f64::INFINITY), (1, f64::NEG_INFINITY), (2, f64::NAN)] {
+        let mut bad = good;
+        match field {
+            0 => bad.q[1] = value,
+            1 => bad.dq[0] = value,
+            _ => bad.p2[1] = value,
+        }
+        let cmd = ctrl.update(&mut s, &bad, &r, 1e-4, 1e-4);
+        assert_eq!(cmd.u, Vector2::zeros());
+        assert!(cmd.diagnostics.flags.nonfinite_input && cmd.diagnostics.flags.is_safe_command());
+        assert_eq!(s, before, "state must not advance on a bad sample");
+    }
+    for (t, dt) in [
+        (f64::NAN, 1e-4),
+        (0.1, f64::INFINITY),
+        (-1.0, 1e-4),
+        (0.1, -1e-4),
+    ] {
+        let cmd = ctrl.update(&mut s, &good, &r, t, dt);
+        assert!(cmd.diagnostics.flags.nonfinite_input, "t {t} dt {dt}");
+        assert_eq!(s, before);
+    }
+    let mut bad_ref = r;
+    bad_ref.dddq[0] = f64::NAN;
+    assert!(
+        ctrl.update(&mut s, &good, &bad_ref, 0.1, 1e-4)
+            .diagnostics
+            .flags
+            .nonfinite_input
+    );
+    // Sane again: back to normal.
+    let cmd = ctrl.update(&mut s, &good, &r, 1e-4, 1e-4);
+    assert!(cmd.diagnostics.flags.is_nominal());
+    assert!(s != before);
+    s.reset();
+    assert!(!s.latched && s.rise1 == Vector2::zeros() && s.w_hat.abs().max() == 0.0);
+}
+
+#[test]
+fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (m, r) = paper_measurement(0.0, 1.0);
+    ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
+    let t = 5.0; // μ ≈ 0.05: the envelope is ±0.01 rad
+    let (mut m, r) = paper_measurement(t, 1.0);
+    m.q[0] = r.q[0] + 0.05;
+    let before = s;
+    let cmd = ctrl.update(&mut s, &m, &r, t, 1e-4);
+    let f = cmd.diagnostics.flags;
+    assert_eq!(f.envelope_violated, [true, false]);
+    assert!(
+        cmd.u.iter().all(|u| u.is_finite() && u.abs() <= 10.0),
+        "{}",
+        cmd.u
+    );
+    assert_eq!(s.rise1[0], before.rise1[0], "joint 1's integral is held");
+    assert_eq!(
+        s.w_hat.column(0),
+        before.w_hat.column(0),
+        "joint 1's weights are held"
+    );
+    // The baselines have no envelope: the same error is ordinary for them.
+    for v in [Variant::RiseNn, Variant::Rise] {
+        let c = controller::<f64>(v);
+        let cmd = c.update(&mut c.init_state(), &m, &r, t, 1e-4);
+        assert_eq!(cmd.diagnostics.flags.envelope_violated, [false, false]);
+        assert_eq!(cmd.diagnostics.rho, Vector2::repeat(1.0));
+        assert!((cmd.diagnostics.z1 - (m.q - r.q)).abs().max() < 1e-15);
+    }
+}
+
+#[test]
+fn remark1_violation_is_flagged_at_first_update() {
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let r = Sine::paper().at(0.0);
+    let q0 = r.q + Vector2::new(0.2, 0.0); // envelope at t = 0 is ±0.16
+    assert!(ctrl.check_remark1(&q0, &r.q).is_err());
+    assert!(ctrl.check_remark1(&r.q, &r.q).is_ok());
+    let m = Measurement {
+        q: q0,
+        dq: Vector2::zeros(),
+        p1: Vector2::repeat(5e6),
+        p2: Vector2::repeat(5e6),
+    };
+    let cmd = ctrl.update(&mut ctrl.init_state(), &m, &r, 0.0, 1e-4);
+    assert!(cmd.diagnostics.flags.remark1_violated);
+    assert!(cmd.u.iter().all(|u| u.is_finite()));
+}
+
+#[test]
+fn saturation_clips_and_flags() {
+    let ctrl = controller::<f64>(Variant::Rise);
+    let mut s = ctrl.init_state();
+    let (m, r) = paper_measurement(1.0, 1.0);
+    ctrl.update(&mut s, &m, &r, 1.0, 1e-4);
+    // A large rate error drives the command far beyond 10 V.
+    let mut m2 = m;
+    m2.dq[1] += 50.0;
+    let before = s;
+    let cmd = ctrl.update(&mut s, &m2, &r, 1.0, 1e-4);
+    assert!(
+        cmd.diagnostics.u_unsat[1].abs() > 10.0,
+        "{}",
+        cmd.diagnostics.u_unsat
+    );
+    assert_eq!(cmd.u[1].abs(), 10.0);
+    assert!(cmd.diagnostics.flags.saturated[1]);
+    assert_eq!(
+        s.rise2[1], before.rise2[1],
+        "anti-windup holds the integral"
+    );
+}
+
+#[test]
+fn extreme_but_finite_inputs_stay_finite() {
+    let mut rng = Rng::new(9);
+    for v in Variant::ALL {
+        let ctrl = controller::<f64>(v);
+        for k in 0..400 {
+            let mag = 10f64.powi((k % 40) * 8 - 160);
+            let x =
+                |rng: &mut Rng| Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)) * mag;
+            let m = Measurement {
+                q: x(&mut rng),
+                dq: x(&mut rng),
+                p1: x(&mut rng),
+                p2: x(&mut rng),
+            };
+            let r = Reference {
+                q: x(&mut rng),
+                dq: x(&mut rng),
+                ddq: x(&mut rng),
+                dddq: x(&mut rng),
+            };
+            let mut s = ctrl.init_state();
+            for _ in 0..3 {
+                let cmd = ctrl.update(&mut s, &m, &r, rng.uniform(0.0, 100.0), 1e-4);
+                assert!(
+                    cmd.u.iter().all(|u| u.is_finite() && u.abs() <= 10.0),
+                    "{}: {m:?} -> {}",
+                    v.name(),
+                    cmd.u
+                );
+                assert!(s
+                    .rise1
+                    .iter()
+                    .chain(s.rise2.iter())
+                    .chain(s.w_hat.iter())
+                    .all(|x| x.is_finite()));
+            }
+        }
+    }
+}
+
+#[test]
+fn first_update_has_zero_rise_offsets() {
+    // At the first update z2 = z2(0) and z3 = z3(0), so the RISE terms reduce to −integral = 0.
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let (m, r) = paper_measurement(0.0, 1.0);
+    let cmd = ctrl.update(&mut ctrl.init_state(), &m, &r, 0.0, 1e-4);
+    assert_eq!(cmd.diagnostics.u_rise, Vector2::zeros());
+    let d = cmd.diagnostics;
+    let sum = d.u_a + d.u_s + d.u_rise;
+    assert!((sum - d.u_unsat).abs().max() < 1e-12);
+}
+
+#[test]
+fn weights_stay_within_bounds() {
+    let mut cfg = paper::controller_config::<f64>();
+    cfg.rbf.w_max = Vector2::new(1.0, 1.0);
+    cfg.rbf.w_min = Vector2::new(-1.0, -1.0);
+    let ctrl = cfg.build(paper::nominal_arm()).unwrap();
+    let mut s = ctrl.init_state();
+    let sine = Sine::paper();
+    for k in 0..2000 {
+        let t = k as f64 * 1e-3;
+        let r = sine.at(t);
+        let m = Measurement {
+            q: r.q + Vector2::new(0.05, 0.05),
+            dq: r.dq,
+            p1: Vector2::repeat(5e6),
+            p2: Vector2::repeat(5e6),
+        };
+        ctrl.update(&mut s, &m, &r, t, 1e-3);
+    }
+    assert!(
+        s.w_hat.iter().all(|w| w.abs() <= 1.0),
+        "{}",
+        s.w_hat.abs().max()
+    );
+    assert!(s.w_hat.abs().max() > 0.5, "weights did adapt");
+}
+
+#[test]
+fn generic_over_joint_count() {
+    // A 3-joint controller on a 3-link arm with three rotary actuators builds and runs.
+    use crate::{
+        Actuator, Compensator, ControllerConfig, ErrorTransform, Friction, Gains, HydraulicJoint,
+        Hydraulics, PlanarArmConfig, PpfConfig, RbfConfig, RbfLayout, Supply,
+    };
+    use nalgebra::Vector3;
+    let v = |x: f64| SVector::<f64, 3>::repeat(x);
+    let joint = HydraulicJoint {
+        actuator: Actuator::Rotary,
+        area_1: 3.5e-5,
+        area_2: 3.5e-5,
+        dead_volume_1_m3: 7e-5,
+        dead_volume_2_m3: 7e-5,
+        leakage: 1e-13,
+        valve_gain: 4e-9,
+    };
+    let layout = RbfLayout::<f64, 19>::grid(
+        Vector3::new(0.5, 0.0, 0.0),
+        Vector3::new(0.3, 0.3, 0.3),
+        true,
+    )
+    .unwrap();
+    let cfg = ControllerConfig {
+        gains: Gains {
+            k1: v(5.0),
+            k2: v(10.0),
+            k3: v(20.0),
+            ks: v(1.0),
+            kr1: v(100.0),
+            kr2: v(10.0),
+            beta1: v(0.05),
+            beta2: v(0.1),
+        },
+        transform: ErrorTransform::Ppf,
+        compensator: Compensator::Rbf,
+        ppf: PpfConfig::paper(),
+        rbf: RbfConfig {
+            layout: [layout; 3],
+            gamma: v(10.0),
+            w_min: v(-100.0),
+            w_max: v(100.0),
+            w_dot_max: v(1e6),
+        },
+        hydraulics: Hydraulics {
+            supply: Supply {
+                bulk_modulus_pa: 7e8,
+                supply_pressure_pa: 1e7,
+                return_pressure_pa: 0.0,
+            },
+            joints: [joint; 3],
+        },
+        valve_limit_v: v(10.0),
+    };
+    let arm = PlanarArmConfig {
+        link_length_m: v(0.5),
+        com_distance_m: v(0.25),
+        mass_kg: v(3.0),
+        inertia_kgm2: v(0.06),
+        payload_kg: 1.0,
+        gravity_mps2: 9.81,
+        friction: Friction::zero(),
+    }
+    .build()
+    .unwrap();
+    let ctrl = cfg.build(arm).unwrap();
+    let m = Measurement {
+        q: v(0.5),
+        dq: v(0.0),
+        p1: v(5e6),
+        p2: v(4e6),
+    };
+    let cmd = ctrl.update(
+        &mut ctrl.init_state(),
+        &m,
+        &Reference::constant(v(0.5)),
+        0.0,
+        1e-4,
+    );
+    assert!(cmd.diagnostics.flags.is_nominal());
+    assert!(cmd.u.iter().all(|u| u.is_finite()));
+}

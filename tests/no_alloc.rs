@@ -1,0 +1,87 @@
+//! `update` never touches the heap: a counting global allocator around many
+//! control steps of every variant, in f32 and f64, with faults included.
+//!
+//! The allocator needs `unsafe`, so it lives here, outside hydro-core (which
+//! forbids `unsafe`).
+
+use hydro::core::{na::Vector2, paper, Controller, Measurement, Real, Reference, Variant};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; the only
+// addition is a thread-local counter, so each test thread counts its own.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn run<T: Real>(variant: Variant) -> usize {
+    let ctrl = paper::controller_config::<T>()
+        .with_variant(variant)
+        .build(paper::nominal_arm())
+        .unwrap();
+    let mut state = ctrl.init_state();
+    let c = |x: f64| -> T { hydro::core::real::c(x) };
+    let before = allocations();
+    for k in 0..5000 {
+        let t = c(k as f64 * 1e-4);
+        let s = (k as f64 * 1e-4).sin();
+        let mut m = Measurement {
+            q: Vector2::new(c(1.0 + 0.01 * s), c(0.2)),
+            dq: Vector2::new(c(0.4 * s), c(-0.1)),
+            p1: Vector2::new(c(4e6), c(6e6)),
+            p2: Vector2::new(c(2e6), c(5e6)),
+        };
+        if k % 1000 == 7 {
+            m.p1[0] = c(f64::NAN); // the fault path too
+        }
+        if k % 1000 == 9 {
+            m.q[1] = c(3.0); // outside the envelope
+        }
+        let r = Reference::constant(Vector2::new(c(1.0), c(0.2)));
+        let cmd = ctrl.update(&mut state, &m, &r, t, c(1e-4));
+        std::hint::black_box(cmd);
+    }
+    allocations() - before
+}
+
+#[test]
+fn update_never_allocates() {
+    // The counter works: a Vec allocates.
+    let before = allocations();
+    std::hint::black_box(vec![1u8; 16]);
+    assert!(
+        allocations() > before,
+        "the counting allocator does not count"
+    );
+
+    for v in Variant::ALL {
+        assert_eq!(run::<f64>(v), 0, "{} f64 allocated", v.name());
+        assert_eq!(run::<f32>(v), 0, "{} f32 allocated", v.name());
+    }
+}
