@@ -1,6 +1,9 @@
-//! hydro: prescribed-performance RISE-NN control of hydraulic manipulators.
+//! hydro: prescribed-performance RISE-NN control of hydraulic manipulators
+//! (Deng et al., IEEE TSMC 2022).
 //!
-//! The umbrella crate: re-exports [`hydro_core`] (the `no_std` controller).
-//! The command-line program lives in `src/main.rs`.
+//! The umbrella crate: [`core`] is the `no_std` controller (hydro-core),
+//! [`sim`] the plant, closed loop and scenarios (hydro-sim). The
+//! command-line program `hydro` lives in `src/main.rs`.
 
 pub use hydro_core as core;
+pub use hydro_sim as sim;

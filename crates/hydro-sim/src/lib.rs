@@ -1,5 +1,25 @@
-//! hydro-sim: the hydraulic-manipulator plant, integrators and the closed-loop
-//! runner (work in progress; see the hydro-sim issue).
+//! hydro-sim: the hydraulic manipulator plant of Deng et al. (IEEE TSMC
+//! 2022), integrators, the sampled-data closed loop, metrics, the paper's
+//! scenarios and the comparison of its three controllers.
+//!
+//! - [`hydraulic_arm`]: the true plant (rigid arm + actuators + valves +
+//!   pressure dynamics + disturbances), SPEC.md section 1;
+//! - [`integrate`]: Euler, RK4, adaptive Dormand–Prince 5(4);
+//! - [`run`]: the closed loop and its sampling semantics;
+//! - [`scenario`]: TOML scenarios and their validation;
+//! - [`metrics`], [`record`]: what a run measures and records;
+//! - [`study`]: the paper's three-controller comparison.
 #![forbid(unsafe_code)]
 
 pub use hydro_core;
+
+pub mod hydraulic_arm;
+pub mod integrate;
+pub mod metrics;
+pub mod plant;
+pub mod plot;
+pub mod record;
+pub mod reference;
+pub mod run;
+pub mod scenario;
+pub mod study;

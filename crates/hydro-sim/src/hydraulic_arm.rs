@@ -1,0 +1,163 @@
+//! The "true" plant: a rigid arm (any [`ArmDynamics`]) driven by valve-
+//! controlled hydraulic actuators (paper Section II, SPEC.md section 1).
+//!
+//! State x = [q, q̇, P1, P2] (4n numbers, named fields):
+//!
+//! ```text
+//! q̈  = M⁻¹(q) ( Ja(q) (A1 P1 − A2 P2) − C(q, q̇) q̇ − G(q) − Tf(q̇) − τ1(t) )   (1), (11)
+//! Ṗ1 = βe/V1 ( Q1 − A1 Ja q̇ − Ct (P1 − P2)) + τ2/(A1 + A2)                    (8)
+//! Ṗ2 = βe/V2 (−Q2 + A2 Ja q̇ + Ct (P1 − P2)) − τ2/(A1 + A2)                    (8)
+//! ```
+//!
+//! with the signed-square-root valve flows (9)–(10) and τ2 injected
+//! differentially so that ẋ3 receives exactly +τ2 (SPEC.md 1.7). The
+//! equations of the arm and of the hydraulics are hydro-core's, the same
+//! ones the controller's nominal model uses.
+
+use crate::plant::{OdeState, Plant};
+use crate::reference::Sinusoid;
+use hydro_core::na::SVector;
+use hydro_core::{ArmDynamics, Hydraulics, Measurement, Reference};
+
+/// The physical state [q, q̇, P1, P2].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmState<const N: usize> {
+    /// Joint angles (rad).
+    pub q: SVector<f64, N>,
+    /// Joint rates (rad/s).
+    pub dq: SVector<f64, N>,
+    /// Chamber 1 pressures (Pa).
+    pub p1: SVector<f64, N>,
+    /// Chamber 2 pressures (Pa).
+    pub p2: SVector<f64, N>,
+}
+
+impl<const N: usize> ArmState<N> {
+    /// The state as a flat array [q, q̇, P1, P2] (4n numbers).
+    pub fn to_flat(&self) -> Vec<f64> {
+        [self.q, self.dq, self.p1, self.p2].iter().flat_map(|v| v.iter().copied()).collect()
+    }
+
+    /// The inverse of [`to_flat`](Self::to_flat); `None` unless `x.len() == 4n`.
+    pub fn from_flat(x: &[f64]) -> Option<Self> {
+        if x.len() != 4 * N {
+            return None;
+        }
+        let part = |k: usize| SVector::from_column_slice(&x[k * N..(k + 1) * N]);
+        Some(Self { q: part(0), dq: part(1), p1: part(2), p2: part(3) })
+    }
+}
+
+impl<const N: usize> OdeState for ArmState<N> {
+    fn add_scaled(&self, h: f64, dx: &Self) -> Self {
+        Self {
+            q: self.q + dx.q * h,
+            dq: self.dq + dx.dq * h,
+            p1: self.p1 + dx.p1 * h,
+            p2: self.p2 + dx.p2 * h,
+        }
+    }
+
+    fn is_finite(&self) -> bool {
+        [self.q, self.dq, self.p1, self.p2].iter().all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
+    fn scaled_error(&self, x_new: &Self, err: &Self, atol: &Self, rtol: f64) -> f64 {
+        let parts = [
+            (self.q, x_new.q, err.q, atol.q),
+            (self.dq, x_new.dq, err.dq, atol.dq),
+            (self.p1, x_new.p1, err.p1, atol.p1),
+            (self.p2, x_new.p2, err.p2, atol.p2),
+        ];
+        let sum: f64 = parts
+            .iter()
+            .flat_map(|(x, xn, e, a)| {
+                (0..N).map(move |i| {
+                    let sc = a[i] + rtol * x[i].abs().max(xn[i].abs());
+                    (e[i] / sc).powi(2)
+                })
+            })
+            .sum();
+        (sum / (4 * N) as f64).sqrt()
+    }
+}
+
+/// Disturbances τ1 (torque, (1)) and τ2 (actuator force rate, (14)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disturbance<const N: usize> {
+    /// τ1(t), N·m (72).
+    pub tau1: Sinusoid<N>,
+    /// τ2(t), N/s for cylinders, N·m/s for rotary actuators (73).
+    pub tau2: Sinusoid<N>,
+}
+
+impl<const N: usize> Disturbance<N> {
+    /// No disturbance.
+    pub fn zero() -> Self {
+        Self { tau1: Sinusoid::zero(), tau2: Sinusoid::zero() }
+    }
+}
+
+/// The hydraulic manipulator: arm + actuators + disturbances.
+#[derive(Debug, Clone, Copy)]
+pub struct HydraulicArm<A, const N: usize> {
+    /// Rigid-body dynamics (the true parameters).
+    pub arm: A,
+    /// Actuators, valves and supply (the true parameters).
+    pub hydraulics: Hydraulics<f64, N>,
+    /// τ1, τ2.
+    pub disturbance: Disturbance<N>,
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
+    /// Load force x3 = A1 P1 − A2 P2 (13).
+    pub fn load_force(&self, x: &ArmState<N>) -> SVector<f64, N> {
+        self.hydraulics.load_force(&x.p1, &x.p2)
+    }
+
+    /// Chamber-1 pressures that hold the arm static at `q` (q̇ = 0, u = 0)
+    /// against gravity and τ1(t), given the chamber-2 pressures:
+    /// Ja (A1 P1 − A2 P2) = G(q) + Tf(0) + τ1(t).
+    pub fn static_pressures(&self, q: &SVector<f64, N>, p2: &SVector<f64, N>, t: f64) -> SVector<f64, N> {
+        let torque = self.arm.gravity(q) + self.arm.friction(&SVector::zeros()) + self.disturbance.tau1.value(t);
+        let ja = self.hydraulics.jacobian(q);
+        SVector::from_fn(|i, _| {
+            let j = &self.hydraulics.joints[i];
+            (torque[i] / ja[i] + j.area_2 * p2[i]) / j.area_1
+        })
+    }
+
+    /// The true lumped uncertainty Δd of (28) against a nominal model:
+    /// Δd = −( ΔM(x1d) ẍ1d + ΔC(x1d, ẋ1d) ẋ1d + ΔG(x1d) + ΔTf(ẋ1d) + τ1(t) ),
+    /// Δ = true − nominal: what the network's Δ̂d should approximate.
+    pub fn lumped_uncertainty<B: ArmDynamics<f64, N>>(
+        &self,
+        nominal: &B,
+        r: &Reference<f64, N>,
+        t: f64,
+    ) -> SVector<f64, N> {
+        let truth = self.arm.inverse_dynamics(&r.q, &r.dq, &r.ddq);
+        let nom = nominal.inverse_dynamics(&r.q, &r.dq, &r.ddq);
+        -(truth - nom + self.disturbance.tau1.value(t)) // (28)
+    }
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
+    type State = ArmState<N>;
+    type Input = SVector<f64, N>;
+    type Output = Measurement<f64, N>;
+
+    fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
+        let h = &self.hydraulics;
+        let torque = h.jacobian(&x.q).component_mul(&h.load_force(&x.p1, &x.p2)) - self.disturbance.tau1.value(t); // (1), (11)
+        // A non-positive-definite M (impossible for a valid arm) gives NaN,
+        // which the runner reports as a non-finite state.
+        let ddq = self.arm.forward_dynamics(&x.q, &x.dq, &torque).unwrap_or(SVector::repeat(f64::NAN));
+        let (dp1, dp2) = h.pressure_rates(&x.q, &x.dq, &x.p1, &x.p2, u, &self.disturbance.tau2.value(t)); // (8)–(10)
+        ArmState { q: x.dq, dq: ddq, p1: dp1, p2: dp2 }
+    }
+
+    fn output(&self, _t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
+        Measurement { q: x.q, dq: x.dq, p1: x.p1, p2: x.p2 }
+    }
+}

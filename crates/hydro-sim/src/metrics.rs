@@ -1,0 +1,203 @@
+//! Per-joint metrics of a run, accumulated on every control sample (not on
+//! the decimated record).
+//!
+//! The late window is [T/2, T]. The envelope is the scenario's PPF envelope
+//! −δ μ(t) < e < δ̄ μ(t) (17), applied to every controller (the baselines do
+//! not use it, but the comparison measures them against it). Its use at a
+//! sample is e/(δ̄ μ) for e ≥ 0 and −e/(δ μ) for e < 0; a sample with use ≥ 1
+//! is a violation.
+
+use serde::Serialize;
+
+/// Metrics of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointMetrics {
+    /// max |e| over [0, T] (rad).
+    pub max_abs_e: f64,
+    /// max |e| over [T/2, T] (rad).
+    pub max_abs_e_late: f64,
+    /// RMS e over [T/2, T] (rad).
+    pub rms_e_late: f64,
+    /// Number of samples outside the envelope.
+    pub envelope_violations: u64,
+    /// Time of the first sample outside the envelope (s), if any.
+    pub first_violation_s: Option<f64>,
+    /// max_t of the envelope's use (1 = at the bound).
+    pub max_envelope_use: f64,
+    /// When the largest use occurred (s).
+    pub max_envelope_use_t_s: f64,
+    /// max |u| (V).
+    pub max_abs_u: f64,
+    /// Time spent with the valve command saturated (s).
+    pub saturated_s: f64,
+    /// RMS(Δ̂d − Δd) over [T/2, T] (N·m); `None` without a network.
+    pub nn_rms_err: Option<f64>,
+    /// RMS(Δd) over [T/2, T] (N·m).
+    pub delta_rms: f64,
+    /// Smallest chamber pressure of either chamber (Pa).
+    pub p_min_pa: f64,
+    /// Largest chamber pressure of either chamber (Pa).
+    pub p_max_pa: f64,
+}
+
+/// Running accumulators for one joint.
+#[derive(Debug, Clone, Copy)]
+struct Acc {
+    max_abs_e: f64,
+    max_abs_e_late: f64,
+    sum_e2_late: f64,
+    violations: u64,
+    first_violation: Option<f64>,
+    max_use: f64,
+    max_use_t: f64,
+    max_abs_u: f64,
+    saturated: u64,
+    sum_nn2_late: f64,
+    sum_d2_late: f64,
+    p_min: f64,
+    p_max: f64,
+}
+
+impl Default for Acc {
+    fn default() -> Self {
+        Self {
+            max_abs_e: 0.0,
+            max_abs_e_late: 0.0,
+            sum_e2_late: 0.0,
+            violations: 0,
+            first_violation: None,
+            max_use: 0.0,
+            max_use_t: 0.0,
+            max_abs_u: 0.0,
+            saturated: 0,
+            sum_nn2_late: 0.0,
+            sum_d2_late: 0.0,
+            p_min: f64::INFINITY,
+            p_max: f64::NEG_INFINITY,
+        }
+    }
+}
+
+/// One sample of one joint, as the accumulator needs it.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Tracking error (rad).
+    pub e: f64,
+    /// Envelope bounds (−δ μ, δ̄ μ) (rad).
+    pub env: (f64, f64),
+    /// Valve command (V).
+    pub u: f64,
+    /// Whether the command was saturated.
+    pub saturated: bool,
+    /// Network output Δ̂d and true Δd (N·m).
+    pub delta_hat: f64,
+    /// True Δd (N·m).
+    pub delta: f64,
+    /// Chamber pressures (Pa).
+    pub p: (f64, f64),
+}
+
+/// Accumulates [`JointMetrics`] for n joints over a run.
+#[derive(Debug, Clone)]
+pub struct MetricsAccumulator {
+    acc: Vec<Acc>,
+    late_from_s: f64,
+    ts_s: f64,
+    late_samples: u64,
+}
+
+impl MetricsAccumulator {
+    /// For `n` joints, late window from `late_from_s`, sample period `ts_s`.
+    pub fn new(n: usize, late_from_s: f64, ts_s: f64) -> Self {
+        Self { acc: vec![Acc::default(); n], late_from_s, ts_s, late_samples: 0 }
+    }
+
+    /// Adds one sample of every joint (`samples.len()` = n).
+    pub fn push(&mut self, samples: &[Sample]) {
+        let late = samples.first().is_some_and(|s| s.t >= self.late_from_s - 1e-9 * self.ts_s);
+        if late {
+            self.late_samples += 1;
+        }
+        for (a, s) in self.acc.iter_mut().zip(samples) {
+            let abs_e = s.e.abs();
+            a.max_abs_e = a.max_abs_e.max(abs_e);
+            let usage = if s.e >= 0.0 { s.e / s.env.1 } else { s.e / s.env.0 };
+            if usage > a.max_use {
+                a.max_use = usage;
+                a.max_use_t = s.t;
+            }
+            if usage >= 1.0 {
+                a.violations += 1;
+                a.first_violation.get_or_insert(s.t);
+            }
+            a.max_abs_u = a.max_abs_u.max(s.u.abs());
+            a.saturated += u64::from(s.saturated);
+            a.p_min = a.p_min.min(s.p.0).min(s.p.1);
+            a.p_max = a.p_max.max(s.p.0).max(s.p.1);
+            if late {
+                a.max_abs_e_late = a.max_abs_e_late.max(abs_e);
+                a.sum_e2_late += s.e * s.e;
+                a.sum_nn2_late += (s.delta_hat - s.delta).powi(2);
+                a.sum_d2_late += s.delta * s.delta;
+            }
+        }
+    }
+
+    /// The metrics so far; `has_network` decides whether `nn_rms_err` is reported.
+    pub fn finish(&self, has_network: bool) -> Vec<JointMetrics> {
+        let n = self.late_samples.max(1) as f64;
+        self.acc
+            .iter()
+            .map(|a| JointMetrics {
+                max_abs_e: a.max_abs_e,
+                max_abs_e_late: a.max_abs_e_late,
+                rms_e_late: (a.sum_e2_late / n).sqrt(),
+                envelope_violations: a.violations,
+                first_violation_s: a.first_violation,
+                max_envelope_use: a.max_use,
+                max_envelope_use_t_s: a.max_use_t,
+                max_abs_u: a.max_abs_u,
+                saturated_s: a.saturated as f64 * self.ts_s,
+                nn_rms_err: has_network.then(|| (a.sum_nn2_late / n).sqrt()),
+                delta_rms: (a.sum_d2_late / n).sqrt(),
+                p_min_pa: a.p_min,
+                p_max_pa: a.p_max,
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accumulates_use_violations_and_late_rms() {
+        let mut m = MetricsAccumulator::new(1, 1.0, 0.5);
+        let s = |t: f64, e: f64| Sample {
+            t,
+            e,
+            env: (-0.1, 0.2),
+            u: -e * 10.0,
+            saturated: e > 0.25,
+            delta_hat: 1.0,
+            delta: 2.0,
+            p: (1e6, 2e6),
+        };
+        for (t, e) in [(0.0, 0.1), (0.5, -0.15), (1.0, 0.3), (1.5, 0.0)] {
+            m.push(&[s(t, e)]);
+        }
+        let j = m.finish(true)[0];
+        assert_eq!(j.envelope_violations, 2); // −0.15 < −0.1 and 0.3 > 0.2
+        assert_eq!(j.first_violation_s, Some(0.5));
+        assert!((j.max_envelope_use - 1.5).abs() < 1e-12);
+        assert_eq!(j.max_envelope_use_t_s, 0.5);
+        assert!((j.rms_e_late - (0.09f64 / 2.0).sqrt()).abs() < 1e-12);
+        assert!((j.max_abs_e_late - 0.3).abs() < 1e-12);
+        assert_eq!(j.saturated_s, 0.5);
+        assert_eq!(j.nn_rms_err, Some(1.0));
+        assert_eq!(m.finish(false)[0].nn_rms_err, None);
+    }
+}

@@ -1,0 +1,219 @@
+//! The recorded signals of a run: columnar, row-major `K × n` arrays of
+//! `f64`, one per signal, reserved before the run so that recording never
+//! reallocates inside the loop.
+
+use std::fmt::Write as _;
+
+/// Names of the recorded per-joint signals, in CSV column order.
+pub const SIGNALS: [&str; 14] = [
+    "q", "qd", "e", "env_lo", "env_hi", "u", "p1", "p2", "delta_hat", "delta", "rho", "z1", "z2",
+    "z3",
+];
+
+/// One run's recorded signals (every `record_every`-th control sample).
+///
+/// | signal | meaning | unit |
+/// |---|---|---|
+/// | `t` | time | s |
+/// | `q`, `qd` | joint angle, desired angle (71) | rad |
+/// | `e` | tracking error q − q_d (15) | rad |
+/// | `env_lo`, `env_hi` | envelope bounds −δ μ(t), δ̄ μ(t) (17) | rad |
+/// | `u` | valve command | V |
+/// | `p1`, `p2` | chamber pressures | Pa |
+/// | `delta_hat` | network output Δ̂d (29) (0 without a network) | N·m |
+/// | `delta` | true lumped uncertainty Δd (28) | N·m |
+/// | `rho` | ρ (21) (1 for the baselines) | 1/rad |
+/// | `z1`, `z2`, `z3` | transformed and filtered errors (20), (24) | 1, 1/s, N |
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Recording {
+    /// Number of joints n.
+    pub n: usize,
+    /// Sample times (s), length K.
+    pub t: Vec<f64>,
+    /// Joint angles, K × n row-major.
+    pub q: Vec<f64>,
+    /// Desired angles.
+    pub qd: Vec<f64>,
+    /// Tracking errors.
+    pub e: Vec<f64>,
+    /// Lower envelope bound −δ μ(t).
+    pub env_lo: Vec<f64>,
+    /// Upper envelope bound δ̄ μ(t).
+    pub env_hi: Vec<f64>,
+    /// Valve commands.
+    pub u: Vec<f64>,
+    /// Chamber 1 pressures.
+    pub p1: Vec<f64>,
+    /// Chamber 2 pressures.
+    pub p2: Vec<f64>,
+    /// Network output Δ̂d.
+    pub delta_hat: Vec<f64>,
+    /// True lumped uncertainty Δd (28).
+    pub delta: Vec<f64>,
+    /// ρ.
+    pub rho: Vec<f64>,
+    /// z1.
+    pub z1: Vec<f64>,
+    /// z2.
+    pub z2: Vec<f64>,
+    /// z3.
+    pub z3: Vec<f64>,
+}
+
+impl Recording {
+    /// An empty recording for `n` joints with room for `rows` samples.
+    pub fn with_capacity(n: usize, rows: usize) -> Self {
+        let v = || Vec::with_capacity(rows * n);
+        Self {
+            n,
+            t: Vec::with_capacity(rows),
+            q: v(),
+            qd: v(),
+            e: v(),
+            env_lo: v(),
+            env_hi: v(),
+            u: v(),
+            p1: v(),
+            p2: v(),
+            delta_hat: v(),
+            delta: v(),
+            rho: v(),
+            z1: v(),
+            z2: v(),
+            z3: v(),
+        }
+    }
+
+    /// Number of recorded samples K.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// `true` if nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// The K × n array of a signal by name (see [`SIGNALS`]).
+    pub fn signal(&self, name: &str) -> Option<&[f64]> {
+        Some(match name {
+            "q" => &self.q,
+            "qd" => &self.qd,
+            "e" => &self.e,
+            "env_lo" => &self.env_lo,
+            "env_hi" => &self.env_hi,
+            "u" => &self.u,
+            "p1" => &self.p1,
+            "p2" => &self.p2,
+            "delta_hat" => &self.delta_hat,
+            "delta" => &self.delta,
+            "rho" => &self.rho,
+            "z1" => &self.z1,
+            "z2" => &self.z2,
+            "z3" => &self.z3,
+            _ => return None,
+        })
+    }
+
+    /// Column `joint` (0-based) of a signal, as a vector over time.
+    pub fn column(&self, name: &str, joint: usize) -> Option<Vec<f64>> {
+        let s = self.signal(name)?;
+        (joint < self.n).then(|| s.iter().skip(joint).step_by(self.n).copied().collect())
+    }
+
+    /// The CSV text: header `t,q_1,...,q_n,qd_1,...` then one row per sample.
+    /// Floats are written in Rust's shortest round-trip form, so they read
+    /// back bit-exact.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::with_capacity(self.len() * (1 + SIGNALS.len() * self.n) * 20);
+        out.push('t');
+        for name in SIGNALS {
+            for j in 1..=self.n {
+                let _ = write!(out, ",{name}_{j}");
+            }
+        }
+        out.push('\n');
+        let columns: Vec<&[f64]> = SIGNALS.iter().filter_map(|s| self.signal(s)).collect();
+        for (k, t) in self.t.iter().enumerate() {
+            let _ = write!(out, "{t}");
+            for col in &columns {
+                for v in &col[k * self.n..(k + 1) * self.n] {
+                    let _ = write!(out, ",{v}");
+                }
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Parses the text written by [`to_csv`](Self::to_csv).
+    ///
+    /// # Errors
+    /// A message naming the line and column that failed to parse.
+    pub fn from_csv(text: &str) -> Result<Self, String> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().ok_or("empty CSV")?.split(',').collect();
+        let n = (header.len() - 1) / SIGNALS.len();
+        if header.first() != Some(&"t") || n * SIGNALS.len() + 1 != header.len() {
+            return Err(format!("unexpected header with {} columns", header.len()));
+        }
+        let mut rec = Recording::with_capacity(n, 0);
+        for (row, line) in lines.enumerate() {
+            let vals: Vec<f64> = line
+                .split(',')
+                .enumerate()
+                .map(|(c, v)| v.parse().map_err(|e| format!("line {}, column {}: {e}", row + 2, c + 1)))
+                .collect::<Result<_, _>>()?;
+            if vals.len() != header.len() {
+                return Err(format!("line {}: {} fields, expected {}", row + 2, vals.len(), header.len()));
+            }
+            rec.t.push(vals[0]);
+            for (s, name) in SIGNALS.iter().enumerate() {
+                let chunk = &vals[1 + s * n..1 + (s + 1) * n];
+                rec.signal_mut(name).extend_from_slice(chunk);
+            }
+        }
+        Ok(rec)
+    }
+
+    /// Mutable access by name; panics on an unknown name (internal use with [`SIGNALS`]).
+    pub(crate) fn signal_mut(&mut self, name: &str) -> &mut Vec<f64> {
+        match name {
+            "q" => &mut self.q,
+            "qd" => &mut self.qd,
+            "e" => &mut self.e,
+            "env_lo" => &mut self.env_lo,
+            "env_hi" => &mut self.env_hi,
+            "u" => &mut self.u,
+            "p1" => &mut self.p1,
+            "p2" => &mut self.p2,
+            "delta_hat" => &mut self.delta_hat,
+            "delta" => &mut self.delta,
+            "rho" => &mut self.rho,
+            "z1" => &mut self.z1,
+            "z2" => &mut self.z2,
+            "z3" => &mut self.z3,
+            other => unreachable!("unknown signal {other}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trip_is_bit_exact() {
+        let mut r = Recording::with_capacity(2, 3);
+        for k in 0..3 {
+            let x = (k as f64 + 0.1).exp() * 1e-7 + std::f64::consts::PI;
+            r.t.push(k as f64 * 1e-3);
+            for name in SIGNALS {
+                r.signal_mut(name).extend_from_slice(&[x, -x / 3.0]);
+            }
+        }
+        let back = Recording::from_csv(&r.to_csv()).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(r.column("e", 1).unwrap().len(), 3);
+    }
+}

@@ -1,0 +1,258 @@
+//! The sampled-data closed loop.
+//!
+//! # Sampling semantics
+//! Samples are taken at t_k = k T_s, k = 0, 1, …, K with K = round(T / T_s).
+//! At each sample:
+//! 1. y_k = h(x(t_k)) (no feedthrough) and the reference r(t_k) with its
+//!    first three derivatives;
+//! 2. u_k = controller.update(state, y_k, r_k, t_k, T_s) — the controller
+//!    computes u_k, then advances its own states over T_s;
+//! 3. metrics take sample k (every sample), the record takes it when
+//!    k is a multiple of `record_every`;
+//! 4. for k < K the plant is integrated over [t_k, t_{k+1}) with u_k held
+//!    (zero-order hold): `substeps` fixed RK4 steps, or adaptively with
+//!    Dormand–Prince 5(4) for reference solutions.
+//!
+//! The run stops at the first non-finite state with an error carrying the
+//! time and the sample index, and returns what was recorded until then.
+//! Nothing allocates inside the loop: the record is reserved up front.
+
+use crate::hydraulic_arm::{ArmState, HydraulicArm};
+use crate::integrate::{AdaptiveStats, DormandPrince, Integrator, Rk4};
+use crate::metrics::{JointMetrics, MetricsAccumulator, Sample};
+use crate::plant::Plant;
+use crate::record::Recording;
+use crate::reference::Sinusoid;
+use hydro_core::na::SVector;
+use hydro_core::{ArmDynamics, Controller, PrescribedPerformance};
+
+/// Sampling and duration of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Controller sample period T_s (s).
+    pub ts_s: f64,
+    /// Fixed RK4 steps per sample.
+    pub substeps: u32,
+    /// Duration T (s).
+    pub duration_s: f64,
+    /// Record every k-th sample (metrics use every sample).
+    pub record_every: u32,
+}
+
+impl SimConfig {
+    /// Number of sample intervals K = round(T / T_s).
+    pub fn intervals(&self) -> u64 {
+        (self.duration_s / self.ts_s).round() as u64
+    }
+}
+
+/// How the plant is integrated between samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// `substeps` classical RK4 steps per sample (the default).
+    Rk4,
+    /// Adaptive Dormand–Prince 5(4) with relative tolerance `rtol` (and
+    /// absolute tolerances of 1e-12 rad, 1e-12 rad/s, 1e-3 Pa).
+    DormandPrince {
+        /// Relative tolerance.
+        rtol: f64,
+    },
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The plant state became non-finite.
+    #[error("the plant state became non-finite at t = {t} s (sample {step})")]
+    NonFiniteState {
+        /// Time (s).
+        t: f64,
+        /// Sample index k.
+        step: u64,
+    },
+    /// The adaptive integrator's step collapsed.
+    #[error("the adaptive integrator's step collapsed at t = {t} s (sample {step})")]
+    StepTooSmall {
+        /// Time (s).
+        t: f64,
+        /// Sample index k.
+        step: u64,
+    },
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// Recorded signals (decimated).
+    pub recording: Recording,
+    /// Per-joint metrics on every sample.
+    pub metrics: Vec<JointMetrics>,
+    /// Final plant state flattened [q, q̇, P1, P2].
+    pub final_state: Vec<f64>,
+    /// Adaptive integrator counters (zero for RK4).
+    pub adaptive: AdaptiveStats,
+}
+
+/// A run that stopped early: the error and what was recorded until then.
+#[derive(Debug, Clone)]
+pub struct SimFailure {
+    /// What went wrong.
+    pub error: SimError,
+    /// The run up to the failure.
+    pub partial: RunOutput,
+}
+
+impl std::fmt::Display for SimFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.error.fmt(f)
+    }
+}
+
+impl std::error::Error for SimFailure {}
+
+/// What the loop needs besides the controller.
+pub struct Loop<'a, A, B, const N: usize> {
+    /// The true plant.
+    pub plant: &'a HydraulicArm<A, N>,
+    /// The nominal model (for the true Δd of (28) against it).
+    pub nominal: &'a B,
+    /// The desired trajectory.
+    pub trajectory: &'a Sinusoid<N>,
+    /// The envelope the metrics measure against.
+    pub envelope: &'a PrescribedPerformance<f64, N>,
+    /// Initial state.
+    pub x0: ArmState<N>,
+    /// Sampling.
+    pub sim: SimConfig,
+    /// Integration method.
+    pub method: Method,
+    /// Whether `nn_rms_err` is reported.
+    pub has_network: bool,
+}
+
+/// Runs the closed loop (see the module docs). `progress` is called with
+/// the fraction done about 100 times during the run.
+///
+/// # Errors
+/// [`SimFailure`] with the partial run if the plant state becomes non-finite.
+pub fn simulate<A, B, C, const N: usize>(
+    l: &Loop<'_, A, B, N>,
+    controller: &C,
+    mut progress: Option<&mut dyn FnMut(f64)>,
+) -> Result<RunOutput, Box<SimFailure>>
+where
+    A: ArmDynamics<f64, N>,
+    B: ArmDynamics<f64, N>,
+    C: Controller<f64, N>,
+{
+    let sim = l.sim;
+    let k_end = sim.intervals();
+    let every = u64::from(sim.record_every.max(1));
+    let mut rec = Recording::with_capacity(N, (k_end / every + 1) as usize);
+    let mut metrics = MetricsAccumulator::new(N, sim.duration_s / 2.0, sim.ts_s);
+    let mut state = controller.init_state();
+    let mut x = l.x0;
+    let ts = sim.ts_s;
+    let substeps = sim.substeps.max(1);
+    let h = ts / f64::from(substeps);
+    let dp = DormandPrince {
+        atol: ArmState {
+            q: SVector::repeat(1e-12),
+            dq: SVector::repeat(1e-12),
+            p1: SVector::repeat(1e-3),
+            p2: SVector::repeat(1e-3),
+        },
+        rtol: match l.method {
+            Method::DormandPrince { rtol } => rtol,
+            Method::Rk4 => 0.0,
+        },
+        h_min: ts * 1e-9,
+        h_max: ts,
+    };
+    let mut adaptive = AdaptiveStats::default();
+    let mut h_adapt = ts;
+    let progress_every = (k_end / 100).max(1);
+    let mut samples = [Sample { t: 0.0, e: 0.0, env: (0.0, 0.0), u: 0.0, saturated: false, delta_hat: 0.0, delta: 0.0, p: (0.0, 0.0) }; N];
+
+    for k in 0..=k_end {
+        let t = k as f64 * ts;
+        let y = l.plant.output(t, &x);
+        let r = l.trajectory.reference(t);
+        let cmd = controller.update(&mut state, &y, &r, t, ts);
+        let d = &cmd.diagnostics;
+        let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
+        let (lo, hi) = l.envelope.bounds(t);
+        let e = x.q - r.q;
+        for (i, s) in samples.iter_mut().enumerate() {
+            *s = Sample {
+                t,
+                e: e[i],
+                env: (lo[i], hi[i]),
+                u: cmd.u[i],
+                saturated: d.flags.saturated[i],
+                delta_hat: d.delta_hat[i],
+                delta: delta[i],
+                p: (x.p1[i], x.p2[i]),
+            };
+        }
+        metrics.push(&samples);
+        if k % every == 0 {
+            rec.t.push(t);
+            rec.q.extend_from_slice(x.q.as_slice());
+            rec.qd.extend_from_slice(r.q.as_slice());
+            rec.e.extend_from_slice(e.as_slice());
+            rec.env_lo.extend_from_slice(lo.as_slice());
+            rec.env_hi.extend_from_slice(hi.as_slice());
+            rec.u.extend_from_slice(cmd.u.as_slice());
+            rec.p1.extend_from_slice(x.p1.as_slice());
+            rec.p2.extend_from_slice(x.p2.as_slice());
+            rec.delta_hat.extend_from_slice(d.delta_hat.as_slice());
+            rec.delta.extend_from_slice(delta.as_slice());
+            rec.rho.extend_from_slice(d.rho.as_slice());
+            rec.z1.extend_from_slice(d.z1.as_slice());
+            rec.z2.extend_from_slice(d.z2.as_slice());
+            rec.z3.extend_from_slice(d.z3.as_slice());
+        }
+        if k % progress_every == 0 {
+            if let Some(p) = progress.as_mut() {
+                p(k as f64 / k_end.max(1) as f64);
+            }
+        }
+        if k == k_end {
+            break;
+        }
+        let fail = |error, x: &ArmState<N>, rec: Recording, metrics: &MetricsAccumulator, adaptive: AdaptiveStats| {
+            Box::new(SimFailure {
+                error,
+                partial: RunOutput {
+                    recording: rec,
+                    metrics: metrics.finish(l.has_network),
+                    final_state: x.to_flat(),
+                    adaptive,
+                },
+            })
+        };
+        match l.method {
+            Method::Rk4 => {
+                for j in 0..substeps {
+                    x = Rk4.step(l.plant, t + f64::from(j) * h, &x, &cmd.u, h);
+                }
+            }
+            Method::DormandPrince { .. } => {
+                match dp.integrate(l.plant, t, t + ts, &x, &cmd.u, h_adapt, &mut adaptive) {
+                    Ok((xn, hn)) => {
+                        x = xn;
+                        h_adapt = hn;
+                    }
+                    Err(_) => {
+                        return Err(fail(SimError::StepTooSmall { t, step: k }, &x, rec, &metrics, adaptive));
+                    }
+                }
+            }
+        }
+        if !crate::plant::OdeState::is_finite(&x) {
+            return Err(fail(SimError::NonFiniteState { t: t + ts, step: k + 1 }, &x, rec, &metrics, adaptive));
+        }
+    }
+    Ok(RunOutput { recording: rec, metrics: metrics.finish(l.has_network), final_state: x.to_flat(), adaptive })
+}

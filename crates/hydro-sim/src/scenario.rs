@@ -1,0 +1,720 @@
+//! Scenarios as TOML files: every number of a closed-loop experiment (plant,
+//! nominal model, gains, PPF, network, trajectory, disturbances, initial
+//! state, sampling), parsed and validated with errors that name the file,
+//! the field and the rule.
+//!
+//! The shipped scenarios live in the repository's `scenarios/` folder and are
+//! embedded in the crate ([`Scenario::paper`], [`Scenario::heavy`],
+//! [`Scenario::excavator`]) so that they work from any directory.
+//!
+//! The schema mirrors hydro-core's configuration types; per-joint values are
+//! arrays with one entry per joint, and the number of joints n is the length
+//! of `arm.link_length_m`.
+
+use crate::hydraulic_arm::{ArmState, Disturbance, HydraulicArm};
+use crate::reference::Sinusoid;
+use crate::run::SimConfig;
+use hydro_core::na::{SVector, Vector3};
+use hydro_core::{
+    Actuator, Compensator, ConfigError, ControllerConfig, Cylinder, ErrorTransform, Friction,
+    Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig, PpfConfig, RbfConfig,
+    RbfLayout, Supply,
+};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// Node capacity per joint of the simulator's networks (the paper's H1 = 27).
+pub const NODES: usize = 27;
+
+/// The shipped paper scenario (set L, the paper's gains verbatim).
+pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper_2dof.toml");
+/// The shipped heavy-arm scenario (set H, gains scaled at torque level).
+pub const HEAVY_TOML: &str = include_str!("../../../scenarios/heavy_2dof.toml");
+
+/// A scenario that failed to load or validate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioError {
+    /// The file, when the scenario came from one.
+    pub file: Option<String>,
+    /// The offending field as a TOML path (`gains.k1`, `hydraulics.joint[0].area_1_m2`).
+    pub field: String,
+    /// The rule that was broken.
+    pub reason: String,
+}
+
+impl ScenarioError {
+    fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self { file: None, field: field.into(), reason: reason.into() }
+    }
+
+    /// The same error attributed to `file`.
+    pub fn in_file(mut self, file: impl Into<String>) -> Self {
+        self.file = Some(file.into());
+        self
+    }
+
+    fn from_config(e: ConfigError, joint_hint: Option<usize>) -> Self {
+        let field = match (e.field(), joint_hint) {
+            ("valve_limit_v", _) => "valve.limit_v".to_string(),
+            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => "rbf.joint.half_span".to_string(),
+            ("rbf.count", _) => "rbf.joint".to_string(),
+            (f, _) if f.starts_with("friction.") => format!("arm.{f}"),
+            (f, Some(j)) if f.starts_with("hydraulics.") && f != "hydraulics.return_pressure_pa" => {
+                let key = f.trim_start_matches("hydraulics.").trim_start_matches("cylinder.");
+                let key = match key {
+                    "area_1" => "area_1_m2",
+                    "area_2" => "area_2_m2",
+                    other => other,
+                };
+                format!("hydraulics.joint[{j}].{key}")
+            }
+            ("initial_state.q", _) => "initial.q_rad".to_string(),
+            (f, _) => f.to_string(),
+        };
+        Self::new(field, e.rule())
+    }
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(file) = &self.file {
+            write!(f, "{file}: ")?;
+        }
+        write!(f, "field `{}`: {}", self.field, self.reason)
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// `[arm]`: the rigid arm (true parameters).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmSpec {
+    /// Link lengths L_k (m).
+    pub link_length_m: Vec<f64>,
+    /// Centre-of-gravity distances Lc_k (m).
+    pub com_distance_m: Vec<f64>,
+    /// Link masses (kg).
+    pub mass_kg: Vec<f64>,
+    /// Link inertias about the centre of gravity (kg·m²).
+    pub inertia_kgm2: Vec<f64>,
+    /// Tip payload (kg).
+    pub payload_kg: f64,
+    /// Gravity (m/s²).
+    pub gravity_mps2: f64,
+    /// Joint range used to check the chamber volumes (rad).
+    pub q_min_rad: Vec<f64>,
+    /// Upper end of the joint range (rad).
+    pub q_max_rad: Vec<f64>,
+    /// `[arm.friction]`: (2).
+    pub friction: FrictionSpec,
+}
+
+/// `[arm.friction]`: per-joint coefficients of (2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionSpec {
+    /// α1 (N·m).
+    pub alpha1: Vec<f64>,
+    /// α2 (N·m).
+    pub alpha2: Vec<f64>,
+    /// α3 (N·m·s/rad).
+    pub alpha3: Vec<f64>,
+    /// β1 (s/rad).
+    pub beta1: Vec<f64>,
+    /// β2 (s/rad).
+    pub beta2: Vec<f64>,
+    /// β3 (s/rad).
+    pub beta3: Vec<f64>,
+}
+
+/// `[nominal]`: the controller's model of the arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NominalSpec {
+    /// Masses, inertias, payload and friction levels of the nominal model
+    /// are this fraction of the true ones (Section V: 0.6).
+    pub factor: f64,
+}
+
+/// `[hydraulics]`: supply and actuators.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydraulicsSpec {
+    /// βe (Pa).
+    pub bulk_modulus_pa: f64,
+    /// P_s (Pa).
+    pub supply_pressure_pa: f64,
+    /// P_r (Pa).
+    pub return_pressure_pa: f64,
+    /// `[[hydraulics.joint]]`, one per joint.
+    pub joint: Vec<JointSpec>,
+}
+
+/// `[[hydraulics.joint]]`: one actuator. `actuator = "cylinder"` needs the
+/// mounting geometry and both areas; `actuator = "rotary"` needs
+/// `displacement_m3_per_rad`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// `"cylinder"` or `"rotary"`.
+    pub actuator: String,
+    /// d_i1 (m), cylinder only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d1_m: Option<f64>,
+    /// d_i2 (m), cylinder only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d2_m: Option<f64>,
+    /// d_i0 (m), cylinder only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d0_m: Option<f64>,
+    /// θ_i0 (rad), cylinder only; default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub theta0_rad: Option<f64>,
+    /// A_i1 (m²), cylinder only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area_1_m2: Option<f64>,
+    /// A_i2 (m²), cylinder only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area_2_m2: Option<f64>,
+    /// D_i (m³/rad), rotary only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement_m3_per_rad: Option<f64>,
+    /// V_0i1 (m³).
+    pub dead_volume_1_m3: f64,
+    /// V_0i2 (m³).
+    pub dead_volume_2_m3: f64,
+    /// C_ti (m⁵/(N·s)).
+    pub leakage_m5_per_ns: f64,
+    /// k_it (m³/(s·V·√Pa)).
+    pub valve_gain: f64,
+}
+
+/// `[gains]`: per-joint diagonal gains of (33), (45).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsSpec {
+    /// k1 (1/s).
+    pub k1: Vec<f64>,
+    /// k2 (1/s).
+    pub k2: Vec<f64>,
+    /// k3 (1/s).
+    pub k3: Vec<f64>,
+    /// ks (N·m·s).
+    pub ks: Vec<f64>,
+    /// kr1 (N·m·s).
+    pub kr1: Vec<f64>,
+    /// kr2 (1/s).
+    pub kr2: Vec<f64>,
+    /// β1 (N·m).
+    pub beta1: Vec<f64>,
+    /// β2 (N/s or N·m/s).
+    pub beta2: Vec<f64>,
+}
+
+/// `[ppf]`: (16)–(17).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PpfSpec {
+    /// μ0.
+    pub mu0: f64,
+    /// μ∞.
+    pub mu_inf: f64,
+    /// κ (1/s).
+    pub kappa: f64,
+    /// δ per joint.
+    pub delta_low: Vec<f64>,
+    /// δ̄ per joint.
+    pub delta_up: Vec<f64>,
+}
+
+/// `[rbf]`: network layout and update law (29)–(36).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RbfSpec {
+    /// Γ_i (Γ_i = gamma_i I).
+    pub gamma: Vec<f64>,
+    /// W_min per joint.
+    pub w_min: Vec<f64>,
+    /// W_max per joint.
+    pub w_max: Vec<f64>,
+    /// Ẇ_M per joint.
+    pub w_dot_max: Vec<f64>,
+    /// `[[rbf.joint]]`: the node grid of each joint (SPEC.md 2.3).
+    pub joint: Vec<RbfJointSpec>,
+}
+
+/// `[[rbf.joint]]`: a 3×3×3 grid over `centre ± half_span` in
+/// (q_d, q̇_d, q̈_d), without its 8 corners if `drop_corners`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RbfJointSpec {
+    /// Centre of the box (rad, rad/s, rad/s²).
+    pub centre: [f64; 3],
+    /// Half-spans of the box.
+    pub half_span: [f64; 3],
+    /// 19 instead of 27 nodes.
+    pub drop_corners: bool,
+}
+
+/// `[valve]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValveSpec {
+    /// Command limit per joint (V).
+    pub limit_v: Vec<f64>,
+}
+
+/// `[trajectory]`: x1d = amplitude sin(omega t + phase) + offset (71).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// Amplitude (rad).
+    pub amplitude_rad: Vec<f64>,
+    /// Angular frequency (rad/s).
+    pub omega_rad_s: Vec<f64>,
+    /// Phase (rad).
+    pub phase_rad: Vec<f64>,
+    /// Offset (rad).
+    pub offset_rad: Vec<f64>,
+}
+
+/// A sinusoidal disturbance, amplitude sin(omega t + phase) + offset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SineSpec {
+    /// Amplitude.
+    pub amplitude: Vec<f64>,
+    /// Angular frequency (rad/s).
+    pub omega_rad_s: Vec<f64>,
+    /// Phase (rad).
+    pub phase_rad: Vec<f64>,
+    /// Offset.
+    pub offset: Vec<f64>,
+}
+
+/// `[disturbance]`: τ1 (72) and τ2 (73).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// τ1 (N·m).
+    pub tau1: SineSpec,
+    /// τ2 (N/s for cylinders, N·m/s for rotary actuators).
+    pub tau2: SineSpec,
+}
+
+/// `[initial]`: the state at t = 0. The chamber-1 pressures are computed
+/// from the static balance at `q_rad` (gravity and τ1(0)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// q(0) (rad).
+    pub q_rad: Vec<f64>,
+    /// q̇(0) (rad/s).
+    pub dq_rad_s: Vec<f64>,
+    /// P2(0) (Pa).
+    pub p2_pa: Vec<f64>,
+}
+
+/// `[sim]`: sampling and duration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSpec {
+    /// Controller sample period T_s (s).
+    pub ts_s: f64,
+    /// RK4 sub-steps per sample.
+    pub substeps: u32,
+    /// Duration (s).
+    pub duration_s: f64,
+    /// Record every k-th sample.
+    pub record_every: u32,
+}
+
+/// A whole scenario (the TOML file's schema).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (used in outputs).
+    pub name: String,
+    /// One-paragraph description.
+    #[serde(default)]
+    pub description: String,
+    /// The true arm.
+    pub arm: ArmSpec,
+    /// The nominal model.
+    pub nominal: NominalSpec,
+    /// Actuators and supply.
+    pub hydraulics: HydraulicsSpec,
+    /// Gains.
+    pub gains: GainsSpec,
+    /// Prescribed performance.
+    pub ppf: PpfSpec,
+    /// Network.
+    pub rbf: RbfSpec,
+    /// Valve.
+    pub valve: ValveSpec,
+    /// Desired trajectory.
+    pub trajectory: TrajectorySpec,
+    /// Disturbances.
+    pub disturbance: DisturbanceSpec,
+    /// Initial state.
+    pub initial: InitialSpec,
+    /// Sampling.
+    pub sim: SimSpec,
+}
+
+/// A scenario converted to typed, validated parts for `N` joints.
+#[derive(Debug, Clone, Copy)]
+pub struct Setup<const N: usize> {
+    /// The true plant.
+    pub plant: HydraulicArm<PlanarArm<f64, N>, N>,
+    /// The controller's nominal arm model.
+    pub nominal: PlanarArm<f64, N>,
+    /// The controller configuration (PPF-RISE-NN switches; change them with `with_variant`).
+    pub controller: ControllerConfig<f64, N, NODES>,
+    /// Desired trajectory.
+    pub trajectory: Sinusoid<N>,
+    /// State at t = 0 (chamber-1 pressures from the static balance).
+    pub x0: ArmState<N>,
+    /// Sampling.
+    pub sim: SimConfig,
+}
+
+fn vector<const N: usize>(v: &[f64], field: &str) -> Result<SVector<f64, N>, ScenarioError> {
+    if v.len() != N {
+        return Err(ScenarioError::new(
+            field,
+            format!("expected {N} values (one per joint), got {}", v.len()),
+        ));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(ScenarioError::new(format!("{field}[{i}]"), "must be finite"));
+    }
+    Ok(SVector::from_column_slice(v))
+}
+
+fn sine<const N: usize>(s: &SineSpec, field: &str) -> Result<Sinusoid<N>, ScenarioError> {
+    Ok(Sinusoid {
+        amplitude: vector(&s.amplitude, &format!("{field}.amplitude"))?,
+        omega: vector(&s.omega_rad_s, &format!("{field}.omega_rad_s"))?,
+        phase: vector(&s.phase_rad, &format!("{field}.phase_rad"))?,
+        offset: vector(&s.offset, &format!("{field}.offset"))?,
+    })
+}
+
+fn positive(x: f64, field: &str) -> Result<(), ScenarioError> {
+    if !x.is_finite() {
+        Err(ScenarioError::new(field, "must be finite"))
+    } else if x <= 0.0 {
+        Err(ScenarioError::new(field, "must be positive"))
+    } else {
+        Ok(())
+    }
+}
+
+impl Scenario {
+    /// Parses TOML text (no validation beyond the schema: see [`validate`](Self::validate)).
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the field that is missing, unknown or malformed.
+    pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(|e| {
+            let msg = e.message().to_string();
+            let field = msg
+                .split('`')
+                .nth(1)
+                .map(str::to_string)
+                .unwrap_or_else(|| "(toml)".to_string());
+            let at = e
+                .span()
+                .map(|s| {
+                    let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+                    format!(" (line {line})")
+                })
+                .unwrap_or_default();
+            ScenarioError::new(field, format!("{msg}{at}"))
+        })
+    }
+
+    /// Reads, parses and validates a scenario file.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the file, the field and the rule.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::new("(file)", e.to_string()).in_file(&name))?;
+        let s = Self::from_toml_str(&text).map_err(|e| e.in_file(&name))?;
+        s.validate().map_err(|e| e.in_file(&name))?;
+        Ok(s)
+    }
+
+    /// The scenario as TOML text (without the shipped files' comments).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))
+    }
+
+    /// The paper scenario (set L, default).
+    pub fn paper() -> Self {
+        Self::from_toml_str(PAPER_TOML).unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
+    }
+
+    /// The heavy-arm scenario (set H).
+    pub fn heavy() -> Self {
+        Self::from_toml_str(HEAVY_TOML).unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
+    }
+
+    /// Number of joints n (length of `arm.link_length_m`).
+    pub fn joints(&self) -> usize {
+        self.arm.link_length_m.len()
+    }
+
+    /// Validates everything, for the scenario's own joint count.
+    ///
+    /// # Errors
+    /// The first failing rule, naming the field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        match self.joints() {
+            1 => self.build::<1>().map(|_| ()),
+            2 => self.build::<2>().map(|_| ()),
+            3 => self.build::<3>().map(|_| ()),
+            6 => self.build::<6>().map(|_| ()),
+            n => Err(ScenarioError::new(
+                "arm.link_length_m",
+                format!("{n} joints: supported joint counts are 1, 2, 3 and 6"),
+            )),
+        }
+    }
+
+    /// Converts and validates for `N` joints.
+    ///
+    /// Checks, in order: array lengths and finiteness, the arm, the nominal
+    /// factor, the hydraulics (and positive chamber volumes over the joint
+    /// range), gains, PPF, network, valve limit, sampling, the initial
+    /// pressures inside [P_r, P_s] and Remark 1 on the initial state.
+    ///
+    /// # Errors
+    /// The first failing rule, naming the field.
+    pub fn build<const N: usize>(&self) -> Result<Setup<N>, ScenarioError> {
+        let a = &self.arm;
+        let f = &a.friction;
+        let arm_cfg = PlanarArmConfig {
+            link_length_m: vector(&a.link_length_m, "arm.link_length_m")?,
+            com_distance_m: vector(&a.com_distance_m, "arm.com_distance_m")?,
+            mass_kg: vector(&a.mass_kg, "arm.mass_kg")?,
+            inertia_kgm2: vector(&a.inertia_kgm2, "arm.inertia_kgm2")?,
+            payload_kg: a.payload_kg,
+            gravity_mps2: a.gravity_mps2,
+            friction: Friction {
+                alpha1: vector(&f.alpha1, "arm.friction.alpha1")?,
+                alpha2: vector(&f.alpha2, "arm.friction.alpha2")?,
+                alpha3: vector(&f.alpha3, "arm.friction.alpha3")?,
+                beta1: vector(&f.beta1, "arm.friction.beta1")?,
+                beta2: vector(&f.beta2, "arm.friction.beta2")?,
+                beta3: vector(&f.beta3, "arm.friction.beta3")?,
+            },
+        };
+        let arm = arm_cfg.build().map_err(|e| ScenarioError::from_config(e, None))?;
+        let q_min: SVector<f64, N> = vector(&a.q_min_rad, "arm.q_min_rad")?;
+        let q_max: SVector<f64, N> = vector(&a.q_max_rad, "arm.q_max_rad")?;
+        if let Some(i) = (0..N).find(|&i| q_min[i] >= q_max[i]) {
+            return Err(ScenarioError::new(format!("arm.q_min_rad[{i}]"), "must be below arm.q_max_rad"));
+        }
+        positive(self.nominal.factor, "nominal.factor")?;
+        let nominal = arm_cfg
+            .scaled(self.nominal.factor)
+            .build()
+            .map_err(|e| ScenarioError::from_config(e, None))?;
+
+        let hydraulics = self.hydraulics_for::<N>()?;
+        // Chamber volumes must stay positive over the joint range (sampled finely).
+        for k in 0..=200 {
+            let q = q_min + (q_max - q_min) * (k as f64 / 200.0);
+            let (v1, v2) = hydraulics.chamber_volumes(&q);
+            for i in 0..N {
+                if !(v1[i] > 0.0 && v2[i] > 0.0) {
+                    return Err(ScenarioError::new(
+                        format!("hydraulics.joint[{i}]"),
+                        format!(
+                            "chamber volume not positive at q = {:.4} rad inside the joint range (V1 = {:.3e}, V2 = {:.3e} m³)",
+                            q[i], v1[i], v2[i]
+                        ),
+                    ));
+                }
+            }
+        }
+
+        let g = &self.gains;
+        let gains = Gains {
+            k1: vector(&g.k1, "gains.k1")?,
+            k2: vector(&g.k2, "gains.k2")?,
+            k3: vector(&g.k3, "gains.k3")?,
+            ks: vector(&g.ks, "gains.ks")?,
+            kr1: vector(&g.kr1, "gains.kr1")?,
+            kr2: vector(&g.kr2, "gains.kr2")?,
+            beta1: vector(&g.beta1, "gains.beta1")?,
+            beta2: vector(&g.beta2, "gains.beta2")?,
+        };
+        let p = &self.ppf;
+        let ppf = PpfConfig {
+            mu0: p.mu0,
+            mu_inf: p.mu_inf,
+            kappa: p.kappa,
+            delta_low: vector(&p.delta_low, "ppf.delta_low")?,
+            delta_up: vector(&p.delta_up, "ppf.delta_up")?,
+        };
+        let r = &self.rbf;
+        if r.joint.len() != N {
+            return Err(ScenarioError::new("rbf.joint", format!("expected {N} [[rbf.joint]] tables, got {}", r.joint.len())));
+        }
+        let mut layout = [RbfLayout { count: 0, centres: hydro_core::na::SMatrix::zeros(), widths: SVector::zeros() }; N];
+        for (i, (l, spec)) in layout.iter_mut().zip(&r.joint).enumerate() {
+            *l = RbfLayout::grid(Vector3::from(spec.centre), Vector3::from(spec.half_span), spec.drop_corners)
+                .map_err(|e| ScenarioError::new(format!("rbf.joint[{i}].half_span"), e.rule()))?;
+        }
+        let rbf = RbfConfig {
+            layout,
+            gamma: vector(&r.gamma, "rbf.gamma")?,
+            w_min: vector(&r.w_min, "rbf.w_min")?,
+            w_max: vector(&r.w_max, "rbf.w_max")?,
+            w_dot_max: vector(&r.w_dot_max, "rbf.w_dot_max")?,
+        };
+        let controller = ControllerConfig {
+            gains,
+            transform: ErrorTransform::Ppf,
+            compensator: Compensator::Rbf,
+            ppf,
+            rbf,
+            hydraulics,
+            valve_limit_v: vector(&self.valve.limit_v, "valve.limit_v")?,
+        };
+        controller.validate().map_err(|e| ScenarioError::from_config(e, None))?;
+
+        let trajectory = Sinusoid {
+            amplitude: vector(&self.trajectory.amplitude_rad, "trajectory.amplitude_rad")?,
+            omega: vector(&self.trajectory.omega_rad_s, "trajectory.omega_rad_s")?,
+            phase: vector(&self.trajectory.phase_rad, "trajectory.phase_rad")?,
+            offset: vector(&self.trajectory.offset_rad, "trajectory.offset_rad")?,
+        };
+        let disturbance = Disturbance {
+            tau1: sine(&self.disturbance.tau1, "disturbance.tau1")?,
+            tau2: sine(&self.disturbance.tau2, "disturbance.tau2")?,
+        };
+        let s = &self.sim;
+        positive(s.ts_s, "sim.ts_s")?;
+        positive(s.duration_s, "sim.duration_s")?;
+        if s.substeps == 0 {
+            return Err(ScenarioError::new("sim.substeps", "must be at least 1"));
+        }
+        if s.record_every == 0 {
+            return Err(ScenarioError::new("sim.record_every", "must be at least 1"));
+        }
+        if s.duration_s / s.ts_s > 1e10 {
+            return Err(ScenarioError::new("sim.ts_s", "more than 1e10 samples"));
+        }
+        let sim = SimConfig {
+            ts_s: s.ts_s,
+            substeps: s.substeps,
+            duration_s: s.duration_s,
+            record_every: s.record_every,
+        };
+
+        let plant = HydraulicArm { arm, hydraulics, disturbance };
+        let q0: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
+        let dq0: SVector<f64, N> = vector(&self.initial.dq_rad_s, "initial.dq_rad_s")?;
+        let p2: SVector<f64, N> = vector(&self.initial.p2_pa, "initial.p2_pa")?;
+        let p1 = plant.static_pressures(&q0, &p2, 0.0);
+        let (pr, ps) = (self.hydraulics.return_pressure_pa, self.hydraulics.supply_pressure_pa);
+        for i in 0..N {
+            if !(p2[i] >= pr && p2[i] <= ps) {
+                return Err(ScenarioError::new(format!("initial.p2_pa[{i}]"), "must lie in [P_r, P_s]"));
+            }
+            if !(p1[i] >= pr && p1[i] <= ps) {
+                return Err(ScenarioError::new(
+                    format!("initial.p2_pa[{i}]"),
+                    format!("the static balance needs P1 = {:.4e} Pa, outside [P_r, P_s]", p1[i]),
+                ));
+            }
+        }
+        let x0 = ArmState { q: q0, dq: dq0, p1, p2 };
+        let built = controller.build(nominal).map_err(|e| ScenarioError::from_config(e, None))?;
+        built
+            .check_remark1(&q0, &trajectory.value(0.0))
+            .map_err(|e| ScenarioError::from_config(e, None))?;
+        Ok(Setup { plant, nominal, controller, trajectory, x0, sim })
+    }
+
+    fn hydraulics_for<const N: usize>(&self) -> Result<Hydraulics<f64, N>, ScenarioError> {
+        let h = &self.hydraulics;
+        if h.joint.len() != N {
+            return Err(ScenarioError::new(
+                "hydraulics.joint",
+                format!("expected {N} [[hydraulics.joint]] tables, got {}", h.joint.len()),
+            ));
+        }
+        let need = |v: Option<f64>, i: usize, key: &str| {
+            v.ok_or_else(|| ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), "missing"))
+        };
+        let forbid = |v: Option<f64>, i: usize, key: &str, kind: &str| match v {
+            Some(_) => Err(ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), format!("not used by a {kind} actuator"))),
+            None => Ok(()),
+        };
+        let mut joints = Vec::with_capacity(N);
+        for (i, j) in h.joint.iter().enumerate() {
+            let (actuator, a1, a2) = match j.actuator.as_str() {
+                "cylinder" => {
+                    forbid(j.displacement_m3_per_rad, i, "displacement_m3_per_rad", "cylinder")?;
+                    let cyl = Cylinder {
+                        d1_m: need(j.d1_m, i, "d1_m")?,
+                        d2_m: need(j.d2_m, i, "d2_m")?,
+                        d0_m: need(j.d0_m, i, "d0_m")?,
+                        theta0_rad: j.theta0_rad.unwrap_or(0.0),
+                    };
+                    (Actuator::Cylinder(cyl), need(j.area_1_m2, i, "area_1_m2")?, need(j.area_2_m2, i, "area_2_m2")?)
+                }
+                "rotary" => {
+                    for (v, key) in [(j.d1_m, "d1_m"), (j.d2_m, "d2_m"), (j.d0_m, "d0_m"), (j.theta0_rad, "theta0_rad"), (j.area_1_m2, "area_1_m2"), (j.area_2_m2, "area_2_m2")] {
+                        forbid(v, i, key, "rotary")?;
+                    }
+                    let d = need(j.displacement_m3_per_rad, i, "displacement_m3_per_rad")?;
+                    (Actuator::Rotary, d, d)
+                }
+                other => {
+                    return Err(ScenarioError::new(
+                        format!("hydraulics.joint[{i}].actuator"),
+                        format!("`{other}`: expected \"cylinder\" or \"rotary\""),
+                    ))
+                }
+            };
+            let joint = HydraulicJoint {
+                actuator,
+                area_1: a1,
+                area_2: a2,
+                dead_volume_1_m3: j.dead_volume_1_m3,
+                dead_volume_2_m3: j.dead_volume_2_m3,
+                leakage: j.leakage_m5_per_ns,
+                valve_gain: j.valve_gain,
+            };
+            let one = Hydraulics::<f64, 1> {
+                supply: Supply { bulk_modulus_pa: 1.0, supply_pressure_pa: 1.0, return_pressure_pa: 0.0 },
+                joints: [joint],
+            };
+            one.validate().map_err(|e| ScenarioError::from_config(e, Some(i)))?;
+            joints.push(joint);
+        }
+        let joints: [HydraulicJoint<f64>; N] = joints
+            .try_into()
+            .map_err(|_| ScenarioError::new("hydraulics.joint", "joint count mismatch"))?;
+        let hydraulics = Hydraulics {
+            supply: Supply {
+                bulk_modulus_pa: h.bulk_modulus_pa,
+                supply_pressure_pa: h.supply_pressure_pa,
+                return_pressure_pa: h.return_pressure_pa,
+            },
+            joints,
+        };
+        hydraulics.validate().map_err(|e| ScenarioError::from_config(e, None))?;
+        Ok(hydraulics)
+    }
+}
