@@ -16,7 +16,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "hydro", version, about = "Prescribed-performance RISE-NN control of hydraulic manipulators (Deng et al., IEEE TSMC 2022)")]
+#[command(
+    name = "hydro",
+    version,
+    about = "Prescribed-performance RISE-NN control of hydraulic manipulators (Deng et al., IEEE TSMC 2022)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -54,7 +58,8 @@ enum Command {
 }
 
 fn parse_variant(s: &str) -> Result<Variant, String> {
-    Variant::from_name(s).ok_or_else(|| format!("unknown controller `{s}`: expected ppf-rise-nn, rise-nn or rise"))
+    Variant::from_name(s)
+        .ok_or_else(|| format!("unknown controller `{s}`: expected ppf-rise-nn, rise-nn or rise"))
 }
 
 fn load(name: &str) -> Result<Scenario, String> {
@@ -72,11 +77,21 @@ fn write(path: &Path, text: &str) -> Result<(), String> {
 fn print_table(runs: &[ControllerRun]) {
     println!(
         "{:<12} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
-        "controller", "joint", "max|e|", "late max|e|", "late RMS e", "env. use", "first out", "max|u|", "sat. s"
+        "controller",
+        "joint",
+        "max|e|",
+        "late max|e|",
+        "late RMS e",
+        "env. use",
+        "first out",
+        "max|u|",
+        "sat. s"
     );
     for r in runs {
         for (j, m) in r.output.metrics.iter().enumerate() {
-            let first = m.first_violation_s.map_or_else(|| "kept".to_string(), |t| format!("{t:.3} s"));
+            let first = m
+                .first_violation_s
+                .map_or_else(|| "kept".to_string(), |t| format!("{t:.3} s"));
             println!(
                 "{:<12} {:>5} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>10} {:>8.3} {:>8.4}",
                 r.variant.name(),
@@ -93,16 +108,29 @@ fn print_table(runs: &[ControllerRun]) {
     }
 }
 
-fn write_outputs(out: &Path, scenario: &Scenario, runs: &[ControllerRun], figures: bool) -> Result<(), String> {
+fn write_outputs(
+    out: &Path,
+    scenario: &Scenario,
+    runs: &[ControllerRun],
+    figures: bool,
+) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let json = study::metrics_json(scenario, runs);
-    write(&out.join("metrics.json"), &serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?)?;
+    write(
+        &out.join("metrics.json"),
+        &serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?,
+    )?;
     for r in runs {
-        write(&out.join(format!("{}.csv", r.variant.name())), &r.output.recording.to_csv())?;
+        write(
+            &out.join(format!("{}.csv", r.variant.name())),
+            &r.output.recording.to_csv(),
+        )?;
     }
     if figures {
-        let pairs: Vec<(&str, &hydro::sim::record::Recording)> =
-            runs.iter().map(|r| (r.variant.name(), &r.output.recording)).collect();
+        let pairs: Vec<(&str, &hydro::sim::record::Recording)> = runs
+            .iter()
+            .map(|r| (r.variant.name(), &r.output.recording))
+            .collect();
         hydro::sim::plot::write_paper_figures(out, &pairs).map_err(|e| format!("figures: {e}"))?;
     }
     Ok(())
@@ -111,19 +139,33 @@ fn write_outputs(out: &Path, scenario: &Scenario, runs: &[ControllerRun], figure
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<(), String> = match cli.command {
-        Command::Paper { out, scenario, no_figures } => (|| {
+        Command::Paper {
+            out,
+            scenario,
+            no_figures,
+        } => (|| {
             let scenario = match scenario {
                 Some(p) => load(&p.to_string_lossy())?,
                 None => Scenario::paper(),
             };
             let start = Instant::now();
-            let runs = study::compare(&scenario, &Variant::ALL, Method::Rk4).map_err(|e| e.to_string())?;
+            let runs =
+                study::compare(&scenario, &Variant::ALL, Method::Rk4).map_err(|e| e.to_string())?;
             print_table(&runs);
             write_outputs(&out, &scenario, &runs, !no_figures)?;
-            eprintln!("wrote {} ({:.2} s)", out.display(), start.elapsed().as_secs_f64());
+            eprintln!(
+                "wrote {} ({:.2} s)",
+                out.display(),
+                start.elapsed().as_secs_f64()
+            );
             Ok(())
         })(),
-        Command::Run { scenario, controller, out, adaptive_rtol } => (|| {
+        Command::Run {
+            scenario,
+            controller,
+            out,
+            adaptive_rtol,
+        } => (|| {
             let scenario = load(&scenario)?;
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();

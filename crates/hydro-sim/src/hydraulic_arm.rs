@@ -35,7 +35,10 @@ pub struct ArmState<const N: usize> {
 impl<const N: usize> ArmState<N> {
     /// The state as a flat array [q, q̇, P1, P2] (4n numbers).
     pub fn to_flat(&self) -> Vec<f64> {
-        [self.q, self.dq, self.p1, self.p2].iter().flat_map(|v| v.iter().copied()).collect()
+        [self.q, self.dq, self.p1, self.p2]
+            .iter()
+            .flat_map(|v| v.iter().copied())
+            .collect()
     }
 
     /// The inverse of [`to_flat`](Self::to_flat); `None` unless `x.len() == 4n`.
@@ -44,7 +47,12 @@ impl<const N: usize> ArmState<N> {
             return None;
         }
         let part = |k: usize| SVector::from_column_slice(&x[k * N..(k + 1) * N]);
-        Some(Self { q: part(0), dq: part(1), p1: part(2), p2: part(3) })
+        Some(Self {
+            q: part(0),
+            dq: part(1),
+            p1: part(2),
+            p2: part(3),
+        })
     }
 }
 
@@ -59,7 +67,9 @@ impl<const N: usize> OdeState for ArmState<N> {
     }
 
     fn is_finite(&self) -> bool {
-        [self.q, self.dq, self.p1, self.p2].iter().all(|v| v.iter().all(|x| x.is_finite()))
+        [self.q, self.dq, self.p1, self.p2]
+            .iter()
+            .all(|v| v.iter().all(|x| x.is_finite()))
     }
 
     fn scaled_error(&self, x_new: &Self, err: &Self, atol: &Self, rtol: f64) -> f64 {
@@ -94,7 +104,10 @@ pub struct Disturbance<const N: usize> {
 impl<const N: usize> Disturbance<N> {
     /// No disturbance.
     pub fn zero() -> Self {
-        Self { tau1: Sinusoid::zero(), tau2: Sinusoid::zero() }
+        Self {
+            tau1: Sinusoid::zero(),
+            tau2: Sinusoid::zero(),
+        }
     }
 }
 
@@ -118,8 +131,15 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// Chamber-1 pressures that hold the arm static at `q` (q̇ = 0, u = 0)
     /// against gravity and τ1(t), given the chamber-2 pressures:
     /// Ja (A1 P1 − A2 P2) = G(q) + Tf(0) + τ1(t).
-    pub fn static_pressures(&self, q: &SVector<f64, N>, p2: &SVector<f64, N>, t: f64) -> SVector<f64, N> {
-        let torque = self.arm.gravity(q) + self.arm.friction(&SVector::zeros()) + self.disturbance.tau1.value(t);
+    pub fn static_pressures(
+        &self,
+        q: &SVector<f64, N>,
+        p2: &SVector<f64, N>,
+        t: f64,
+    ) -> SVector<f64, N> {
+        let torque = self.arm.gravity(q)
+            + self.arm.friction(&SVector::zeros())
+            + self.disturbance.tau1.value(t);
         let ja = self.hydraulics.jacobian(q);
         SVector::from_fn(|i, _| {
             let j = &self.hydraulics.joints[i];
@@ -149,15 +169,36 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 
     fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
         let h = &self.hydraulics;
-        let torque = h.jacobian(&x.q).component_mul(&h.load_force(&x.p1, &x.p2)) - self.disturbance.tau1.value(t); // (1), (11)
-        // A non-positive-definite M (impossible for a valid arm) gives NaN,
-        // which the runner reports as a non-finite state.
-        let ddq = self.arm.forward_dynamics(&x.q, &x.dq, &torque).unwrap_or(SVector::repeat(f64::NAN));
-        let (dp1, dp2) = h.pressure_rates(&x.q, &x.dq, &x.p1, &x.p2, u, &self.disturbance.tau2.value(t)); // (8)–(10)
-        ArmState { q: x.dq, dq: ddq, p1: dp1, p2: dp2 }
+        let torque = h.jacobian(&x.q).component_mul(&h.load_force(&x.p1, &x.p2))
+            - self.disturbance.tau1.value(t); // (1), (11)
+                                              // A non-positive-definite M (impossible for a valid arm) gives NaN,
+                                              // which the runner reports as a non-finite state.
+        let ddq = self
+            .arm
+            .forward_dynamics(&x.q, &x.dq, &torque)
+            .unwrap_or(SVector::repeat(f64::NAN));
+        let (dp1, dp2) = h.pressure_rates(
+            &x.q,
+            &x.dq,
+            &x.p1,
+            &x.p2,
+            u,
+            &self.disturbance.tau2.value(t),
+        ); // (8)–(10)
+        ArmState {
+            q: x.dq,
+            dq: ddq,
+            p1: dp1,
+            p2: dp2,
+        }
     }
 
     fn output(&self, _t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
-        Measurement { q: x.q, dq: x.dq, p1: x.p1, p2: x.p2 }
+        Measurement {
+            q: x.q,
+            dq: x.dq,
+            p1: x.p1,
+            p2: x.p2,
+        }
     }
 }

@@ -113,7 +113,7 @@ const E6: f64 = 22.0 / 525.0;
 const E7: f64 = -1.0 / 40.0;
 
 impl<S: OdeState> DormandPrince<S> {
-    /// Integrates from `t0` to `t1` with `u` held, starting with step `h0`.
+    /// Integrates over `span = (t0, t1)` with `u` held, starting with step `h0`.
     /// Returns the state at `t1`, the last accepted step size (a good `h0`
     /// for the next interval) and the counters.
     ///
@@ -122,13 +122,13 @@ impl<S: OdeState> DormandPrince<S> {
     pub fn integrate<P: Plant<State = S>>(
         &self,
         p: &P,
-        t0: f64,
-        t1: f64,
+        span: (f64, f64),
         x0: &S,
         u: &P::Input,
         h0: f64,
         stats: &mut AdaptiveStats,
     ) -> Result<(S, f64), AdaptiveError> {
+        let (t0, t1) = span;
         let mut t = t0;
         let mut x = *x0;
         let mut h = h0.min(self.h_max).min(t1 - t0);
@@ -142,7 +142,10 @@ impl<S: OdeState> DormandPrince<S> {
             let k2 = p.derivative(t + C2 * h, &x.add_scaled(h * A21, &k1), u);
             let x3 = x.add_scaled(h * A31, &k1).add_scaled(h * A32, &k2);
             let k3 = p.derivative(t + C3 * h, &x3, u);
-            let x4 = x.add_scaled(h * A41, &k1).add_scaled(h * A42, &k2).add_scaled(h * A43, &k3);
+            let x4 = x
+                .add_scaled(h * A41, &k1)
+                .add_scaled(h * A42, &k2)
+                .add_scaled(h * A43, &k3);
             let k4 = p.derivative(t + C4 * h, &x4, u);
             let x5 = x
                 .add_scaled(h * A51, &k1)
@@ -183,7 +186,11 @@ impl<S: OdeState> DormandPrince<S> {
                 continue;
             }
             // Standard controller: h ∝ en^(−1/5), safety 0.9, factor in [0.2, 5].
-            let factor = if en == 0.0 { 5.0 } else { (0.9 * en.powf(-0.2)).clamp(0.2, 5.0) };
+            let factor = if en == 0.0 {
+                5.0
+            } else {
+                (0.9 * en.powf(-0.2)).clamp(0.2, 5.0)
+            };
             if en <= 1.0 {
                 t = if last { t1 } else { t + h };
                 x = x_new;
@@ -241,11 +248,21 @@ mod tests {
     #[test]
     fn dormand_prince_meets_its_tolerance() {
         for rtol in [1e-6, 1e-9, 1e-12] {
-            let dp = DormandPrince { atol: 1e-14, rtol, h_min: 1e-12, h_max: 1.0 };
+            let dp = DormandPrince {
+                atol: 1e-14,
+                rtol,
+                h_min: 1e-12,
+                h_max: 1.0,
+            };
             let mut stats = AdaptiveStats::default();
-            let (x, _) = dp.integrate(&Decay, 0.0, 5.0, &1.0, &(), 0.1, &mut stats).unwrap();
+            let (x, _) = dp
+                .integrate(&Decay, (0.0, 5.0), &1.0, &(), 0.1, &mut stats)
+                .unwrap();
             let err = (x - (-5.0f64).exp()).abs() / (-5.0f64).exp();
-            assert!(err < 50.0 * rtol, "rtol {rtol}: relative error {err:e} ({stats:?})");
+            assert!(
+                err < 50.0 * rtol,
+                "rtol {rtol}: relative error {err:e} ({stats:?})"
+            );
             assert!(stats.accepted > 0);
         }
     }

@@ -34,6 +34,17 @@ pub struct JointMetrics {
     pub nn_rms_err: Option<f64>,
     /// RMS(Δd) over [T/2, T] (N·m).
     pub delta_rms: f64,
+    /// RMS e over the third quarter [T/2, 3T/4] (rad).
+    pub rms_e_q3: f64,
+    /// RMS e over the last quarter [3T/4, T] (rad): with `rms_e_q3`, whether
+    /// the error still shrinks (claim 3, asymptotic tracking).
+    pub rms_e_q4: f64,
+    /// Largest change of u between consecutive samples (V): smoothness.
+    pub max_du: f64,
+    /// Largest ρ (1/rad) (1 for the baselines).
+    pub max_rho: f64,
+    /// Largest |z1|.
+    pub max_abs_z1: f64,
     /// Smallest chamber pressure of either chamber (Pa).
     pub p_min_pa: f64,
     /// Largest chamber pressure of either chamber (Pa).
@@ -54,6 +65,12 @@ struct Acc {
     saturated: u64,
     sum_nn2_late: f64,
     sum_d2_late: f64,
+    sum_e2_q3: f64,
+    sum_e2_q4: f64,
+    last_u: Option<f64>,
+    max_du: f64,
+    max_rho: f64,
+    max_abs_z1: f64,
     p_min: f64,
     p_max: f64,
 }
@@ -72,6 +89,12 @@ impl Default for Acc {
             saturated: 0,
             sum_nn2_late: 0.0,
             sum_d2_late: 0.0,
+            sum_e2_q3: 0.0,
+            sum_e2_q4: 0.0,
+            last_u: None,
+            max_du: 0.0,
+            max_rho: 0.0,
+            max_abs_z1: 0.0,
             p_min: f64::INFINITY,
             p_max: f64::NEG_INFINITY,
         }
@@ -97,6 +120,10 @@ pub struct Sample {
     pub delta: f64,
     /// Chamber pressures (Pa).
     pub p: (f64, f64),
+    /// ρ.
+    pub rho: f64,
+    /// z1.
+    pub z1: f64,
 }
 
 /// Accumulates [`JointMetrics`] for n joints over a run.
@@ -104,26 +131,46 @@ pub struct Sample {
 pub struct MetricsAccumulator {
     acc: Vec<Acc>,
     late_from_s: f64,
+    q4_from_s: f64,
     ts_s: f64,
     late_samples: u64,
+    q4_samples: u64,
 }
 
 impl MetricsAccumulator {
-    /// For `n` joints, late window from `late_from_s`, sample period `ts_s`.
-    pub fn new(n: usize, late_from_s: f64, ts_s: f64) -> Self {
-        Self { acc: vec![Acc::default(); n], late_from_s, ts_s, late_samples: 0 }
+    /// For `n` joints over a run of `duration_s` with sample period `ts_s`;
+    /// the late window starts at `duration_s / 2`.
+    pub fn new(n: usize, duration_s: f64, ts_s: f64) -> Self {
+        Self {
+            acc: vec![Acc::default(); n],
+            late_from_s: duration_s / 2.0,
+            q4_from_s: duration_s * 0.75,
+            ts_s,
+            late_samples: 0,
+            q4_samples: 0,
+        }
     }
 
     /// Adds one sample of every joint (`samples.len()` = n).
     pub fn push(&mut self, samples: &[Sample]) {
-        let late = samples.first().is_some_and(|s| s.t >= self.late_from_s - 1e-9 * self.ts_s);
-        if late {
-            self.late_samples += 1;
-        }
+        // A tolerance of a billionth of a sample keeps k·Ts = T/2 inside the window.
+        let slack = 1e-9 * self.ts_s;
+        let late = samples
+            .first()
+            .is_some_and(|s| s.t >= self.late_from_s - slack);
+        let q4 = samples
+            .first()
+            .is_some_and(|s| s.t >= self.q4_from_s - slack);
+        self.late_samples += u64::from(late);
+        self.q4_samples += u64::from(q4);
         for (a, s) in self.acc.iter_mut().zip(samples) {
             let abs_e = s.e.abs();
             a.max_abs_e = a.max_abs_e.max(abs_e);
-            let usage = if s.e >= 0.0 { s.e / s.env.1 } else { s.e / s.env.0 };
+            let usage = if s.e >= 0.0 {
+                s.e / s.env.1
+            } else {
+                s.e / s.env.0
+            };
             if usage > a.max_use {
                 a.max_use = usage;
                 a.max_use_t = s.t;
@@ -134,6 +181,12 @@ impl MetricsAccumulator {
             }
             a.max_abs_u = a.max_abs_u.max(s.u.abs());
             a.saturated += u64::from(s.saturated);
+            if let Some(last) = a.last_u {
+                a.max_du = a.max_du.max((s.u - last).abs());
+            }
+            a.last_u = Some(s.u);
+            a.max_rho = a.max_rho.max(s.rho);
+            a.max_abs_z1 = a.max_abs_z1.max(s.z1.abs());
             a.p_min = a.p_min.min(s.p.0).min(s.p.1);
             a.p_max = a.p_max.max(s.p.0).max(s.p.1);
             if late {
@@ -141,6 +194,11 @@ impl MetricsAccumulator {
                 a.sum_e2_late += s.e * s.e;
                 a.sum_nn2_late += (s.delta_hat - s.delta).powi(2);
                 a.sum_d2_late += s.delta * s.delta;
+                if q4 {
+                    a.sum_e2_q4 += s.e * s.e;
+                } else {
+                    a.sum_e2_q3 += s.e * s.e;
+                }
             }
         }
     }
@@ -148,6 +206,8 @@ impl MetricsAccumulator {
     /// The metrics so far; `has_network` decides whether `nn_rms_err` is reported.
     pub fn finish(&self, has_network: bool) -> Vec<JointMetrics> {
         let n = self.late_samples.max(1) as f64;
+        let n4 = self.q4_samples.max(1) as f64;
+        let n3 = (self.late_samples - self.q4_samples).max(1) as f64;
         self.acc
             .iter()
             .map(|a| JointMetrics {
@@ -162,6 +222,11 @@ impl MetricsAccumulator {
                 saturated_s: a.saturated as f64 * self.ts_s,
                 nn_rms_err: has_network.then(|| (a.sum_nn2_late / n).sqrt()),
                 delta_rms: (a.sum_d2_late / n).sqrt(),
+                rms_e_q3: (a.sum_e2_q3 / n3).sqrt(),
+                rms_e_q4: (a.sum_e2_q4 / n4).sqrt(),
+                max_du: a.max_du,
+                max_rho: a.max_rho,
+                max_abs_z1: a.max_abs_z1,
                 p_min_pa: a.p_min,
                 p_max_pa: a.p_max,
             })
@@ -175,7 +240,7 @@ mod tests {
 
     #[test]
     fn accumulates_use_violations_and_late_rms() {
-        let mut m = MetricsAccumulator::new(1, 1.0, 0.5);
+        let mut m = MetricsAccumulator::new(1, 2.0, 0.5);
         let s = |t: f64, e: f64| Sample {
             t,
             e,
@@ -185,6 +250,8 @@ mod tests {
             delta_hat: 1.0,
             delta: 2.0,
             p: (1e6, 2e6),
+            rho: 1.0 + e.abs(),
+            z1: e,
         };
         for (t, e) in [(0.0, 0.1), (0.5, -0.15), (1.0, 0.3), (1.5, 0.0)] {
             m.push(&[s(t, e)]);
@@ -199,5 +266,9 @@ mod tests {
         assert_eq!(j.saturated_s, 0.5);
         assert_eq!(j.nn_rms_err, Some(1.0));
         assert_eq!(m.finish(false)[0].nn_rms_err, None);
+        // [T/2, 3T/4) holds t = 1.0 (e = 0.3), [3T/4, T] holds t = 1.5 (e = 0).
+        assert!((j.rms_e_q3 - 0.3).abs() < 1e-12 && j.rms_e_q4 == 0.0);
+        assert!((j.max_du - 4.5).abs() < 1e-12); // from −0.15·−10 = 1.5 to −3
+        assert!((j.max_rho - 1.3).abs() < 1e-12 && (j.max_abs_z1 - 0.3).abs() < 1e-12);
     }
 }

@@ -58,7 +58,10 @@ pub struct PosVel {
 
 impl OdeState for PosVel {
     fn add_scaled(&self, h: f64, dx: &Self) -> Self {
-        Self { x: self.x + h * dx.x, v: self.v + h * dx.v }
+        Self {
+            x: self.x + h * dx.x,
+            v: self.v + h * dx.v,
+        }
     }
     fn is_finite(&self) -> bool {
         self.x.is_finite() && self.v.is_finite()

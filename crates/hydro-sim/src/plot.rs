@@ -68,6 +68,8 @@ struct Panel<'a> {
     y_range: Option<(f64, f64)>,
     /// Use a log y axis if the data is positive and spans decades.
     log_y_if_wide: bool,
+    /// Draw a legend (zoom panels repeat the panel above and leave it out).
+    legend: bool,
 }
 
 /// One SVG file.
@@ -170,6 +172,7 @@ fn panel<'a>(caption: String, y_desc: &str, series: Vec<Series<'a>>) -> Panel<'a
         x_range: None,
         y_range: None,
         log_y_if_wide: false,
+        legend: true,
     }
 }
 
@@ -264,11 +267,12 @@ fn figs_errors<'a>(
                     }
                 }
                 let mut zoom = panel(
-                    format!("joint {}, zoom t in [T/2, T] (range set by envelope and ppf-rise-nn; others clipped)", j + 1),
+                    format!("joint {}, zoom on t in [T/2, T]: y range set by the envelope and ppf-rise-nn, other errors clipped (legend above)", j + 1),
                     "e (rad)",
                     zoom_series,
                 );
                 zoom.x_range = Some((mid, t1));
+                zoom.legend = false;
                 zoom.y_range = y.map(|(a, b)| padded(a, b, 0.08));
                 panels.push(zoom);
             }
@@ -355,7 +359,10 @@ fn fig_single<'a>(
                 rec,
                 signal,
                 j,
-                format!("{signal}{} ppf-rise-nn", j + 1),
+                format!(
+                    "{} ppf-rise-nn",
+                    y_desc.split(" (").next().unwrap_or(signal)
+                ),
                 colour(PPF),
             );
             Panel {
@@ -654,7 +661,12 @@ where
     // ...and list the legend in the given order, with entries even for series
     // clipped out of the panel.
     let mut labelled = false;
-    for (s, _) in panel.series.iter().zip(&drawn).filter(|(_, d)| **d) {
+    let listed = panel
+        .series
+        .iter()
+        .zip(&drawn)
+        .filter(|(_, d)| panel.legend && **d);
+    for (s, _) in listed {
         let style = s.colour.stroke_width(s.width.max(2));
         let dashed = s.dashed;
         chart

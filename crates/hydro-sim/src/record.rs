@@ -6,7 +6,19 @@ use std::fmt::Write as _;
 
 /// Names of the recorded per-joint signals, in CSV column order.
 pub const SIGNALS: [&str; 14] = [
-    "q", "qd", "e", "env_lo", "env_hi", "u", "p1", "p2", "delta_hat", "delta", "rho", "z1", "z2",
+    "q",
+    "qd",
+    "e",
+    "env_lo",
+    "env_hi",
+    "u",
+    "p1",
+    "p2",
+    "delta_hat",
+    "delta",
+    "rho",
+    "z1",
+    "z2",
     "z3",
 ];
 
@@ -162,10 +174,18 @@ impl Recording {
             let vals: Vec<f64> = line
                 .split(',')
                 .enumerate()
-                .map(|(c, v)| v.parse().map_err(|e| format!("line {}, column {}: {e}", row + 2, c + 1)))
+                .map(|(c, v)| {
+                    v.parse()
+                        .map_err(|e| format!("line {}, column {}: {e}", row + 2, c + 1))
+                })
                 .collect::<Result<_, _>>()?;
             if vals.len() != header.len() {
-                return Err(format!("line {}: {} fields, expected {}", row + 2, vals.len(), header.len()));
+                return Err(format!(
+                    "line {}: {} fields, expected {}",
+                    row + 2,
+                    vals.len(),
+                    header.len()
+                ));
             }
             rec.t.push(vals[0]);
             for (s, name) in SIGNALS.iter().enumerate() {

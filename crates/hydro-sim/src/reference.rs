@@ -24,7 +24,12 @@ impl<const N: usize> Sinusoid<N> {
     /// The zero signal.
     pub fn zero() -> Self {
         let z = SVector::zeros();
-        Self { amplitude: z, omega: z, phase: z, offset: z }
+        Self {
+            amplitude: z,
+            omega: z,
+            phase: z,
+            offset: z,
+        }
     }
 
     /// The value at `t`.
@@ -46,13 +51,20 @@ impl<const N: usize> Sinusoid<N> {
             q: a.component_mul(&s) + self.offset,
             dq: a.component_mul(&w).component_mul(&c),
             ddq: -a.component_mul(&w).component_mul(&w).component_mul(&s),
-            dddq: -a.component_mul(&w).component_mul(&w).component_mul(&w).component_mul(&c),
+            dddq: -a
+                .component_mul(&w)
+                .component_mul(&w)
+                .component_mul(&w)
+                .component_mul(&c),
         }
     }
 
     /// Per joint, the range [offset − |amplitude|, offset + |amplitude|].
     pub fn range(&self) -> (SVector<f64, N>, SVector<f64, N>) {
-        (self.offset - self.amplitude.abs(), self.offset + self.amplitude.abs())
+        (
+            self.offset - self.amplitude.abs(),
+            self.offset + self.amplitude.abs(),
+        )
     }
 }
 

@@ -149,7 +149,7 @@ where
     let k_end = sim.intervals();
     let every = u64::from(sim.record_every.max(1));
     let mut rec = Recording::with_capacity(N, (k_end / every + 1) as usize);
-    let mut metrics = MetricsAccumulator::new(N, sim.duration_s / 2.0, sim.ts_s);
+    let mut metrics = MetricsAccumulator::new(N, sim.duration_s, sim.ts_s);
     let mut state = controller.init_state();
     let mut x = l.x0;
     let ts = sim.ts_s;
@@ -172,7 +172,18 @@ where
     let mut adaptive = AdaptiveStats::default();
     let mut h_adapt = ts;
     let progress_every = (k_end / 100).max(1);
-    let mut samples = [Sample { t: 0.0, e: 0.0, env: (0.0, 0.0), u: 0.0, saturated: false, delta_hat: 0.0, delta: 0.0, p: (0.0, 0.0) }; N];
+    let mut samples = [Sample {
+        t: 0.0,
+        e: 0.0,
+        env: (0.0, 0.0),
+        u: 0.0,
+        saturated: false,
+        delta_hat: 0.0,
+        delta: 0.0,
+        p: (0.0, 0.0),
+        rho: 0.0,
+        z1: 0.0,
+    }; N];
 
     for k in 0..=k_end {
         let t = k as f64 * ts;
@@ -193,6 +204,8 @@ where
                 delta_hat: d.delta_hat[i],
                 delta: delta[i],
                 p: (x.p1[i], x.p2[i]),
+                rho: d.rho[i],
+                z1: d.z1[i],
             };
         }
         metrics.push(&samples);
@@ -221,7 +234,11 @@ where
         if k == k_end {
             break;
         }
-        let fail = |error, x: &ArmState<N>, rec: Recording, metrics: &MetricsAccumulator, adaptive: AdaptiveStats| {
+        let fail = |error,
+                    x: &ArmState<N>,
+                    rec: Recording,
+                    metrics: &MetricsAccumulator,
+                    adaptive: AdaptiveStats| {
             Box::new(SimFailure {
                 error,
                 partial: RunOutput {
@@ -239,20 +256,40 @@ where
                 }
             }
             Method::DormandPrince { .. } => {
-                match dp.integrate(l.plant, t, t + ts, &x, &cmd.u, h_adapt, &mut adaptive) {
+                match dp.integrate(l.plant, (t, t + ts), &x, &cmd.u, h_adapt, &mut adaptive) {
                     Ok((xn, hn)) => {
                         x = xn;
                         h_adapt = hn;
                     }
                     Err(_) => {
-                        return Err(fail(SimError::StepTooSmall { t, step: k }, &x, rec, &metrics, adaptive));
+                        return Err(fail(
+                            SimError::StepTooSmall { t, step: k },
+                            &x,
+                            rec,
+                            &metrics,
+                            adaptive,
+                        ));
                     }
                 }
             }
         }
         if !crate::plant::OdeState::is_finite(&x) {
-            return Err(fail(SimError::NonFiniteState { t: t + ts, step: k + 1 }, &x, rec, &metrics, adaptive));
+            return Err(fail(
+                SimError::NonFiniteState {
+                    t: t + ts,
+                    step: k + 1,
+                },
+                &x,
+                rec,
+                &metrics,
+                adaptive,
+            ));
         }
     }
-    Ok(RunOutput { recording: rec, metrics: metrics.finish(l.has_network), final_state: x.to_flat(), adaptive })
+    Ok(RunOutput {
+        recording: rec,
+        metrics: metrics.finish(l.has_network),
+        final_state: x.to_flat(),
+        adaptive,
+    })
 }

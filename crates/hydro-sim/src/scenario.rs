@@ -17,8 +17,8 @@ use crate::run::SimConfig;
 use hydro_core::na::{SVector, Vector3};
 use hydro_core::{
     Actuator, Compensator, ConfigError, ControllerConfig, Cylinder, ErrorTransform, Friction,
-    Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig, PpfConfig, RbfConfig,
-    RbfLayout, Supply,
+    Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig, PpfConfig, RbfConfig, RbfLayout,
+    Supply,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -45,7 +45,11 @@ pub struct ScenarioError {
 
 impl ScenarioError {
     fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self { file: None, field: field.into(), reason: reason.into() }
+        Self {
+            file: None,
+            field: field.into(),
+            reason: reason.into(),
+        }
     }
 
     /// The same error attributed to `file`.
@@ -57,11 +61,17 @@ impl ScenarioError {
     fn from_config(e: ConfigError, joint_hint: Option<usize>) -> Self {
         let field = match (e.field(), joint_hint) {
             ("valve_limit_v", _) => "valve.limit_v".to_string(),
-            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => "rbf.joint.half_span".to_string(),
+            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => {
+                "rbf.joint.half_span".to_string()
+            }
             ("rbf.count", _) => "rbf.joint".to_string(),
             (f, _) if f.starts_with("friction.") => format!("arm.{f}"),
-            (f, Some(j)) if f.starts_with("hydraulics.") && f != "hydraulics.return_pressure_pa" => {
-                let key = f.trim_start_matches("hydraulics.").trim_start_matches("cylinder.");
+            (f, Some(j))
+                if f.starts_with("hydraulics.") && f != "hydraulics.return_pressure_pa" =>
+            {
+                let key = f
+                    .trim_start_matches("hydraulics.")
+                    .trim_start_matches("cylinder.");
                 let key = match key {
                     "area_1" => "area_1_m2",
                     "area_2" => "area_2_m2",
@@ -389,7 +399,10 @@ fn vector<const N: usize>(v: &[f64], field: &str) -> Result<SVector<f64, N>, Sce
         ));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(ScenarioError::new(format!("{field}[{i}]"), "must be finite"));
+        return Err(ScenarioError::new(
+            format!("{field}[{i}]"),
+            "must be finite",
+        ));
     }
     Ok(SVector::from_column_slice(v))
 }
@@ -515,11 +528,16 @@ impl Scenario {
                 beta3: vector(&f.beta3, "arm.friction.beta3")?,
             },
         };
-        let arm = arm_cfg.build().map_err(|e| ScenarioError::from_config(e, None))?;
+        let arm = arm_cfg
+            .build()
+            .map_err(|e| ScenarioError::from_config(e, None))?;
         let q_min: SVector<f64, N> = vector(&a.q_min_rad, "arm.q_min_rad")?;
         let q_max: SVector<f64, N> = vector(&a.q_max_rad, "arm.q_max_rad")?;
         if let Some(i) = (0..N).find(|&i| q_min[i] >= q_max[i]) {
-            return Err(ScenarioError::new(format!("arm.q_min_rad[{i}]"), "must be below arm.q_max_rad"));
+            return Err(ScenarioError::new(
+                format!("arm.q_min_rad[{i}]"),
+                "must be below arm.q_max_rad",
+            ));
         }
         positive(self.nominal.factor, "nominal.factor")?;
         let nominal = arm_cfg
@@ -566,12 +584,23 @@ impl Scenario {
         };
         let r = &self.rbf;
         if r.joint.len() != N {
-            return Err(ScenarioError::new("rbf.joint", format!("expected {N} [[rbf.joint]] tables, got {}", r.joint.len())));
+            return Err(ScenarioError::new(
+                "rbf.joint",
+                format!("expected {N} [[rbf.joint]] tables, got {}", r.joint.len()),
+            ));
         }
-        let mut layout = [RbfLayout { count: 0, centres: hydro_core::na::SMatrix::zeros(), widths: SVector::zeros() }; N];
+        let mut layout = [RbfLayout {
+            count: 0,
+            centres: hydro_core::na::SMatrix::zeros(),
+            widths: SVector::zeros(),
+        }; N];
         for (i, (l, spec)) in layout.iter_mut().zip(&r.joint).enumerate() {
-            *l = RbfLayout::grid(Vector3::from(spec.centre), Vector3::from(spec.half_span), spec.drop_corners)
-                .map_err(|e| ScenarioError::new(format!("rbf.joint[{i}].half_span"), e.rule()))?;
+            *l = RbfLayout::grid(
+                Vector3::from(spec.centre),
+                Vector3::from(spec.half_span),
+                spec.drop_corners,
+            )
+            .map_err(|e| ScenarioError::new(format!("rbf.joint[{i}].half_span"), e.rule()))?;
         }
         let rbf = RbfConfig {
             layout,
@@ -589,7 +618,9 @@ impl Scenario {
             hydraulics,
             valve_limit_v: vector(&self.valve.limit_v, "valve.limit_v")?,
         };
-        controller.validate().map_err(|e| ScenarioError::from_config(e, None))?;
+        controller
+            .validate()
+            .map_err(|e| ScenarioError::from_config(e, None))?;
 
         let trajectory = Sinusoid {
             amplitude: vector(&self.trajectory.amplitude_rad, "trajectory.amplitude_rad")?,
@@ -620,29 +651,56 @@ impl Scenario {
             record_every: s.record_every,
         };
 
-        let plant = HydraulicArm { arm, hydraulics, disturbance };
+        let plant = HydraulicArm {
+            arm,
+            hydraulics,
+            disturbance,
+        };
         let q0: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
         let dq0: SVector<f64, N> = vector(&self.initial.dq_rad_s, "initial.dq_rad_s")?;
         let p2: SVector<f64, N> = vector(&self.initial.p2_pa, "initial.p2_pa")?;
         let p1 = plant.static_pressures(&q0, &p2, 0.0);
-        let (pr, ps) = (self.hydraulics.return_pressure_pa, self.hydraulics.supply_pressure_pa);
+        let (pr, ps) = (
+            self.hydraulics.return_pressure_pa,
+            self.hydraulics.supply_pressure_pa,
+        );
         for i in 0..N {
             if !(p2[i] >= pr && p2[i] <= ps) {
-                return Err(ScenarioError::new(format!("initial.p2_pa[{i}]"), "must lie in [P_r, P_s]"));
+                return Err(ScenarioError::new(
+                    format!("initial.p2_pa[{i}]"),
+                    "must lie in [P_r, P_s]",
+                ));
             }
             if !(p1[i] >= pr && p1[i] <= ps) {
                 return Err(ScenarioError::new(
                     format!("initial.p2_pa[{i}]"),
-                    format!("the static balance needs P1 = {:.4e} Pa, outside [P_r, P_s]", p1[i]),
+                    format!(
+                        "the static balance needs P1 = {:.4e} Pa, outside [P_r, P_s]",
+                        p1[i]
+                    ),
                 ));
             }
         }
-        let x0 = ArmState { q: q0, dq: dq0, p1, p2 };
-        let built = controller.build(nominal).map_err(|e| ScenarioError::from_config(e, None))?;
+        let x0 = ArmState {
+            q: q0,
+            dq: dq0,
+            p1,
+            p2,
+        };
+        let built = controller
+            .build(nominal)
+            .map_err(|e| ScenarioError::from_config(e, None))?;
         built
             .check_remark1(&q0, &trajectory.value(0.0))
             .map_err(|e| ScenarioError::from_config(e, None))?;
-        Ok(Setup { plant, nominal, controller, trajectory, x0, sim })
+        Ok(Setup {
+            plant,
+            nominal,
+            controller,
+            trajectory,
+            x0,
+            sim,
+        })
     }
 
     fn hydraulics_for<const N: usize>(&self) -> Result<Hydraulics<f64, N>, ScenarioError> {
@@ -650,31 +708,53 @@ impl Scenario {
         if h.joint.len() != N {
             return Err(ScenarioError::new(
                 "hydraulics.joint",
-                format!("expected {N} [[hydraulics.joint]] tables, got {}", h.joint.len()),
+                format!(
+                    "expected {N} [[hydraulics.joint]] tables, got {}",
+                    h.joint.len()
+                ),
             ));
         }
         let need = |v: Option<f64>, i: usize, key: &str| {
             v.ok_or_else(|| ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), "missing"))
         };
         let forbid = |v: Option<f64>, i: usize, key: &str, kind: &str| match v {
-            Some(_) => Err(ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), format!("not used by a {kind} actuator"))),
+            Some(_) => Err(ScenarioError::new(
+                format!("hydraulics.joint[{i}].{key}"),
+                format!("not used by a {kind} actuator"),
+            )),
             None => Ok(()),
         };
         let mut joints = Vec::with_capacity(N);
         for (i, j) in h.joint.iter().enumerate() {
             let (actuator, a1, a2) = match j.actuator.as_str() {
                 "cylinder" => {
-                    forbid(j.displacement_m3_per_rad, i, "displacement_m3_per_rad", "cylinder")?;
+                    forbid(
+                        j.displacement_m3_per_rad,
+                        i,
+                        "displacement_m3_per_rad",
+                        "cylinder",
+                    )?;
                     let cyl = Cylinder {
                         d1_m: need(j.d1_m, i, "d1_m")?,
                         d2_m: need(j.d2_m, i, "d2_m")?,
                         d0_m: need(j.d0_m, i, "d0_m")?,
                         theta0_rad: j.theta0_rad.unwrap_or(0.0),
                     };
-                    (Actuator::Cylinder(cyl), need(j.area_1_m2, i, "area_1_m2")?, need(j.area_2_m2, i, "area_2_m2")?)
+                    (
+                        Actuator::Cylinder(cyl),
+                        need(j.area_1_m2, i, "area_1_m2")?,
+                        need(j.area_2_m2, i, "area_2_m2")?,
+                    )
                 }
                 "rotary" => {
-                    for (v, key) in [(j.d1_m, "d1_m"), (j.d2_m, "d2_m"), (j.d0_m, "d0_m"), (j.theta0_rad, "theta0_rad"), (j.area_1_m2, "area_1_m2"), (j.area_2_m2, "area_2_m2")] {
+                    for (v, key) in [
+                        (j.d1_m, "d1_m"),
+                        (j.d2_m, "d2_m"),
+                        (j.d0_m, "d0_m"),
+                        (j.theta0_rad, "theta0_rad"),
+                        (j.area_1_m2, "area_1_m2"),
+                        (j.area_2_m2, "area_2_m2"),
+                    ] {
                         forbid(v, i, key, "rotary")?;
                     }
                     let d = need(j.displacement_m3_per_rad, i, "displacement_m3_per_rad")?;
@@ -697,10 +777,15 @@ impl Scenario {
                 valve_gain: j.valve_gain,
             };
             let one = Hydraulics::<f64, 1> {
-                supply: Supply { bulk_modulus_pa: 1.0, supply_pressure_pa: 1.0, return_pressure_pa: 0.0 },
+                supply: Supply {
+                    bulk_modulus_pa: 1.0,
+                    supply_pressure_pa: 1.0,
+                    return_pressure_pa: 0.0,
+                },
                 joints: [joint],
             };
-            one.validate().map_err(|e| ScenarioError::from_config(e, Some(i)))?;
+            one.validate()
+                .map_err(|e| ScenarioError::from_config(e, Some(i)))?;
             joints.push(joint);
         }
         let joints: [HydraulicJoint<f64>; N] = joints
@@ -714,7 +799,9 @@ impl Scenario {
             },
             joints,
         };
-        hydraulics.validate().map_err(|e| ScenarioError::from_config(e, None))?;
+        hydraulics
+            .validate()
+            .map_err(|e| ScenarioError::from_config(e, None))?;
         Ok(hydraulics)
     }
 }
