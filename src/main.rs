@@ -42,7 +42,7 @@ enum Command {
     },
     /// Run one controller on a scenario.
     Run {
-        /// Scenario file (TOML); `paper` and `heavy` name the shipped ones.
+        /// Scenario file (TOML); `paper`, `heavy` and `excavator` name the shipped ones.
         #[arg(long)]
         scenario: String,
         /// Controller: ppf-rise-nn, rise-nn or rise.
@@ -66,6 +66,7 @@ fn load(name: &str) -> Result<Scenario, String> {
     match name {
         "paper" => Ok(Scenario::paper()),
         "heavy" => Ok(Scenario::heavy()),
+        "excavator" => Ok(Scenario::excavator()),
         path => Scenario::from_file(Path::new(path)).map_err(|e| e.to_string()),
     }
 }

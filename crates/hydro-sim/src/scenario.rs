@@ -31,6 +31,8 @@ pub const NODES: usize = 27;
 pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper_2dof.toml");
 /// The shipped heavy-arm scenario (set H, gains scaled at torque level).
 pub const HEAVY_TOML: &str = include_str!("../../../scenarios/heavy_2dof.toml");
+/// The shipped 3-DOF excavator scenario (boom, arm, bucket on cylinders).
+pub const EXCAVATOR_TOML: &str = include_str!("../../../scenarios/excavator_3dof.toml");
 
 /// A scenario that failed to load or validate.
 #[derive(Debug, Clone, PartialEq)]
@@ -476,6 +478,12 @@ impl Scenario {
     /// The heavy-arm scenario (set H).
     pub fn heavy() -> Self {
         Self::from_toml_str(HEAVY_TOML).unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
+    }
+
+    /// The 3-DOF excavator scenario.
+    pub fn excavator() -> Self {
+        Self::from_toml_str(EXCAVATOR_TOML)
+            .unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
     }
 
     /// Number of joints n (length of `arm.link_length_m`).

@@ -1,0 +1,200 @@
+//! The shipped scenario files, their validation errors, and their agreement
+//! with hydro-core's built-in paper configuration.
+
+use hydro::core::{paper, Variant};
+use hydro::sim::run::Method;
+use hydro::sim::scenario::{Scenario, ScenarioError};
+use hydro::sim::study::{run_scenario, StudyError};
+use std::path::Path;
+
+fn scenario_files() -> Vec<std::path::PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_shipped_scenario_validates() {
+    let files = scenario_files();
+    assert!(
+        files.len() >= 3,
+        "expected the paper, heavy and excavator scenarios, found {files:?}"
+    );
+    for f in files {
+        let s = Scenario::from_file(&f).unwrap_or_else(|e| panic!("{e}"));
+        // Round trip through TOML text.
+        assert_eq!(
+            Scenario::from_toml_str(&s.to_toml()).unwrap(),
+            s,
+            "{}",
+            f.display()
+        );
+    }
+}
+
+fn err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
+    let mut s = Scenario::paper();
+    edit(&mut s);
+    match s.validate() {
+        Err(e) => e,
+        Ok(()) => ScenarioError {
+            file: None,
+            field: "(accepted)".into(),
+            reason: "invalid scenario accepted".into(),
+        },
+    }
+}
+
+#[test]
+fn validation_errors_name_the_field() {
+    let cases: Vec<(ScenarioError, &str)> = vec![
+        (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
+        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2"),
+        (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
+        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu0"),
+        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up"),
+        (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
+        (
+            err(|s| s.rbf.joint[0].half_span[2] = 0.0),
+            "rbf.joint[0].half_span",
+        ),
+        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v"),
+        (err(|s| s.sim.ts_s = 0.0), "sim.ts_s"),
+        (err(|s| s.sim.substeps = 0), "sim.substeps"),
+        (err(|s| s.sim.record_every = 0), "sim.record_every"),
+        (err(|s| s.nominal.factor = -0.6), "nominal.factor"),
+        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg"),
+        (
+            err(|s| s.arm.friction.alpha2[0] = -1.0),
+            "arm.friction.alpha2",
+        ),
+        (err(|s| s.arm.q_min_rad[0] = 2.0), "arm.q_min_rad[0]"),
+        (
+            err(|s| s.hydraulics.return_pressure_pa = 20e6),
+            "hydraulics.return_pressure_pa",
+        ),
+        (
+            err(|s| s.hydraulics.joint[1].valve_gain = 0.0),
+            "hydraulics.joint[1].valve_gain",
+        ),
+        (
+            err(|s| s.hydraulics.joint[0].area_1_m2 = None),
+            "hydraulics.joint[0].area_1_m2",
+        ),
+        (
+            err(|s| s.hydraulics.joint[1].actuator = "linear".into()),
+            "hydraulics.joint[1].actuator",
+        ),
+        (
+            err(|s| s.hydraulics.joint[0].dead_volume_2_m3 = 1e-5),
+            "hydraulics.joint[0]",
+        ),
+        (err(|s| s.initial.q_rad[0] = 1.4), "initial.q_rad"),
+        (err(|s| s.initial.p2_pa[0] = 12e6), "initial.p2_pa[0]"),
+    ];
+    for (e, field) in cases {
+        assert_eq!(e.field, field, "error `{e}` names the wrong field");
+        assert!(!e.reason.is_empty());
+    }
+}
+
+#[test]
+fn toml_errors_name_file_field_and_line() {
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("[gains]", "[gains]\nk9 = [1.0, 2.0]");
+    let e = Scenario::from_toml_str(&text).unwrap_err();
+    assert_eq!(e.field, "k9", "{e}");
+    assert!(e.reason.contains("line"), "{e}");
+    let missing = Scenario::paper().to_toml().replace("mu0 = 0.8\n", "");
+    let e = Scenario::from_toml_str(&missing).unwrap_err();
+    assert_eq!(e.field, "mu0", "{e}");
+
+    let dir = std::env::temp_dir().join(format!("hydro-scenario-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        Scenario::paper()
+            .to_toml()
+            .replace("ts_s = 0.0001", "ts_s = -1.0"),
+    )
+    .unwrap();
+    let e = Scenario::from_file(&file).unwrap_err();
+    assert_eq!(e.file.as_deref(), Some(file.display().to_string().as_str()));
+    assert_eq!(e.field, "sim.ts_s");
+    assert!(
+        e.to_string().contains("bad.toml") && e.to_string().contains("sim.ts_s"),
+        "{e}"
+    );
+    let e = Scenario::from_file(&dir.join("missing.toml")).unwrap_err();
+    assert!(e.to_string().contains("missing.toml"), "{e}");
+}
+
+/// hydro-core's `paper` module (for firmware and doctests) holds the same
+/// numbers as `scenarios/paper_2dof.toml`.
+#[test]
+fn core_paper_module_matches_the_scenario_file() {
+    let setup = Scenario::paper().build::<2>().unwrap();
+    assert_eq!(setup.controller, paper::controller_config::<f64>());
+    assert_eq!(*setup.plant.arm.config(), paper::arm_config::<f64>());
+    assert_eq!(setup.nominal, paper::nominal_arm::<f64>());
+}
+
+#[test]
+fn initial_pressures_hold_the_arm_static() {
+    // The static balance: at q(0) with u = 0 the joint accelerations vanish.
+    use hydro::sim::plant::Plant;
+    for s in [Scenario::paper(), Scenario::heavy()] {
+        let setup = s.build::<2>().unwrap();
+        let dx = setup
+            .plant
+            .derivative(0.0, &setup.x0, &hydro::core::na::Vector2::zeros());
+        assert!(dx.dq.abs().max() < 1e-9, "{}: q̈(0) = {}", s.name, dx.dq);
+        assert_eq!(setup.x0.p2, hydro::core::na::Vector2::new(2e6, 3e6));
+    }
+}
+
+/// The scenario document's negative result: the paper's gains verbatim on
+/// the heavy arm (set H) are far too small at torque level (SPEC.md 2.7a):
+/// the loop is unstable and every controller loses the trajectory within
+/// a few seconds.
+#[test]
+fn heavy_arm_with_the_paper_gains_diverges() {
+    let light = Scenario::paper();
+    let mut s = Scenario::heavy();
+    s.gains = light.gains.clone();
+    s.rbf.gamma = light.rbf.gamma.clone();
+    s.sim.duration_s = 4.0;
+    for v in Variant::ALL {
+        match run_scenario(&s, v, Method::Rk4, None) {
+            Err(StudyError::Simulation(f)) => println!("{}: diverged: {}", v.name(), f.error),
+            Ok(r) => {
+                let m = &r.output.metrics;
+                let worst = m.iter().map(|m| m.max_abs_e).fold(0.0, f64::max);
+                let saturated = m.iter().map(|m| m.saturated_s).fold(0.0, f64::max);
+                println!(
+                    "{}: max|e| {worst:.3} rad, saturated {saturated:.2} s of 4 s",
+                    v.name()
+                );
+                if v == Variant::PpfRiseNn {
+                    // The clamp and anti-windup keep it bounded, but it leaves the
+                    // envelope and rides the valve limit most of the time.
+                    assert!(
+                        m.iter().all(|j| j.envelope_violations > 0),
+                        "PPF-RISE-NN kept the envelope"
+                    );
+                    assert!(saturated > 2.0, "PPF-RISE-NN saturated only {saturated} s");
+                } else {
+                    assert!(worst > 0.5, "{}: max|e| only {worst} rad", v.name());
+                }
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+}
