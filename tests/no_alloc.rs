@@ -85,3 +85,23 @@ fn update_never_allocates() {
         assert_eq!(run::<f32>(v), 0, "{} f32 allocated", v.name());
     }
 }
+
+/// The closed loop allocates only in setup and for the (pre-reserved)
+/// record: the count does not grow with the number of steps.
+#[test]
+fn simulate_allocates_independently_of_the_run_length() {
+    use hydro::sim::run::Method;
+    use hydro::sim::scenario::Scenario;
+    let count = |duration: f64| {
+        let mut s = Scenario::paper();
+        s.sim.duration_s = duration;
+        s.sim.record_every = 1_000_000; // record only the first sample
+        let before = allocations();
+        let r = hydro::sim::study::run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
+        let n = allocations() - before;
+        drop(r);
+        n
+    };
+    let (short, long) = (count(0.1), count(1.0));
+    assert_eq!(short, long, "0.1 s: {short} allocations, 1 s: {long}");
+}

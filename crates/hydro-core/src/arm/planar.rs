@@ -425,6 +425,32 @@ mod tests {
         }
     }
 
+    /// For n ≥ 3 the matrix C is not unique, the vector C q̇ is: compare it with
+    /// the Lagrangian's Ṁ q̇ − ½ ∂(q̇ᵀ M q̇)/∂q, both from finite differences of M.
+    #[test]
+    fn coriolis_vector_matches_lagrangian() {
+        let arm = three_link();
+        let h = 1e-6;
+        for s in rng_states(100) {
+            let q = Vector3::new(s[0], s[1], s[2]);
+            let dq = Vector3::new(s[3], s[4], s[5]);
+            let m_dot =
+                (arm.mass_matrix(&(q + dq * h)) - arm.mass_matrix(&(q - dq * h))) / (2.0 * h);
+            let grad = Vector3::from_fn(|k, _| {
+                let mut e = Vector3::zeros();
+                e[k] = h;
+                let ke = |qq: Vector3<f64>| (dq.transpose() * arm.mass_matrix(&qq) * dq)[0];
+                (ke(q + e) - ke(q - e)) / (2.0 * h)
+            });
+            let want = m_dot * dq - grad * 0.5;
+            let have = arm.coriolis(&q, &dq) * dq;
+            assert!(
+                (have - want).abs().max() < 1e-6 * want.abs().max().max(1.0),
+                "C q̇ {have} vs {want}"
+            );
+        }
+    }
+
     #[test]
     fn inverse_dynamics_matches_matrices() {
         let arm = three_link();
