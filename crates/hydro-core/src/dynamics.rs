@@ -65,6 +65,21 @@ pub trait ArmDynamics<T: Real, const N: usize> {
         dddq: &SVector<T, N>,
     ) -> SVector<T, N>;
 
+    /// Inverse dynamics and its rate together (the controller needs both on
+    /// the desired trajectory every step); implementations may share work.
+    fn inverse_dynamics_and_rate(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        dddq: &SVector<T, N>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
+        (
+            self.inverse_dynamics(q, dq, ddq),
+            self.inverse_dynamics_rate(q, dq, ddq, dddq),
+        )
+    }
+
     /// Forward dynamics: q̈ = M⁻¹ (torque − C q̇ − G − Tf), by Cholesky.
     /// Returns `None` when M(q) is not positive definite [A2.4].
     fn forward_dynamics(
@@ -156,18 +171,25 @@ impl<T: Real, const N: usize> Friction<T, N> {
 
     /// Slope ∂Tf_i/∂q̇_i (the law is diagonal), for Tḟ = (∂Tf/∂q̇) q̈.
     pub fn slope(&self, dq: &SVector<T, N>) -> SVector<T, N> {
-        let sech2 = |x: T| {
-            let t = x.tanh();
-            T::one() - t * t
-        };
-        SVector::from_fn(|i, _| {
+        self.torque_and_slope(dq).1
+    }
+
+    /// Torque (2) and slope together, each tanh evaluated once
+    /// (sech² = 1 − tanh²).
+    pub fn torque_and_slope(&self, dq: &SVector<T, N>) -> (SVector<T, N>, SVector<T, N>) {
+        let mut torque = SVector::zeros();
+        let mut slope = SVector::zeros();
+        let one = T::one();
+        for i in 0..N {
             let v = dq[i];
-            self.alpha1[i]
-                * (self.beta1[i] * sech2(self.beta1[i] * v)
-                    - self.beta2[i] * sech2(self.beta2[i] * v))
-                + self.alpha2[i] * self.beta3[i] * sech2(self.beta3[i] * v)
-                + self.alpha3[i]
-        })
+            let (b1, b2, b3) = (self.beta1[i], self.beta2[i], self.beta3[i]);
+            let (t1, t2, t3) = ((b1 * v).tanh(), (b2 * v).tanh(), (b3 * v).tanh());
+            torque[i] = self.alpha1[i] * (t1 - t2) + self.alpha2[i] * t3 + self.alpha3[i] * v; // (2)
+            slope[i] = self.alpha1[i] * (b1 * (one - t1 * t1) - b2 * (one - t2 * t2))
+                + self.alpha2[i] * b3 * (one - t3 * t3)
+                + self.alpha3[i];
+        }
+        (torque, slope)
     }
 }
 

@@ -69,9 +69,17 @@ impl<T: Real> Cylinder<T> {
 
     /// ∂J_a/∂q = d1 d2 cos(q + θ0)/ℓ − J_a²/ℓ (for J̇a = (∂J_a/∂q) q̇ in α̇2).
     pub fn jacobian_slope(&self, q: T) -> T {
-        let l = self.length(q);
-        let j = self.d1_m * self.d2_m * (q + self.theta0_rad).sin() / l;
-        (self.d1_m * self.d2_m * (q + self.theta0_rad).cos() - j * j) / l
+        self.kinematics(q).2
+    }
+
+    /// (x_a, J_a, ∂J_a/∂q) from one sine, one cosine and one square root.
+    pub fn kinematics(&self, q: T) -> (T, T, T) {
+        let two: T = c(2.0);
+        let (sin, cos) = (q + self.theta0_rad).sin_cos();
+        let d12 = self.d1_m * self.d2_m;
+        let l = (self.d1_m * self.d1_m + self.d2_m * self.d2_m - two * d12 * cos).sqrt();
+        let j = d12 * sin / l; // (7)
+        (l - self.d0_m, j, (d12 * cos - j * j) / l) // (6), (7)
     }
 }
 
@@ -107,6 +115,28 @@ impl<T: Real> Actuator<T> {
             Actuator::Rotary => T::zero(),
         }
     }
+
+    /// (x_a, J_a, ∂J_a/∂q) at once.
+    pub fn kinematics(&self, q: T) -> (T, T, T) {
+        match self {
+            Actuator::Cylinder(cyl) => cyl.kinematics(q),
+            Actuator::Rotary => (q, T::one(), T::zero()),
+        }
+    }
+}
+
+/// Actuator kinematics and chamber volumes of every joint at one q,
+/// computed once per control step and shared by Ja, J̇a and φ1–φ3.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics<T: Real, const N: usize> {
+    /// Ja(q) (7).
+    pub ja: SVector<T, N>,
+    /// ∂J_ai/∂q_i.
+    pub ja_slope: SVector<T, N>,
+    /// Chamber volumes V1 (8).
+    pub v1: SVector<T, N>,
+    /// Chamber volumes V2 (8).
+    pub v2: SVector<T, N>,
 }
 
 /// One hydraulically driven joint: actuator, chambers, leakage and valve.
@@ -211,6 +241,91 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         Ok(())
     }
 
+    /// Ja, ∂Ja/∂q and the chamber volumes at `q`, each actuator evaluated once.
+    pub fn kinematics(&self, q: &SVector<T, N>) -> Kinematics<T, N> {
+        let mut k = Kinematics {
+            ja: SVector::zeros(),
+            ja_slope: SVector::zeros(),
+            v1: SVector::zeros(),
+            v2: SVector::zeros(),
+        };
+        for (i, j) in self.joints.iter().enumerate() {
+            let (xa, ja, slope) = j.actuator.kinematics(q[i]);
+            k.ja[i] = ja;
+            k.ja_slope[i] = slope;
+            k.v1[i] = j.dead_volume_1_m3 + j.area_1 * xa; // (8)
+            k.v2[i] = j.dead_volume_2_m3 - j.area_2 * xa; // (8), SPEC.md 1.4 sign
+        }
+        k
+    }
+
+    /// Checks the geometry over a joint range [q_min, q_max]: every chamber
+    /// volume of (8) positive and every J_a (7) bounded away from zero with
+    /// one sign (α2 of (33) divides by ρ Ja).
+    ///
+    /// J_a is sampled at 257 points per joint, endpoints included (a sign
+    /// change between samples is caught as a change of sign). Where J_a keeps
+    /// its sign x_a is monotone, so the volumes are extreme at the endpoints
+    /// and their check there is exact.
+    ///
+    /// # Errors
+    /// `NonFinite("hydraulics.q_range")`, `InvertedRange("hydraulics.q_range")`
+    /// unless q_min < q_max, [`ConfigError::JacobianVanishes`] or
+    /// [`ConfigError::ChamberVolumeNotPositive`] naming the joint.
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector2, paper};
+    /// let h = paper::hydraulics::<f64>();
+    /// assert!(h.validate_range(&Vector2::new(0.4, -0.6), &Vector2::new(1.7, 1.0)).is_ok());
+    /// // q1 = 0 folds the cylinder triangle flat: J_a1 = 0 there.
+    /// assert_eq!(
+    ///     h.validate_range(&Vector2::new(-0.2, -0.6), &Vector2::new(1.7, 1.0)),
+    ///     Err(hydro_core::ConfigError::JacobianVanishes { joint: 0 })
+    /// );
+    /// ```
+    pub fn validate_range(
+        &self,
+        q_min: &SVector<T, N>,
+        q_max: &SVector<T, N>,
+    ) -> Result<(), ConfigError> {
+        check::all_finite(q_min, "hydraulics.q_range")?;
+        check::all_finite(q_max, "hydraulics.q_range")?;
+        if q_min.iter().zip(q_max.iter()).any(|(lo, hi)| lo >= hi) {
+            return Err(ConfigError::InvertedRange("hydraulics.q_range"));
+        }
+        const SAMPLES: u32 = 256;
+        for (i, ((j, &lo), &hi)) in self
+            .joints
+            .iter()
+            .zip(q_min.iter())
+            .zip(q_max.iter())
+            .enumerate()
+        {
+            let j_lo = j.actuator.jacobian(lo);
+            for k in 0..=SAMPLES {
+                let q = lo + (hi - lo) * c::<T>(f64::from(k) / f64::from(SAMPLES));
+                let ja = j.actuator.jacobian(q);
+                let same_sign = if j_lo > T::zero() {
+                    ja > T::zero()
+                } else {
+                    ja < T::zero()
+                };
+                if !(ja.is_finite() && same_sign) {
+                    return Err(ConfigError::JacobianVanishes { joint: i });
+                }
+            }
+            for q in [lo, hi] {
+                let xa = j.actuator.displacement(q);
+                let v1 = j.dead_volume_1_m3 + j.area_1 * xa; // (8)
+                let v2 = j.dead_volume_2_m3 - j.area_2 * xa; // (8)
+                if !(v1 > T::zero() && v2 > T::zero()) {
+                    return Err(ConfigError::ChamberVolumeNotPositive { joint: i });
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Actuator Jacobian diagonal Ja(q) (7).
     pub fn jacobian(&self, q: &SVector<T, N>) -> SVector<T, N> {
         SVector::from_fn(|i, _| joint(&self.joints, i).actuator.jacobian(q[i]))
@@ -254,30 +369,59 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         p2: &SVector<T, N>,
         floor_pa: T,
     ) -> ForceCoefficients<T, N> {
-        let (v1, v2) = self.chamber_volumes(q);
+        let kin = self.kinematics(q);
+        let (phi2, phi3) = self.phi2_phi3(&kin, dq, p1, p2);
+        ForceCoefficients {
+            phi1_pos: SVector::from_fn(|i, _| self.phi1(&kin, i, p1[i], p2[i], true, floor_pa)),
+            phi1_neg: SVector::from_fn(|i, _| self.phi1(&kin, i, p1[i], p2[i], false, floor_pa)),
+            phi2,
+            phi3,
+        }
+    }
+
+    /// φ2 and φ3 of (13) from precomputed kinematics.
+    pub fn phi2_phi3(
+        &self,
+        kin: &Kinematics<T, N>,
+        dq: &SVector<T, N>,
+        p1: &SVector<T, N>,
+        p2: &SVector<T, N>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
         let be = self.supply.bulk_modulus_pa;
+        let mut phi2 = SVector::zeros();
+        let mut phi3 = SVector::zeros();
+        for (i, j) in self.joints.iter().enumerate() {
+            let (w1, w2) = (j.area_1 / kin.v1[i], j.area_2 / kin.v2[i]);
+            phi2[i] = be * kin.ja[i] * (j.area_1 * w1 + j.area_2 * w2) * dq[i]; // (13)
+            phi3[i] = be * j.leakage * (w1 + w2) * (p1[i] - p2[i]); // (13)
+        }
+        (phi2, phi3)
+    }
+
+    /// φ1 of joint `i` (13) for u ≥ 0 (`positive`) or u < 0, the square-root
+    /// arguments floored at `floor_pa`.
+    pub(crate) fn phi1(
+        &self,
+        kin: &Kinematics<T, N>,
+        i: usize,
+        p1: T,
+        p2: T,
+        positive: bool,
+        floor_pa: T,
+    ) -> T {
+        let j = &self.joints[i];
         let (ps, pr) = (
             self.supply.supply_pressure_pa,
             self.supply.return_pressure_pa,
         );
         let root = |x: T| x.max(floor_pa).sqrt();
-        let mut out = ForceCoefficients {
-            phi1_pos: SVector::zeros(),
-            phi1_neg: SVector::zeros(),
-            phi2: SVector::zeros(),
-            phi3: SVector::zeros(),
+        let (w1, w2) = (j.area_1 / kin.v1[i], j.area_2 / kin.v2[i]);
+        let (r1, r2) = if positive {
+            (root(ps - p1), root(p2 - pr)) // R_i1, R_i2 for u >= 0 (13)
+        } else {
+            (root(p1 - pr), root(ps - p2)) // R_i1, R_i2 for u < 0 (13)
         };
-        for (i, j) in self.joints.iter().enumerate() {
-            let (a1, a2) = (j.area_1, j.area_2);
-            let (w1, w2) = (a1 / v1[i], a2 / v2[i]);
-            // R_i1, R_i2 for u >= 0 and u < 0 (13)
-            out.phi1_pos[i] = be * j.valve_gain * (w1 * root(ps - p1[i]) + w2 * root(p2[i] - pr)); // (13)
-            out.phi1_neg[i] = be * j.valve_gain * (w1 * root(p1[i] - pr) + w2 * root(ps - p2[i])); // (13)
-            let ja = j.actuator.jacobian(q[i]);
-            out.phi2[i] = be * ja * (a1 * w1 + a2 * w2) * dq[i]; // (13)
-            out.phi3[i] = be * j.leakage * (w1 + w2) * (p1[i] - p2[i]); // (13)
-        }
-        out
+        self.supply.bulk_modulus_pa * j.valve_gain * (w1 * r1 + w2 * r2) // (13)
     }
 
     /// Valve flows (Q1, Q2) of (9)–(10) with the signed square root of
@@ -319,13 +463,14 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         u: &SVector<T, N>,
         tau2: &SVector<T, N>,
     ) -> (SVector<T, N>, SVector<T, N>) {
-        let (v1, v2) = self.chamber_volumes(q);
+        let kin = self.kinematics(q);
+        let (v1, v2) = (kin.v1, kin.v2);
         let (q1, q2) = self.valve_flows(u, p1, p2);
         let be = self.supply.bulk_modulus_pa;
         let mut dp1 = SVector::zeros();
         let mut dp2 = SVector::zeros();
         for (i, j) in self.joints.iter().enumerate() {
-            let dxa = j.actuator.jacobian(q[i]) * dq[i];
+            let dxa = kin.ja[i] * dq[i];
             let leak = j.leakage * (p1[i] - p2[i]);
             let d = tau2[i] / (j.area_1 + j.area_2);
             dp1[i] = be / v1[i] * (q1[i] - j.area_1 * dxa - leak) + d; // (8)

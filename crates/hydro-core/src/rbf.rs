@@ -22,7 +22,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, Real};
+use crate::real::{c, clamp, Real};
 use nalgebra::{SMatrix, SVector, Vector3};
 
 /// Node layout of one joint's network.
@@ -165,9 +165,14 @@ impl<T: Real, const N: usize, const H: usize> RbfConfig<T, N, H> {
                 T::zero()
             }
         });
+        let separable = core::array::from_fn(|i| {
+            let l = layout(&self.layout, i);
+            Separable::detect(l, inv_two_b2[(0, i)])
+        });
         Ok(RbfNetwork {
             cfg: *self,
             inv_two_b2,
+            separable,
         })
     }
 }
@@ -182,11 +187,76 @@ pub struct Activations<T: Real, const N: usize, const H: usize> {
     pub dh: SMatrix<T, H, N>,
 }
 
+/// Everything the controller needs from the network at one step (the fused
+/// evaluation of [`RbfNetwork::evaluate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NetworkEval<T: Real, const N: usize, const H: usize> {
+    /// Δ̂d = Ŵᵀ h (29).
+    pub delta_hat: SVector<T, N>,
+    /// d(Δ̂d)/dt = Ŵ̇ᵀ h + Ŵᵀ ḣ along the reference.
+    pub delta_hat_dot: SVector<T, N>,
+    /// Ŵ̇ of (34)–(36).
+    pub w_rate: SMatrix<T, H, N>,
+}
+
+/// Most distinct centre coordinates per axis for the separable evaluation.
+const AXIS_MAX: usize = 8;
+
+/// A joint whose nodes lie on a grid with one width: the Gaussian then
+/// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the
+/// joint needs 3 × (values per axis) exponentials instead of one per node
+/// (9 instead of 27 for the paper's layout). Detected at build.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Separable<T: Real, const H: usize> {
+    /// 1/(2 b²), shared by every node.
+    k: T,
+    /// Distinct coordinates of each axis.
+    values: [[T; AXIS_MAX]; 3],
+    /// How many of `values` are used per axis.
+    counts: [usize; 3],
+    /// Per node, its index into `values` on each axis.
+    index: [[u8; 3]; H],
+}
+
+impl<T: Real, const H: usize> Separable<T, H> {
+    fn detect(l: &RbfLayout<T, H>, k: T) -> Option<Self> {
+        let count = l.count.min(H);
+        let w0 = *l.widths.get(0)?;
+        if l.widths.iter().take(count).any(|w| *w != w0) {
+            return None;
+        }
+        let mut sep = Separable {
+            k,
+            values: [[T::zero(); AXIS_MAX]; 3],
+            counts: [0; 3],
+            index: [[0; 3]; H],
+        };
+        for j in 0..count {
+            for a in 0..3 {
+                let x = l.centres[(a, j)];
+                let n = sep.counts[a];
+                let pos = match sep.values[a][..n].iter().position(|v| *v == x) {
+                    Some(p) => p,
+                    None if n < AXIS_MAX => {
+                        sep.values[a][n] = x;
+                        sep.counts[a] = n + 1;
+                        n
+                    }
+                    None => return None,
+                };
+                sep.index[j][a] = u8::try_from(pos).ok()?;
+            }
+        }
+        Some(sep)
+    }
+}
+
 /// A validated network (built from [`RbfConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RbfNetwork<T: Real, const N: usize, const H: usize> {
     cfg: RbfConfig<T, N, H>,
     inv_two_b2: SMatrix<T, H, N>,
+    separable: [Option<Separable<T, H>>; N],
 }
 
 impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
@@ -219,6 +289,92 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             }
         }
         Activations { h, dh }
+    }
+
+    /// Output, its rate and the weight rate in one pass over the active
+    /// nodes: the same values as [`activations`](Self::activations),
+    /// [`output`](Self::output) and [`weight_rate`](Self::weight_rate)
+    /// (up to floating-point reassociation), without temporaries of the full
+    /// capacity `H`. This is what the controller calls every step.
+    pub fn evaluate(
+        &self,
+        w_hat: &SMatrix<T, H, N>,
+        qd: &SVector<T, N>,
+        dqd: &SVector<T, N>,
+        ddqd: &SVector<T, N>,
+        dddqd: &SVector<T, N>,
+        z2: &SVector<T, N>,
+    ) -> NetworkEval<T, N, H> {
+        let mut out = NetworkEval {
+            delta_hat: SVector::zeros(),
+            delta_hat_dot: SVector::zeros(),
+            w_rate: SMatrix::zeros(),
+        };
+        let two: T = c(2.0);
+        // Activations of the active nodes of one joint, kept on the stack.
+        let mut h = [T::zero(); H];
+        let mut dh = [T::zero(); H];
+        for (i, l) in self.cfg.layout.iter().enumerate() {
+            let count = l.count.min(H);
+            let chi = Vector3::new(qd[i], dqd[i], ddqd[i]); // (31)
+            let dchi = Vector3::new(dqd[i], ddqd[i], dddqd[i]);
+            let w = w_hat.column(i);
+            let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
+            let gz = self.cfg.gamma[i] * z2[i]; // Γ z2 (34)
+            let (mut y, mut dy, mut norm2) = (T::zero(), T::zero(), T::zero());
+            let mut zeta = [T::zero(); H];
+            match &self.separable[i] {
+                Some(sep) => {
+                    // Per axis and coordinate: the 1-D factor and the log-derivative
+                    // term −2k (χ_a − c_a) χ̇_a of (30).
+                    let mut g = [[T::zero(); AXIS_MAX]; 3];
+                    let mut t = [[T::zero(); AXIS_MAX]; 3];
+                    for a in 0..3 {
+                        for v in 0..sep.counts[a] {
+                            let d = chi[a] - sep.values[a][v];
+                            g[a][v] = (-d * d * sep.k).exp();
+                            t[a][v] = -two * sep.k * d * dchi[a];
+                        }
+                    }
+                    for j in 0..count {
+                        let [a, b, c] = sep.index[j].map(usize::from);
+                        h[j] = g[0][a] * g[1][b] * g[2][c]; // (30), factored
+                        dh[j] = h[j] * (t[0][a] + t[1][b] + t[2][c]);
+                    }
+                }
+                None => {
+                    for j in 0..count {
+                        let d = chi - l.centres.column(j);
+                        let k = self.inv_two_b2[(j, i)];
+                        h[j] = (-d.norm_squared() * k).exp(); // (30)
+                        dh[j] = -h[j] * two * k * d.dot(&dchi);
+                    }
+                }
+            }
+            for j in 0..count {
+                let hij = h[j];
+                y += w[j] * hij; // (29)
+                dy += w[j] * dh[j];
+                let mut z = gz * hij;
+                if (w[j] >= hi && z > T::zero()) || (w[j] <= lo && z < T::zero()) {
+                    z = T::zero(); // Proj (35)
+                }
+                zeta[j] = z;
+                norm2 += z * z;
+            }
+            let wm = self.cfg.w_dot_max[i];
+            let norm = norm2.sqrt();
+            let s0 = if norm > wm { wm / norm } else { T::one() }; // sat (36)
+            let mut rate_dot_h = T::zero();
+            for j in 0..count {
+                let r = zeta[j] * s0;
+                out.w_rate[(j, i)] = r;
+                rate_dot_h += r * h[j];
+            }
+            out.delta_hat[i] = y;
+            out.delta_hat_dot[i] = rate_dot_h + dy;
+        }
+        out
     }
 
     /// Network output Δ̂d_i = Ŵ_iᵀ h_i (29).
@@ -265,12 +421,31 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         rate
     }
 
+    /// Advances joint `i`'s active weights by forward Euler over `dt` and
+    /// clamps them into [W_min, W_max] (Property 5). Inactive nodes keep
+    /// their zero weights. Does nothing for `i ≥ N`.
+    pub fn advance_weights(
+        &self,
+        w_hat: &mut SMatrix<T, H, N>,
+        w_rate: &SMatrix<T, H, N>,
+        i: usize,
+        dt: T,
+    ) {
+        let Some(l) = self.cfg.layout.get(i) else {
+            return;
+        };
+        let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
+        for j in 0..l.count.min(H) {
+            w_hat[(j, i)] = clamp(w_hat[(j, i)] + w_rate[(j, i)] * dt, lo, hi); // (34)
+        }
+    }
+
     /// Clamps every weight into [W_min, W_max] (after a discrete update, so
     /// that Property 5 holds exactly, SPEC.md 2.4).
     pub fn clamp_weights(&self, w_hat: &mut SMatrix<T, H, N>) {
         for (i, mut col) in w_hat.column_iter_mut().enumerate() {
             let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
-            col.apply(|w| *w = w.clamp(lo, hi));
+            col.apply(|w| *w = clamp(*w, lo, hi));
         }
     }
 }
@@ -384,6 +559,42 @@ pub(crate) mod tests {
             "max diff {:e}",
             (have - fd).abs().max()
         );
+    }
+
+    /// The fused evaluation equals the separate functions.
+    #[test]
+    fn evaluate_matches_separate_functions() {
+        let net = paper_rbf().build().unwrap();
+        let (q, dq, ddq, j) = (
+            Vector2::new(1.1, 0.3),
+            Vector2::new(0.2, -0.1),
+            Vector2::new(-0.3, 0.5),
+            Vector2::new(0.7, -2.0),
+        );
+        let mut w =
+            SMatrix::<f64, 27, 2>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 30.0 - 150.0);
+        w[(4, 0)] = 300.0; // at a bound, so the projection acts
+        for (z2, wm) in [
+            (Vector2::new(0.7, -1.3), 2e6),
+            (Vector2::new(50.0, -80.0), 100.0),
+        ] {
+            let mut cfg = paper_rbf();
+            cfg.w_dot_max = Vector2::repeat(wm);
+            let net2 = cfg.build().unwrap();
+            let a = net2.activations(&q, &dq, &ddq, &j);
+            let rate = net2.weight_rate(&w, &a.h, &z2);
+            let want_dot = Vector2::from_fn(|i, _| {
+                rate.column(i).dot(&a.h.column(i)) + w.column(i).dot(&a.dh.column(i))
+            });
+            let e = net2.evaluate(&w, &q, &dq, &ddq, &j, &z2);
+            let tol = |x: f64| 1e-12 * x.abs().max(1.0);
+            assert!(
+                (e.delta_hat - net2.output(&w, &a.h)).abs().max() < tol(e.delta_hat.abs().max())
+            );
+            assert!((e.delta_hat_dot - want_dot).abs().max() < tol(want_dot.abs().max()));
+            assert!((e.w_rate - rate).abs().max() < tol(rate.abs().max()));
+        }
+        let _ = net;
     }
 
     #[test]

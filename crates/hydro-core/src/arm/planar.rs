@@ -195,10 +195,14 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
 
     fn trig(&self, q: &SVector<T, N>) -> Trig<T, N> {
         let theta = self.s * q;
-        Trig {
-            sin: theta.map(|x| x.sin()),
-            cos: theta.map(|x| x.cos()),
+        let mut tr = Trig {
+            sin: SVector::zeros(),
+            cos: SVector::zeros(),
+        };
+        for (i, th) in theta.iter().enumerate() {
+            (tr.sin[i], tr.cos[i]) = th.sin_cos();
         }
+        tr
     }
 
     /// D(θ) of the module docs.
@@ -251,9 +255,62 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
     ) -> SVector<T, N> {
         // One evaluation of the trigonometry for M, C and G.
         let tr = self.trig(q);
-        let omega = self.s * dq;
-        let alpha = self.s * ddq;
-        let tau_abs = SVector::from_fn(|s, _| {
+        self.s.transpose() * self.torque_abs(&tr, &(self.s * dq), &(self.s * ddq))
+            + self.config.friction.torque(dq)
+    }
+
+    fn inverse_dynamics_rate(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        dddq: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.inverse_dynamics_and_rate(q, dq, ddq, dddq).1
+    }
+
+    fn inverse_dynamics_and_rate(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        dddq: &SVector<T, N>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
+        let tr = self.trig(q);
+        let (omega, alpha, jerk) = (self.s * dq, self.s * ddq, self.s * dddq);
+        let st = self.s.transpose();
+        let (tf, tf_slope) = self.config.friction.torque_and_slope(dq);
+        (
+            st * self.torque_abs(&tr, &omega, &alpha) + tf,
+            st * self.rate_abs(&tr, &omega, &alpha, &jerk) + tf_slope.component_mul(ddq),
+        )
+    }
+
+    fn forward_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        torque: &SVector<T, N>,
+    ) -> Option<SVector<T, N>> {
+        // One trigonometry for M, C q̇ and G: the bias torque is the inverse
+        // dynamics at zero acceleration.
+        let tr = self.trig(q);
+        let bias = self.s.transpose() * self.torque_abs(&tr, &(self.s * dq), &SVector::zeros())
+            + self.config.friction.torque(dq);
+        let m = self.s.transpose() * self.d_abs(&tr) * self.s;
+        m.cholesky().map(|ch| ch.solve(&(torque - bias)))
+    }
+}
+
+impl<T: Real, const N: usize> PlanarArm<T, N> {
+    /// D α + c(θ, ω) + G in absolute coordinates (before Sᵀ and friction).
+    fn torque_abs(
+        &self,
+        tr: &Trig<T, N>,
+        omega: &SVector<T, N>,
+        alpha: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        SVector::from_fn(|s, _| {
             (0..N).fold(T::zero(), |acc, t| {
                 let d = self.k[(s, t)] * tr.cos_diff(s, t);
                 let inertia = if s == t {
@@ -264,23 +321,19 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
                 acc + (d + inertia) * alpha[t]
                     + self.k[(s, t)] * tr.sin_diff(s, t) * omega[t] * omega[t]
             }) + self.g_c[s] * tr.cos[s]
-        });
-        self.s.transpose() * tau_abs + self.config.friction.torque(dq)
+        })
     }
 
-    fn inverse_dynamics_rate(
+    /// The time derivative of [`torque_abs`](Self::torque_abs) along (ω, α, j).
+    fn rate_abs(
         &self,
-        q: &SVector<T, N>,
-        dq: &SVector<T, N>,
-        ddq: &SVector<T, N>,
-        dddq: &SVector<T, N>,
+        tr: &Trig<T, N>,
+        omega: &SVector<T, N>,
+        alpha: &SVector<T, N>,
+        jerk: &SVector<T, N>,
     ) -> SVector<T, N> {
-        let tr = self.trig(q);
-        let omega = self.s * dq;
-        let alpha = self.s * ddq;
-        let jerk = self.s * dddq;
         let two = T::one() + T::one();
-        let rate_abs = SVector::from_fn(|s, _| {
+        SVector::from_fn(|s, _| {
             (0..N).fold(T::zero(), |acc, t| {
                 let k = self.k[(s, t)];
                 let (sd, cd) = (tr.sin_diff(s, t), tr.cos_diff(s, t));
@@ -296,8 +349,7 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
                 let d_cor = k * (cd * dw * omega[t] * omega[t] + two * sd * omega[t] * alpha[t]);
                 acc + d_alpha + d_cor
             }) - self.g_c[s] * tr.sin[s] * omega[s]
-        });
-        self.s.transpose() * rate_abs + self.config.friction.slope(dq).component_mul(ddq)
+        })
     }
 }
 
