@@ -23,13 +23,24 @@ cargo test -p hydro-core --no-default-features --lib
 step "no_std cross-build for thumbv7em-none-eabihf"
 cargo build -p hydro-core --no-default-features --target thumbv7em-none-eabihf
 
+step "firmware example (embedded/, thumbv7em-none-eabihf, release)"
+(cd embedded && cargo build --release --quiet)
+
 step "cargo doc (broken intra-doc links denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 
 if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
-  step "Python bindings: build into the venv and run pytest"
+  step "Python bindings: build into the venv, stubtest, pytest"
   PY="${HYDRO_PYTHON:-.venv/bin/python}"
-  "$PY" -m pip install --quiet ./crates/hydro-py
+  # The release CLI is the reference of the parity test (tests/test_parity.py).
+  cargo build --release --bin hydro
+  # Build with the interpreter's own maturin (no isolated build env, no
+  # download) into the workspace's target/ beside the CLI: one release build.
+  # maturin's PEP 517 hook runs the `maturin` program: put its scripts dir first.
+  "$PY" -m pip install --quiet "maturin>=1.9.4,<2"
+  PATH="$("$PY" -c 'import sysconfig; print(sysconfig.get_path("scripts"))'):$PATH" \
+    "$PY" -m pip install --quiet --no-build-isolation "./crates/hydro-py[test]"
+  "$PY" -m mypy.stubtest hydro._hydro --allowlist crates/hydro-py/stubtest-allowlist.txt
   "$PY" -m pytest -q crates/hydro-py/tests
 fi
 

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Firmware report for embedded/ (the 2-DOF f32 PPF-RISE-NN update on a
+# Cortex-M4F, thumbv7em-none-eabihf):
+#   - flash (.vector_table + .text + .rodata) and static RAM (.data + .bss)
+#     of the release build, with llvm-size;
+#   - size_of the controller and its state, and the stack high-water mark of
+#     the control loop (stack painting), printed by the firmware itself under
+#     qemu (netduinoplus2 = STM32F405) over semihosting;
+#   - instructions per update on the thumbv7em build under qemu: every guest
+#     instruction is its own translation block (-singlestep) and every block
+#     execution is logged (-d exec,nochain); the count per update is the
+#     difference of two runs (20 and 120 updates) divided by 100, so start-up
+#     and exit cancel.
+# Needs: rustup target thumbv7em-none-eabihf, rustup component llvm-tools,
+# qemu-system-arm (Debian package).
+set -euo pipefail
+cd "$(dirname "$0")/../embedded"
+LLVM="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
+ELF=target/thumbv7em-none-eabihf/release/hydro-embedded
+QEMU=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -nographic -semihosting-config enable=on,target=native)
+
+cargo build --release --quiet
+"$LLVM/llvm-size" -A "$ELF" | awk '
+  /^\.vector_table|^\.text|^\.rodata/ { flash += $2 }
+  /^\.data|^\.bss/ { ram += $2 }
+  END { printf "flash (.vector_table+.text+.rodata): %d bytes (%.1f KiB)\nstatic RAM (.data+.bss): %d bytes\n", flash, flash/1024, ram }'
+
+cargo build --release --quiet --features report
+timeout 120 "${QEMU[@]}" -kernel "$ELF"
+
+tmp=$(mktemp -d)
+for n in 20 120; do
+  HYDRO_UPDATES=$n cargo build --release --quiet
+  cp "$ELF" "$tmp/fw$n"
+  timeout 600 "${QEMU[@]}" -singlestep -d exec,nochain -D "$tmp/log$n" -kernel "$tmp/fw$n"
+  grep -c '^Trace' "$tmp/log$n" > "$tmp/count$n"
+done
+a=$(cat "$tmp/count20"); b=$(cat "$tmp/count120")
+echo "instructions per update (thumbv7em, qemu, incl. building the reference and sensor sample): $(( (b - a) / 100 ))"
+rm -rf "$tmp"
+cargo build --release --quiet
