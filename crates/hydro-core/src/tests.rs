@@ -532,3 +532,78 @@ fn generic_over_joint_count() {
     assert!(cmd.diagnostics.flags.is_nominal());
     assert!(cmd.u.iter().all(|u| u.is_finite()));
 }
+
+/// The equation-level checks once per scalar: each part in `T` against the
+/// same part in f64, with a tolerance scaled by `T`'s machine epsilon.
+macro_rules! for_each_scalar {
+    ($($name:ident: $t:ty),*) => {$(
+        mod $name {
+            use super::*;
+            use crate::{ArmDynamics, Friction, PpfConfig};
+            type T = $t;
+
+            fn to_t(v: &Vector2<f64>) -> Vector2<T> {
+                v.map(|x| x as T)
+            }
+            fn close(have: &Vector2<T>, want: &Vector2<f64>, rel: f64) -> bool {
+                let eps = f64::from(T::EPSILON);
+                (0..2).all(|i| (f64::from(have[i]) - want[i]).abs() <= rel * eps * want[i].abs().max(1.0))
+            }
+
+            #[test]
+            fn ppf_transform() {
+                let (p, p64) = (PpfConfig::<T, 2>::paper().build().unwrap(), PpfConfig::<f64, 2>::paper().build().unwrap());
+                let mut rng = Rng::new(11);
+                for _ in 0..200 {
+                    let t = rng.uniform(0.0, 5.0);
+                    let mu = p64.mu(t).0;
+                    let e = Vector2::new(rng.uniform(-0.19, 0.19), rng.uniform(-0.19, 0.19)) * mu;
+                    let de = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                    let have = p.transform(&to_t(&e), &to_t(&de), &Vector2::zeros(), t as T);
+                    let want = p64.transform(&e, &de, &Vector2::zeros(), t);
+                    // z1 and ρ condition like 1/(δ − |λ|): allow 400 ε near the edge.
+                    assert!(close(&have.z1, &want.z1, 400.0), "z1 {} vs {}", have.z1, want.z1);
+                    assert!(close(&have.rho, &want.rho, 400.0), "ρ {} vs {}", have.rho, want.rho);
+                }
+            }
+
+            #[test]
+            fn arm_and_friction() {
+                let (arm, arm64) = (paper::nominal_arm::<T>(), paper::nominal_arm::<f64>());
+                let mut rng = Rng::new(12);
+                for _ in 0..200 {
+                    let q = Vector2::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
+                    let dq = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                    let a = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                    let have = arm.inverse_dynamics(&to_t(&q), &to_t(&dq), &to_t(&a));
+                    let want = arm64.inverse_dynamics(&q, &dq, &a);
+                    assert!(close(&have, &want, 200.0), "τ {have} vs {want}");
+                    let f: Friction<T, 2> = arm.config().friction;
+                    assert!(close(&f.torque(&to_t(&dq)), &arm64.config().friction.torque(&dq), 200.0));
+                }
+            }
+
+            #[test]
+            fn network_and_hydraulics() {
+                let (net, net64) = (paper::rbf::<T>().build().unwrap(), paper::rbf::<f64>().build().unwrap());
+                let (h, h64) = (paper::hydraulics::<T>(), paper::hydraulics::<f64>());
+                let mut rng = Rng::new(13);
+                for _ in 0..200 {
+                    let r = Sine::random(&mut rng).at(rng.uniform(0.0, 10.0));
+                    let a = net.activations(&to_t(&r.q), &to_t(&r.dq), &to_t(&r.ddq), &to_t(&r.dddq));
+                    let a64 = net64.activations(&r.q, &r.dq, &r.ddq, &r.dddq);
+                    let worst = (0..27).flat_map(|j| (0..2).map(move |i| (j, i)))
+                        .map(|(j, i)| (f64::from(a.h[(j, i)]) - a64.h[(j, i)]).abs()).fold(0.0, f64::max);
+                    assert!(worst < 50.0 * f64::from(T::EPSILON), "activation differs by {worst:e}");
+                    let (p1, p2) = (Vector2::new(rng.uniform(1e6, 9e6), rng.uniform(1e6, 9e6)), Vector2::new(rng.uniform(1e6, 9e6), rng.uniform(1e6, 9e6)));
+                    let f = h.force_coefficients(&to_t(&r.q), &to_t(&r.dq), &to_t(&p1), &to_t(&p2), 1.0);
+                    let f64c = h64.force_coefficients(&r.q, &r.dq, &p1, &p2, 1.0);
+                    assert!(close(&f.phi1_pos, &f64c.phi1_pos, 100.0) && close(&f.phi1_neg, &f64c.phi1_neg, 100.0));
+                    assert!(close(&f.phi2, &f64c.phi2, 100.0));
+                }
+            }
+        }
+    )*};
+}
+
+for_each_scalar!(scalar_f32: f32, scalar_f64: f64);
