@@ -50,8 +50,22 @@
 //!   clipped its two RISE integrals and its weights are held (anti-windup),
 //!   `flags.saturated`. A run that never saturates and stays inside the
 //!   envelope is exactly the paper's law.
-//! - Pressures outside [P_r, P_s] are flagged; φ1's square-root arguments are
-//!   floored at 1 Pa so φ1 > 0 always.
+//! - Pressures outside [P_r, P_s] are flagged (`flags.pressure_out_of_range`);
+//!   φ1's square-root arguments are floored at 1 Pa so φ1 > 0 always, and a
+//!   floored argument for the chosen sign of u is flagged
+//!   (`flags.phi1_floored`: a chamber at P_s or P_r, the valve short of
+//!   authority in that direction; the command then usually saturates).
+//! - An advance of the RISE integrals that would overflow (finite inputs but
+//!   an absurd `dt`) is not committed: the joint's integrals and weights
+//!   keep their value, `flags.overflow_held`. The state therefore stays finite whatever
+//!   the inputs, and normal control resumes as soon as they are sane.
+//! - None of this changes a step that is inside the envelope, unsaturated
+//!   and with finite inputs: every rule above acts only on a flagged step.
+//!
+//! The command is therefore always finite and within ±`valve_limit_v`: the
+//! clamp maps NaN to the lower limit, and a non-finite intermediate replaces
+//! the command by 0 V (proptest over arbitrary bit patterns of every input,
+//! and the `update` fuzz target, check this).
 
 // Every index in this module ranges over the joints 0..N of a fixed-size
 // vector, or over the active nodes 0..count with count <= H checked at build:
@@ -597,6 +611,12 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
                 flags.saturated[i] = u_unsat[i].abs() > lim || !u_unsat[i].is_finite();
                 flags.pressure_out_of_range[i] =
                     !(m.p1[i] >= pr && m.p1[i] <= ps && m.p2[i] >= pr && m.p2[i] <= ps);
+                let floor: T = c(PRESSURE_FLOOR_PA);
+                flags.phi1_floored[i] = if numerator >= T::zero() {
+                    ps - m.p1[i] < floor || m.p2[i] - pr < floor
+                } else {
+                    m.p1[i] - pr < floor || ps - m.p2[i] < floor
+                };
             }
         }
         diag.flags = flags;
@@ -643,8 +663,16 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             if hold {
                 continue;
             }
-            s.rise1[i] += d1[i] * dt; // (33)
-            s.rise2[i] += d2[i] * dt; // (45)
+            let rise1 = s.rise1[i] + d1[i] * dt; // (33)
+            let rise2 = s.rise2[i] + d2[i] * dt; // (45)
+            if !(rise1.is_finite() && rise2.is_finite()) {
+                // NOTE: fault policy, not the paper: an advance that overflows
+                // (absurd dt) would poison the state for good; hold it instead.
+                diag.flags.overflow_held[i] = true;
+                continue;
+            }
+            s.rise1[i] = rise1;
+            s.rise2[i] = rise2;
             if self.rbf.is_some() {
                 let step = st1.w_rate.column(i) * dt; // (34)
                 let mut col = s.w_hat.column_mut(i);

@@ -38,6 +38,18 @@ pub enum ConfigError {
         /// Joint index (0-based).
         joint: usize,
     },
+    /// A chamber volume V_i1 or V_i2 of (8) is not positive somewhere in the
+    /// joint range (cylinder geometry and dead volumes disagree).
+    ChamberVolumeNotPositive {
+        /// Joint index (0-based).
+        joint: usize,
+    },
+    /// The actuator Jacobian J_ai (7) vanishes or changes sign somewhere in
+    /// the joint range: α2 (33) divides by ρ Ja.
+    JacobianVanishes {
+        /// Joint index (0-based).
+        joint: usize,
+    },
 }
 
 impl ConfigError {
@@ -51,6 +63,8 @@ impl ConfigError {
             | ConfigError::OutOfRange(f)
             | ConfigError::Capacity(f) => f,
             ConfigError::InitialErrorOutsideEnvelope { .. } => "initial_state.q",
+            ConfigError::ChamberVolumeNotPositive { .. } => "hydraulics.chamber_volume",
+            ConfigError::JacobianVanishes { .. } => "hydraulics.jacobian",
         }
     }
 
@@ -66,6 +80,22 @@ impl ConfigError {
             ConfigError::InitialErrorOutsideEnvelope { .. } => {
                 "initial error outside the prescribed envelope (Remark 1)"
             }
+            ConfigError::ChamberVolumeNotPositive { .. } => {
+                "chamber volume (8) must stay positive over the joint range"
+            }
+            ConfigError::JacobianVanishes { .. } => {
+                "actuator Jacobian J_a (7) must not vanish or change sign over the joint range"
+            }
+        }
+    }
+
+    /// The joint the error concerns, for the errors that name one.
+    pub fn joint(&self) -> Option<usize> {
+        match *self {
+            ConfigError::InitialErrorOutsideEnvelope { joint }
+            | ConfigError::ChamberVolumeNotPositive { joint }
+            | ConfigError::JacobianVanishes { joint } => Some(joint),
+            _ => None,
         }
     }
 }
@@ -73,7 +103,9 @@ impl ConfigError {
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            ConfigError::InitialErrorOutsideEnvelope { joint } => {
+            ConfigError::InitialErrorOutsideEnvelope { joint }
+            | ConfigError::ChamberVolumeNotPositive { joint }
+            | ConfigError::JacobianVanishes { joint } => {
                 write!(f, "{}: joint {}: {}", self.field(), joint + 1, self.rule())
             }
             _ => write!(f, "{}: {}", self.field(), self.rule()),

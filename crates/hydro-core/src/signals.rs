@@ -93,6 +93,16 @@ pub struct Flags<const N: usize> {
     /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
     /// controller still runs; φ1's square roots are floored at 1 Pa).
     pub pressure_out_of_range: [bool; N],
+    /// Per joint: for the sign of u the law chose, a square-root argument of
+    /// R_i1 or R_i2 (13) was below the 1 Pa floor (a chamber at P_s or P_r in
+    /// the direction the command pushes): the valve has lost (part of) its
+    /// authority, φ1 is small and u likely saturates.
+    pub phi1_floored: [bool; N],
+    /// Per joint: advancing the RISE integrals over `dt` would have
+    /// overflowed (an absurd `dt` or error): they and the joint's weights were
+    /// held, so that the
+    /// state stays finite and normal control resumes with sane inputs.
+    pub overflow_held: [bool; N],
     /// A measurement, reference, `t` or `dt` was not finite (or `t`, `dt` was
     /// negative): the command is 0 V on every joint and no state advanced.
     pub nonfinite_input: bool,
@@ -113,6 +123,8 @@ impl<const N: usize> Default for Flags<N> {
             envelope_violated: [false; N],
             saturated: [false; N],
             pressure_out_of_range: [false; N],
+            phi1_floored: [false; N],
+            overflow_held: [false; N],
             nonfinite_input: false,
             nonfinite_internal: false,
             model_singular: false,
@@ -138,7 +150,9 @@ impl<const N: usize> Flags<N> {
             || self.remark1_violated
             || self.envelope_violated.iter().any(|&b| b)
             || self.saturated.iter().any(|&b| b)
-            || self.pressure_out_of_range.iter().any(|&b| b))
+            || self.pressure_out_of_range.iter().any(|&b| b)
+            || self.phi1_floored.iter().any(|&b| b)
+            || self.overflow_held.iter().any(|&b| b))
     }
 
     /// `true` if the command was replaced by the safe command (0 V).
