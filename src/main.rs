@@ -4,9 +4,17 @@
 //!   paper scenario (in parallel): metrics table, `metrics.json`, one CSV per
 //!   controller and the figures (SVG) of Figs. 3–9, all directly in DIR.
 //! - `hydro run --scenario FILE --controller NAME --out DIR`: one controller.
+//! - `hydro check-gains --scenario FILE`: the Theorem's conditions for the
+//!   scenario's gains (`run` and `paper` print a warning when they fail).
+//! - `hydro long-run --scenario paper --hours 1`: PPF-RISE-NN for hours of
+//!   simulated time, with per-window envelope use and RISE integral drift.
+//! - `hydro study --runs 200 --scenario paper`: the Monte-Carlo robustness
+//!   study (sensor noise, Ts = 1 ms, ±40 % plant mismatch), in parallel.
 
 use clap::{Parser, Subcommand};
 use hydro::core::Variant;
+use hydro::sim::gains::{check_scenario, CheckOptions};
+use hydro::sim::robustness::{self, McConfig};
 use hydro::sim::run::Method;
 use hydro::sim::scenario::Scenario;
 use hydro::sim::study::{self, ControllerRun};
@@ -55,6 +63,89 @@ enum Command {
         #[arg(long)]
         adaptive_rtol: Option<f64>,
     },
+    /// Check the Theorem's conditions (Λ of (58), step-1 margin, (51)–(52), Remark 1) for a scenario's gains.
+    CheckGains {
+        /// Scenario file (TOML); `paper`, `heavy` and `excavator` name the shipped ones.
+        #[arg(long)]
+        scenario: String,
+        /// Envelope margin m: ρ over λ within m of the bounds (0 < m < 1).
+        #[arg(long, default_value_t = 0.05)]
+        margin: f64,
+        /// The constant ϖ of Lemma 2 (k2 − ϖ in Λ).
+        #[arg(long, default_value_t = 0.0)]
+        lemma2_constant: f64,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run PPF-RISE-NN for hours of simulated time (no NaN, weights, RISE drift, envelope use over time).
+    LongRun {
+        /// Scenario: `paper`, `heavy`, `excavator` or a TOML file.
+        #[arg(long, default_value = "paper")]
+        scenario: String,
+        /// Simulated hours.
+        #[arg(long, default_value_t = 1.0)]
+        hours: f64,
+        /// Statistics window (s); 20π s is two periods of the shipped 2-DOF scenarios' trajectory and disturbances.
+        #[arg(long, default_value_t = 20.0 * std::f64::consts::PI)]
+        window_s: f64,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Monte-Carlo robustness study: sensor noise, Ts, ±mismatch of the true plant, in parallel.
+    Study {
+        /// Scenario: `paper`, `heavy`, `excavator` or a TOML file.
+        #[arg(long, default_value = "paper")]
+        scenario: String,
+        /// Number of runs.
+        #[arg(long, default_value_t = 200)]
+        runs: usize,
+        /// Base seed (run k uses seed + k).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Controller sample period (s).
+        #[arg(long, default_value_t = 1e-3)]
+        ts_s: f64,
+        /// Plant RK4 steps per sample.
+        #[arg(long, default_value_t = 10)]
+        substeps: u32,
+        /// Duration of each run (s).
+        #[arg(long, default_value_t = 20.0)]
+        duration_s: f64,
+        /// Relative mismatch of masses, payload, βe and valve gains (uniform ±).
+        #[arg(long, default_value_t = 0.4)]
+        mismatch: f64,
+        /// Joint-angle quantisation (counts per revolution; 0 for none).
+        #[arg(long, default_value_t = 65536.0)]
+        counts_per_rev: f64,
+        /// Pressure noise RMS (MPa).
+        #[arg(long, default_value_t = 0.05)]
+        pressure_noise_mpa: f64,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Also write the report (every run) as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+/// Prints a warning to stderr when the scenario's gains fail the Theorem's
+/// conditions (never an error: the conditions are sufficient, not necessary).
+fn warn_gains(scenario: &Scenario) {
+    if let Ok(report) = check_scenario(scenario, &CheckOptions::default()) {
+        let failures = report.failures();
+        if !failures.is_empty() {
+            eprintln!(
+                "hydro: warning: the gains of `{}` do not satisfy the Theorem's conditions (details: hydro check-gains):",
+                scenario.name
+            );
+            for f in failures {
+                eprintln!("  - {f}");
+            }
+        }
+    }
 }
 
 fn parse_variant(s: &str) -> Result<Variant, String> {
@@ -149,6 +240,7 @@ fn main() -> ExitCode {
                 Some(p) => load(&p.to_string_lossy())?,
                 None => Scenario::paper(),
             };
+            warn_gains(&scenario);
             let start = Instant::now();
             let runs =
                 study::compare(&scenario, &Variant::ALL, Method::Rk4).map_err(|e| e.to_string())?;
@@ -168,6 +260,7 @@ fn main() -> ExitCode {
             adaptive_rtol,
         } => (|| {
             let scenario = load(&scenario)?;
+            warn_gains(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
@@ -186,6 +279,113 @@ fn main() -> ExitCode {
             let runs = [run];
             print_table(&runs);
             write_outputs(&out, &scenario, &runs, false)?;
+            Ok(())
+        })(),
+        Command::CheckGains {
+            scenario,
+            margin,
+            lemma2_constant,
+            json,
+        } => (|| {
+            let scenario = load(&scenario)?;
+            let opts = CheckOptions {
+                envelope_margin: margin,
+                lemma2_constant,
+                ..CheckOptions::default()
+            };
+            let report = check_scenario(&scenario, &opts).map_err(|e| e.to_string())?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+                );
+            } else {
+                print!("{}", report.to_text());
+            }
+            Ok(())
+        })(),
+        Command::LongRun {
+            scenario,
+            hours,
+            window_s,
+            json,
+        } => (|| {
+            let scenario = load(&scenario)?;
+            let tty = std::io::stderr().is_terminal();
+            let mut last = -1i64;
+            let mut progress = |f: f64| {
+                let pct = (f * 100.0) as i64;
+                if tty && pct != last {
+                    last = pct;
+                    eprint!("\rlong run {pct:>3} %");
+                }
+            };
+            let report =
+                robustness::long_run(&scenario, hours * 3600.0, window_s, Some(&mut progress))
+                    .map_err(|e| e.to_string())?;
+            if tty {
+                eprintln!();
+            }
+            print!("{}", report.to_text());
+            if let Some(path) = json {
+                write(
+                    &path,
+                    &serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
+                )?;
+            }
+            if report.finite {
+                Ok(())
+            } else {
+                Err("the plant state became non-finite".to_string())
+            }
+        })(),
+        Command::Study {
+            scenario,
+            runs,
+            seed,
+            ts_s,
+            substeps,
+            duration_s,
+            mismatch,
+            counts_per_rev,
+            pressure_noise_mpa,
+            threads,
+            json,
+        } => (|| {
+            let scenario = load(&scenario)?;
+            let cfg = McConfig {
+                runs,
+                seed,
+                ts_s,
+                substeps,
+                duration_s,
+                mismatch,
+                q_step_rad: if counts_per_rev > 0.0 {
+                    std::f64::consts::TAU / counts_per_rev
+                } else {
+                    0.0
+                },
+                p_sigma_pa: pressure_noise_mpa * 1e6,
+                threads,
+            };
+            let tty = std::io::stderr().is_terminal();
+            let progress = move |done: usize, total: usize| {
+                if tty {
+                    eprint!("\rrun {done}/{total}");
+                }
+            };
+            let report = robustness::monte_carlo(&scenario, &cfg, Some(&progress))
+                .map_err(|e| e.to_string())?;
+            if tty {
+                eprintln!();
+            }
+            print!("{}", report.to_text());
+            if let Some(path) = json {
+                write(
+                    &path,
+                    &serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
+                )?;
+            }
             Ok(())
         })(),
     };

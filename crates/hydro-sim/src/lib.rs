@@ -8,11 +8,14 @@
 //! - [`run`]: the closed loop and its sampling semantics;
 //! - [`scenario`]: TOML scenarios and their validation;
 //! - [`metrics`], [`record`]: what a run measures and records;
-//! - [`study`]: the paper's three-controller comparison.
+//! - [`study`]: the paper's three-controller comparison;
+//! - [`gains`]: the Theorem's conditions checked for a scenario's gains;
+//! - [`robustness`]: long runs, fault injection and the Monte-Carlo study.
 #![forbid(unsafe_code)]
 
 pub use hydro_core;
 
+pub mod gains;
 pub mod hydraulic_arm;
 pub mod integrate;
 pub mod metrics;
@@ -20,6 +23,7 @@ pub mod plant;
 pub mod plot;
 pub mod record;
 pub mod reference;
+pub mod robustness;
 pub mod run;
 pub mod scenario;
 pub mod study;

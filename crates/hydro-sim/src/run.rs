@@ -16,6 +16,18 @@
 //! The run stops at the first non-finite state with an error carrying the
 //! time and the sample index, and returns what was recorded until then.
 //! Nothing allocates inside the loop: the record is reserved up front.
+//!
+//! # Fault and sensor injection
+//! [`simulate_with`] runs the same loop with [`Hooks`]: between steps 1 and
+//! 2 the measurement passes through [`Hooks::sense`] (noise, quantisation,
+//! sensor faults); the command the plant receives in step 4 passes through
+//! [`Hooks::actuate`] (a stuck valve); [`Hooks::torque`] adds an external
+//! joint torque to the right-hand side of (1) inside the integrator (a
+//! torque pulse); [`Hooks::observe`] sees every sample with the
+//! controller's state. The metrics and the record keep the true plant
+//! state and the controller's own command. [`simulate`] is
+//! `simulate_with` with [`NoHooks`], whose defaults leave the loop exactly
+//! as above.
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
 use crate::integrate::{AdaptiveStats, DormandPrince, Integrator, Rk4};
@@ -24,7 +36,8 @@ use crate::plant::Plant;
 use crate::record::Recording;
 use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
-use hydro_core::{ArmDynamics, Controller, PrescribedPerformance};
+use hydro_core::{ArmDynamics, Command, Controller, Measurement, PrescribedPerformance};
+use std::marker::PhantomData;
 
 /// Sampling and duration of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,6 +143,77 @@ pub struct Loop<'a, A, B, const N: usize> {
     pub has_network: bool,
 }
 
+/// Injection of sensor models, faults and disturbances into the closed loop,
+/// and an observer of every sample (see the module docs). `S` is the
+/// controller's state type. Every method has a no-op default.
+///
+/// The hooks run inside the loop: implementations must not allocate if the
+/// run is to stay allocation-free.
+pub trait Hooks<S, const N: usize> {
+    /// What the controller measures at sample `k` (time `t`), given the
+    /// plant's output in `y` (edit it in place). Default: unchanged.
+    fn sense(&mut self, _k: u64, _t: f64, _y: &mut Measurement<f64, N>) {}
+
+    /// What the valves do over [t_k, t_k+1), given the controller's command
+    /// in `u` (edit it in place). Default: unchanged.
+    fn actuate(&mut self, _k: u64, _t: f64, _u: &mut SVector<f64, N>) {}
+
+    /// Whether [`torque`](Self::torque) can be non-zero; when `false` the
+    /// plant is exactly the unmodified one. Default: `false`.
+    fn has_torque(&self) -> bool {
+        false
+    }
+
+    /// An external torque on the joints at time `t` (N·m, positive drives
+    /// q positive), added to the joint torque of (1) at every integrator
+    /// stage. Default: zero.
+    fn torque(&self, _t: f64) -> SVector<f64, N> {
+        SVector::zeros()
+    }
+
+    /// Called at every sample after the controller ran (its state already
+    /// advanced), with the true plant state `x` and the command.
+    fn observe(&mut self, _k: u64, _t: f64, _x: &ArmState<N>, _cmd: &Command<f64, N>, _state: &S) {}
+}
+
+/// No injection: [`simulate`]'s loop.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoHooks;
+
+impl<S, const N: usize> Hooks<S, N> for NoHooks {}
+
+/// The plant with the hooks' external torque added to (1).
+struct Pushed<'a, A, H, S, const N: usize> {
+    plant: &'a HydraulicArm<A, N>,
+    hooks: &'a H,
+    state: PhantomData<fn() -> S>,
+}
+
+impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Plant for Pushed<'_, A, H, S, N> {
+    type State = ArmState<N>;
+    type Input = SVector<f64, N>;
+    type Output = Measurement<f64, N>;
+
+    fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
+        let mut dx = self.plant.derivative(t, x, u);
+        if self.hooks.has_torque() {
+            let tau = self.hooks.torque(t);
+            if tau.iter().any(|&v| v != 0.0) {
+                // q̈ += M⁻¹ τ_ext: (1) is linear in the torque.
+                dx.dq += match self.plant.arm.mass_matrix(&x.q).cholesky() {
+                    Some(ch) => ch.solve(&tau),
+                    None => SVector::repeat(f64::NAN),
+                };
+            }
+        }
+        dx
+    }
+
+    fn output(&self, t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
+        self.plant.output(t, x)
+    }
+}
+
 /// Runs the closed loop (see the module docs). `progress` is called with
 /// the fraction done about 100 times during the run.
 ///
@@ -138,12 +222,32 @@ pub struct Loop<'a, A, B, const N: usize> {
 pub fn simulate<A, B, C, const N: usize>(
     l: &Loop<'_, A, B, N>,
     controller: &C,
+    progress: Option<&mut dyn FnMut(f64)>,
+) -> Result<RunOutput, Box<SimFailure>>
+where
+    A: ArmDynamics<f64, N>,
+    B: ArmDynamics<f64, N>,
+    C: Controller<f64, N>,
+{
+    simulate_with(l, controller, &mut NoHooks, progress)
+}
+
+/// [`simulate`] with sensor, actuator and disturbance injection and an
+/// observer (see [`Hooks`] and the module docs).
+///
+/// # Errors
+/// [`SimFailure`] with the partial run if the plant state becomes non-finite.
+pub fn simulate_with<A, B, C, H, const N: usize>(
+    l: &Loop<'_, A, B, N>,
+    controller: &C,
+    hooks: &mut H,
     mut progress: Option<&mut dyn FnMut(f64)>,
 ) -> Result<RunOutput, Box<SimFailure>>
 where
     A: ArmDynamics<f64, N>,
     B: ArmDynamics<f64, N>,
     C: Controller<f64, N>,
+    H: Hooks<C::State, N>,
 {
     let sim = l.sim;
     let k_end = sim.intervals();
@@ -187,9 +291,11 @@ where
 
     for k in 0..=k_end {
         let t = k as f64 * ts;
-        let y = l.plant.output(t, &x);
+        let mut y = l.plant.output(t, &x);
+        hooks.sense(k, t, &mut y);
         let r = l.trajectory.reference(t);
         let cmd = controller.update(&mut state, &y, &r, t, ts);
+        hooks.observe(k, t, &x, &cmd, &state);
         let d = &cmd.diagnostics;
         let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
         let (lo, hi) = l.envelope.bounds(t);
@@ -249,14 +355,21 @@ where
                 },
             })
         };
+        let mut u_plant = cmd.u;
+        hooks.actuate(k, t, &mut u_plant);
+        let plant = Pushed {
+            plant: l.plant,
+            hooks: &*hooks,
+            state: PhantomData,
+        };
         match l.method {
             Method::Rk4 => {
                 for j in 0..substeps {
-                    x = Rk4.step(l.plant, t + f64::from(j) * h, &x, &cmd.u, h);
+                    x = Rk4.step(&plant, t + f64::from(j) * h, &x, &u_plant, h);
                 }
             }
             Method::DormandPrince { .. } => {
-                match dp.integrate(l.plant, (t, t + ts), &x, &cmd.u, h_adapt, &mut adaptive) {
+                match dp.integrate(&plant, (t, t + ts), &x, &u_plant, h_adapt, &mut adaptive) {
                     Ok((xn, hn)) => {
                         x = xn;
                         h_adapt = hn;

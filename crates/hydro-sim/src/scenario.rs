@@ -82,6 +82,10 @@ impl ScenarioError {
                 format!("hydraulics.joint[{j}].{key}")
             }
             ("initial_state.q", _) => "initial.q_rad".to_string(),
+            ("hydraulics.chamber_volume" | "hydraulics.jacobian", _) => match e.joint() {
+                Some(j) => format!("hydraulics.joint[{j}]"),
+                None => "hydraulics.joint".to_string(),
+            },
             (f, _) => f.to_string(),
         };
         Self::new(field, e.rule())
@@ -511,9 +515,11 @@ impl Scenario {
     /// Converts and validates for `N` joints.
     ///
     /// Checks, in order: array lengths and finiteness, the arm, the nominal
-    /// factor, the hydraulics (and positive chamber volumes over the joint
-    /// range), gains, PPF, network, valve limit, sampling, the initial
-    /// pressures inside [P_r, P_s] and Remark 1 on the initial state.
+    /// factor, the hydraulics (positive chamber volumes and a J_a of one
+    /// sign over the joint range), gains, PPF, network, valve limit, the
+    /// trajectory inside the joint range, sampling (T_s ≤ duration), the
+    /// initial state inside the joint range, the initial pressures inside
+    /// [P_r, P_s] and Remark 1 on the initial state.
     ///
     /// # Errors
     /// The first failing rule, naming the field.
@@ -570,6 +576,11 @@ impl Scenario {
                 }
             }
         }
+
+        // J_a must keep one sign over the range (α2 of (33) divides by ρ Ja).
+        hydraulics
+            .validate_range(&q_min, &q_max)
+            .map_err(|e| ScenarioError::from_config(e, None))?;
 
         let g = &self.gains;
         let gains = Gains {
@@ -636,6 +647,16 @@ impl Scenario {
             phase: vector(&self.trajectory.phase_rad, "trajectory.phase_rad")?,
             offset: vector(&self.trajectory.offset_rad, "trajectory.offset_rad")?,
         };
+        let (traj_lo, traj_hi) = trajectory.range();
+        if let Some(i) = (0..N).find(|&i| traj_lo[i] < q_min[i] || traj_hi[i] > q_max[i]) {
+            return Err(ScenarioError::new(
+                format!("trajectory.offset_rad[{i}]"),
+                format!(
+                    "the trajectory spans [{:.4}, {:.4}] rad, outside the joint range [{:.4}, {:.4}] rad of arm.q_min_rad/q_max_rad",
+                    traj_lo[i], traj_hi[i], q_min[i], q_max[i]
+                ),
+            ));
+        }
         let disturbance = Disturbance {
             tau1: sine(&self.disturbance.tau1, "disturbance.tau1")?,
             tau2: sine(&self.disturbance.tau2, "disturbance.tau2")?,
@@ -648,6 +669,12 @@ impl Scenario {
         }
         if s.record_every == 0 {
             return Err(ScenarioError::new("sim.record_every", "must be at least 1"));
+        }
+        if s.ts_s > s.duration_s {
+            return Err(ScenarioError::new(
+                "sim.ts_s",
+                "must not exceed sim.duration_s",
+            ));
         }
         if s.duration_s / s.ts_s > 1e10 {
             return Err(ScenarioError::new("sim.ts_s", "more than 1e10 samples"));
@@ -666,6 +693,12 @@ impl Scenario {
         };
         let q0: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
         let dq0: SVector<f64, N> = vector(&self.initial.dq_rad_s, "initial.dq_rad_s")?;
+        if let Some(i) = (0..N).find(|&i| !(q0[i] >= q_min[i] && q0[i] <= q_max[i])) {
+            return Err(ScenarioError::new(
+                format!("initial.q_rad[{i}]"),
+                "must lie inside the joint range arm.q_min_rad..arm.q_max_rad",
+            ));
+        }
         let p2: SVector<f64, N> = vector(&self.initial.p2_pa, "initial.p2_pa")?;
         let p1 = plant.static_pressures(&q0, &p2, 0.0);
         let (pr, ps) = (

@@ -1,0 +1,1061 @@
+//! Reliability studies (issue 6): timed fault injection, sensor noise, the
+//! hour-long run and the Monte-Carlo robustness study, all through the
+//! closed loop's [`Hooks`](crate::run::Hooks).
+//!
+//! - [`Faults`]: a schedule of sensor faults (a channel replaced by NaN,
+//!   ±inf, a huge or subnormal value, or offset: a sensor step), a stuck
+//!   valve and external torque pulses, each active on [start, end).
+//! - [`SensorNoise`]: joint angles quantised to a step (an encoder of
+//!   2^16 counts per revolution is 2π/65536 rad), Gaussian pressure noise,
+//!   seeded; joint rates are passed through exactly (an ideal rate sensor:
+//!   differentiating the quantised angle is a separate design choice).
+//! - [`long_run`]: PPF-RISE-NN on a scenario for hours of simulated time,
+//!   with per-window statistics: envelope use, RISE integral means (their
+//!   drift), weights against their bounds, safe commands.
+//! - [`monte_carlo`]: runs with the true plant's masses, payload, βe and
+//!   valve gains perturbed uniformly by ±`mismatch` against the unchanged
+//!   nominal controller, with sensor noise, at a chosen sample period,
+//!   in parallel; a summary of the share that keeps the envelope and the
+//!   worst errors.
+//!
+//! Every hook here is allocation-free inside the loop.
+
+use crate::hydraulic_arm::{ArmState, HydraulicArm};
+use crate::metrics::JointMetrics;
+use crate::reference::Sinusoid;
+use crate::run::{simulate_with, Hooks, Loop, Method, SimConfig};
+use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
+use hydro_core::na::SVector;
+use hydro_core::{
+    Command, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
+};
+use serde::Serialize;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// A measured signal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Channel {
+    /// Joint angle q (rad).
+    Q,
+    /// Joint rate q̇ (rad/s).
+    Dq,
+    /// Chamber-1 pressure (Pa).
+    P1,
+    /// Chamber-2 pressure (Pa).
+    P2,
+}
+
+/// One fault.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Fault {
+    /// The sensor reads `value` (NaN, ±inf, huge, subnormal, …).
+    SensorValue {
+        /// Which signal.
+        channel: Channel,
+        /// Which joint (0-based).
+        joint: usize,
+        /// What it reads.
+        value: f64,
+    },
+    /// The sensor reads the true value plus `offset` (a sensor step or bias).
+    SensorOffset {
+        /// Which signal.
+        channel: Channel,
+        /// Which joint (0-based).
+        joint: usize,
+        /// Added to the true value.
+        offset: f64,
+    },
+    /// The valve of `joint` is stuck at `u_v` whatever the command.
+    ValveStuck {
+        /// Which joint (0-based).
+        joint: usize,
+        /// The stuck command (V).
+        u_v: f64,
+    },
+    /// An external torque on `joint` (N·m), e.g. a collision.
+    TorquePulse {
+        /// Which joint (0-based).
+        joint: usize,
+        /// The torque (N·m, positive drives q positive).
+        torque_nm: f64,
+    },
+}
+
+/// A fault active on [start_s, end_s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TimedFault {
+    /// What.
+    pub fault: Fault,
+    /// From (s).
+    pub start_s: f64,
+    /// Until (s, exclusive).
+    pub end_s: f64,
+}
+
+impl TimedFault {
+    fn active(&self, t: f64) -> bool {
+        t >= self.start_s && t < self.end_s
+    }
+}
+
+/// A fault schedule as [`Hooks`]: applies every active fault.
+#[derive(Debug, Clone, Default)]
+pub struct Faults {
+    /// The schedule.
+    pub faults: Vec<TimedFault>,
+}
+
+fn channel<const N: usize>(y: &mut Measurement<f64, N>, c: Channel) -> &mut SVector<f64, N> {
+    match c {
+        Channel::Q => &mut y.q,
+        Channel::Dq => &mut y.dq,
+        Channel::P1 => &mut y.p1,
+        Channel::P2 => &mut y.p2,
+    }
+}
+
+impl Faults {
+    /// Applies the active sensor faults to `y`.
+    pub fn sense<const N: usize>(&self, t: f64, y: &mut Measurement<f64, N>) {
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            match f.fault {
+                Fault::SensorValue {
+                    channel: c,
+                    joint,
+                    value,
+                } => {
+                    if let Some(v) = channel(y, c).get_mut(joint) {
+                        *v = value;
+                    }
+                }
+                Fault::SensorOffset {
+                    channel: c,
+                    joint,
+                    offset,
+                } => {
+                    if let Some(v) = channel(y, c).get_mut(joint) {
+                        *v += offset;
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Applies the active valve faults to `u`.
+    pub fn actuate<const N: usize>(&self, t: f64, u: &mut SVector<f64, N>) {
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            if let Fault::ValveStuck { joint, u_v } = f.fault {
+                if let Some(v) = u.get_mut(joint) {
+                    *v = u_v;
+                }
+            }
+        }
+    }
+
+    /// The active torque pulses at `t`.
+    pub fn torque<const N: usize>(&self, t: f64) -> SVector<f64, N> {
+        let mut tau: SVector<f64, N> = SVector::zeros();
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            if let Fault::TorquePulse { joint, torque_nm } = f.fault {
+                if let Some(v) = tau.get_mut(joint) {
+                    *v += torque_nm;
+                }
+            }
+        }
+        tau
+    }
+
+    /// Whether any torque pulse is scheduled.
+    pub fn has_torque(&self) -> bool {
+        self.faults
+            .iter()
+            .any(|f| matches!(f.fault, Fault::TorquePulse { .. }))
+    }
+}
+
+impl<S, const N: usize> Hooks<S, N> for Faults {
+    fn sense(&mut self, _k: u64, t: f64, y: &mut Measurement<f64, N>) {
+        Faults::sense(self, t, y);
+    }
+    fn actuate(&mut self, _k: u64, t: f64, u: &mut SVector<f64, N>) {
+        Faults::actuate(self, t, u);
+    }
+    fn has_torque(&self) -> bool {
+        Faults::has_torque(self)
+    }
+    fn torque(&self, t: f64) -> SVector<f64, N> {
+        Faults::torque(self, t)
+    }
+}
+
+/// SplitMix64 with Box–Muller: a small seeded generator, so that studies
+/// are reproducible across platforms and crate versions.
+#[derive(Debug, Clone)]
+pub struct Rng {
+    state: u64,
+    spare: Option<f64>,
+}
+
+impl Rng {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self {
+            state: seed ^ 0x853C_49E6_748F_EA9B,
+            spare: None,
+        }
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        let u1 = 1.0 - self.uniform(); // (0, 1]
+        let u2 = self.uniform();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+        self.spare = Some(r * s);
+        r * c
+    }
+}
+
+/// Sensor model: quantised joint angles and noisy pressures (see the module
+/// docs). Also counts the safe-command samples it observes.
+#[derive(Debug, Clone)]
+pub struct SensorNoise {
+    /// Quantisation step of q (rad); 0 for none.
+    pub q_step_rad: f64,
+    /// Standard deviation of the pressure noise (Pa).
+    pub p_sigma_pa: f64,
+    /// The generator.
+    pub rng: Rng,
+    /// Samples whose command was the safe 0 V (non-finite input or internal).
+    pub safe_commands: u64,
+}
+
+impl SensorNoise {
+    /// 2^16 counts per revolution (rad).
+    pub const ENCODER_16_BIT_RAD: f64 = std::f64::consts::TAU / 65536.0;
+}
+
+impl<S, const N: usize> Hooks<S, N> for SensorNoise {
+    fn sense(&mut self, _k: u64, _t: f64, y: &mut Measurement<f64, N>) {
+        if self.q_step_rad > 0.0 {
+            y.q = y.q.map(|q| (q / self.q_step_rad).round() * self.q_step_rad);
+        }
+        if self.p_sigma_pa > 0.0 {
+            for p in y.p1.iter_mut().chain(y.p2.iter_mut()) {
+                *p += self.p_sigma_pa * self.rng.normal();
+            }
+        }
+    }
+    fn observe(&mut self, _k: u64, _t: f64, _x: &ArmState<N>, cmd: &Command<f64, N>, _s: &S) {
+        self.safe_commands += u64::from(cmd.diagnostics.flags.is_safe_command());
+    }
+}
+
+// ------------------------------------------------------------------ long run
+
+/// Statistics of one window of a long run, per joint where a vector.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Window {
+    /// Window start (s).
+    pub t0_s: f64,
+    /// Window end (s).
+    pub t1_s: f64,
+    /// Control samples in the window (fewer than its length if the run stopped early).
+    pub samples: u64,
+    /// max of the envelope's use |e|/(δμ) (true error; 1 = at the bound).
+    pub max_envelope_use: Vec<f64>,
+    /// Samples outside the envelope.
+    pub violations: Vec<u64>,
+    /// Mean of the first RISE integral ∫((ks+kr1)k2 z2 + β1 sign z2).
+    pub rise1_mean: Vec<f64>,
+    /// Mean of the second RISE integral ∫(kr2 k3 z3 + β2 sign z3).
+    pub rise2_mean: Vec<f64>,
+    /// max over the joint's weights of Ŵ/W_max (Ŵ ≥ 0) or Ŵ/W_min (Ŵ < 0): 1 = at a bound.
+    pub max_weight_use: Vec<f64>,
+    /// Samples with the valve saturated.
+    pub saturated: Vec<u64>,
+    /// Samples whose command was the safe 0 V.
+    pub safe_commands: u64,
+}
+
+/// An hour-long (or any length) run of PPF-RISE-NN.
+#[derive(Debug, Clone, Serialize)]
+pub struct LongRunReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Control samples.
+    pub samples: u64,
+    /// Wall-clock time (s).
+    pub wall_s: f64,
+    /// Whether the plant state stayed finite to the end.
+    pub finite: bool,
+    /// The error if it did not.
+    pub failure: Option<String>,
+    /// Per-window statistics.
+    pub windows: Vec<Window>,
+    /// Whole-run metrics per joint (late window = second half).
+    pub metrics: Vec<JointMetrics>,
+    /// First sample outside the envelope per joint (s), if any.
+    pub first_violation_s: Vec<Option<f64>>,
+    /// Largest weight use over the run per joint (≤ 1 means inside the bounds).
+    pub max_weight_use: Vec<f64>,
+    /// Drift of the window means of the RISE integrals: least-squares slope
+    /// over all windows but the first (per hour), per joint.
+    pub rise1_drift_per_hour: Vec<f64>,
+    /// The same for the second integral.
+    pub rise2_drift_per_hour: Vec<f64>,
+}
+
+struct LongRunObserver<'a, const N: usize> {
+    trajectory: &'a Sinusoid<N>,
+    envelope: &'a PrescribedPerformance<f64, N>,
+    w_min: SVector<f64, N>,
+    w_max: SVector<f64, N>,
+    window_s: f64,
+    windows: Vec<Window>,
+    counts: Vec<u64>,
+    first_violation: [Option<f64>; N],
+}
+
+impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserver<'_, N> {
+    fn observe(
+        &mut self,
+        _k: u64,
+        t: f64,
+        x: &ArmState<N>,
+        cmd: &Command<f64, N>,
+        s: &ControllerState<f64, N, NODES>,
+    ) {
+        let idx = ((t / self.window_s) as usize).min(self.windows.len().saturating_sub(1));
+        let (Some(w), Some(count)) = (self.windows.get_mut(idx), self.counts.get_mut(idx)) else {
+            return;
+        };
+        *count += 1;
+        let r = self.trajectory.value(t);
+        let (lo, hi) = self.envelope.bounds(t);
+        let f = &cmd.diagnostics.flags;
+        w.safe_commands += u64::from(f.is_safe_command());
+        for i in 0..N {
+            let e = x.q[i] - r[i];
+            let usage = if e >= 0.0 { e / hi[i] } else { e / lo[i] };
+            w.max_envelope_use[i] = w.max_envelope_use[i].max(usage);
+            if usage >= 1.0 {
+                w.violations[i] += 1;
+                self.first_violation[i].get_or_insert(t);
+            }
+            w.rise1_mean[i] += s.rise1[i];
+            w.rise2_mean[i] += s.rise2[i];
+            w.saturated[i] += u64::from(f.saturated[i]);
+            let wu = s.w_hat.column(i).iter().fold(0.0f64, |m, &v| {
+                m.max(if v >= 0.0 {
+                    v / self.w_max[i]
+                } else {
+                    v / self.w_min[i]
+                })
+            });
+            w.max_weight_use[i] = w.max_weight_use[i].max(wu);
+        }
+    }
+}
+
+fn slope_per_hour(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let mt = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let num: f64 = points.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
+    let den: f64 = points.iter().map(|p| (p.0 - mt).powi(2)).sum();
+    num / den * 3600.0
+}
+
+/// Runs PPF-RISE-NN on a validated 2-DOF-or-other setup for `duration_s`
+/// with windows of `window_s` (see [`LongRunReport`]).
+pub fn long_run_setup<const N: usize>(
+    name: &str,
+    setup: &Setup<N>,
+    duration_s: f64,
+    window_s: f64,
+    progress: Option<&mut dyn FnMut(f64)>,
+) -> LongRunReport {
+    let cfg = setup.controller.with_variant(Variant::PpfRiseNn);
+    let controller = cfg
+        .build(setup.nominal)
+        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let envelope = cfg
+        .ppf
+        .build()
+        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let sim = SimConfig {
+        duration_s,
+        record_every: u32::MAX,
+        ..setup.sim
+    };
+    let n_windows = ((duration_s / window_s).ceil() as usize).max(1);
+    let blank = |t0: f64| Window {
+        t0_s: t0,
+        t1_s: (t0 + window_s).min(duration_s),
+        samples: 0,
+        max_envelope_use: vec![0.0; N],
+        violations: vec![0; N],
+        rise1_mean: vec![0.0; N],
+        rise2_mean: vec![0.0; N],
+        max_weight_use: vec![0.0; N],
+        saturated: vec![0; N],
+        safe_commands: 0,
+    };
+    let mut obs = LongRunObserver {
+        trajectory: &setup.trajectory,
+        envelope: &envelope,
+        w_min: cfg.rbf.w_min,
+        w_max: cfg.rbf.w_max,
+        window_s,
+        windows: (0..n_windows).map(|k| blank(k as f64 * window_s)).collect(),
+        counts: vec![0; n_windows],
+        first_violation: [None; N],
+    };
+    let l = Loop {
+        plant: &setup.plant,
+        nominal: &setup.nominal,
+        trajectory: &setup.trajectory,
+        envelope: &envelope,
+        x0: setup.x0,
+        sim,
+        method: Method::Rk4,
+        has_network: true,
+    };
+    let start = std::time::Instant::now();
+    let result = simulate_with(&l, &controller, &mut obs, progress);
+    let wall_s = start.elapsed().as_secs_f64();
+    let (metrics, failure) = match result {
+        Ok(out) => (out.metrics, None),
+        Err(f) => (f.partial.metrics.clone(), Some(f.error.to_string())),
+    };
+    let mut windows = obs.windows;
+    for (w, &n) in windows.iter_mut().zip(&obs.counts) {
+        w.samples = n;
+        let n = n.max(1) as f64;
+        w.rise1_mean.iter_mut().for_each(|v| *v /= n);
+        w.rise2_mean.iter_mut().for_each(|v| *v /= n);
+    }
+    let drift = |get: &dyn Fn(&Window) -> f64| {
+        let pts: Vec<(f64, f64)> = windows
+            .iter()
+            .zip(&obs.counts)
+            .skip(1)
+            .filter(|(_, &n)| n > 0)
+            .map(|(w, _)| (0.5 * (w.t0_s + w.t1_s), get(w)))
+            .collect();
+        slope_per_hour(&pts)
+    };
+    let rise1_drift_per_hour = (0..N).map(|i| drift(&|w| w.rise1_mean[i])).collect();
+    let rise2_drift_per_hour = (0..N).map(|i| drift(&|w| w.rise2_mean[i])).collect();
+    let max_weight_use = (0..N)
+        .map(|i| {
+            windows
+                .iter()
+                .map(|w| w.max_weight_use[i])
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    LongRunReport {
+        scenario: name.to_string(),
+        duration_s,
+        samples: sim.intervals() + 1,
+        wall_s,
+        finite: failure.is_none(),
+        failure,
+        windows,
+        metrics,
+        first_violation_s: obs.first_violation.to_vec(),
+        max_weight_use,
+        rise1_drift_per_hour,
+        rise2_drift_per_hour,
+    }
+}
+
+/// [`long_run_setup`] for a scenario (any supported joint count).
+///
+/// # Errors
+/// The scenario's validation error.
+pub fn long_run(
+    scenario: &Scenario,
+    duration_s: f64,
+    window_s: f64,
+    progress: Option<&mut dyn FnMut(f64)>,
+) -> Result<LongRunReport, ScenarioError> {
+    if !(duration_s > 0.0 && window_s > 0.0 && duration_s.is_finite()) {
+        return Err(ScenarioError {
+            file: None,
+            field: "long_run.duration_s".into(),
+            reason: "duration and window must be positive and finite".into(),
+        });
+    }
+    macro_rules! dispatch {
+        ($($n:literal),*) => {
+            match scenario.joints() {
+                $($n => Ok(long_run_setup(&scenario.name, &scenario.build::<$n>()?, duration_s, window_s, progress)),)*
+                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
+                    file: None,
+                    field: "arm.link_length_m".into(),
+                    reason: "unsupported joint count".into(),
+                })),
+            }
+        };
+    }
+    dispatch!(1, 2, 3, 6)
+}
+
+// --------------------------------------------------------------- Monte-Carlo
+
+/// Settings of the Monte-Carlo study.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct McConfig {
+    /// Number of runs.
+    pub runs: usize,
+    /// Base seed; run k uses seed + k (results do not depend on `threads`).
+    pub seed: u64,
+    /// Controller sample period (s).
+    pub ts_s: f64,
+    /// Plant RK4 steps per sample.
+    pub substeps: u32,
+    /// Duration of each run (s).
+    pub duration_s: f64,
+    /// Uniform relative mismatch of the true plant's masses (and the links'
+    /// inertias with them), payload, βe and valve gains: factor ∈ [1 − x, 1 + x].
+    pub mismatch: f64,
+    /// Joint-angle quantisation step (rad).
+    pub q_step_rad: f64,
+    /// Pressure noise standard deviation (Pa).
+    pub p_sigma_pa: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+impl Default for McConfig {
+    /// The issue's study: 200 runs, Ts = 1 ms (plant RK4 at 0.1 ms), ±40 %,
+    /// 2^16-count encoders, 0.05 MPa RMS pressure noise, 20 s, 2 threads.
+    fn default() -> Self {
+        Self {
+            runs: 200,
+            seed: 1,
+            ts_s: 1e-3,
+            substeps: 10,
+            duration_s: 20.0,
+            mismatch: 0.4,
+            q_step_rad: SensorNoise::ENCODER_16_BIT_RAD,
+            p_sigma_pa: 0.05e6,
+            threads: 2,
+        }
+    }
+}
+
+/// The perturbation of one run (factors on the true plant).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Perturbation {
+    /// Per link: mass and inertia factor.
+    pub mass: Vec<f64>,
+    /// Payload factor.
+    pub payload: f64,
+    /// βe factor.
+    pub bulk_modulus: f64,
+    /// Per joint: valve gain factor.
+    pub valve_gain: Vec<f64>,
+}
+
+/// One Monte-Carlo run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct McRun {
+    /// Run index.
+    pub index: usize,
+    /// Its seed.
+    pub seed: u64,
+    /// The true plant's factors.
+    pub perturbation: Perturbation,
+    /// No sample of any joint outside the envelope and the run finished.
+    pub kept_envelope: bool,
+    /// Per-joint metrics (true error).
+    pub metrics: Vec<JointMetrics>,
+    /// Safe-command (0 V) samples.
+    pub safe_commands: u64,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<String>,
+}
+
+/// Summary of one joint over all runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct McJointSummary {
+    /// Joint (1-based).
+    pub joint: usize,
+    /// Share of runs whose error stayed inside this joint's envelope.
+    pub kept_share: f64,
+    /// Median of the max envelope use.
+    pub median_max_use: f64,
+    /// 95th percentile of the max envelope use.
+    pub p95_max_use: f64,
+    /// Worst max envelope use.
+    pub worst_max_use: f64,
+    /// Worst max |e| over the whole run (rad).
+    pub worst_max_abs_e: f64,
+    /// Worst max |e| over the second half (rad).
+    pub worst_late_max_abs_e: f64,
+    /// Worst late RMS e (rad).
+    pub worst_late_rms_e: f64,
+    /// Worst max |u| (V).
+    pub worst_max_abs_u: f64,
+    /// Runs with any saturated sample.
+    pub runs_saturated: usize,
+}
+
+/// The Monte-Carlo study's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct McReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Settings.
+    pub config: McConfig,
+    /// Share of runs that kept the envelope on every joint.
+    pub kept_share: f64,
+    /// Runs that stopped early (non-finite plant state).
+    pub failed: usize,
+    /// Per joint.
+    pub joints: Vec<McJointSummary>,
+    /// Every run.
+    pub runs: Vec<McRun>,
+    /// Wall-clock time (s).
+    pub wall_s: f64,
+}
+
+fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((v.len() - 1) as f64 * q).round() as usize;
+    v[k.min(v.len() - 1)]
+}
+
+fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> McRun {
+    let seed = cfg.seed.wrapping_add(index as u64);
+    let mut rng = Rng::new(seed);
+    let mut factor = || 1.0 + cfg.mismatch * (2.0 * rng.uniform() - 1.0);
+    let base = *setup.plant.arm.config();
+    let mass: Vec<f64> = (0..N).map(|_| factor()).collect();
+    let payload = factor();
+    let bulk = factor();
+    let valve: Vec<f64> = (0..N).map(|_| factor()).collect();
+    let mut arm_cfg = base;
+    for (i, f) in mass.iter().enumerate() {
+        arm_cfg.mass_kg[i] *= f;
+        arm_cfg.inertia_kgm2[i] *= f;
+    }
+    arm_cfg.payload_kg *= payload;
+    let mut hydraulics = setup.plant.hydraulics;
+    hydraulics.supply.bulk_modulus_pa *= bulk;
+    for (j, f) in hydraulics.joints.iter_mut().zip(&valve) {
+        j.valve_gain *= f;
+    }
+    let plant = HydraulicArm {
+        arm: PlanarArm::new_unchecked(arm_cfg),
+        hydraulics,
+        disturbance: setup.plant.disturbance,
+    };
+    // The true plant starts at its own static balance.
+    let x0 = ArmState {
+        p1: plant.static_pressures(&setup.x0.q, &setup.x0.p2, 0.0),
+        ..setup.x0
+    };
+    let controller = setup
+        .controller
+        .build(setup.nominal)
+        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let envelope = setup
+        .controller
+        .ppf
+        .build()
+        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let l = Loop {
+        plant: &plant,
+        nominal: &setup.nominal,
+        trajectory: &setup.trajectory,
+        envelope: &envelope,
+        x0,
+        sim: SimConfig {
+            ts_s: cfg.ts_s,
+            substeps: cfg.substeps.max(1),
+            duration_s: cfg.duration_s,
+            record_every: u32::MAX,
+        },
+        method: Method::Rk4,
+        has_network: true,
+    };
+    let mut noise = SensorNoise {
+        q_step_rad: cfg.q_step_rad,
+        p_sigma_pa: cfg.p_sigma_pa,
+        rng: Rng::new(seed ^ 0x5EED_0F5E_4502),
+        safe_commands: 0,
+    };
+    let (metrics, failure) = match simulate_with(&l, &controller, &mut noise, None) {
+        Ok(out) => (out.metrics, None),
+        Err(f) => (f.partial.metrics.clone(), Some(f.error.to_string())),
+    };
+    let kept_envelope = failure.is_none() && metrics.iter().all(|m| m.envelope_violations == 0);
+    McRun {
+        index,
+        seed,
+        perturbation: Perturbation {
+            mass,
+            payload,
+            bulk_modulus: bulk,
+            valve_gain: valve,
+        },
+        kept_envelope,
+        metrics,
+        safe_commands: noise.safe_commands,
+        failure,
+    }
+}
+
+/// The Monte-Carlo study on a validated setup (see [`McConfig`]).
+pub fn monte_carlo_setup<const N: usize>(
+    name: &str,
+    setup: &Setup<N>,
+    cfg: &McConfig,
+    progress: Option<&(dyn Fn(usize, usize) + Sync)>,
+) -> McReport {
+    let start = std::time::Instant::now();
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<McRun>> = Mutex::new(Vec::with_capacity(cfg.runs));
+    std::thread::scope(|s| {
+        for _ in 0..cfg.threads.max(1) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                if k >= cfg.runs {
+                    break;
+                }
+                let run = one_run(setup, cfg, k);
+                results
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(run);
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if let Some(p) = progress {
+                    p(d, cfg.runs);
+                }
+            });
+        }
+    });
+    let mut runs = results
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    runs.sort_by_key(|r| r.index);
+    let n = runs.len().max(1) as f64;
+    let joints = (0..N)
+        .map(|i| {
+            let col = |f: &dyn Fn(&JointMetrics) -> f64| -> Vec<f64> {
+                runs.iter()
+                    .filter_map(|r| r.metrics.get(i).map(f))
+                    .collect()
+            };
+            let worst = |f: &dyn Fn(&JointMetrics) -> f64| col(f).into_iter().fold(0.0, f64::max);
+            let uses = col(&|m| m.max_envelope_use);
+            McJointSummary {
+                joint: i + 1,
+                kept_share: runs
+                    .iter()
+                    .filter(|r| {
+                        r.failure.is_none()
+                            && r.metrics.get(i).is_some_and(|m| m.envelope_violations == 0)
+                    })
+                    .count() as f64
+                    / n,
+                median_max_use: percentile(uses.clone(), 0.5),
+                p95_max_use: percentile(uses, 0.95),
+                worst_max_use: worst(&|m| m.max_envelope_use),
+                worst_max_abs_e: worst(&|m| m.max_abs_e),
+                worst_late_max_abs_e: worst(&|m| m.max_abs_e_late),
+                worst_late_rms_e: worst(&|m| m.rms_e_late),
+                worst_max_abs_u: worst(&|m| m.max_abs_u),
+                runs_saturated: runs
+                    .iter()
+                    .filter(|r| r.metrics.get(i).is_some_and(|m| m.saturated_s > 0.0))
+                    .count(),
+            }
+        })
+        .collect();
+    McReport {
+        scenario: name.to_string(),
+        config: *cfg,
+        kept_share: runs.iter().filter(|r| r.kept_envelope).count() as f64 / n,
+        failed: runs.iter().filter(|r| r.failure.is_some()).count(),
+        joints,
+        runs,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// [`monte_carlo_setup`] for a scenario (any supported joint count).
+///
+/// # Errors
+/// The scenario's validation error, or settings that are not positive.
+pub fn monte_carlo(
+    scenario: &Scenario,
+    cfg: &McConfig,
+    progress: Option<&(dyn Fn(usize, usize) + Sync)>,
+) -> Result<McReport, ScenarioError> {
+    let bad = |field: &str, reason: &str| ScenarioError {
+        file: None,
+        field: format!("study.{field}"),
+        reason: reason.into(),
+    };
+    if !(cfg.ts_s > 0.0 && cfg.ts_s.is_finite() && cfg.duration_s >= cfg.ts_s) {
+        return Err(bad("ts_s", "must be positive and at most the duration"));
+    }
+    if !(0.0..1.0).contains(&cfg.mismatch) {
+        return Err(bad("mismatch", "must lie in [0, 1)"));
+    }
+    if !(cfg.q_step_rad >= 0.0 && cfg.p_sigma_pa >= 0.0) {
+        return Err(bad("noise", "must not be negative"));
+    }
+    macro_rules! dispatch {
+        ($($n:literal),*) => {
+            match scenario.joints() {
+                $($n => Ok(monte_carlo_setup(&scenario.name, &scenario.build::<$n>()?, cfg, progress)),)*
+                _ => Err(scenario.validate().err().unwrap_or_else(|| bad("scenario", "unsupported joint count"))),
+            }
+        };
+    }
+    dispatch!(1, 2, 3, 6)
+}
+
+impl McReport {
+    /// The summary table as text.
+    pub fn to_text(&self) -> String {
+        let c = &self.config;
+        let mut s = format!(
+            "Monte-Carlo on `{}`: {} runs (seed {}), Ts = {} s (plant RK4 at {} s), ±{:.0} % mismatch in masses, payload, βe, valve gains; q quantised to {:.3e} rad, pressure noise {:.3} MPa RMS; {} s each; {:.1} s wall\n",
+            self.scenario,
+            self.runs.len(),
+            c.seed,
+            c.ts_s,
+            c.ts_s / f64::from(c.substeps.max(1)),
+            100.0 * c.mismatch,
+            c.q_step_rad,
+            c.p_sigma_pa / 1e6,
+            c.duration_s,
+            self.wall_s
+        );
+        s += &format!(
+            "kept the envelope on every joint: {:.1} % of runs; stopped early (non-finite): {}\n",
+            100.0 * self.kept_share,
+            self.failed
+        );
+        s += &format!(
+            "{:>5} {:>7} {:>9} {:>9} {:>9} {:>11} {:>11} {:>11} {:>9} {:>6}\n",
+            "joint",
+            "kept",
+            "use p50",
+            "use p95",
+            "use max",
+            "max|e|",
+            "late max|e|",
+            "late RMS",
+            "max|u|",
+            "sat."
+        );
+        for j in &self.joints {
+            s += &format!(
+                "{:>5} {:>6.1}% {:>9.3} {:>9.3} {:>9.3} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>6}\n",
+                j.joint,
+                100.0 * j.kept_share,
+                j.median_max_use,
+                j.p95_max_use,
+                j.worst_max_use,
+                j.worst_max_abs_e,
+                j.worst_late_max_abs_e,
+                j.worst_late_rms_e,
+                j.worst_max_abs_u,
+                j.runs_saturated
+            );
+        }
+        s
+    }
+}
+
+impl LongRunReport {
+    /// The report as text: whole-run figures and one line per window.
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "long run of PPF-RISE-NN on `{}`: {:.0} s simulated ({} samples) in {:.1} s wall; plant state finite: {}{}\n",
+            self.scenario,
+            self.duration_s,
+            self.samples,
+            self.wall_s,
+            self.finite,
+            self.failure.as_deref().map(|f| format!(" ({f})")).unwrap_or_default()
+        );
+        for (i, m) in self.metrics.iter().enumerate() {
+            s += &format!(
+                "joint {}: max use {:.3} at t = {:.1} s, first outside {}, samples outside {}, max|u| {:.3} V, saturated {:.4} s, max weight use {:.3}, RISE drift {:+.3e} / {:+.3e} per hour\n",
+                i + 1,
+                m.max_envelope_use,
+                m.max_envelope_use_t_s,
+                self.first_violation_s[i].map_or("never".to_string(), |t| format!("{t:.3} s")),
+                m.envelope_violations,
+                m.max_abs_u,
+                m.saturated_s,
+                self.max_weight_use[i],
+                self.rise1_drift_per_hour[i],
+                self.rise2_drift_per_hour[i]
+            );
+        }
+        s += &format!(
+            "{:>9} {:>9} | {:>17} | {:>21} | {:>21} | {:>13} | {:>5}\n",
+            "t0 [s]",
+            "t1 [s]",
+            "max use j1 j2…",
+            "mean rise1 j1 j2…",
+            "mean rise2 j1 j2…",
+            "weight use",
+            "safe"
+        );
+        let fmt = |v: &[f64], p: usize| {
+            v.iter()
+                .map(|x| format!("{x:.p$e}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        for w in self.windows.iter().filter(|w| w.samples > 0) {
+            s += &format!(
+                "{:>9.1} {:>9.1} | {:>17} | {:>21} | {:>21} | {:>13} | {:>5}\n",
+                w.t0_s,
+                w.t1_s,
+                w.max_envelope_use
+                    .iter()
+                    .map(|x| format!("{x:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                fmt(&w.rise1_mean, 3),
+                fmt(&w.rise2_mean, 3),
+                w.max_weight_use
+                    .iter()
+                    .map(|x| format!("{x:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                w.safe_commands
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rng_normal_has_unit_variance_and_is_reproducible() {
+        let mut r = Rng::new(3);
+        let n = 200_000;
+        let xs: Vec<f64> = (0..n).map(|_| r.normal()).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
+            "{mean} {var}"
+        );
+        assert_eq!(Rng::new(3).next_u64(), Rng::new(3).next_u64());
+    }
+
+    #[test]
+    fn sensor_noise_quantises_and_perturbs() {
+        let mut n = SensorNoise {
+            q_step_rad: SensorNoise::ENCODER_16_BIT_RAD,
+            p_sigma_pa: 0.05e6,
+            rng: Rng::new(1),
+            safe_commands: 0,
+        };
+        let mut y = Measurement::<f64, 1> {
+            q: SVector::from([1.0]),
+            dq: SVector::from([0.3]),
+            p1: SVector::from([5e6]),
+            p2: SVector::from([5e6]),
+        };
+        <SensorNoise as Hooks<(), 1>>::sense(&mut n, 0, 0.0, &mut y);
+        let counts = y.q[0] / SensorNoise::ENCODER_16_BIT_RAD;
+        assert!((counts - counts.round()).abs() < 1e-9);
+        assert!((y.q[0] - 1.0).abs() <= SensorNoise::ENCODER_16_BIT_RAD / 2.0);
+        assert_eq!(y.dq[0], 0.3);
+        assert!(y.p1[0] != 5e6 && (y.p1[0] - 5e6).abs() < 0.5e6);
+    }
+
+    #[test]
+    fn faults_apply_only_inside_their_window() {
+        let f = Faults {
+            faults: vec![
+                TimedFault {
+                    fault: Fault::SensorValue {
+                        channel: Channel::P2,
+                        joint: 1,
+                        value: f64::NAN,
+                    },
+                    start_s: 1.0,
+                    end_s: 2.0,
+                },
+                TimedFault {
+                    fault: Fault::TorquePulse {
+                        joint: 0,
+                        torque_nm: 50.0,
+                    },
+                    start_s: 1.5,
+                    end_s: 1.6,
+                },
+                TimedFault {
+                    fault: Fault::ValveStuck { joint: 9, u_v: 1.0 }, // no such joint: ignored
+                    start_s: 0.0,
+                    end_s: 9.0,
+                },
+            ],
+        };
+        let y0 = Measurement::<f64, 2> {
+            q: SVector::zeros(),
+            dq: SVector::zeros(),
+            p1: SVector::repeat(1.0),
+            p2: SVector::repeat(1.0),
+        };
+        let (mut a, mut b) = (y0, y0);
+        f.sense(0.5, &mut a);
+        f.sense(1.0, &mut b);
+        assert_eq!(a, y0);
+        assert!(b.p2[1].is_nan() && b.p2[0] == 1.0);
+        assert_eq!(f.torque::<2>(1.55)[0], 50.0);
+        assert_eq!(f.torque::<2>(1.6)[0], 0.0);
+        let mut u = SVector::<f64, 2>::repeat(3.0);
+        f.actuate(1.0, &mut u);
+        assert_eq!(u, SVector::<f64, 2>::repeat(3.0));
+    }
+}

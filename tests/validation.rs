@@ -1,0 +1,745 @@
+//! One test per validation rule (issue 6, part 1): every class of bad
+//! parameter is rejected, and the error names the field and the rule.
+//!
+//! The first half checks hydro-core's configurations directly (what firmware
+//! builds without a scenario file); the second half checks hydro-sim's
+//! `Scenario` (what the CLI and Python load), including the TOML layer.
+
+use hydro::core::na::{Vector2, Vector3};
+use hydro::core::{paper, Actuator, ConfigError, ControllerConfig, Cylinder, PpfConfig, RbfLayout};
+use hydro::sim::scenario::{Scenario, ScenarioError};
+
+type Cfg = ControllerConfig<f64, 2, { paper::NODES }>;
+
+/// The core error for the paper configuration after `edit`, checking that
+/// its message names the field and the rule.
+fn core_err(edit: impl FnOnce(&mut Cfg)) -> ConfigError {
+    let mut cfg = paper::controller_config::<f64>();
+    edit(&mut cfg);
+    let e = cfg.validate().expect_err("invalid configuration accepted");
+    assert_eq!(
+        cfg.build(paper::nominal_arm()).err(),
+        Some(e),
+        "build must fail like validate"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains(e.field()) && text.contains(e.rule()),
+        "`{text}` must name field and rule"
+    );
+    e
+}
+
+// ---- hydro-core: gains (the Theorem assumes positive diagonal gains) ----
+
+#[test]
+fn core_gain_not_finite() {
+    assert_eq!(
+        core_err(|c| c.gains.k1[0] = f64::NAN),
+        ConfigError::NonFinite("gains.k1")
+    );
+    assert_eq!(
+        core_err(|c| c.gains.beta2[1] = f64::INFINITY),
+        ConfigError::NonFinite("gains.beta2")
+    );
+}
+
+#[test]
+fn core_gain_not_positive() {
+    assert_eq!(
+        core_err(|c| c.gains.kr2[1] = 0.0),
+        ConfigError::NonPositive("gains.kr2")
+    );
+    assert_eq!(
+        core_err(|c| c.gains.ks[0] = -1.0),
+        ConfigError::NonPositive("gains.ks")
+    );
+}
+
+// ---- PPF (16)–(17) ----
+
+#[test]
+fn core_ppf_mu0_not_above_mu_inf() {
+    assert_eq!(
+        core_err(|c| c.ppf.mu0 = c.ppf.mu_inf),
+        ConfigError::InvertedRange("ppf.mu0")
+    );
+}
+
+#[test]
+fn core_ppf_mu_inf_not_positive() {
+    assert_eq!(
+        core_err(|c| c.ppf.mu_inf = 0.0),
+        ConfigError::NonPositive("ppf.mu_inf")
+    );
+}
+
+#[test]
+fn core_ppf_kappa_not_positive() {
+    assert_eq!(
+        core_err(|c| c.ppf.kappa = -2.0),
+        ConfigError::NonPositive("ppf.kappa")
+    );
+}
+
+#[test]
+fn core_ppf_delta_not_positive() {
+    assert_eq!(
+        core_err(|c| c.ppf.delta_low[0] = 0.0),
+        ConfigError::NonPositive("ppf.delta_low")
+    );
+    assert_eq!(
+        core_err(|c| c.ppf.delta_up[1] = -0.2),
+        ConfigError::NonPositive("ppf.delta_up")
+    );
+}
+
+#[test]
+fn core_ppf_is_checked_only_when_used() {
+    // The baselines have no envelope: a broken PPF does not stop them.
+    let mut cfg = paper::controller_config::<f64>().with_variant(hydro::core::Variant::Rise);
+    cfg.ppf.mu0 = -1.0;
+    assert!(cfg.validate().is_ok());
+    let bad = PpfConfig::<f64, 2> {
+        mu0: -1.0,
+        ..PpfConfig::paper()
+    };
+    assert_eq!(bad.build().err(), Some(ConfigError::NonPositive("ppf.mu0")));
+}
+
+// ---- RBF network (29)–(36) ----
+
+#[test]
+fn core_rbf_width_not_positive() {
+    assert_eq!(
+        core_err(|c| c.rbf.layout[1].widths[3] = 0.0),
+        ConfigError::NonPositive("rbf.widths")
+    );
+}
+
+#[test]
+fn core_rbf_centre_not_finite() {
+    assert_eq!(
+        core_err(|c| c.rbf.layout[0].centres[(2, 5)] = f64::NAN),
+        ConfigError::NonFinite("rbf.centres")
+    );
+}
+
+#[test]
+fn core_rbf_node_count_above_capacity() {
+    assert_eq!(
+        core_err(|c| c.rbf.layout[0].count = paper::NODES + 1),
+        ConfigError::Capacity("rbf.count")
+    );
+    // The grid constructor checks its own capacity: 27 nodes into 19 slots.
+    assert_eq!(
+        RbfLayout::<f64, 19>::grid(Vector3::zeros(), Vector3::repeat(0.5), false).err(),
+        Some(ConfigError::Capacity("rbf.count"))
+    );
+}
+
+#[test]
+fn core_rbf_grid_half_span_not_positive() {
+    assert_eq!(
+        RbfLayout::<f64, 27>::grid(Vector3::zeros(), Vector3::new(0.4, 0.0, 0.5), true).err(),
+        Some(ConfigError::NonPositive("rbf.half_span"))
+    );
+}
+
+#[test]
+fn core_rbf_w_min_not_below_w_max() {
+    assert_eq!(
+        core_err(|c| {
+            c.rbf.w_min[0] = 5.0;
+            c.rbf.w_max[0] = 5.0;
+        }),
+        ConfigError::InvertedRange("rbf.w_min")
+    );
+}
+
+#[test]
+fn core_rbf_initial_weights_outside_bounds() {
+    // Ŵ(0) = 0 must lie in [W_min, W_max] (Property 5).
+    assert_eq!(
+        core_err(|c| c.rbf.w_min[1] = 1.0),
+        ConfigError::OutOfRange("rbf.w_min")
+    );
+}
+
+#[test]
+fn core_rbf_gamma_not_positive() {
+    assert_eq!(
+        core_err(|c| c.rbf.gamma[0] = 0.0),
+        ConfigError::NonPositive("rbf.gamma")
+    );
+}
+
+#[test]
+fn core_rbf_rate_bound_not_positive() {
+    assert_eq!(
+        core_err(|c| c.rbf.w_dot_max[1] = -1.0),
+        ConfigError::NonPositive("rbf.w_dot_max")
+    );
+}
+
+// ---- valve and hydraulics (8)–(13) ----
+
+#[test]
+fn core_valve_limit_not_positive() {
+    assert_eq!(
+        core_err(|c| c.valve_limit_v[1] = 0.0),
+        ConfigError::NonPositive("valve_limit_v")
+    );
+}
+
+#[test]
+fn core_bulk_modulus_not_positive() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.supply.bulk_modulus_pa = 0.0),
+        ConfigError::NonPositive("hydraulics.bulk_modulus_pa")
+    );
+}
+
+#[test]
+fn core_supply_pressure_not_finite() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.supply.supply_pressure_pa = f64::INFINITY),
+        ConfigError::NonFinite("hydraulics.supply_pressure_pa")
+    );
+}
+
+#[test]
+fn core_return_pressure_negative() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.supply.return_pressure_pa = -1.0),
+        ConfigError::Negative("hydraulics.return_pressure_pa")
+    );
+}
+
+#[test]
+fn core_return_pressure_not_below_supply() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.supply.return_pressure_pa = 10e6),
+        ConfigError::InvertedRange("hydraulics.return_pressure_pa")
+    );
+}
+
+#[test]
+fn core_area_not_positive() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.joints[0].area_2 = 0.0),
+        ConfigError::NonPositive("hydraulics.area_2")
+    );
+}
+
+#[test]
+fn core_dead_volume_not_positive() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.joints[1].dead_volume_1_m3 = -1e-5),
+        ConfigError::NonPositive("hydraulics.dead_volume_1_m3")
+    );
+}
+
+#[test]
+fn core_leakage_negative() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.joints[1].leakage = -1e-13),
+        ConfigError::Negative("hydraulics.leakage")
+    );
+}
+
+#[test]
+fn core_valve_gain_not_positive() {
+    assert_eq!(
+        core_err(|c| c.hydraulics.joints[0].valve_gain = 0.0),
+        ConfigError::NonPositive("hydraulics.valve_gain")
+    );
+}
+
+#[test]
+fn core_cylinder_geometry_invalid() {
+    let cyl = |c: &mut Cfg, f: &dyn Fn(&mut Cylinder<f64>)| {
+        if let Actuator::Cylinder(ref mut k) = c.hydraulics.joints[0].actuator {
+            f(k);
+        }
+    };
+    assert_eq!(
+        core_err(|c| cyl(c, &|k| k.d1_m = 0.0)),
+        ConfigError::NonPositive("hydraulics.cylinder.d1_m")
+    );
+    assert_eq!(
+        core_err(|c| cyl(c, &|k| k.d0_m = f64::NAN)),
+        ConfigError::NonFinite("hydraulics.cylinder.d0_m")
+    );
+}
+
+#[test]
+fn core_chamber_volume_not_positive_over_the_joint_range() {
+    let mut h = paper::hydraulics::<f64>();
+    // Chamber 2 of the cylinder too small for the stroke: V2 = V02 − A2 x_a < 0 near q1 = 1.7.
+    h.joints[0].dead_volume_2_m3 = 5e-5;
+    let e = h
+        .validate_range(&Vector2::new(0.4, -0.6), &Vector2::new(1.7, 1.0))
+        .unwrap_err();
+    assert_eq!(e, ConfigError::ChamberVolumeNotPositive { joint: 0 });
+    assert!(
+        e.to_string().contains("hydraulics.chamber_volume") && e.to_string().contains("joint 1")
+    );
+    // The rotary actuator's chambers too: V = V0 ± D q.
+    let h = paper::hydraulics::<f64>();
+    assert_eq!(
+        h.validate_range(&Vector2::new(0.4, -0.6), &Vector2::new(1.7, 2.5)),
+        Err(ConfigError::ChamberVolumeNotPositive { joint: 1 })
+    );
+}
+
+#[test]
+fn core_jacobian_vanishes_over_the_joint_range() {
+    let h = paper::hydraulics::<f64>();
+    // J_a1 = d1 d2 sin(q1)/ℓ changes sign at q1 = 0.
+    let e = h
+        .validate_range(&Vector2::new(-0.3, -0.6), &Vector2::new(1.7, 1.0))
+        .unwrap_err();
+    assert_eq!(e, ConfigError::JacobianVanishes { joint: 0 });
+    assert!(e.to_string().contains("must not vanish"), "{e}");
+}
+
+#[test]
+fn core_joint_range_inverted() {
+    let h = paper::hydraulics::<f64>();
+    assert_eq!(
+        h.validate_range(&Vector2::new(1.0, -0.6), &Vector2::new(1.0, 1.0)),
+        Err(ConfigError::InvertedRange("hydraulics.q_range"))
+    );
+}
+
+// ---- the arm (1)–(2) ----
+
+#[test]
+fn core_arm_parameters_invalid() {
+    let arm = paper::arm_config::<f64>();
+    let mut a = arm;
+    a.link_length_m[0] = 0.0;
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::NonPositive("arm.link_length_m"))
+    );
+    let mut a = arm;
+    a.mass_kg[1] = -1.0;
+    assert_eq!(a.validate(), Err(ConfigError::Negative("arm.mass_kg")));
+    let mut a = arm;
+    a.com_distance_m[1] = 0.6; // beyond L2 = 0.55
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::OutOfRange("arm.com_distance_m"))
+    );
+    let mut a = arm;
+    a.gravity_mps2 = f64::NAN;
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::NonFinite("arm.gravity_mps2"))
+    );
+    let mut a = arm;
+    a.friction.beta2[0] = -10.0;
+    assert_eq!(a.validate(), Err(ConfigError::Negative("friction.beta2")));
+}
+
+#[test]
+fn core_arm_mass_matrix_singular() {
+    let mut a = paper::arm_config::<f64>();
+    a.mass_kg = Vector2::zeros();
+    a.inertia_kgm2 = Vector2::zeros();
+    a.payload_kg = 0.0;
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::NonPositive("arm.inertia_kgm2"))
+    );
+}
+
+// ---- Remark 1 ----
+
+#[test]
+fn core_remark1_initial_error_outside_envelope() {
+    let ctrl = paper::controller_config::<f64>()
+        .build(paper::nominal_arm())
+        .unwrap();
+    let qd0 = Vector2::new(1.0, 0.2);
+    // μ(0) δ = 0.16 rad
+    let e = ctrl
+        .check_remark1(&(qd0 + Vector2::new(0.0, -0.17)), &qd0)
+        .unwrap_err();
+    assert_eq!(e, ConfigError::InitialErrorOutsideEnvelope { joint: 1 });
+    assert!(e.to_string().contains("Remark 1"), "{e}");
+    assert!(ctrl
+        .check_remark1(&(qd0 + Vector2::new(0.15, -0.15)), &qd0)
+        .is_ok());
+}
+
+// =========================== hydro-sim: Scenario ===========================
+
+fn scen_err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
+    let mut s = Scenario::paper();
+    edit(&mut s);
+    let e = s.validate().expect_err("invalid scenario accepted");
+    let text = e.to_string();
+    assert!(
+        text.contains(&e.field) && !e.reason.is_empty(),
+        "`{text}` must name the field and the rule"
+    );
+    e
+}
+
+fn assert_scen(e: ScenarioError, field: &str, reason_contains: &str) {
+    assert_eq!(e.field, field, "{e}");
+    assert!(
+        e.reason.contains(reason_contains),
+        "`{e}` should say `{reason_contains}`"
+    );
+}
+
+#[test]
+fn scenario_array_length_mismatch() {
+    assert_scen(
+        scen_err(|s| s.gains.k3 = vec![20.0, 20.0, 20.0]),
+        "gains.k3",
+        "expected 2 values",
+    );
+}
+
+#[test]
+fn scenario_value_not_finite() {
+    assert_scen(
+        scen_err(|s| s.disturbance.tau1.amplitude[1] = f64::INFINITY),
+        "disturbance.tau1.amplitude[1]",
+        "finite",
+    );
+    assert_scen(
+        scen_err(|s| s.arm.payload_kg = f64::NAN),
+        "arm.payload_kg",
+        "finite",
+    );
+}
+
+#[test]
+fn scenario_gain_not_positive() {
+    assert_scen(scen_err(|s| s.gains.k2[0] = 0.0), "gains.k2", "positive");
+}
+
+#[test]
+fn scenario_mu0_not_above_mu_inf() {
+    assert_scen(
+        scen_err(|s| s.ppf.mu0 = 0.04),
+        "ppf.mu0",
+        "lower bound must be below upper bound",
+    );
+}
+
+#[test]
+fn scenario_delta_not_positive() {
+    assert_scen(
+        scen_err(|s| s.ppf.delta_low[1] = 0.0),
+        "ppf.delta_low",
+        "positive",
+    );
+}
+
+#[test]
+fn scenario_remark1_initial_error_outside_envelope() {
+    assert_scen(
+        scen_err(|s| s.initial.q_rad[1] = 0.5),
+        "initial.q_rad",
+        "Remark 1",
+    );
+}
+
+#[test]
+fn scenario_rbf_half_span_not_positive() {
+    assert_scen(
+        scen_err(|s| s.rbf.joint[1].half_span[0] = -0.2),
+        "rbf.joint[1].half_span",
+        "positive",
+    );
+}
+
+#[test]
+fn scenario_rbf_table_count_mismatch() {
+    assert_scen(
+        scen_err(|s| {
+            s.rbf.joint.pop();
+        }),
+        "rbf.joint",
+        "expected 2",
+    );
+}
+
+#[test]
+fn scenario_w_min_not_below_w_max() {
+    assert_scen(
+        scen_err(|s| s.rbf.w_max[0] = s.rbf.w_min[0]),
+        "rbf.w_min",
+        "below upper bound",
+    );
+}
+
+#[test]
+fn scenario_sample_period_not_positive() {
+    assert_scen(scen_err(|s| s.sim.ts_s = -1e-4), "sim.ts_s", "positive");
+}
+
+#[test]
+fn scenario_sample_period_longer_than_run() {
+    assert_scen(scen_err(|s| s.sim.ts_s = 30.0), "sim.ts_s", "duration");
+}
+
+#[test]
+fn scenario_substeps_zero() {
+    assert_scen(
+        scen_err(|s| s.sim.substeps = 0),
+        "sim.substeps",
+        "at least 1",
+    );
+}
+
+#[test]
+fn scenario_duration_not_positive() {
+    assert_scen(
+        scen_err(|s| s.sim.duration_s = 0.0),
+        "sim.duration_s",
+        "positive",
+    );
+}
+
+#[test]
+fn scenario_too_many_samples() {
+    assert_scen(
+        scen_err(|s| {
+            s.sim.ts_s = 1e-9;
+            s.sim.duration_s = 1e3;
+        }),
+        "sim.ts_s",
+        "1e10",
+    );
+}
+
+#[test]
+fn scenario_record_every_zero() {
+    assert_scen(
+        scen_err(|s| s.sim.record_every = 0),
+        "sim.record_every",
+        "at least 1",
+    );
+}
+
+#[test]
+fn scenario_chamber_volume_not_positive_over_the_joint_range() {
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].dead_volume_2_m3 = 5e-5),
+        "hydraulics.joint[0]",
+        "chamber volume",
+    );
+}
+
+#[test]
+fn scenario_jacobian_vanishes_over_the_joint_range() {
+    // A cylinder triangle that passes through 0 inside the range.
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].theta0_rad = Some(-1.0)),
+        "hydraulics.joint[0]",
+        "must not vanish",
+    );
+}
+
+#[test]
+fn scenario_joint_range_inverted() {
+    assert_scen(
+        scen_err(|s| s.arm.q_max_rad[1] = -0.6),
+        "arm.q_min_rad[1]",
+        "below",
+    );
+}
+
+#[test]
+fn scenario_trajectory_outside_the_joint_range() {
+    assert_scen(
+        scen_err(|s| s.trajectory.amplitude_rad[0] = 0.8),
+        "trajectory.offset_rad[0]",
+        "outside the joint range",
+    );
+}
+
+#[test]
+fn scenario_initial_state_outside_the_joint_range() {
+    assert_scen(
+        scen_err(|s| s.initial.q_rad[1] = 1.1),
+        "initial.q_rad[1]",
+        "joint range",
+    );
+}
+
+#[test]
+fn scenario_valve_limit_not_positive() {
+    assert_scen(
+        scen_err(|s| s.valve.limit_v[1] = -10.0),
+        "valve.limit_v",
+        "positive",
+    );
+}
+
+#[test]
+fn scenario_nominal_factor_not_positive() {
+    assert_scen(
+        scen_err(|s| s.nominal.factor = 0.0),
+        "nominal.factor",
+        "positive",
+    );
+}
+
+#[test]
+fn scenario_supply_range_inverted() {
+    assert_scen(
+        scen_err(|s| s.hydraulics.return_pressure_pa = 10e6),
+        "hydraulics.return_pressure_pa",
+        "below upper bound",
+    );
+}
+
+#[test]
+fn scenario_actuator_parameter_not_positive() {
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[1].displacement_m3_per_rad = Some(0.0)),
+        "hydraulics.joint[1].area_1_m2",
+        "positive",
+    );
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].leakage_m5_per_ns = -1.0),
+        "hydraulics.joint[0].leakage",
+        "negative",
+    );
+}
+
+#[test]
+fn scenario_actuator_kind_unknown_or_fields_wrong() {
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].actuator = "piston".into()),
+        "hydraulics.joint[0].actuator",
+        "expected",
+    );
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].d2_m = None),
+        "hydraulics.joint[0].d2_m",
+        "missing",
+    );
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[1].area_1_m2 = Some(1e-4)),
+        "hydraulics.joint[1].area_1_m2",
+        "not used by a rotary",
+    );
+}
+
+#[test]
+fn scenario_hydraulic_joint_count_mismatch() {
+    assert_scen(
+        scen_err(|s| {
+            s.hydraulics.joint.pop();
+        }),
+        "hydraulics.joint",
+        "expected 2",
+    );
+}
+
+#[test]
+fn scenario_joint_count_unsupported() {
+    assert_scen(
+        scen_err(|s| s.arm.link_length_m = vec![0.5; 4]),
+        "arm.link_length_m",
+        "supported joint counts",
+    );
+}
+
+#[test]
+fn scenario_initial_pressure_outside_supply_range() {
+    assert_scen(
+        scen_err(|s| s.initial.p2_pa[1] = -1.0),
+        "initial.p2_pa[1]",
+        "[P_r, P_s]",
+    );
+    // The static balance needs a chamber-1 pressure above P_s.
+    assert_scen(
+        scen_err(|s| s.initial.p2_pa[1] = 9.9e6),
+        "initial.p2_pa[1]",
+        "static balance",
+    );
+}
+
+#[test]
+fn scenario_arm_rules_reach_the_scenario() {
+    assert_scen(
+        scen_err(|s| s.arm.com_distance_m[0] = 0.9),
+        "arm.com_distance_m",
+        "out of range",
+    );
+    assert_scen(
+        scen_err(|s| s.arm.friction.alpha1[1] = -1.0),
+        "arm.friction.alpha1",
+        "negative",
+    );
+}
+
+// ---- the TOML layer ----
+
+fn toml_err(text: &str) -> ScenarioError {
+    Scenario::from_toml_str(text).expect_err("malformed TOML accepted")
+}
+
+#[test]
+fn toml_unknown_field() {
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("[ppf]", "[ppf]\nmu_zero = 0.8");
+    let e = toml_err(&text);
+    assert_eq!(e.field, "mu_zero", "{e}");
+    assert!(
+        e.reason.contains("unknown field") && e.reason.contains("line"),
+        "{e}"
+    );
+}
+
+#[test]
+fn toml_missing_field() {
+    let text = Scenario::paper().to_toml().replace("kappa = 2.0\n", "");
+    let e = toml_err(&text);
+    assert_eq!(e.field, "kappa", "{e}");
+    assert!(e.reason.contains("missing"), "{e}");
+}
+
+#[test]
+fn toml_wrong_type() {
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("substeps = 1", "substeps = \"one\"");
+    let e = toml_err(&text);
+    assert!(e.reason.contains("line"), "{e}");
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("substeps = 1", "substeps = -1");
+    assert!(Scenario::from_toml_str(&text).is_err());
+}
+
+#[test]
+fn toml_syntax_error() {
+    let e = toml_err("name = \"x\"\n[arm\nlink_length_m = [1.0]\n");
+    assert!(e.reason.contains("line"), "{e}");
+    let e = toml_err("");
+    assert!(!e.reason.is_empty(), "{e}");
+}
+
+#[test]
+fn toml_non_finite_literal() {
+    // TOML has nan and inf literals: they parse, and validation rejects them.
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("mu0 = 0.8", "mu0 = nan");
+    let s = Scenario::from_toml_str(&text).unwrap();
+    let e = s.validate().unwrap_err();
+    assert_scen(e, "ppf.mu0", "finite");
+}
