@@ -25,6 +25,7 @@ pub mod error;
 pub mod hydraulics;
 pub mod paper;
 pub mod ppc;
+pub mod proof;
 pub mod rbf;
 pub mod real;
 pub mod rise;

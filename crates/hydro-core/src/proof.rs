@@ -1,0 +1,63 @@
+//! A monomorphic `update` for the `prove-no-panic` feature: f32, two
+//! joints, the paper's node capacity, the planar arm as nominal model.
+//!
+//! With the feature on, `#[no_panic]` makes the linker fail if the optimised
+//! body of this function can still reach a panic; build it with
+//! `cargo build -p hydro-core --release --features prove-no-panic --example prove_no_panic`.
+//! Without the feature the function exists too (same code, no proof).
+//!
+//! # Where the proof stands
+//! The linker cannot prove it yet (rustc 1.95, release profile, x86_64):
+//! the example fails with `ERROR[no-panic]: detected panic in function
+//! update_paper_f32`. In the assembly of the optimised function (everything
+//! of `update` inlined except nalgebra's `column_sum`, a `from_fn`
+//! constructor and `RbfNetwork::advance_weights`, none of which contains a
+//! panic call) exactly one panic path is left: a `panic_bounds_check` in
+//! the per-joint loop at the end of `update` that advances the RISE
+//! integrals and the weights (`for i in 0..N` indexing `[bool; N]` flag
+//! arrays and `SVector`s). It is unreachable: `i` ranges over `0..N` and
+//! every indexed array has length `N` (the module-level `indexing_slicing`
+//! allow states the same invariant). Rewriting that loop with `zip`
+//! iterators, as the rest of `update` mostly is, is the expected fix. Other
+//! sources of panics were checked absent: no `unwrap`/`expect` (denied by
+//! the crate lints), no integer arithmetic on inputs, `Cholesky` failure
+//! handled (`flags.model_singular`), division by zero and overflow in f32
+//! give inf/NaN (no panic) and are caught by the non-finite checks.
+
+use crate::backstepping::{BacksteppingController, ControllerState};
+use crate::control::Controller;
+use crate::paper::NODES;
+use crate::signals::{Command, Measurement, Reference};
+use crate::PlanarArm;
+
+/// The paper's controller in f32 (what a Cortex-M4F runs).
+pub type PaperController32 = BacksteppingController<f32, PlanarArm<f32, 2>, 2, NODES>;
+
+/// `update` of [`PaperController32`], not generic, so that `#[no_panic]`
+/// can be put on it.
+///
+/// ```
+/// use hydro_core::{paper, proof::update_paper_f32, na::Vector2, Controller, Measurement, Reference};
+/// let ctrl = paper::controller_config::<f32>().build(paper::nominal_arm())?;
+/// let mut s = ctrl.init_state();
+/// let m = Measurement { q: Vector2::new(1.0, 0.2), dq: Vector2::zeros(),
+///                       p1: Vector2::new(5e6, 5e6), p2: Vector2::new(4e6, 5e6) };
+/// let cmd = update_paper_f32(&ctrl, &mut s, &m, &Reference::constant(Vector2::new(1.0, 0.2)), 0.0, 1e-4);
+/// assert!(cmd.u.iter().all(|u| u.abs() <= 10.0));
+/// # Ok::<(), hydro_core::ConfigError>(())
+/// ```
+///
+/// # Panics
+/// Never.
+#[cfg_attr(feature = "prove-no-panic", no_panic::no_panic)]
+#[inline(never)]
+pub fn update_paper_f32(
+    ctrl: &PaperController32,
+    s: &mut ControllerState<f32, 2, NODES>,
+    m: &Measurement<f32, 2>,
+    r: &Reference<f32, 2>,
+    t: f32,
+    dt: f32,
+) -> Command<f32, 2> {
+    ctrl.update(s, m, r, t, dt)
+}
