@@ -75,7 +75,7 @@
 use crate::control::Controller;
 use crate::dynamics::ArmDynamics;
 use crate::error::{check, ConfigError};
-use crate::hydraulics::Hydraulics;
+use crate::hydraulics::{Hydraulics, Kinematics};
 use crate::ppc::{PpfConfig, PrescribedPerformance};
 use crate::rbf::{RbfConfig, RbfNetwork};
 use crate::real::{c, clamp, Real};
@@ -432,12 +432,23 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
     /// (SPEC.md 2.6); `None` if M0(q) is not positive definite.
     pub fn acceleration_estimate(&self, m: &Measurement<T, N>) -> Option<SVector<T, N>> {
         let h = &self.cfg.hydraulics;
-        let torque = h.jacobian(&m.q).component_mul(&h.load_force(&m.p1, &m.p2)); // (11)
-        self.model.forward_dynamics(&m.q, &m.dq, &torque)
+        let ja = h.jacobian(&m.q);
+        self.acceleration_estimate_with(m, &ja, &h.load_force(&m.p1, &m.p2))
+    }
+
+    fn acceleration_estimate_with(
+        &self,
+        m: &Measurement<T, N>,
+        ja: &SVector<T, N>,
+        x3: &SVector<T, N>,
+    ) -> Option<SVector<T, N>> {
+        self.model
+            .forward_dynamics(&m.q, &m.dq, &ja.component_mul(x3)) // (11), SPEC.md 2.6
     }
 
     /// Step 1 of the design: z1, z2, ρ, Δ̂d, α2 (33) and α̇2, for joint state
     /// (q, q̇) with acceleration estimate `ddq`.
+    #[cfg(test)]
     pub(crate) fn step1(
         &self,
         s: &ControllerState<T, N, H>,
@@ -446,6 +457,22 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         ddq: &SVector<T, N>,
         r: &Reference<T, N>,
         t: T,
+    ) -> Step1<T, N, H> {
+        let kin = self.cfg.hydraulics.kinematics(q);
+        self.step1_with(s, q, dq, ddq, r, t, &kin)
+    }
+
+    /// [`step1`](Self::step1) with the actuator kinematics at `q` precomputed.
+    #[allow(clippy::too_many_arguments)] // the paper's signals, kept apart for readability
+    fn step1_with(
+        &self,
+        s: &ControllerState<T, N, H>,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        ddq: &SVector<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        kin: &Kinematics<T, N>,
     ) -> Step1<T, N, H> {
         let g = &self.cfg.gains;
         let e = q - r.q; // (15)
@@ -471,20 +498,15 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let z2_0 = if s.latched { s.z2_0 } else { z2 };
 
         // Nominal compensation on the desired trajectory (27): Fn = −ρ B.
-        let b = self.model.inverse_dynamics(&r.q, &r.dq, &r.ddq);
-        let db = self
+        let (b, db) = self
             .model
-            .inverse_dynamics_rate(&r.q, &r.dq, &r.ddq, &r.dddq);
+            .inverse_dynamics_and_rate(&r.q, &r.dq, &r.ddq, &r.dddq);
 
         // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
         let (delta_hat, d_delta_hat, w_rate) = match &self.rbf {
             Some(net) => {
-                let a = net.activations(&r.q, &r.dq, &r.ddq, &r.dddq);
-                let w_rate = net.weight_rate(&s.w_hat, &a.h, &z2); // (34)–(36)
-                let d = SVector::from_fn(|i, _| {
-                    w_rate.column(i).dot(&a.h.column(i)) + s.w_hat.column(i).dot(&a.dh.column(i))
-                });
-                (net.output(&s.w_hat, &a.h), d, w_rate)
+                let ev = net.evaluate(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2); // (29)–(36)
+                (ev.delta_hat, ev.delta_hat_dot, ev.w_rate)
             }
             None => (SVector::zeros(), SVector::zeros(), SMatrix::zeros()),
         };
@@ -495,9 +517,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let ds_sum = drho.component_mul(&comp)
             + rho.component_mul(&(db - d_delta_hat))
             + self.rise1.term_rate(&z2, &dz2);
-        let h = &self.cfg.hydraulics;
-        let ja = h.jacobian(q);
-        let dja = h.jacobian_slope(q).component_mul(dq);
+        let ja = kin.ja;
+        let dja = kin.ja_slope.component_mul(dq);
         let den = rho.component_mul(&ja);
         let dden = drho.component_mul(&ja) + rho.component_mul(&dja);
         let alpha2 = s_sum.component_div(&den); // (33)
@@ -563,19 +584,22 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         let h = &self.cfg.hydraulics;
 
         let x3 = h.load_force(&m.p1, &m.p2); // (13)
-        let ddq_hat = match self.acceleration_estimate(m) {
+                                             // Ja, ∂Ja/∂q and the chamber volumes once for the whole step.
+        let kin = h.kinematics(&m.q);
+        let ddq_hat = match self.acceleration_estimate_with(m, &kin.ja, &x3) {
             Some(a) => a,
             None => {
                 diag.flags.model_singular = true;
                 SVector::zeros()
             }
         };
-        let st1 = self.step1(s, &m.q, &m.dq, &ddq_hat, r, t);
+        let st1 = self.step1_with(s, &m.q, &m.dq, &ddq_hat, r, t, &kin);
         let z3 = x3 - st1.alpha2; // (24)
         let z3_0 = if s.latched { s.z3_0 } else { z3 };
 
         // Step 2 (45): u φ1 = α̇2 + φ2 + φ3 − k3 z3 + urise φ1.
-        let phi = h.force_coefficients(&m.q, &m.dq, &m.p1, &m.p2, c(PRESSURE_FLOOR_PA)); // (13)
+        let (phi2, phi3) = h.phi2_phi3(&kin, &m.dq, &m.p1, &m.p2); // (13)
+        let floor: T = c(PRESSURE_FLOOR_PA);
         let rise_term = self.rise2.term(&z3, &z3_0, &s.rise2); // (45)
         let mut flags = Flags {
             envelope_violated: st1.violated,
@@ -591,16 +615,12 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         );
         let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
         for i in 0..N {
-            let model_part = st1.alpha2_dot[i] + phi.phi2[i] + phi.phi3[i];
+            let model_part = st1.alpha2_dot[i] + phi2[i] + phi3[i];
             let feedback = -g.k3[i] * z3[i];
             let numerator = model_part + feedback + rise_term[i];
             // NOTE: φ1 depends on the sign of u (SPEC.md 1.7): take the sign
             // from the numerator, then divide by φ1 for that sign.
-            let phi1 = if numerator >= T::zero() {
-                phi.phi1_pos[i]
-            } else {
-                phi.phi1_neg[i]
-            };
+            let phi1 = h.phi1(&kin, i, m.p1[i], m.p2[i], numerator >= T::zero(), floor); // (13)
             u_a[i] = model_part / phi1; // (45)
             u_s[i] = feedback / phi1; // (45)
             u_rise[i] = rise_term[i] / phi1; // (45)
@@ -673,14 +693,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             }
             s.rise1[i] = rise1;
             s.rise2[i] = rise2;
-            if self.rbf.is_some() {
-                let step = st1.w_rate.column(i) * dt; // (34)
-                let mut col = s.w_hat.column_mut(i);
-                col += step;
+            if let Some(net) = &self.rbf {
+                net.advance_weights(&mut s.w_hat, &st1.w_rate, i, dt); // (34), Property 5
             }
-        }
-        if let Some(net) = &self.rbf {
-            net.clamp_weights(&mut s.w_hat); // Property 5
         }
         Command {
             u,
