@@ -1,6 +1,6 @@
 //! Reliability studies (issue 6): timed fault injection, sensor noise, the
 //! hour-long run and the Monte-Carlo robustness study, all through the
-//! closed loop's [`Hooks`](crate::run::Hooks).
+//! closed loop's [`Hooks`].
 //!
 //! - [`Faults`]: a schedule of sensor faults (a channel replaced by NaN,
 //!   ±inf, a huge or subnormal value, or offset: a sensor step), a stuck
