@@ -1,0 +1,54 @@
+"""hydro: prescribed-performance RISE-NN control of hydraulic manipulators.
+
+Python bindings of the Rust reproduction of Deng, Zhou, Zhou and Yao,
+"Neural Network-Based Adaptive Asymptotic Prescribed Performance Tracking
+Control of Hydraulic Manipulators", IEEE TSMC: Systems, 2022.
+
+- :class:`Scenario`: a closed-loop experiment (the TOML file's tables and
+  keys as attributes); :meth:`Scenario.paper` and :meth:`Scenario.heavy` are
+  the shipped ones.
+- :func:`simulate` / :func:`simulate_many`: bulk runs in Rust, returning
+  :class:`SimulationResult` objects of NumPy arrays (time first).
+- :class:`Controller` and :class:`Plant`: the controller and the plant step
+  by step, for users who own the loop or the plant.
+- :mod:`hydro.gym`: a Gymnasium environment (needs the ``gym`` extra);
+  :mod:`hydro.plot`: the paper's figures (needs the ``plot`` extra).
+
+Example:
+    >>> import hydro
+    >>> r = hydro.simulate(hydro.Scenario.paper())
+    >>> r.e.shape == (r.t.size, 2)
+    True
+"""
+
+from hydro._hydro import (
+    CONTROLLERS,
+    SIGNALS,
+    ConfigError,
+    Controller,
+    Plant,
+    Scenario,
+    ScenarioTable,
+    ScenarioTableList,
+    SimulationError,
+    SimulationResult,
+    __version__,
+    simulate,
+    simulate_many,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "SIGNALS",
+    "ConfigError",
+    "Controller",
+    "Plant",
+    "Scenario",
+    "ScenarioTable",
+    "ScenarioTableList",
+    "SimulationError",
+    "SimulationResult",
+    "__version__",
+    "simulate",
+    "simulate_many",
+]

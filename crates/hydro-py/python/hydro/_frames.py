@@ -1,0 +1,37 @@
+"""pandas conversion of :class:`hydro.SimulationResult` (the ``pandas`` extra)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hydro._hydro import SimulationResult
+
+
+def to_pandas(result: SimulationResult) -> Any:
+    """The recording as a DataFrame with the columns of ``hydro run``'s CSV.
+
+    Args:
+        result: a simulation result.
+
+    Returns:
+        pandas.DataFrame: indexed by ``t`` (s), one column per signal and
+        joint (``q_1``, ``q_2``, ..., ``z3_n``), float64.
+
+    Raises:
+        ImportError: pandas is not installed (``pip install hydro[pandas]``).
+    """
+    try:
+        import pandas as pd  # type: ignore[import-untyped, unused-ignore]
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "SimulationResult.to_pandas needs pandas: pip install 'hydro[pandas]'"
+        ) from e
+    from hydro._hydro import SIGNALS
+
+    columns = {}
+    for name in SIGNALS:
+        values = getattr(result, name)
+        for j in range(result.n_joints):
+            columns[f"{name}_{j + 1}"] = values[:, j]
+    return pd.DataFrame(columns, index=pd.Index(result.t, name="t"))

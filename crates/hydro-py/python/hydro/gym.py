@@ -1,0 +1,189 @@
+"""A Gymnasium environment of the hydraulic manipulator (the ``gym`` extra).
+
+:class:`HydraulicArmEnv` wraps :class:`hydro.Plant` (and, in residual mode,
+:class:`hydro.Controller`) with the sampling of :func:`hydro.simulate`: the
+controller period is the scenario's ``sim.ts_s``, each control sample
+integrates ``sim.substeps`` RK4 steps with the command held, and one
+environment step is ``frame_skip`` control samples with the action held
+(default 10: the agent acts at 1 kHz on the paper scenario).
+
+Observation (float32, shape (6n,)), in this order:
+
+=================  =========================================  ==========
+slice              content                                    unit
+=================  =========================================  ==========
+``[0:n]``          joint angles q                             rad
+``[n:2n]``         joint rates q̇                              rad/s
+``[2n:3n]``        chamber-1 pressures P1 / P_s (normalised)  1
+``[3n:4n]``        chamber-2 pressures P2 / P_s (normalised)  1
+``[4n:5n]``        desired angles q_d                          rad
+``[5n:6n]``        desired rates q̇_d                           rad/s
+=================  =========================================  ==========
+
+Pressures are divided by the supply pressure P_s, so they lie in [0, 1]
+while the chambers stay between return and supply pressure.
+
+Action (float32, shape (n,)): valve voltages in ``[-limit, limit]``
+(``valve.limit_v``). With ``residual=True`` the action is added to the
+PPF-RISE-NN command computed at every control sample, and the sum is clipped
+to the limit, so a zero action reproduces the paper's controller.
+
+Reward: ``-‖e‖₂`` (rad), the Euclidean norm of the tracking error q − q_d at
+the end of the step. An episode terminates when the plant state stops being
+finite or ``max|e|`` exceeds ``max_error_rad``, and is truncated after
+``max_steps`` steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError as e:  # pragma: no cover - depends on the environment
+    raise ImportError("hydro.gym needs gymnasium: pip install 'hydro[gym]'") from e
+
+from hydro._hydro import Controller, Plant, Scenario
+
+__all__ = ["HydraulicArmEnv"]
+
+
+class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
+    """The hydraulic manipulator as a Gymnasium environment.
+
+    Args:
+        scenario: the experiment; default :meth:`hydro.Scenario.paper`. It is
+            copied, so later changes to it do not affect the environment.
+        residual: add the action to the PPF-RISE-NN command (residual
+            reinforcement learning) instead of using it as the command.
+        max_steps: steps per episode before truncation.
+        frame_skip: control samples (of ``sim.ts_s``) per environment step.
+        max_error_rad: terminate when any ``|e|`` exceeds it.
+        init_noise_rad: half-width of a uniform perturbation of q(0) drawn at
+            each reset (keep it inside the prescribed envelope, Remark 1).
+        render_mode: only ``None`` is supported.
+
+    Raises:
+        ConfigError: the scenario is invalid.
+        ValueError: a bad argument.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenario: Optional[Scenario] = None,
+        residual: bool = False,
+        max_steps: int = 2000,
+        frame_skip: int = 10,
+        max_error_rad: float = 0.5,
+        init_noise_rad: float = 0.0,
+        render_mode: Optional[str] = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode: only None is supported, got {render_mode!r}")
+        if max_steps < 1 or frame_skip < 1:
+            raise ValueError("max_steps and frame_skip must be at least 1")
+        self.scenario = Scenario.paper() if scenario is None else scenario.copy()
+        self.plant = Plant(self.scenario)
+        self.controller = Controller(self.scenario) if residual else None
+        self.residual = residual
+        self.max_steps = int(max_steps)
+        self.frame_skip = int(frame_skip)
+        self.max_error_rad = float(max_error_rad)
+        self.init_noise_rad = float(init_noise_rad)
+        self.render_mode = render_mode
+        self.n = self.plant.n_joints
+        self.ts = float(self.scenario.sim.ts_s)
+        self.substeps = int(self.scenario.sim.substeps)
+        self.supply_pa = float(self.scenario.hydraulics.supply_pressure_pa)
+        self.limit = np.asarray(self.scenario.valve.limit_v, dtype=np.float64)
+        self.action_space = spaces.Box(
+            low=-self.limit.astype(np.float32), high=self.limit.astype(np.float32), dtype=np.float32
+        )
+        self.observation_space = spaces.Box(
+            low=-np.inf, high=np.inf, shape=(6 * self.n,), dtype=np.float32
+        )
+        self._x = self.plant.initial_state()
+        self._k = 0
+        self._steps = 0
+
+    def _t(self) -> float:
+        return self._k * self.ts
+
+    def _obs(self) -> np.ndarray:
+        n = self.n
+        qd, dqd, _, _ = self.plant.reference(self._t())
+        x = self._x
+        return np.concatenate(
+            [x[:n], x[n : 2 * n], x[2 * n : 3 * n] / self.supply_pa, x[3 * n :] / self.supply_pa, qd, dqd]
+        ).astype(np.float32)
+
+    def _error(self) -> np.ndarray:
+        qd, _, _, _ = self.plant.reference(self._t())
+        return self._x[: self.n] - qd
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Starts an episode at the scenario's initial state (perturbed by
+        ``init_noise_rad``), t = 0, with a fresh controller.
+
+        Args:
+            seed: seeds ``self.np_random``.
+            options: unused.
+
+        Returns:
+            The first observation and an info dict with ``t``.
+        """
+        super().reset(seed=seed)
+        self._x = self.plant.initial_state()
+        if self.init_noise_rad > 0.0:
+            self._x[: self.n] += self.np_random.uniform(-self.init_noise_rad, self.init_noise_rad, self.n)
+        if self.controller is not None:
+            self.controller.reset()
+        self._k = 0
+        self._steps = 0
+        return self._obs(), {"t": 0.0}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Holds the action over ``frame_skip`` control samples.
+
+        Args:
+            action: valve voltages, shape (n,) (clipped to the limit).
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``; info has
+            ``t``, ``u`` (the last command applied, V) and ``e`` (rad).
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n), -self.limit, self.limit)
+        n, h = self.n, self.ts / self.substeps
+        u = a
+        finite = True
+        for _ in range(self.frame_skip):
+            t = self._t()
+            if self.controller is not None:
+                qd, dqd, ddqd, dddqd = self.plant.reference(t)
+                x = self._x
+                u_ppf = self.controller.update(
+                    x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], qd, dqd, ddqd, dddqd, t, self.ts
+                )
+                u = np.clip(u_ppf + a, -self.limit, self.limit)
+            x = self._x
+            for j in range(self.substeps):
+                x = self.plant.step(t + j * h, x, u, h)
+            if not np.all(np.isfinite(x)):
+                finite = False
+                break
+            self._x = x
+            self._k += 1
+        self._steps += 1
+        e = self._error()
+        reward = -float(np.linalg.norm(e)) if finite else -float(self.max_error_rad * np.sqrt(n))
+        terminated = (not finite) or bool(np.max(np.abs(e)) > self.max_error_rad)
+        truncated = self._steps >= self.max_steps
+        info = {"t": self._t(), "u": u.copy(), "e": e}
+        return self._obs(), reward, terminated, truncated, info

@@ -1,0 +1,129 @@
+"""hydro.Controller (hydro-core's backstepping and signals modules): one
+control step from Python, its diagnostics, the fault policy and reset."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hydro
+
+
+def measurement(plant: hydro.Plant, t: float = 0.0) -> list[np.ndarray]:
+    x = plant.initial_state()
+    n = plant.n_joints
+    return [x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], *plant.reference(t)]
+
+
+@pytest.mark.parametrize("kind", hydro.CONTROLLERS)
+def test_update_returns_a_finite_command_within_the_limit(paper, kind) -> None:
+    c, p = hydro.Controller(paper, kind=kind), hydro.Plant(paper)
+    assert c.kind == kind and c.n_joints == 2
+    assert repr(c) == f"<hydro.Controller {kind}: 2 joints>"
+    u = c.update(*measurement(p), 0.0, paper.sim.ts_s)
+    assert isinstance(u, np.ndarray) and u.dtype == np.float64 and u.shape == (2,)
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= paper.valve.limit_v)
+
+
+def test_diagnostics_follow_the_last_update(paper) -> None:
+    c, p = hydro.Controller(paper), hydro.Plant(paper)
+    assert c.diagnostics is None
+    m = measurement(p)
+    u = c.update(*m, 0.0, 1e-4)
+    d = c.diagnostics
+    assert d is not None
+    for key in ("e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
+                "rise1", "rise2", "u_a", "u_s", "u_rise", "u_unsat"):
+        assert d[key].shape == (2,) and d[key].dtype == np.float64, key
+    np.testing.assert_array_equal(d["e"], m[0] - m[4])
+    np.testing.assert_allclose(d["u_a"] + d["u_s"] + d["u_rise"], d["u_unsat"], rtol=1e-12)
+    np.testing.assert_array_equal(u, np.clip(d["u_unsat"], -10.0, 10.0))
+    assert d["mu"] == pytest.approx(paper.ppf.mu0)  # μ(0) = μ0 (16)
+    f = d["flags"]
+    assert f["nominal"] and not f["safe_command"] and not f["nonfinite_input"]
+    assert set(f) == {"envelope_violated", "saturated", "pressure_out_of_range", "phi1_floored",
+                      "overflow_held", "nonfinite_input", "nonfinite_internal", "model_singular",
+                      "remark1_violated", "nominal", "safe_command"}
+    for key in ("envelope_violated", "saturated", "pressure_out_of_range", "phi1_floored", "overflow_held"):
+        assert f[key].dtype == np.bool_ and f[key].shape == (2,) and not f[key].any(), key
+
+
+def test_nan_measurement_gives_the_safe_command_and_a_flag(paper) -> None:
+    c, p = hydro.Controller(paper), hydro.Plant(paper)
+    m = measurement(p)
+    m[2] = np.array([np.nan, 5e6])
+    u = c.update(*m, 0.0, 1e-4)
+    np.testing.assert_array_equal(u, [0.0, 0.0])
+    f = c.diagnostics["flags"]  # type: ignore[index]
+    assert f["nonfinite_input"] and f["safe_command"] and not f["nominal"]
+    assert not c.state["latched"]  # no state advanced
+    u = c.update(*measurement(p), float("nan"), 1e-4)
+    assert np.all(np.isfinite(u)) and c.diagnostics["flags"]["nonfinite_input"]  # type: ignore[index]
+
+
+def test_error_outside_the_envelope_is_clamped_and_flagged(paper) -> None:
+    c, p = hydro.Controller(paper), hydro.Plant(paper)
+    m = measurement(p)
+    m[0] = m[4] + np.array([0.5, 0.0])  # e1 = 0.5 rad > δ̄ μ0 = 0.16 rad
+    u = c.update(*m, 0.0, 1e-4)
+    f = c.diagnostics["flags"]  # type: ignore[index]
+    assert np.all(np.isfinite(u))
+    assert f["envelope_violated"].tolist() == [True, False]
+    assert f["remark1_violated"]
+
+
+def test_accepts_any_numeric_array_like(paper) -> None:
+    c, p = hydro.Controller(paper), hydro.Plant(paper)
+    m = measurement(p)
+    u_ref = c.update(*m, 0.0, 1e-4)
+    for convert in (list, tuple, np.ascontiguousarray):
+        c.reset()
+        np.testing.assert_array_equal(c.update(*[convert(a) for a in m], 0.0, 1e-4), u_ref)
+    c.reset()
+    single = [a.astype(np.float32) for a in m]
+    u32 = c.update(*single, 0.0, 1e-4)
+    c.reset()
+    np.testing.assert_array_equal(u32, c.update(*[a.astype(np.float64) for a in single], 0.0, 1e-4))
+    c.reset()
+    strided = [np.repeat(a, 2)[::2] for a in m]  # non-contiguous views
+    np.testing.assert_array_equal(c.update(*strided, 0.0, 1e-4), u_ref)
+    c.reset()
+    assert c.update([1, 0], [0, 0], [5_000_000, 4_000_000], [2_000_000, 3_000_000],
+                    [1, 0], [0, 0], [0, 0], [0, 0], 0, 1e-4).shape == (2,)
+
+
+def test_reset_restarts_the_run(short) -> None:
+    c, p = hydro.Controller(short), hydro.Plant(short)
+    ts = short.sim.ts_s
+
+    def run() -> np.ndarray:
+        x, us = p.initial_state(), []
+        for k in range(200):
+            t = k * ts
+            u = c.update(x[:2], x[2:4], x[4:6], x[6:], *p.reference(t), t, ts)
+            us.append(u)
+            x = p.step(t, x, u, ts)
+        return np.array(us)
+
+    first = run()
+    assert c.state["latched"] and np.any(c.state["w_hat"] != 0.0)
+    c.reset()
+    assert c.diagnostics is None and not c.state["latched"]
+    assert not np.any(c.state["w_hat"]) and not np.any(c.state["rise1"])
+    np.testing.assert_array_equal(run(), first)
+
+
+def test_state_snapshot(paper) -> None:
+    c = hydro.Controller(paper)
+    s = c.state
+    assert s["w_hat"].shape == (27, 2)
+    assert s["rise1"].shape == s["rise2"].shape == s["z2_0"].shape == (2,)
+
+
+def test_baselines_use_the_identity_transform(paper) -> None:
+    c, p = hydro.Controller(paper, "rise"), hydro.Plant(paper)
+    c.update(*measurement(p), 0.0, 1e-4)
+    d = c.diagnostics
+    np.testing.assert_array_equal(d["rho"], [1.0, 1.0])  # type: ignore[index]
+    np.testing.assert_array_equal(d["z1"], d["e"])  # type: ignore[index]
+    np.testing.assert_array_equal(d["delta_hat"], [0.0, 0.0])  # type: ignore[index]

@@ -1,0 +1,83 @@
+"""Parity: the Python bindings reproduce the Rust runs bit for bit — the
+`hydro run` CSV and metrics.json, and a Python loop of Controller.update
+around Plant.step (the sampling of hydro-sim's run module)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import hydro
+from conftest import cli_binary
+
+
+@pytest.fixture(scope="module")
+def cli_rise(tmp_path_factory):
+    exe = cli_binary()
+    if exe is None:
+        pytest.skip("target/release/hydro is not built (./test.sh builds it: cargo build --release --bin hydro)")
+    out = tmp_path_factory.mktemp("cli")
+    subprocess.run([str(exe), "run", "--scenario", "paper", "--controller", "rise", "--out", str(out)],
+                   check=True, capture_output=True, timeout=600)
+    return out
+
+
+def test_simulate_equals_the_cli_csv_to_the_last_bit(cli_rise) -> None:
+    r = hydro.simulate(hydro.Scenario.paper(), "rise")
+    csv = np.loadtxt(cli_rise / "rise.csv", delimiter=",", skiprows=1)
+    header = (cli_rise / "rise.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    assert csv.shape == (r.t.size, 1 + 2 * len(hydro.SIGNALS))
+    assert np.array_equal(csv[:, 0], r.t)
+    for i, name in enumerate(hydro.SIGNALS):
+        assert np.array_equal(csv[:, 1 + 2 * i : 3 + 2 * i], getattr(r, name)), name
+
+
+def test_metrics_equal_metrics_json(cli_rise) -> None:
+    r = hydro.simulate(hydro.Scenario.paper(), "rise")
+    doc = json.loads((cli_rise / "metrics.json").read_text())
+    assert doc["scenario"] == "paper_2dof"
+    want = doc["controllers"]["rise"]
+    assert set(want) == set(r.metrics)
+    assert want["joints"] == r.metrics["joints"]  # every number, exactly
+
+
+def python_loop(s: hydro.Scenario, kind: str) -> dict[str, np.ndarray]:
+    """The closed loop of hydro-sim's run module, written in Python."""
+    c, p = hydro.Controller(s, kind), hydro.Plant(s)
+    n, ts, sub, every = p.n_joints, s.sim.ts_s, s.sim.substeps, s.sim.record_every
+    h = ts / sub
+    x = p.initial_state()
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "q", "u", "p1", "p2", "e", "z1", "rho", "delta_hat")}
+    k_end = round(s.sim.duration_s / ts)
+    for k in range(k_end + 1):
+        t = k * ts
+        ref = p.reference(t)
+        u = c.update(x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], *ref, t, ts)
+        if k % every == 0:
+            d = c.diagnostics
+            assert d is not None
+            for key, v in (("t", t), ("q", x[:n]), ("u", u), ("p1", x[2 * n : 3 * n]), ("p2", x[3 * n :]),
+                           ("e", x[:n] - ref[0]), ("z1", d["z1"]), ("rho", d["rho"]),
+                           ("delta_hat", d["delta_hat"])):
+                rec[key].append(np.array(v))
+        if k == k_end:
+            break
+        for j in range(sub):
+            x = p.step(t + j * h, x, u, h)
+    return {k: np.array(v) for k, v in rec.items()}
+
+
+@pytest.mark.parametrize("kind", hydro.CONTROLLERS)
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_python_loop_reproduces_the_bulk_simulation(short, kind, substeps) -> None:
+    short.sim.substeps = substeps
+    short.sim.record_every = 7
+    bulk = hydro.simulate(short, kind)
+    loop = python_loop(short, kind)
+    assert loop["t"].shape == bulk.t.shape
+    for key, want in loop.items():
+        np.testing.assert_array_equal(getattr(bulk, key), want, err_msg=key)  # same algorithm: exact
