@@ -678,21 +678,31 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         }
         let d1 = self.rise1.integrand(&st1.z2);
         let d2 = self.rise2.integrand(&z3);
-        for i in 0..N {
-            let hold = diag.flags.envelope_violated[i] || diag.flags.saturated[i];
-            if hold {
+        // Iterators over the N joints (no indexing, so no bounds check left
+        // for the no-panic proof).
+        let flags = &mut diag.flags;
+        let joints = flags
+            .envelope_violated
+            .iter()
+            .zip(flags.saturated.iter())
+            .zip(flags.overflow_held.iter_mut())
+            .zip(s.rise1.iter_mut().zip(s.rise2.iter_mut()))
+            .zip(d1.iter().zip(d2.iter()))
+            .enumerate();
+        for (i, ((((&violated, &saturated), overflow), (r1, r2)), (&d1, &d2))) in joints {
+            if violated || saturated {
                 continue;
             }
-            let rise1 = s.rise1[i] + d1[i] * dt; // (33)
-            let rise2 = s.rise2[i] + d2[i] * dt; // (45)
+            let rise1 = *r1 + d1 * dt; // (33)
+            let rise2 = *r2 + d2 * dt; // (45)
             if !(rise1.is_finite() && rise2.is_finite()) {
                 // NOTE: fault policy, not the paper: an advance that overflows
                 // (absurd dt) would poison the state for good; hold it instead.
-                diag.flags.overflow_held[i] = true;
+                *overflow = true;
                 continue;
             }
-            s.rise1[i] = rise1;
-            s.rise2[i] = rise2;
+            *r1 = rise1;
+            *r2 = rise2;
             if let Some(net) = &self.rbf {
                 net.advance_weights(&mut s.w_hat, &st1.w_rate, i, dt); // (34), Property 5
             }

@@ -9,16 +9,16 @@
 //! # Where the proof stands
 //! The linker cannot prove it yet (rustc 1.95, release profile, x86_64):
 //! the example fails with `ERROR[no-panic]: detected panic in function
-//! update_paper_f32`. In the assembly of the optimised function (everything
-//! of `update` inlined except nalgebra's `column_sum`, a `from_fn`
-//! constructor and `RbfNetwork::advance_weights`, none of which contains a
-//! panic call) exactly one panic path is left: a `panic_bounds_check` in
-//! the per-joint loop at the end of `update` that advances the RISE
-//! integrals and the weights (`for i in 0..N` indexing `[bool; N]` flag
-//! arrays and `SVector`s). It is unreachable: `i` ranges over `0..N` and
-//! every indexed array has length `N` (the module-level `indexing_slicing`
-//! allow states the same invariant). Rewriting that loop with `zip`
-//! iterators, as the rest of `update` mostly is, is the expected fix. Other
+//! update_paper_f32`. The optimised body no longer contains any call to a
+//! panic function: the last one, a `panic_bounds_check` in the per-joint
+//! loop that advances the integrals and weights, went when that loop was
+//! rewritten with `zip` iterators, and the bounds checks of the separable
+//! RBF evaluation went with a no-op `% AXIS_MAX` on indices that are
+//! smaller by construction (both checked in the emitted assembly: no
+//! `panic*` call in `update_paper_f32`, `advance_weights`, nalgebra's
+//! `column_sum` or the `from_fn` constructor it calls). What is left is that
+//! these calls, not inlined into the function, are not marked `nounwind`
+//! by LLVM, so the no-panic guard's drop stays reachable on paper. Other
 //! sources of panics were checked absent: no `unwrap`/`expect` (denied by
 //! the crate lints), no integer arithmetic on inputs, `Cholesky` failure
 //! handled (`flags.model_singular`), division by zero and overflow in f32

@@ -330,14 +330,18 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                     let mut g = [[T::zero(); AXIS_MAX]; 3];
                     let mut t = [[T::zero(); AXIS_MAX]; 3];
                     for a in 0..3 {
-                        for v in 0..sep.counts[a] {
+                        // `counts[a] <= AXIS_MAX` by construction; the `min`
+                        // only lets the optimiser see it (no bounds check left).
+                        for v in 0..sep.counts[a].min(AXIS_MAX) {
                             let d = chi[a] - sep.values[a][v];
                             g[a][v] = (-d * d * sep.k).exp();
                             t[a][v] = -two * sep.k * d * dchi[a];
                         }
                     }
                     for j in 0..count {
-                        let [a, b, c] = sep.index[j].map(usize::from);
+                        // Indices are < AXIS_MAX by construction (see `detect`);
+                        // the modulo is a no-op that proves it to the optimiser.
+                        let [a, b, c] = sep.index[j].map(|x| usize::from(x) % AXIS_MAX);
                         h[j] = g[0][a] * g[1][b] * g[2][c]; // (30), factored
                         dh[j] = h[j] * (t[0][a] + t[1][b] + t[2][c]);
                     }
@@ -431,12 +435,22 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         i: usize,
         dt: T,
     ) {
-        let Some(l) = self.cfg.layout.get(i) else {
+        let (Some(l), Some(&lo), Some(&hi)) = (
+            self.cfg.layout.get(i),
+            self.cfg.w_min.get(i),
+            self.cfg.w_max.get(i),
+        ) else {
             return;
         };
-        let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
-        for j in 0..l.count.min(H) {
-            w_hat[(j, i)] = clamp(w_hat[(j, i)] + w_rate[(j, i)] * dt, lo, hi); // (34)
+        let count = l.count.min(H);
+        let (Some(w), Some(r)) = (
+            w_hat.as_mut_slice().chunks_exact_mut(H).nth(i),
+            w_rate.as_slice().chunks_exact(H).nth(i),
+        ) else {
+            return;
+        };
+        for (w, r) in w.iter_mut().zip(r).take(count) {
+            *w = clamp(*w + *r * dt, lo, hi); // (34)
         }
     }
 
