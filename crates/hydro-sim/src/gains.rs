@@ -80,11 +80,15 @@
 //! # Step-1 margin (SPEC.md 2.7a)
 //! With ideal torque tracking, mode inertia J and K = ks + kr1, the step-1
 //! loop J s³ + K s² + K(k1 + k2) s + K k1 k2 is stable iff K > J k1k2/(k1+k2)
-//! (Routh; ρ cancels between z2 and the ρ⁻¹ of (33)). The margin reported is
-//! min_i K_i / (J · max_i k1_i k2_i/(k1_i + k2_i)) with J the largest
-//! eigenvalue of the **true** M over the desired trajectory (the plant that
-//! has to be stabilised; the controller only knows M0, whose J is also
-//! reported). The condition holds when the margin exceeds 1.
+//! (Routh; ρ cancels between z2 and the ρ⁻¹ of (33)). For n joints with a
+//! diagonal K = diag(ks_i + kr1_i) the modes are the generalised eigenvectors
+//! of (K, M): the loop is stable when K − r M ≻ 0, r = max_i k1_i k2_i/(k1_i +
+//! k2_i), i.e. when λ_min(K^½ M⁻¹ K^½) > r. The margin reported is
+//! min_t λ_min(K^½ M(x1d(t))⁻¹ K^½) / r with the **true** M over the desired
+//! trajectory (the plant that has to be stabilised; the controller only
+//! knows M0, whose margin is also reported). With K = k I it is
+//! k / (r λ_max(M)), the paper's rule. The condition holds above 1. The
+//! largest eigenvalue J of M is reported for reference.
 //!
 //! # (51)–(52) against the scenario's disturbances
 //! (52): β2 > δ3 + δ4 k3⁻¹ with δ3 ≥ ‖τ̇2‖, δ4 ≥ ‖τ̈2‖ (the N_d of the
@@ -170,7 +174,8 @@ pub struct Step1Margin {
     pub ks_plus_kr1: f64,
     /// max_i k1_i k2_i / (k1_i + k2_i) (1/s).
     pub rate_factor: f64,
-    /// (ks + kr1) / (J_true · rate factor): the condition holds above 1.
+    /// min_t λ_min(K^½ M⁻¹ K^½) / rate factor with the true M (= (ks + kr1) /
+    /// (J_true · rate factor) for equal gains): the condition holds above 1.
     pub margin_true: f64,
     /// The same with J of the nominal model (what a user without the true
     /// plant would compute; optimistic when M0 underestimates M).
@@ -420,14 +425,27 @@ pub fn check_setup<const N: usize>(
     // Step-1 margin and the suprema of (51) over the run.
     let duration = setup.sim.duration_s;
     let (mut j_true, mut j_nom) = (0.0f64, 0.0f64);
+    // min over t of λ_min(K^½ M⁻¹ K^½), true and nominal M.
+    let k_sqrt = SMatrix::<f64, N, N>::from_diagonal(&(g.ks + g.kr1).map(f64::sqrt));
+    let modal = |m: SMatrix<f64, N, N>| -> f64 {
+        m.cholesky()
+            .map_or(0.0, |ch| min_eigenvalue(k_sqrt * ch.inverse() * k_sqrt))
+    };
+    let (mut modal_true, mut modal_nom) = (f64::INFINITY, f64::INFINITY);
     let mut vs1 = [0.0f64; N];
     let mut vs3 = [0.0f64; N];
     let tau1 = &setup.plant.disturbance.tau1;
     for k in 0..samples {
         let t = duration * k as f64 / (samples - 1) as f64;
         let qd = setup.trajectory.value(t);
-        j_true = j_true.max(max_eigenvalue(setup.plant.arm.mass_matrix(&qd)));
-        j_nom = j_nom.max(max_eigenvalue(setup.nominal.mass_matrix(&qd)));
+        let (m_true, m_nom) = (
+            setup.plant.arm.mass_matrix(&qd),
+            setup.nominal.mass_matrix(&qd),
+        );
+        j_true = j_true.max(max_eigenvalue(m_true));
+        j_nom = j_nom.max(max_eigenvalue(m_nom));
+        modal_true = modal_true.min(modal(m_true));
+        modal_nom = modal_nom.min(modal(m_nom));
         let a = (ppf.mu0 - ppf.mu_inf) * (-ppf.kappa * t).exp();
         let (mu, dmu) = (a + ppf.mu_inf, -ppf.kappa * a);
         let tau = tau1.value(t);
@@ -445,14 +463,14 @@ pub fn check_setup<const N: usize>(
     let rate = (0..N)
         .map(|i| g.k1[i] * g.k2[i] / (g.k1[i] + g.k2[i]))
         .fold(0.0, f64::max);
-    let margin_true = k_sum / (j_true * rate);
+    let margin_true = modal_true / rate;
     let step1 = Step1Margin {
         j_true,
         j_nominal: j_nom,
         ks_plus_kr1: k_sum,
         rate_factor: rate,
         margin_true,
-        margin_nominal: k_sum / (j_nom * rate),
+        margin_nominal: modal_nom / rate,
         holds: margin_true > 1.0,
     };
 
@@ -612,7 +630,7 @@ impl GainReport {
         }
         if !self.step1.holds {
             out.push(format!(
-                "step-1 margin (ks + kr1)/(J k1k2/(k1+k2)) = {:.3} ≤ 1 with the true M (SPEC.md 2.7a)",
+                "step-1 margin λ_min(K^½ M⁻¹ K^½)/(k1k2/(k1+k2)) = {:.3} ≤ 1 with the true M (SPEC.md 2.7a)",
                 self.step1.margin_true
             ));
         }
@@ -694,7 +712,7 @@ impl GainReport {
         let st = &self.step1;
         let _ = writeln!(
             s,
-            "\nstep-1 margin (SPEC.md 2.7a): (ks + kr1) = {:.4} / (J · {:.4}): {:.3} with the true M (J = {:.4} kg·m²), {:.3} with M0 (J = {:.4}) — {}",
+            "\nstep-1 margin (SPEC.md 2.7a): λ_min(K^½ M⁻¹ K^½) / {1:.4} (min K = {0:.4}): {2:.3} with the true M (λmax M = {3:.4} kg·m²), {4:.3} with M0 (λmax = {5:.4}) — {6}",
             st.ks_plus_kr1, st.rate_factor, st.margin_true, st.j_true, st.margin_nominal, st.j_nominal, yes(st.holds)
         );
         let _ = writeln!(
