@@ -14,6 +14,7 @@
 //! | `hydro.SimulationResult` | [`hydro_sim::run::RunOutput`] as NumPy arrays + `metrics.json` entry |
 //! | `hydro.Controller` | `BacksteppingController` + its state, N ∈ {1, 2, 3, 6} |
 //! | `hydro.Plant` | `HydraulicArm` + [`hydro_sim::integrate::Rk4`] |
+//! | `hydro.check_gains` | [`hydro_sim::gains::check_scenario`] (report as a dict) |
 //! | `hydro.ConfigError`, `hydro.SimulationError` | `ScenarioError`, `SimFailure` |
 //!
 //! The crate has no Rust tests of its own (`test = false`): its tests are
@@ -95,6 +96,7 @@ pub(crate) use {any_dof, by_dof, dispatch};
 mod controller;
 mod convert;
 mod error;
+mod gains;
 mod plant;
 mod scenario;
 mod sim;
@@ -114,6 +116,7 @@ fn _hydro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::SimulationResult>()?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(gains::check_gains, m)?)?;
     m.add("ConfigError", py.get_type::<error::ConfigError>())?;
     m.add("SimulationError", py.get_type::<error::SimulationError>())?;
     m.add("SIGNALS", PyTuple::new(py, hydro_sim::record::SIGNALS)?)?;

@@ -218,3 +218,19 @@ def test_no_input_prints_a_rust_panic() -> None:
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
     assert "panicked" not in proc.stderr and "RUST_BACKTRACE" not in proc.stderr
+
+
+def test_check_gains_reports_the_theorems_conditions():
+    r = hydro.check_gains(hydro.Scenario.paper())
+    # The paper's gains: step-1 margin about 3 (SPEC.md 2.7a), Λ not positive
+    # definite over the envelope's range of ρ Ja, so the report lists failures.
+    assert abs(r["step1"]["margin_true"] - 3.0) < 0.1
+    assert r["step1"]["holds"] is True
+    assert r["failures"] and all(isinstance(f, str) for f in r["failures"])
+    assert "step-1 margin" in r["text"]
+
+
+def test_check_gains_rejects_bad_options():
+    with pytest.raises(hydro.ConfigError) as e:
+        hydro.check_gains(hydro.Scenario.paper(), envelope_margin=1.5)
+    assert "envelope_margin" in str(e.value)

@@ -11,6 +11,8 @@ Control of Hydraulic Manipulators", IEEE TSMC: Systems, 2022.
   :class:`SimulationResult` objects of NumPy arrays (time first).
 - :class:`Controller` and :class:`Plant`: the controller and the plant step
   by step, for users who own the loop or the plant.
+- :func:`check_gains`: the Theorem's conditions (SPEC.md 2.7) for a
+  scenario's gains, the report of ``hydro check-gains``.
 - :mod:`hydro.gym`: a Gymnasium environment (needs the ``gym`` extra);
   :mod:`hydro.plot`: the paper's figures (needs the ``plot`` extra).
 
@@ -33,6 +35,7 @@ from hydro._hydro import (
     SimulationError,
     SimulationResult,
     __version__,
+    check_gains,
     simulate,
     simulate_many,
 )
@@ -49,6 +52,7 @@ __all__ = [
     "SimulationError",
     "SimulationResult",
     "__version__",
+    "check_gains",
     "simulate",
     "simulate_many",
 ]

@@ -19,6 +19,7 @@ __all__ = [
     "SimulationError",
     "SimulationResult",
     "__version__",
+    "check_gains",
     "simulate",
     "simulate_many",
 ]
@@ -207,6 +208,9 @@ class SimulationResult:
 def simulate(
     scenario: Scenario, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
 ) -> SimulationResult: ...
+def check_gains(
+    scenario: Scenario, envelope_margin: float = 0.05, lemma2_constant: float = 0.0, samples: int = 4001
+) -> dict[str, Any]: ...
 @overload
 def simulate_many(
     scenarios: Iterable[Scenario],

@@ -1,0 +1,58 @@
+//! `hydro.check_gains`: the Theorem's conditions checker of hydro-sim
+//! (`hydro_sim::gains`), the same report as `hydro check-gains`.
+
+use hydro_sim::gains::{check_scenario, CheckOptions};
+use pyo3::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::scenario::PyScenario;
+
+/// Checks a scenario's gains against the Theorem's conditions (SPEC.md 2.7):
+/// positive definiteness of Λ (58) over the range of ρ Ja the envelope
+/// allows, the step-1 margin of SPEC.md 2.7a, conditions (51)–(52) against
+/// the scenario's disturbances, and Remark 1.
+///
+/// Args:
+///     scenario (Scenario): the experiment (validated here).
+///     envelope_margin (float): m in (0, 1): ρ is taken over λ within m of
+///         the envelope's bounds (default 0.05).
+///     lemma2_constant (float): ϖ of Lemma 2 (default 0, the most lenient).
+///     samples (int): time samples over the run (default 4001).
+///
+/// Returns:
+///     dict: the report (the fields of ``hydro_sim::gains::GainReport``)
+///     plus ``"failures"`` (list of str, empty when every condition holds)
+///     and ``"text"`` (the report as ``hydro check-gains`` prints it).
+///
+/// Raises:
+///     ConfigError: the scenario or an option is invalid.
+///
+/// Example:
+///     >>> r = hydro.check_gains(hydro.Scenario.paper())
+///     >>> r["step1"]["holds"]
+///     True
+#[pyfunction]
+#[pyo3(signature = (scenario, envelope_margin = 0.05, lemma2_constant = 0.0, samples = 4001))]
+pub(crate) fn check_gains(
+    py: Python<'_>,
+    scenario: PyRef<'_, PyScenario>,
+    envelope_margin: f64,
+    lemma2_constant: f64,
+    samples: usize,
+) -> Result<Py<PyAny>> {
+    let s = scenario.snapshot();
+    drop(scenario);
+    let opts = CheckOptions {
+        envelope_margin,
+        lemma2_constant,
+        samples,
+    };
+    let report = py.detach(|| check_scenario(&s, &opts))?;
+    let mut doc =
+        serde_json::to_value(&report).map_err(|e| Error::Internal(format!("gain report: {e}")))?;
+    doc["failures"] = serde_json::Value::from(report.failures());
+    doc["text"] = serde_json::Value::from(report.to_text());
+    let text =
+        serde_json::to_string(&doc).map_err(|e| Error::Internal(format!("gain report: {e}")))?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+}
