@@ -401,14 +401,7 @@ pub fn long_run_setup<const N: usize>(
     window_s: f64,
     progress: Option<&mut dyn FnMut(f64)>,
 ) -> LongRunReport {
-    let cfg = setup.controller.with_variant(Variant::PpfRiseNn);
-    let controller = cfg
-        .build(setup.nominal)
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
-    let envelope = cfg
-        .ppf
-        .build()
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
     let sim = SimConfig {
         duration_s,
         record_every: u32::MAX,
@@ -430,8 +423,8 @@ pub fn long_run_setup<const N: usize>(
     let mut obs = LongRunObserver {
         trajectory: &setup.trajectory,
         envelope: &envelope,
-        w_min: cfg.rbf.w_min,
-        w_max: cfg.rbf.w_max,
+        w_min: setup.controller.rbf.w_min,
+        w_max: setup.controller.rbf.w_max,
         window_s,
         windows: (0..n_windows).map(|k| blank(k as f64 * window_s)).collect(),
         counts: vec![0; n_windows],
@@ -688,15 +681,7 @@ fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> Mc
         p1: plant.static_pressures(&setup.x0.q, &setup.x0.p2, 0.0),
         ..setup.x0
     };
-    let controller = setup
-        .controller
-        .build(setup.nominal)
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
-    let envelope = setup
-        .controller
-        .ppf
-        .build()
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let (controller, envelope) = setup.controller_and_envelope(setup.controller.variant());
     let l = Loop {
         plant: &plant,
         nominal: &setup.nominal,

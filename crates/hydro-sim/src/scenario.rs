@@ -397,6 +397,31 @@ pub struct Setup<const N: usize> {
     pub sim: SimConfig,
 }
 
+impl<const N: usize> Setup<N> {
+    /// The controller `variant` of this setup and the envelope the metrics
+    /// measure every controller against (the scenario's PPF).
+    pub fn controller_and_envelope(
+        &self,
+        variant: hydro_core::Variant,
+    ) -> (
+        hydro_core::BacksteppingController<f64, PlanarArm<f64, N>, N, NODES>,
+        hydro_core::PrescribedPerformance<f64, N>,
+    ) {
+        // A setup exists only for a validated scenario, so neither can fail.
+        let controller = self
+            .controller
+            .with_variant(variant)
+            .build(self.nominal)
+            .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+        let envelope = self
+            .controller
+            .ppf
+            .build()
+            .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+        (controller, envelope)
+    }
+}
+
 fn vector<const N: usize>(v: &[f64], field: &str) -> Result<SVector<f64, N>, ScenarioError> {
     if v.len() != N {
         return Err(ScenarioError::new(

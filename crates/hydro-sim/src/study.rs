@@ -39,17 +39,7 @@ pub fn run_setup<const N: usize>(
     method: Method,
     progress: Option<&mut dyn FnMut(f64)>,
 ) -> Result<ControllerRun, Box<SimFailure>> {
-    let cfg = setup.controller.with_variant(variant);
-    // The scenario was validated when the setup was built, so these cannot fail;
-    // the envelope is the scenario's PPF for every controller.
-    let controller = cfg
-        .build(setup.nominal)
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
-    let envelope = setup
-        .controller
-        .ppf
-        .build()
-        .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
+    let (controller, envelope) = setup.controller_and_envelope(variant);
     let l = Loop {
         plant: &setup.plant,
         nominal: &setup.nominal,
