@@ -187,12 +187,14 @@ crate::any_dof!(
 /// (the two RISE integrals and the network weights) over ``dt``.
 ///
 /// Args:
-///     scenario (Scenario): the experiment (validated here).
+///     scenario (Scenario | str | os.PathLike): the experiment, or the path
+///         of a scenario TOML file holding the configuration (validated here).
 ///     kind (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
 ///
 /// Raises:
-///     ConfigError: the scenario is invalid.
+///     ConfigError: the scenario or file is invalid.
 ///     ValueError: ``kind`` names no controller.
+///     TypeError: ``scenario`` is neither a Scenario nor a path.
 ///
 /// Example:
 ///     >>> s = hydro.Scenario.paper()
@@ -209,9 +211,19 @@ pub struct PyController {
 impl PyController {
     #[new]
     #[pyo3(signature = (scenario, kind = "ppf-rise-nn"))]
-    fn new(py: Python<'_>, scenario: PyRef<'_, PyScenario>, kind: &str) -> Result<Self> {
+    fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>, kind: &str) -> PyResult<Self> {
         let variant = convert::variant(kind)?;
-        let s = scenario.snapshot();
+        let s = if let Ok(sc) = scenario.cast::<PyScenario>() {
+            sc.borrow().snapshot()
+        } else if let Ok(path) = scenario.extract::<std::path::PathBuf>() {
+            py.detach(|| hydro_sim::scenario::Scenario::from_file(&path))
+                .map_err(Error::from)?
+        } else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "expected a Scenario or the path of a scenario file, got {}",
+                scenario.get_type().name()?
+            )));
+        };
         let inner = py.detach(
             || crate::by_dof!(s, AnyController, N => Stepper::<N>::new(&s.build::<N>()?, variant)?),
         );

@@ -127,3 +127,18 @@ def test_baselines_use_the_identity_transform(paper) -> None:
     np.testing.assert_array_equal(d["rho"], [1.0, 1.0])  # type: ignore[index]
     np.testing.assert_array_equal(d["z1"], d["e"])  # type: ignore[index]
     np.testing.assert_array_equal(d["delta_hat"], [0.0, 0.0])  # type: ignore[index]
+
+
+def test_controller_from_a_configuration_file(tmp_path):
+    path = tmp_path / "scenario.toml"
+    path.write_text(hydro.Scenario.paper().to_toml())
+    from_file = hydro.Controller(str(path), kind="rise")
+    from_obj = hydro.Controller(hydro.Scenario.paper(), kind="rise")
+    p = hydro.Plant(hydro.Scenario.paper())
+    x = p.initial_state()
+    args = (*x.reshape(4, 2), *p.reference(0.0))
+    assert np.array_equal(from_file.update(*args, 0.0, 1e-4), from_obj.update(*args, 0.0, 1e-4))
+    with pytest.raises(TypeError, match="Scenario or the path"):
+        hydro.Controller(42)
+    with pytest.raises(hydro.ConfigError):
+        hydro.Controller(str(tmp_path / "missing.toml"))

@@ -108,7 +108,9 @@ class ScenarioTableList:
 class Controller:
     """The paper's backstepping controller, stepped by the caller."""
 
-    def __new__(cls, scenario: Scenario, kind: str = "ppf-rise-nn") -> Controller: ...
+    def __new__(
+        cls, scenario: Scenario | str | os.PathLike[str], kind: str = "ppf-rise-nn"
+    ) -> Controller: ...
     def update(
         self,
         q: ArrayLike,
