@@ -166,6 +166,13 @@ fn write(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// Pretty JSON of a report or metrics document, its error as a message.
+macro_rules! to_json {
+    ($value:expr) => {
+        serde_json::to_string_pretty($value).map_err(|e| e.to_string())
+    };
+}
+
 fn print_table(runs: &[ControllerRun]) {
     println!(
         "{:<12} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
@@ -208,10 +215,7 @@ fn write_outputs(
 ) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let json = study::metrics_json(scenario, runs);
-    write(
-        &out.join("metrics.json"),
-        &serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?,
-    )?;
+    write(&out.join("metrics.json"), &to_json!(&json)?)?;
     for r in runs {
         write(
             &out.join(format!("{}.csv", r.variant.name())),
@@ -295,10 +299,7 @@ fn main() -> ExitCode {
             };
             let report = check_scenario(&scenario, &opts).map_err(|e| e.to_string())?;
             if json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
-                );
+                println!("{}", to_json!(&report)?);
             } else {
                 print!("{}", report.to_text());
             }
@@ -328,10 +329,7 @@ fn main() -> ExitCode {
             }
             print!("{}", report.to_text());
             if let Some(path) = json {
-                write(
-                    &path,
-                    &serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
-                )?;
+                write(&path, &to_json!(&report)?)?;
             }
             if report.finite {
                 Ok(())
@@ -381,10 +379,7 @@ fn main() -> ExitCode {
             }
             print!("{}", report.to_text());
             if let Some(path) = json {
-                write(
-                    &path,
-                    &serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
-                )?;
+                write(&path, &to_json!(&report)?)?;
             }
             Ok(())
         })(),
