@@ -162,11 +162,20 @@ impl<T: Real, const N: usize> Friction<T, N> {
     /// Friction torque (2).
     pub fn torque(&self, dq: &SVector<T, N>) -> SVector<T, N> {
         SVector::from_fn(|i, _| {
-            let v = dq[i];
-            self.alpha1[i] * ((self.beta1[i] * v).tanh() - (self.beta2[i] * v).tanh()) // (2)
-                + self.alpha2[i] * (self.beta3[i] * v).tanh()
-                + self.alpha3[i] * v
+            let (t1, t2, t3) = self.tanhs(i, dq[i]);
+            self.alpha1[i] * (t1 - t2) + self.alpha2[i] * t3 + self.alpha3[i] * dq[i] // (2)
         })
+    }
+
+    /// (tanh β1 v, tanh β2 v, tanh β3 v) of joint `i` (2). When β3 = β1, as
+    /// in the paper's scenarios, one evaluation serves both: the same value
+    /// bit for bit, one tanh fewer.
+    #[inline]
+    fn tanhs(&self, i: usize, v: T) -> (T, T, T) {
+        let (b1, b2, b3) = (self.beta1[i], self.beta2[i], self.beta3[i]);
+        let t1 = (b1 * v).tanh();
+        let t3 = if b3 == b1 { t1 } else { (b3 * v).tanh() };
+        (t1, (b2 * v).tanh(), t3)
     }
 
     /// Slope ∂Tf_i/∂q̇_i (the law is diagonal), for Tḟ = (∂Tf/∂q̇) q̈.
@@ -183,7 +192,7 @@ impl<T: Real, const N: usize> Friction<T, N> {
         for i in 0..N {
             let v = dq[i];
             let (b1, b2, b3) = (self.beta1[i], self.beta2[i], self.beta3[i]);
-            let (t1, t2, t3) = ((b1 * v).tanh(), (b2 * v).tanh(), (b3 * v).tanh());
+            let (t1, t2, t3) = self.tanhs(i, v);
             torque[i] = self.alpha1[i] * (t1 - t2) + self.alpha2[i] * t3 + self.alpha3[i] * v; // (2)
             slope[i] = self.alpha1[i] * (b1 * (one - t1 * t1) - b2 * (one - t2 * t2))
                 + self.alpha2[i] * b3 * (one - t3 * t3)

@@ -463,7 +463,21 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         u: &SVector<T, N>,
         tau2: &SVector<T, N>,
     ) -> (SVector<T, N>, SVector<T, N>) {
-        let kin = self.kinematics(q);
+        self.pressure_rates_with(&self.kinematics(q), dq, p1, p2, u, tau2)
+    }
+
+    /// [`pressure_rates`](Self::pressure_rates) with the kinematics at q
+    /// precomputed ([`kinematics`](Self::kinematics)), so that a caller that
+    /// also needs Ja evaluates the actuators once.
+    pub fn pressure_rates_with(
+        &self,
+        kin: &Kinematics<T, N>,
+        dq: &SVector<T, N>,
+        p1: &SVector<T, N>,
+        p2: &SVector<T, N>,
+        u: &SVector<T, N>,
+        tau2: &SVector<T, N>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
         let (v1, v2) = (kin.v1, kin.v2);
         let (q1, q2) = self.valve_flows(u, p1, p2);
         let be = self.supply.bulk_modulus_pa;

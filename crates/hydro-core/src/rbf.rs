@@ -322,7 +322,7 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
             let gz = self.cfg.gamma[i] * z2[i]; // Γ z2 (34)
             let (mut y, mut dy, mut norm2) = (T::zero(), T::zero(), T::zero());
-            let mut zeta = [T::zero(); H];
+            let mut rate_dot_h = T::zero();
             match &self.separable[i] {
                 Some(sep) => {
                     // Per axis and coordinate: the 1-D factor and the log-derivative
@@ -363,17 +363,21 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                 if (w[j] >= hi && z > T::zero()) || (w[j] <= lo && z < T::zero()) {
                     z = T::zero(); // Proj (35)
                 }
-                zeta[j] = z;
+                // Stored unsaturated; the usual case, sat = identity, needs no second pass.
+                out.w_rate[(j, i)] = z;
+                rate_dot_h += z * hij;
                 norm2 += z * z;
             }
             let wm = self.cfg.w_dot_max[i];
             let norm = norm2.sqrt();
-            let s0 = if norm > wm { wm / norm } else { T::one() }; // sat (36)
-            let mut rate_dot_h = T::zero();
-            for j in 0..count {
-                let r = zeta[j] * s0;
-                out.w_rate[(j, i)] = r;
-                rate_dot_h += r * h[j];
+            if norm > wm {
+                let s0 = wm / norm; // sat (36)
+                rate_dot_h = T::zero();
+                for j in 0..count {
+                    let r = out.w_rate[(j, i)] * s0;
+                    out.w_rate[(j, i)] = r;
+                    rate_dot_h += r * h[j];
+                }
             }
             out.delta_hat[i] = y;
             out.delta_hat_dot[i] = rate_dot_h + dy;

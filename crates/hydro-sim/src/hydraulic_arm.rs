@@ -169,16 +169,18 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 
     fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
         let h = &self.hydraulics;
-        let torque = h.jacobian(&x.q).component_mul(&h.load_force(&x.p1, &x.p2))
+        // Ja and the chamber volumes from one evaluation of the actuators.
+        let kin = h.kinematics(&x.q);
+        let torque = kin.ja.component_mul(&h.load_force(&x.p1, &x.p2))
             - self.disturbance.tau1.value(t); // (1), (11)
-                                              // A non-positive-definite M (impossible for a valid arm) gives NaN,
-                                              // which the runner reports as a non-finite state.
+        // A non-positive-definite M (impossible for a valid arm) gives NaN,
+        // which the runner reports as a non-finite state.
         let ddq = self
             .arm
             .forward_dynamics(&x.q, &x.dq, &torque)
             .unwrap_or(SVector::repeat(f64::NAN));
-        let (dp1, dp2) = h.pressure_rates(
-            &x.q,
+        let (dp1, dp2) = h.pressure_rates_with(
+            &kin,
             &x.dq,
             &x.p1,
             &x.p2,
