@@ -10,7 +10,8 @@
 #     instruction is its own translation block (-singlestep) and every block
 #     execution is logged (-d exec,nochain); the count per update is the
 #     difference of two runs (20 and 120 updates) divided by 100, so start-up
-#     and exit cancel.
+#     and exit cancel; the harness's `sample` (fake sensor data and the
+#     reference) is counted separately and left out of the per-update figure.
 # Needs: rustup target thumbv7em-none-eabihf, rustup component llvm-tools,
 # qemu-system-arm (Debian package).
 set -euo pipefail
@@ -34,8 +35,15 @@ for n in 20 120; do
   cp "$ELF" "$tmp/fw$n"
   timeout 600 "${QEMU[@]}" -singlestep -d exec,nochain -D "$tmp/log$n" -kernel "$tmp/fw$n"
   grep -c '^Trace' "$tmp/log$n" > "$tmp/count$n"
+  # Instructions in the harness's own `sample` (fake sensors and reference).
+  grep '^Trace' "$tmp/log$n" | grep -c 'hydro_embedded6sample' > "$tmp/harness$n" || true
 done
 a=$(cat "$tmp/count20"); b=$(cat "$tmp/count120")
-echo "instructions per update (thumbv7em, qemu, incl. building the reference and sensor sample): $(( (b - a) / 100 ))"
+ha=$(cat "$tmp/harness20"); hb=$(cat "$tmp/harness120")
+echo "instructions per loop iteration (thumbv7em, qemu): $(( (b - a) / 100 ))"
+echo "  of which the harness's sample (sensor data and reference): $(( (hb - ha) / 100 ))"
+echo "instructions per update (thumbv7em, qemu): $(( (b - a - hb + ha) / 100 ))"
+echo "per function, 120 updates (top 12):"
+awk '/^Trace/ {print $NF}' "$tmp/log120" | sort | uniq -c | sort -rn | head -12
 rm -rf "$tmp"
 cargo build --release --quiet

@@ -3,8 +3,8 @@
 //!
 //! This is what a control interrupt would do: read the sensors, compute the
 //! reference, call `update`, write the valve command. Here the "sensors" are
-//! a slow sinusoidal perturbation of the reference and the command goes to a
-//! volatile sink so that nothing is optimised away.
+//! a slow sinusoidal perturbation of the reference (`sample`) and the command
+//! goes to a volatile sink so that nothing is optimised away.
 //!
 //! `HYDRO_UPDATES` (build-time, default 1000) sets the number of updates
 //! before the program exits through semihosting; the instruction count per
@@ -19,6 +19,7 @@
 use core::hint::black_box;
 use cortex_m_rt::entry;
 use hydro_core::na::Vector2;
+use hydro_core::f32math::sin_cos;
 use hydro_core::{paper, Controller, Measurement, Reference, Variant};
 use panic_halt as _;
 
@@ -41,16 +42,15 @@ const fn parse(s: &str) -> u32 {
 /// The valve outputs (a volatile sink standing in for the DAC registers).
 static mut VALVE: [f32; 2] = [0.0; 2];
 
+/// The fake sensor sample and reference at step `k` (kept out of
+/// [`control_step`] so that the instruction count of `update` can be told
+/// apart from the harness's: `scripts/embedded_report.sh`).
 #[inline(never)]
-fn control_step(
-    ctrl: &impl Controller<f32, 2, State = hydro_core::ControllerState<f32, 2, { paper::NODES }>>,
-    state: &mut hydro_core::ControllerState<f32, 2, { paper::NODES }>,
-    k: u32,
-) -> f32 {
+fn sample(k: u32) -> (Measurement<f32, 2>, Reference<f32, 2>, f32) {
     let t = k as f32 * 1e-4;
     // Reference (71) and its derivatives.
-    let (s1, c1) = (libm_sin(1.2 * t), libm_cos(1.2 * t));
-    let (s2, c2) = (libm_sin(2.0 * t), libm_cos(2.0 * t));
+    let (s1, c1) = sin_cos(1.2 * t);
+    let (s2, c2) = sin_cos(2.0 * t);
     let r = Reference {
         q: Vector2::new(0.4 * s1 + 1.0, 0.2 * s2 + 0.2),
         dq: Vector2::new(0.48 * c1, 0.4 * c2),
@@ -63,17 +63,20 @@ fn control_step(
         p1: Vector2::new(4.0e6 + 1.0e5 * s1, 6.0e6),
         p2: Vector2::new(2.0e6, 5.0e6 - 1.0e5 * s2),
     };
-    let cmd = ctrl.update(state, black_box(&m), black_box(&r), t, 1e-4);
-    cmd.u[0] + cmd.u[1]
+    (m, r, t)
 }
 
-fn libm_sin(x: f32) -> f32 {
-    use hydro_core::na::ComplexField;
-    x.sin()
-}
-fn libm_cos(x: f32) -> f32 {
-    use hydro_core::na::ComplexField;
-    x.cos()
+/// One control period: `update` and the sum of the two valve commands.
+#[inline(never)]
+fn control_step(
+    ctrl: &impl Controller<f32, 2, State = hydro_core::ControllerState<f32, 2, { paper::NODES }>>,
+    state: &mut hydro_core::ControllerState<f32, 2, { paper::NODES }>,
+    m: &Measurement<f32, 2>,
+    r: &Reference<f32, 2>,
+    t: f32,
+) -> f32 {
+    let cmd = ctrl.update(state, black_box(m), black_box(r), t, 1e-4);
+    cmd.u[0] + cmd.u[1]
 }
 
 #[entry]
@@ -94,7 +97,8 @@ fn main() -> ! {
 
     let mut acc = 0.0f32;
     for k in 0..UPDATES {
-        acc += control_step(&ctrl, &mut state, k);
+        let (m, r, t) = sample(k);
+        acc += control_step(&ctrl, &mut state, &m, &r, t);
         // SAFETY: single-threaded example; a volatile write stands in for the DAC.
         unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(VALVE[0]), acc) };
     }

@@ -351,7 +351,6 @@ pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     pub delta_hat: SVector<T, N>,
     pub alpha2: SVector<T, N>,
     pub alpha2_dot: SVector<T, N>,
-    pub w_rate: SMatrix<T, H, N>,
     pub violated: [bool; N],
     pub remark1_violated: bool,
 }
@@ -457,12 +456,15 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         ddq: &SVector<T, N>,
         r: &Reference<T, N>,
         t: T,
-    ) -> Step1<T, N, H> {
+    ) -> (Step1<T, N, H>, SMatrix<T, H, N>) {
         let kin = self.cfg.hydraulics.kinematics(q);
-        self.step1_with(s, q, dq, ddq, r, t, &kin)
+        let mut w_rate = SMatrix::zeros();
+        let st1 = self.step1_with(s, q, dq, ddq, r, t, &kin, &mut w_rate);
+        (st1, w_rate)
     }
 
-    /// [`step1`](Self::step1) with the actuator kinematics at `q` precomputed.
+    /// [`step1`](Self::step1) with the actuator kinematics at `q` precomputed;
+    /// the weight rate Ŵ̇ goes to `w_rate`.
     #[allow(clippy::too_many_arguments)] // the paper's signals, kept apart for readability
     fn step1_with(
         &self,
@@ -473,6 +475,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         r: &Reference<T, N>,
         t: T,
         kin: &Kinematics<T, N>,
+        w_rate: &mut SMatrix<T, H, N>,
     ) -> Step1<T, N, H> {
         let g = &self.cfg.gains;
         let e = q - r.q; // (15)
@@ -503,12 +506,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             .inverse_dynamics_and_rate(&r.q, &r.dq, &r.ddq, &r.dddq);
 
         // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
-        let (delta_hat, d_delta_hat, w_rate) = match &self.rbf {
-            Some(net) => {
-                let ev = net.evaluate(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2); // (29)–(36)
-                (ev.delta_hat, ev.delta_hat_dot, ev.w_rate)
-            }
-            None => (SVector::zeros(), SVector::zeros(), SMatrix::zeros()),
+        let (delta_hat, d_delta_hat) = match &self.rbf {
+            Some(net) => net.evaluate_into(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2, w_rate), // (29)–(36)
+            None => (SVector::zeros(), SVector::zeros()),
         };
 
         // α2 ρ Ja = α2a + α2s1 + α2s2 =: S (33), with α2a = −Fn − ρ Δ̂d = ρ (B − Δ̂d).
@@ -533,7 +533,6 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             delta_hat,
             alpha2,
             alpha2_dot,
-            w_rate,
             violated,
             remark1_violated,
         }
@@ -593,7 +592,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
                 SVector::zeros()
             }
         };
-        let st1 = self.step1_with(s, &m.q, &m.dq, &ddq_hat, r, t, &kin);
+        let mut w_rate = SMatrix::<T, H, N>::zeros();
+        let st1 = self.step1_with(s, &m.q, &m.dq, &ddq_hat, r, t, &kin, &mut w_rate);
         let z3 = x3 - st1.alpha2; // (24)
         let z3_0 = if s.latched { s.z3_0 } else { z3 };
 
@@ -640,10 +640,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             }
         }
         diag.flags = flags;
-        let internal_ok = all_finite(&u_unsat)
-            && all_finite(&st1.alpha2_dot)
-            && all_finite(&st1.w_rate.column_sum())
-            && all_finite(&z3);
+        // A non-finite weight rate Ŵ̇_ij reaches α̇2_i through Ŵ̇ᵀh (h ∈ [0, 1],
+        // ∞·0 = NaN) and ρ_i > 0, so the check of α̇2 covers the weight rates.
+        let internal_ok = all_finite(&u_unsat) && all_finite(&st1.alpha2_dot) && all_finite(&z3);
         if !internal_ok {
             diag.flags.nonfinite_internal = true;
             diag.flags.saturated = [false; N];
@@ -704,7 +703,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             *r1 = rise1;
             *r2 = rise2;
             if let Some(net) = &self.rbf {
-                net.advance_weights(&mut s.w_hat, &st1.w_rate, i, dt); // (34), Property 5
+                net.advance_weights(&mut s.w_hat, &w_rate, i, dt); // (34), Property 5
             }
         }
         Command {

@@ -21,7 +21,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, Real};
+use crate::real::{c, tanh, Real};
 use nalgebra::{SMatrix, SVector};
 
 /// Rigid-body dynamics of an N-joint arm.
@@ -163,7 +163,8 @@ impl<T: Real, const N: usize> Friction<T, N> {
     pub fn torque(&self, dq: &SVector<T, N>) -> SVector<T, N> {
         SVector::from_fn(|i, _| {
             let (t1, t2, t3) = self.tanhs(i, dq[i]);
-            self.alpha1[i] * (t1 - t2) + self.alpha2[i] * t3 + self.alpha3[i] * dq[i] // (2)
+            self.alpha1[i] * (t1 - t2) + self.alpha2[i] * t3 + self.alpha3[i] * dq[i]
+            // (2)
         })
     }
 
@@ -173,9 +174,9 @@ impl<T: Real, const N: usize> Friction<T, N> {
     #[inline]
     fn tanhs(&self, i: usize, v: T) -> (T, T, T) {
         let (b1, b2, b3) = (self.beta1[i], self.beta2[i], self.beta3[i]);
-        let t1 = (b1 * v).tanh();
-        let t3 = if b3 == b1 { t1 } else { (b3 * v).tanh() };
-        (t1, (b2 * v).tanh(), t3)
+        let t1 = tanh(b1 * v);
+        let t3 = if b3 == b1 { t1 } else { tanh(b3 * v) };
+        (t1, tanh(b2 * v), t3)
     }
 
     /// Slope ∂Tf_i/∂q̇_i (the law is diagonal), for Tḟ = (∂Tf/∂q̇) q̈.

@@ -22,7 +22,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, Real};
+use crate::real::{c, sin_cos, sqrt, Real};
 use nalgebra::SVector;
 
 /// Geometry of a single-rod cylinder acting on a revolute joint (6)–(7).
@@ -44,9 +44,8 @@ impl<T: Real> Cylinder<T> {
     #[inline]
     fn length(&self, q: T) -> T {
         let two: T = c(2.0);
-        (self.d1_m * self.d1_m + self.d2_m * self.d2_m
-            - two * self.d1_m * self.d2_m * (q + self.theta0_rad).cos())
-        .sqrt()
+        let cos = sin_cos(q + self.theta0_rad).1;
+        sqrt(self.d1_m * self.d1_m + self.d2_m * self.d2_m - two * self.d1_m * self.d2_m * cos)
     }
 
     /// Piston displacement x_a = ℓ(q) − d0 (6).
@@ -64,7 +63,7 @@ impl<T: Real> Cylinder<T> {
     /// assert!((cyl.jacobian(q) - fd).abs() < 1e-9);
     /// ```
     pub fn jacobian(&self, q: T) -> T {
-        self.d1_m * self.d2_m * (q + self.theta0_rad).sin() / self.length(q) // (7)
+        self.d1_m * self.d2_m * sin_cos(q + self.theta0_rad).0 / self.length(q) // (7)
     }
 
     /// ∂J_a/∂q = d1 d2 cos(q + θ0)/ℓ − J_a²/ℓ (for J̇a = (∂J_a/∂q) q̇ in α̇2).
@@ -75,9 +74,9 @@ impl<T: Real> Cylinder<T> {
     /// (x_a, J_a, ∂J_a/∂q) from one sine, one cosine and one square root.
     pub fn kinematics(&self, q: T) -> (T, T, T) {
         let two: T = c(2.0);
-        let (sin, cos) = (q + self.theta0_rad).sin_cos();
+        let (sin, cos) = sin_cos(q + self.theta0_rad);
         let d12 = self.d1_m * self.d2_m;
-        let l = (self.d1_m * self.d1_m + self.d2_m * self.d2_m - two * d12 * cos).sqrt();
+        let l = sqrt(self.d1_m * self.d1_m + self.d2_m * self.d2_m - two * d12 * cos);
         let j = d12 * sin / l; // (7)
         (l - self.d0_m, j, (d12 * cos - j * j) / l) // (6), (7)
     }
@@ -200,9 +199,9 @@ pub struct ForceCoefficients<T: Real, const N: usize> {
 #[inline]
 pub fn signed_sqrt<T: Real>(x: T) -> T {
     if x >= T::zero() {
-        x.sqrt()
+        sqrt(x)
     } else {
-        -(-x).sqrt()
+        -sqrt(-x)
     }
 }
 
@@ -414,7 +413,7 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
             self.supply.supply_pressure_pa,
             self.supply.return_pressure_pa,
         );
-        let root = |x: T| x.max(floor_pa).sqrt();
+        let root = |x: T| sqrt(x.max(floor_pa));
         let (w1, w2) = (j.area_1 / kin.v1[i], j.area_2 / kin.v2[i]);
         let (r1, r2) = if positive {
             (root(ps - p1), root(p2 - pr)) // R_i1, R_i2 for u >= 0 (13)

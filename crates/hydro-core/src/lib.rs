@@ -22,6 +22,7 @@ pub mod backstepping;
 pub mod control;
 pub mod dynamics;
 pub mod error;
+pub mod f32math;
 pub mod hydraulics;
 pub mod paper;
 pub mod ppc;

@@ -23,7 +23,7 @@
 
 use crate::dynamics::half;
 use crate::error::{check, ConfigError};
-use crate::real::{c, Real};
+use crate::real::{c, exp, Real};
 use nalgebra::SVector;
 
 /// ε of the envelope clamp (SPEC.md 2.6) for f64.
@@ -141,7 +141,7 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
     /// # Ok::<(), hydro_core::ConfigError>(())
     /// ```
     pub fn mu(&self, t: T) -> (T, T, T) {
-        let a = (self.cfg.mu0 - self.cfg.mu_inf) * (-self.cfg.kappa * t).exp();
+        let a = (self.cfg.mu0 - self.cfg.mu_inf) * exp(-self.cfg.kappa * t);
         let k = self.cfg.kappa;
         (a + self.cfg.mu_inf, -k * a, k * k * a) // (16)
     }
@@ -187,7 +187,7 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         let two: T = c(2.0);
         SVector::from_fn(|i, _| {
             let (lo, up) = (self.cfg.delta_low[i], self.cfg.delta_up[i]);
-            let w = (two * (z1[i] + self.shift[i])).exp();
+            let w = exp(two * (z1[i] + self.shift[i]));
             // (λ + δ) = w (δ̄ − λ)  ⇒  λ = (w δ̄ − δ)/(1 + w); written with
             // 1/w for large w so that it stays finite.
             let lambda = if w > T::one() {

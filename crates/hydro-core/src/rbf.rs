@@ -22,7 +22,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, clamp, Real};
+use crate::real::{c, clamp, exp, sqrt, Real};
 use nalgebra::{SMatrix, SVector, Vector3};
 
 /// Node layout of one joint's network.
@@ -199,8 +199,78 @@ pub struct NetworkEval<T: Real, const N: usize, const H: usize> {
     pub w_rate: SMatrix<T, H, N>,
 }
 
+/// Running sums of one joint's network over its nodes: Δ̂d = Σ Ŵ_j h_j (29),
+/// its rate, ‖Proj(Γ h z2)‖² and Σ Ŵ̇_j h_j.
+struct Accumulator<T> {
+    gz: T,
+    lo: T,
+    hi: T,
+    y: T,
+    dy: T,
+    norm2: T,
+    rate_dot_h: T,
+}
+
+impl<T: Real> Accumulator<T> {
+    #[inline(always)]
+    fn new(gz: T, lo: T, hi: T) -> Self {
+        let z = T::zero();
+        Self {
+            gz,
+            lo,
+            hi,
+            y: z,
+            dy: z,
+            norm2: z,
+            rate_dot_h: z,
+        }
+    }
+
+    /// Adds node j (weight `w`, activation `h`, its rate `dh`); returns the
+    /// projected, not yet saturated, weight rate Proj(Γ h z2) of (34)–(35).
+    #[inline(always)]
+    fn add(&mut self, w: T, h: T, dh: T) -> T {
+        self.y += w * h; // (29)
+        self.dy += w * dh;
+        let mut z = self.gz * h;
+        // Strictly inside (W_min, W_max), the usual case, Proj is the identity;
+        // the test is split so that this case costs two comparisons.
+        if !(w > self.lo && w < self.hi)
+            && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero()))
+        {
+            z = T::zero(); // Proj (35)
+        }
+        self.rate_dot_h += z * h;
+        self.norm2 += z * z;
+        z
+    }
+
+    /// The factor of sat (36) when the rate exceeds `w_dot_max` (then the
+    /// sum Σ Ŵ̇_j h_j starts again, see [`rescale`](Self::rescale)).
+    #[inline(always)]
+    fn saturation(&mut self, w_dot_max: T) -> Option<T> {
+        let norm = sqrt(self.norm2);
+        if norm > w_dot_max {
+            self.rate_dot_h = T::zero();
+            Some(w_dot_max / norm) // sat (36)
+        } else {
+            None // the usual case: sat is the identity, no second pass
+        }
+    }
+
+    /// Scales a stored rate by `s0` and adds it to Σ Ŵ̇_j h_j.
+    #[inline(always)]
+    fn rescale(&mut self, rate: &mut T, s0: T, h: T) {
+        *rate *= s0;
+        self.rate_dot_h += *rate * h;
+    }
+}
+
 /// Most distinct centre coordinates per axis for the separable evaluation.
 const AXIS_MAX: usize = 8;
+/// Entries of the flat per-step table: 3 axes of AXIS_MAX, padded to a power
+/// of two so that masking an index with `TABLE - 1` proves it in bounds.
+const TABLE: usize = 32;
 
 /// A joint whose nodes lie on a grid with one width: the Gaussian then
 /// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the
@@ -214,7 +284,8 @@ struct Separable<T: Real, const H: usize> {
     values: [[T; AXIS_MAX]; 3],
     /// How many of `values` are used per axis.
     counts: [usize; 3],
-    /// Per node, its index into `values` on each axis.
+    /// Per node and axis a, the position a·AXIS_MAX + v of its coordinate
+    /// `values[a][v]` in the flat per-step table (see `evaluate_into`).
     index: [[u8; 3]; H],
 }
 
@@ -244,7 +315,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     }
                     None => return None,
                 };
-                sep.index[j][a] = u8::try_from(pos).ok()?;
+                sep.index[j][a] = u8::try_from(a * AXIS_MAX + pos).ok()?;
             }
         }
         Some(sep)
@@ -283,7 +354,7 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             for j in 0..l.count.min(H) {
                 let d = chi - l.centres.column(j);
                 let k = self.inv_two_b2[(j, i)];
-                let hij = (-d.norm_squared() * k).exp(); // (30)
+                let hij = exp(-d.norm_squared() * k); // (30)
                 h[(j, i)] = hij;
                 dh[(j, i)] = -hij * two * k * d.dot(&dchi);
             }
@@ -305,84 +376,97 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         dddqd: &SVector<T, N>,
         z2: &SVector<T, N>,
     ) -> NetworkEval<T, N, H> {
-        let mut out = NetworkEval {
-            delta_hat: SVector::zeros(),
-            delta_hat_dot: SVector::zeros(),
-            w_rate: SMatrix::zeros(),
-        };
+        let mut w_rate = SMatrix::zeros();
+        let (delta_hat, delta_hat_dot) =
+            self.evaluate_into(w_hat, qd, dqd, ddqd, dddqd, z2, &mut w_rate);
+        NetworkEval {
+            delta_hat,
+            delta_hat_dot,
+            w_rate,
+        }
+    }
+
+    /// [`evaluate`](Self::evaluate) writing Ŵ̇ into `w_rate` (rows of the
+    /// active nodes only; the others are left as they are) and returning
+    /// (Δ̂d, d(Δ̂d)/dt): the controller's form, which keeps the H × N rate
+    /// matrix in one place instead of moving it through return values.
+    #[allow(clippy::too_many_arguments)] // the network's inputs, as in `evaluate`
+    pub fn evaluate_into(
+        &self,
+        w_hat: &SMatrix<T, H, N>,
+        qd: &SVector<T, N>,
+        dqd: &SVector<T, N>,
+        ddqd: &SVector<T, N>,
+        dddqd: &SVector<T, N>,
+        z2: &SVector<T, N>,
+        w_rate: &mut SMatrix<T, H, N>,
+    ) -> (SVector<T, N>, SVector<T, N>) {
+        let mut delta_hat = SVector::zeros();
+        let mut delta_hat_dot = SVector::zeros();
         let two: T = c(2.0);
-        // Activations of the active nodes of one joint, kept on the stack.
-        let mut h = [T::zero(); H];
-        let mut dh = [T::zero(); H];
         for (i, l) in self.cfg.layout.iter().enumerate() {
             let count = l.count.min(H);
             let chi = Vector3::new(qd[i], dqd[i], ddqd[i]); // (31)
             let dchi = Vector3::new(dqd[i], ddqd[i], dddqd[i]);
             let w = w_hat.column(i);
-            let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
-            let gz = self.cfg.gamma[i] * z2[i]; // Γ z2 (34)
-            let (mut y, mut dy, mut norm2) = (T::zero(), T::zero(), T::zero());
-            let mut rate_dot_h = T::zero();
-            match &self.separable[i] {
+            let mut acc = Accumulator::new(
+                self.cfg.gamma[i] * z2[i], // Γ z2 (34)
+                self.cfg.w_min[i],
+                self.cfg.w_max[i],
+            );
+            // `h_of(j)`: the activation of node j, (30), with its rate along χ̇
+            // (separable: as the log-derivative factor).
+            match self.separable[i].as_ref() {
                 Some(sep) => {
-                    // Per axis and coordinate: the 1-D factor and the log-derivative
-                    // term −2k (χ_a − c_a) χ̇_a of (30).
-                    let mut g = [[T::zero(); AXIS_MAX]; 3];
-                    let mut t = [[T::zero(); AXIS_MAX]; 3];
+                    // Per axis a and coordinate v, at a·AXIS_MAX + v: the 1-D
+                    // factor of (30) and the log-derivative term −2k (χ_a − c_a) χ̇_a.
+                    // Built in place: only the entries in use are written.
+                    let mut table = [(T::zero(), T::zero()); TABLE];
                     for a in 0..3 {
-                        // `counts[a] <= AXIS_MAX` by construction; the `min`
-                        // only lets the optimiser see it (no bounds check left).
                         for v in 0..sep.counts[a].min(AXIS_MAX) {
                             let d = chi[a] - sep.values[a][v];
-                            g[a][v] = (-d * d * sep.k).exp();
-                            t[a][v] = -two * sep.k * d * dchi[a];
+                            table[(a * AXIS_MAX + v) & (TABLE - 1)] =
+                                (exp(-d * d * sep.k), -two * sep.k * d * dchi[a]);
                         }
                     }
+                    let h_of = |j: usize| {
+                        // The mask is a no-op (indices < 3·AXIS_MAX by construction)
+                        // that proves the lookups in bounds to the optimiser.
+                        let [a, b, c] = sep.index[j].map(|x| &table[usize::from(x) & (TABLE - 1)]);
+                        (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
+                    };
                     for j in 0..count {
-                        // Indices are < AXIS_MAX by construction (see `detect`);
-                        // the modulo is a no-op that proves it to the optimiser.
-                        let [a, b, c] = sep.index[j].map(|x| usize::from(x) % AXIS_MAX);
-                        h[j] = g[0][a] * g[1][b] * g[2][c]; // (30), factored
-                        dh[j] = h[j] * (t[0][a] + t[1][b] + t[2][c]);
+                        let (hij, log_rate) = h_of(j);
+                        w_rate[(j, i)] = acc.add(w[j], hij, hij * log_rate);
+                    }
+                    if let Some(s0) = acc.saturation(self.cfg.w_dot_max[i]) {
+                        for j in 0..count {
+                            acc.rescale(&mut w_rate[(j, i)], s0, h_of(j).0);
+                        }
                     }
                 }
                 None => {
-                    for j in 0..count {
+                    let h_of = |j: usize| {
                         let d = chi - l.centres.column(j);
                         let k = self.inv_two_b2[(j, i)];
-                        h[j] = (-d.norm_squared() * k).exp(); // (30)
-                        dh[j] = -h[j] * two * k * d.dot(&dchi);
+                        let hij = exp(-d.norm_squared() * k); // (30)
+                        (hij, -hij * two * k * d.dot(&dchi))
+                    };
+                    for j in 0..count {
+                        let (hij, dhij) = h_of(j);
+                        w_rate[(j, i)] = acc.add(w[j], hij, dhij);
+                    }
+                    if let Some(s0) = acc.saturation(self.cfg.w_dot_max[i]) {
+                        for j in 0..count {
+                            acc.rescale(&mut w_rate[(j, i)], s0, h_of(j).0);
+                        }
                     }
                 }
             }
-            for j in 0..count {
-                let hij = h[j];
-                y += w[j] * hij; // (29)
-                dy += w[j] * dh[j];
-                let mut z = gz * hij;
-                if (w[j] >= hi && z > T::zero()) || (w[j] <= lo && z < T::zero()) {
-                    z = T::zero(); // Proj (35)
-                }
-                // Stored unsaturated; the usual case, sat = identity, needs no second pass.
-                out.w_rate[(j, i)] = z;
-                rate_dot_h += z * hij;
-                norm2 += z * z;
-            }
-            let wm = self.cfg.w_dot_max[i];
-            let norm = norm2.sqrt();
-            if norm > wm {
-                let s0 = wm / norm; // sat (36)
-                rate_dot_h = T::zero();
-                for j in 0..count {
-                    let r = out.w_rate[(j, i)] * s0;
-                    out.w_rate[(j, i)] = r;
-                    rate_dot_h += r * h[j];
-                }
-            }
-            out.delta_hat[i] = y;
-            out.delta_hat_dot[i] = rate_dot_h + dy;
+            delta_hat[i] = acc.y;
+            delta_hat_dot[i] = acc.rate_dot_h + acc.dy;
         }
-        out
+        (delta_hat, delta_hat_dot)
     }
 
     /// Network output Δ̂d_i = Ŵ_iᵀ h_i (29).

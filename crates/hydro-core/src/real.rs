@@ -4,22 +4,104 @@
 //! [`RealField`] plus `Copy`: `f32` for Cortex-M4F firmware (single-precision
 //! FPU), `f64` for simulation and Python. Transcendental functions go through
 //! the `RealField`/`ComplexField` methods, which nalgebra routes to `libm` in
-//! `no_std` builds [A2.2].
+//! `no_std` builds [A2.2], except the four on the controller's per-step path
+//! ([`exp`], [`tanh`], [`sin_cos`], [`sqrt`]): for `f32` they are
+//! [`crate::f32math`]'s single-precision routines (libm computes `expf` and
+//! `sinf` in double precision, software arithmetic on a Cortex-M4F), for
+//! `f64` they are std/libm's.
 
 use nalgebra::RealField;
 
-/// A real scalar usable by the controller: `f32` or `f64`.
-///
-/// Blanket-implemented for every `Copy` [`RealField`].
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
+/// A real scalar usable by the controller: `f32` or `f64` (sealed).
 ///
 /// ```
 /// use hydro_core::real::{c, Real};
 /// fn half<T: Real>(x: T) -> T { x * c(0.5) }
 /// assert_eq!(half(3.0_f32), 1.5);
 /// ```
-pub trait Real: RealField + Copy {}
+pub trait Real: RealField + Copy + sealed::Sealed {
+    /// e^x (used through [`exp`]).
+    fn exp_step(self) -> Self;
+    /// tanh x (used through [`tanh`]).
+    fn tanh_step(self) -> Self;
+    /// (sin x, cos x) (used through [`sin_cos`]).
+    fn sin_cos_step(self) -> (Self, Self);
+    /// √x (used through [`sqrt`]).
+    fn sqrt_step(self) -> Self;
+}
 
-impl<T: RealField + Copy> Real for T {}
+impl Real for f32 {
+    #[inline(always)]
+    fn exp_step(self) -> Self {
+        crate::f32math::exp(self)
+    }
+    #[inline(always)]
+    fn tanh_step(self) -> Self {
+        crate::f32math::tanh(self)
+    }
+    #[inline(always)]
+    fn sin_cos_step(self) -> (Self, Self) {
+        crate::f32math::sin_cos(self)
+    }
+    #[inline(always)]
+    fn sqrt_step(self) -> Self {
+        crate::f32math::sqrt(self)
+    }
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn exp_step(self) -> Self {
+        nalgebra::ComplexField::exp(self)
+    }
+    #[inline(always)]
+    fn tanh_step(self) -> Self {
+        nalgebra::ComplexField::tanh(self)
+    }
+    #[inline(always)]
+    fn sin_cos_step(self) -> (Self, Self) {
+        nalgebra::ComplexField::sin_cos(self)
+    }
+    #[inline(always)]
+    fn sqrt_step(self) -> Self {
+        nalgebra::ComplexField::sqrt(self)
+    }
+}
+
+/// e^x on the controller's path: single precision for f32, std/libm for f64.
+///
+/// ```
+/// assert_eq!(hydro_core::real::exp(0.0_f32), 1.0);
+/// assert_eq!(hydro_core::real::exp(1.0_f64), std::f64::consts::E);
+/// ```
+#[inline(always)]
+pub fn exp<T: Real>(x: T) -> T {
+    x.exp_step()
+}
+
+/// tanh x on the controller's path (see [`exp`]).
+#[inline(always)]
+pub fn tanh<T: Real>(x: T) -> T {
+    x.tanh_step()
+}
+
+/// (sin x, cos x) on the controller's path (see [`exp`]).
+#[inline(always)]
+pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+    x.sin_cos_step()
+}
+
+/// √x on the controller's path (see [`exp`]).
+#[inline(always)]
+pub fn sqrt<T: Real>(x: T) -> T {
+    x.sqrt_step()
+}
 
 /// Converts an `f64` literal into the scalar `T` (the single helper for
 /// constants, so that no `as` casts appear inside formulas [A2.8]).

@@ -115,15 +115,16 @@ fn alpha2_dot_error(
     perturb: f64,
 ) -> f64 {
     let ddq = ctrl.acceleration_estimate(m).unwrap();
-    let centre = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
+    let (centre, w_rate) = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
     let rise1_rate = ctrl.rise1.integrand(&centre.z2);
     let alpha2_at = |h: f64| {
         let mut sh = *s;
         sh.rise1 += rise1_rate * h;
-        sh.w_hat += centre.w_rate * h;
+        sh.w_hat += w_rate * h;
         let q = m.q + m.dq * h + ddq * (h * h / 2.0);
         let dq = m.dq + ddq * h;
         ctrl.step1(&sh, &q, &dq, &ddq, &sine.at(t + h), t + h)
+            .0
             .alpha2
     };
     let h = 1e-5;
@@ -291,6 +292,30 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
     assert!(s != before);
     s.reset();
     assert!(!s.latched && s.rise1 == Vector2::zeros() && s.w_hat.abs().max() == 0.0);
+}
+
+#[test]
+fn nonfinite_weight_rate_gives_safe_command() {
+    // Γ so large that Γ z2 overflows: the weight rate of (34) is not finite
+    // although every input is finite. The check of α̇2 must catch it (there
+    // is no separate scan of Ŵ̇): safe command, weights untouched.
+    let mut cfg = paper::controller_config::<f64>();
+    cfg.rbf.gamma = Vector2::repeat(1e308);
+    let ctrl = cfg.build(paper::nominal_arm()).unwrap();
+    let mut s = ctrl.init_state();
+    let (mut m, r) = paper_measurement(0.0, 1.0);
+    m.dq[0] += 2.0; // |z2| > 1, so Γ z2 = ±∞
+    let cmd = ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
+    assert!(
+        cmd.diagnostics.flags.nonfinite_internal,
+        "{:?}",
+        cmd.diagnostics.flags
+    );
+    assert_eq!(cmd.u, Vector2::zeros());
+    assert_eq!(s.w_hat.abs().max(), 0.0);
+    // A sane Γ on the same sample: a normal step.
+    let ok = controller::<f64>(Variant::PpfRiseNn).update(&mut s, &m, &r, 0.0, 1e-4);
+    assert!(!ok.diagnostics.flags.nonfinite_internal);
 }
 
 #[test]

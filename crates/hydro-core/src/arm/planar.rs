@@ -35,7 +35,7 @@
 
 use crate::dynamics::{ArmDynamics, Friction};
 use crate::error::{check, ConfigError};
-use crate::real::Real;
+use crate::real::{sin_cos, Real};
 use nalgebra::{SMatrix, SVector};
 
 /// Physical parameters of an N-link planar arm (plain data, SI units).
@@ -200,7 +200,7 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
             cos: SVector::zeros(),
         };
         for (i, th) in theta.iter().enumerate() {
-            (tr.sin[i], tr.cos[i]) = th.sin_cos();
+            (tr.sin[i], tr.cos[i]) = sin_cos(*th);
         }
         tr
     }
