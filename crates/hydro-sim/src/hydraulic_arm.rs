@@ -171,10 +171,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
         let h = &self.hydraulics;
         // Ja and the chamber volumes from one evaluation of the actuators.
         let kin = h.kinematics(&x.q);
-        let torque = kin.ja.component_mul(&h.load_force(&x.p1, &x.p2))
-            - self.disturbance.tau1.value(t); // (1), (11)
-        // A non-positive-definite M (impossible for a valid arm) gives NaN,
-        // which the runner reports as a non-finite state.
+        // (1), (11). A non-positive-definite M (impossible for a valid arm)
+        // gives NaN, which the runner reports as a non-finite state.
+        let torque =
+            kin.ja.component_mul(&h.load_force(&x.p1, &x.p2)) - self.disturbance.tau1.value(t);
         let ddq = self
             .arm
             .forward_dynamics(&x.q, &x.dq, &torque)
