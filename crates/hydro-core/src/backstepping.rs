@@ -41,11 +41,64 @@
 //!   `flags.nonfinite_input`. A non-finite intermediate from finite inputs
 //!   (overflow from absurd magnitudes) is treated the same way
 //!   (`flags.nonfinite_internal`).
-//! - Error outside the envelope (PPF only): λ is clamped into
+//! - Error outside the envelope (PPF only), with the restart policy
+//!   (`PpfConfig::restart`, **on by default**; not in the paper): on the
+//!   step where joint i's error is found where the clamp would act, that
+//!   joint's performance function is restarted at μ_r0 = |e_i|/(λ_r δ) and
+//!   decays back onto μ(t): μ_i(t) = μ(t) + A_i e^(−κ_r (t − t_r)), with
+//!   exact μ̇_i, μ̈_i (see [`crate::ppc`]); λ_r = 0.3, κ_r = 4/s by default
+//!   (configurable, `ppf.restart_lambda`/`ppf.restart_kappa` in a scenario).
+//!   That step is flagged (`flags.envelope_violated` and
+//!   `flags.envelope_restarted`) and holds the joint's integrals and
+//!   weights; from the next step the joint runs the law unclamped on μ_i,
+//!   with finite ρ, so the position feedback of (33) acts again. Two
+//!   adjustments keep the adaptive parts at their nominal scale while
+//!   μ_i > μ (σ_i = μ/μ_i < 1), since ρ ∝ 1/μ_i shrinks every gain that goes
+//!   through z2: the network (34) and the first RISE integrand adapt with
+//!   z2/σ_i, and the stored first RISE offset (ks + kr1) z2(0) − ∫ enters
+//!   (33) times σ_i (its torque is then what it would be at the same λ in the
+//!   nominal envelope); α̇2 includes σ̇_i. z2(0), z3(0) are not re-latched and
+//!   no integral is reset. The bump is dropped once below one rounding of
+//!   μ(t), after which the joint runs the paper's law exactly. There is no
+//!   hysteresis or rate limit: with λ_r = 0.3 the error must grow 3.3× to
+//!   leave again, and the measured restarts are few (1–12 per fault in
+//!   `tests/faults.rs`, about 4 per minute in the 1-hour paper run).
+//!
+//!   Why these choices (measured on the paper scenario, faults at 14 times
+//!   between 4 and 13.7 s): a restart alone, with the adaptation left in
+//!   units of the restarted ρ, made the excursions larger than the clamp
+//!   (up to 0.5–2 rad) and diverged in 3 of 42 runs: in a widened envelope
+//!   the network and the first RISE integral adapt σ times slower and can
+//!   no longer follow the time-varying disturbance (τ1 = 150 sin t), the
+//!   RISE offset's torque is scaled by 1/σ, and the error oscillates with
+//!   growing amplitude on the barrier of each new envelope. Re-latching
+//!   z2(0), z3(0) at a restart (a previous attempt) moves the stored RISE
+//!   offsets, (ks + kr1) z2(0) − ∫ and kr2 z3(0) − ∫, by whatever z2 and z3
+//!   are at that restart, i.e. throws the learned compensation away at
+//!   every restart, and fixes neither (with it, the −300 N·m pulse went to
+//!   0.45 rad, and diverged at 5.4 s once the RISE offset was σ-scaled as
+//!   well). Holding the adaptation while outside the nominal envelope
+//!   lets the disturbance go uncompensated and the error drift to 1–2 rad.
+//!   Smaller λ_r and faster κ_r recovered fastest (worst recovery 0.85 s
+//!   over the 70 runs of the five recoverable faults).
+//!
+//!   What it does not fix: a fault that winds the first RISE integral and
+//!   the network up against each other (a 600 N·m pulse beyond joint 2's
+//!   authority) leaves that difference in place, since both integrate the
+//!   same z2 and (33) has nothing that unwinds it; the error returns inside
+//!   but leaves again every few seconds, each exit restarted. A sensor step
+//!   is now acted on (the restarted envelope contains the wrong reading), so
+//!   the true error leaves the envelope briefly, where with the clamp alone
+//!   it did not. The measured outcomes are in the README's Reliability
+//!   section.
+//! - Without the restart policy (`restart.enabled = false`), or when the
+//!   restart level would not be finite: λ is clamped into
 //!   (−δ + εδ, δ̄ − εδ̄), ε = 1e-9 (f64), the command stays finite and is
 //!   saturated like any other, and that joint's RISE integrals and weights
-//!   are held while it is outside (`flags.envelope_violated`). The baselines
-//!   have no domain to leave and never do this.
+//!   are held while it is outside (`flags.envelope_violated`). At the clamp
+//!   ρ ≈ 1/(2μεδ), the position feedback of (33) vanishes and the error is
+//!   not brought back. The baselines have no domain to leave and never do
+//!   either.
 //! - Valve saturation: u is clipped to ±`valve_limit_v`; while a joint is
 //!   clipped its two RISE integrals and its weights are held (anti-windup),
 //!   `flags.saturated`. A run that never saturates and stays inside the
@@ -60,7 +113,11 @@
 //!   keep their value, `flags.overflow_held`. The state therefore stays finite whatever
 //!   the inputs, and normal control resumes as soon as they are sane.
 //! - None of this changes a step that is inside the envelope, unsaturated
-//!   and with finite inputs: every rule above acts only on a flagged step.
+//!   and with finite inputs: every rule above acts only on a flagged step,
+//!   and the restart policy only on the joint of a flagged step until its
+//!   bump is gone. A run that never leaves the envelope is bit for bit the
+//!   same with the restart policy on and off
+//!   (`tests/faults.rs::restart_policy_changes_nothing_inside_the_envelope`).
 //!
 //! The command is therefore always finite and within ±`valve_limit_v`: the
 //! clamp maps NaN to the lower limit, and a non-finite intermediate replaces
@@ -76,7 +133,7 @@ use crate::control::Controller;
 use crate::dynamics::ArmDynamics;
 use crate::error::{check, ConfigError};
 use crate::hydraulics::{Hydraulics, Kinematics};
-use crate::ppc::{PpfConfig, PrescribedPerformance};
+use crate::ppc::{PpfConfig, PrescribedPerformance, RestartState, Transformed};
 use crate::rbf::{RbfConfig, RbfNetwork};
 use crate::real::{c, clamp, Real};
 use crate::rise::Rise;
@@ -319,6 +376,9 @@ pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     pub z3_0: SVector<T, N>,
     /// Whether z2(0) and z3(0) hold values.
     pub latched: bool,
+    /// Per joint, the restart of the performance function in effect (the
+    /// fault policy; all zero in a run that never left the envelope).
+    pub restart: RestartState<T, N>,
 }
 
 impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, H> {
@@ -330,12 +390,14 @@ impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, 
             z2_0: SVector::zeros(),
             z3_0: SVector::zeros(),
             latched: false,
+            restart: RestartState::default(),
         }
     }
 }
 
 impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
-    /// Back to the state at t = 0: integrals and weights 0, z2(0), z3(0) cleared.
+    /// Back to the state at t = 0: integrals and weights 0, z2(0), z3(0)
+    /// cleared, no restarted envelope.
     pub fn reset(&mut self) {
         *self = Self::default();
     }
@@ -345,8 +407,12 @@ impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     pub mu: T,
+    pub mu_joint: SVector<T, N>,
     pub z1: SVector<T, N>,
     pub z2: SVector<T, N>,
+    /// The adaptation signal of (34) and of the first RISE integrand: z2,
+    /// or z2/σ on a joint with a restarted envelope.
+    pub z2_adapt: SVector<T, N>,
     pub rho: SVector<T, N>,
     pub delta_hat: SVector<T, N>,
     pub alpha2: SVector<T, N>,
@@ -354,6 +420,9 @@ pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     pub w_rate: SMatrix<T, H, N>,
     pub violated: [bool; N],
     pub remark1_violated: bool,
+    pub restarted: [bool; N],
+    /// The restart state after this step.
+    pub restart: RestartState<T, N>,
 }
 
 /// The paper's controller, built from a [`ControllerConfig`] and a nominal
@@ -478,24 +547,42 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let e = q - r.q; // (15)
         let de = dq - r.dq;
         let dde = ddq - r.ddq;
-        let (mu, z1, dz1, ddz1, rho, drho, violated) = match &self.ppf {
+        let (tr, lv, restart) = match &self.ppf {
             Some(ppf) => {
-                let tr = ppf.transform(&e, &de, &dde, t); // (20)–(21)
-                (tr.mu, tr.z1, tr.dz1, tr.ddz1, tr.rho, tr.drho, tr.violated)
+                let (lv, restart) = ppf.levels(&e, t, &s.restart); // (16), restart policy
+                let tr = ppf.transform_with(&e, &de, &dde, &lv.mu, &lv.dmu, &lv.ddmu); // (20)–(21)
+                (tr, Some(lv), restart)
             }
             None => (
-                T::one(),
-                e,
-                de,
-                dde,
-                SVector::repeat(T::one()),
-                SVector::zeros(),
-                [false; N],
+                Transformed {
+                    mu: SVector::repeat(T::one()),
+                    z1: e,
+                    dz1: de,
+                    ddz1: dde,
+                    rho: SVector::repeat(T::one()),
+                    drho: SVector::zeros(),
+                    violated: [false; N],
+                },
+                None,
+                s.restart,
             ),
         };
+        let (z1, dz1, ddz1, rho, drho) = (tr.z1, tr.dz1, tr.ddz1, tr.rho, tr.drho);
         let z2 = dz1 + g.k1.component_mul(&z1); // (24)
         let dz2 = ddz1 + g.k1.component_mul(&dz1);
         let z2_0 = if s.latched { s.z2_0 } else { z2 };
+        // NOTE: fault policy, not the paper. On a joint whose envelope was
+        // restarted, ρ ∝ 1/μ_i is σ times its nominal size, and so would be
+        // every gain that goes through z2: adapt with z2/σ instead, so that
+        // the network and the first RISE integral keep their nominal speed.
+        let mut z2_adapt = z2;
+        if let Some(lv) = &lv {
+            for i in 0..N {
+                if lv.active[i] {
+                    z2_adapt[i] = z2[i] / lv.sigma[i];
+                }
+            }
+        }
 
         // Nominal compensation on the desired trajectory (27): Fn = −ρ B.
         let (b, db) = self
@@ -505,7 +592,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
         let (delta_hat, d_delta_hat, w_rate) = match &self.rbf {
             Some(net) => {
-                let ev = net.evaluate(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2); // (29)–(36)
+                let ev = net.evaluate(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2_adapt); // (29)–(36)
                 (ev.delta_hat, ev.delta_hat_dot, ev.w_rate)
             }
             None => (SVector::zeros(), SVector::zeros(), SMatrix::zeros()),
@@ -513,10 +600,28 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
 
         // α2 ρ Ja = α2a + α2s1 + α2s2 =: S (33), with α2a = −Fn − ρ Δ̂d = ρ (B − Δ̂d).
         let comp = b - delta_hat;
-        let s_sum = rho.component_mul(&comp) + self.rise1.term(&z2, &z2_0, &s.rise1); // (33)
-        let ds_sum = drho.component_mul(&comp)
-            + rho.component_mul(&(db - d_delta_hat))
-            + self.rise1.term_rate(&z2, &dz2);
+        let mut rise1_term = self.rise1.term(&z2, &z2_0, &s.rise1); // (33)
+        let mut rise1_rate = self.rise1.term_rate(&z2, &dz2);
+        if let Some(lv) = lv.filter(|lv| lv.active.iter().any(|&a| a)) {
+            // NOTE: fault policy, not the paper. The stored part of the first
+            // RISE term, (ks + kr1) z2(0) − ∫, is in units of the nominal ρ:
+            // on a restarted joint it enters (33) times σ, so that the torque
+            // it gives, σ (…)/ρ_i = (…) μ/g(λ), is what it would be at the
+            // same λ in the nominal envelope.
+            let integrand = self.rise1.integrand(&z2_adapt);
+            for i in 0..N {
+                if lv.active[i] {
+                    let k_r = self.rise1.k_r[i];
+                    let stored = k_r * z2_0[i] - s.rise1[i];
+                    rise1_term[i] = -k_r * z2[i] + lv.sigma[i] * stored; // (33), scaled
+                    rise1_rate[i] =
+                        -k_r * dz2[i] - lv.sigma[i] * integrand[i] + lv.dsigma[i] * stored;
+                }
+            }
+        }
+        let s_sum = rho.component_mul(&comp) + rise1_term; // (33)
+        let ds_sum =
+            drho.component_mul(&comp) + rho.component_mul(&(db - d_delta_hat)) + rise1_rate;
         let ja = kin.ja;
         let dja = kin.ja_slope.component_mul(dq);
         let den = rho.component_mul(&ja);
@@ -524,11 +629,17 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let alpha2 = s_sum.component_div(&den); // (33)
         let alpha2_dot =
             SVector::from_fn(|i, _| ds_sum[i] / den[i] - s_sum[i] * dden[i] / (den[i] * den[i]));
+        let restarted = lv.map_or([false; N], |lv| lv.restarted);
+        // A restarted joint left its envelope at this step: it is flagged
+        // and held like a clamped one, for this one step.
+        let violated: [bool; N] = core::array::from_fn(|i| tr.violated[i] || restarted[i]);
         let remark1_violated = !s.latched && violated.iter().any(|&v| v);
         Step1 {
-            mu,
+            mu: lv.map_or(T::one(), |lv| lv.nominal),
+            mu_joint: tr.mu,
             z1,
             z2,
+            z2_adapt,
             rho,
             delta_hat,
             alpha2,
@@ -536,6 +647,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             w_rate,
             violated,
             remark1_violated,
+            restarted,
+            restart,
         }
     }
 
@@ -603,6 +716,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         let rise_term = self.rise2.term(&z3, &z3_0, &s.rise2); // (45)
         let mut flags = Flags {
             envelope_violated: st1.violated,
+            envelope_restarted: st1.restarted,
             remark1_violated: st1.remark1_violated,
             ..diag.flags
         };
@@ -647,11 +761,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         if !internal_ok {
             diag.flags.nonfinite_internal = true;
             diag.flags.saturated = [false; N];
+            // No state advances, so no restart is committed either.
+            diag.flags.envelope_restarted = [false; N];
             return Self::safe_command(diag);
         }
 
         diag = Diagnostics {
             mu: st1.mu,
+            mu_joint: st1.mu_joint,
             e: m.q - r.q,
             z1: st1.z1,
             z2: st1.z2,
@@ -676,7 +793,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             s.z3_0 = z3;
             s.latched = true;
         }
-        let d1 = self.rise1.integrand(&st1.z2);
+        s.restart = st1.restart;
+        let d1 = self.rise1.integrand(&st1.z2_adapt); // (33), z2/σ on a restarted joint
         let d2 = self.rise2.integrand(&z3);
         // Iterators over the N joints (no indexing, so no bounds check left
         // for the no-panic proof).

@@ -84,10 +84,19 @@ impl<T: Real, const N: usize> Reference<T, N> {
 /// `false` in normal operation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Flags<const N: usize> {
-    /// Per joint: the error left the prescribed envelope (17), λ was clamped
-    /// by ε (SPEC.md 2.6) and the joint's integrals and weights were held.
-    /// Always `false` for the identity transform (the baselines).
+    /// Per joint: the error lay at or outside the envelope in effect at this
+    /// step ((17) with μ(t), or a restarted μ_i(t)), and the joint's integrals
+    /// and weights were held for the step. With the restart policy
+    /// (`PpfConfig::restart`, on by default) the envelope was restarted at
+    /// once (`envelope_restarted`); without it, or when the restart level
+    /// would not be finite, λ was clamped by ε (SPEC.md 2.6). Always `false`
+    /// for the identity transform (the baselines).
     pub envelope_violated: [bool; N],
+    /// Per joint: the joint's performance function was restarted at this
+    /// step, at μ_i = |e_i|/(λ_r δ), decaying back onto μ(t) (see
+    /// [`crate::ppc`]); the step is also `envelope_violated`. Never set on a
+    /// step that returned the safe command (no state advanced there).
+    pub envelope_restarted: [bool; N],
     /// Per joint: the valve command was clipped to the configured limit.
     pub saturated: [bool; N],
     /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
@@ -121,6 +130,7 @@ impl<const N: usize> Default for Flags<N> {
     fn default() -> Self {
         Self {
             envelope_violated: [false; N],
+            envelope_restarted: [false; N],
             saturated: [false; N],
             pressure_out_of_range: [false; N],
             phi1_floored: [false; N],
@@ -149,6 +159,7 @@ impl<const N: usize> Flags<N> {
             || self.model_singular
             || self.remark1_violated
             || self.envelope_violated.iter().any(|&b| b)
+            || self.envelope_restarted.iter().any(|&b| b)
             || self.saturated.iter().any(|&b| b)
             || self.pressure_out_of_range.iter().any(|&b| b)
             || self.phi1_floored.iter().any(|&b| b)
@@ -167,6 +178,10 @@ impl<const N: usize> Flags<N> {
 pub struct Diagnostics<T: Real, const N: usize> {
     /// Performance function μ(t) (16); 1 for the identity transform.
     pub mu: T,
+    /// The performance function in effect per joint, μ_i(t): μ(t) unless the
+    /// joint's envelope was restarted (then larger, decaying back onto μ(t));
+    /// ones for the identity transform.
+    pub mu_joint: SVector<T, N>,
     /// Tracking error e = x1 − x1d (15) (rad).
     pub e: SVector<T, N>,
     /// Transformed error z1 (20) (e itself for the identity transform).
@@ -206,6 +221,7 @@ impl<T: Real, const N: usize> Default for Diagnostics<T, N> {
         let z = SVector::zeros();
         Self {
             mu: T::one(),
+            mu_joint: SVector::repeat(T::one()),
             e: z,
             z1: z,
             z2: z,

@@ -99,6 +99,7 @@ fn random_case(
         z2_0: Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)),
         z3_0: Vector2::new(rng.uniform(-100.0, 100.0), rng.uniform(-10.0, 10.0)),
         latched: true,
+        ..Default::default()
     };
     (t, sine, m, s)
 }
@@ -116,7 +117,9 @@ fn alpha2_dot_error(
 ) -> f64 {
     let ddq = ctrl.acceleration_estimate(m).unwrap();
     let centre = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
-    let rise1_rate = ctrl.rise1.integrand(&centre.z2);
+    // The integral advances with the controller's adaptation signal (z2, or
+    // z2/σ on a restarted envelope).
+    let rise1_rate = ctrl.rise1.integrand(&centre.z2_adapt);
     let alpha2_at = |h: f64| {
         let mut sh = *s;
         sh.rise1 += rise1_rate * h;
@@ -155,6 +158,62 @@ fn alpha2_dot_matches_finite_difference_of_alpha2() {
         }
         std::println!("{}: worst relative error of α̇2 = {worst:e}", v.name());
     }
+}
+
+/// A PPF case with a restarted envelope on one or both joints (bump of
+/// 0.1–20 μ(t) started 0.01–1 s ago), the error inside the restarted
+/// envelope (|λ_i| ≤ 0.7 δ).
+fn random_restarted_case(
+    rng: &mut Rng,
+) -> (f64, Sine, Measurement<f64, 2>, ControllerState<f64, 2, 27>) {
+    let (t, sine, mut m, mut s) = random_case(rng, true);
+    let r = sine.at(t);
+    let kappa_r = crate::ppc::RESTART_KAPPA;
+    let mu = (0.8 - 0.05) * (-2.0 * t).exp() + 0.05;
+    let which = (rng.uniform(0.0, 3.0)) as usize; // 0: joint 1, 1: joint 2, 2: both
+    for i in 0..2 {
+        if which != 2 && which != i {
+            continue;
+        }
+        let age = rng.uniform(0.01, 1.0);
+        let b = mu * 10f64.powf(rng.uniform(-1.0, 1.3)); // bump now
+        s.restart.amplitude[i] = b * (kappa_r * age).exp();
+        s.restart.t_r[i] = t - age;
+        let scale = (mu + b) / mu;
+        m.q[i] = r.q[i] + (m.q[i] - r.q[i]) * scale;
+        m.dq[i] = r.dq[i] + (m.dq[i] - r.dq[i]) * scale;
+    }
+    (t, sine, m, s)
+}
+
+/// α̇2 stays the exact derivative of α2 on a restarted envelope: μ_i's bump,
+/// σ_i = μ/μ_i in the first RISE term and z2/σ_i in the adaptation are all
+/// differentiated (the centre of the stencil is 10 ms or more after t_r).
+/// A perturbation of 1e-5 is caught, so the check can fail.
+#[test]
+fn alpha2_dot_matches_finite_difference_on_a_restarted_envelope() {
+    let mut rng = Rng::new(4);
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut worst: f64 = 0.0;
+    for _ in 0..300 {
+        let (t, sine, m, s) = random_restarted_case(&mut rng);
+        let ddq = ctrl.acceleration_estimate(&m).unwrap();
+        let st1 = ctrl.step1(&s, &m.q, &m.dq, &ddq, &sine.at(t), t);
+        assert!(
+            st1.restarted == [false; 2] && st1.violated == [false; 2],
+            "the case must lie inside its envelope"
+        );
+        let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
+        assert!(
+            err < 1e-6,
+            "relative error {err:e} at t = {t}, state {:?}",
+            s.restart
+        );
+        worst = worst.max(err);
+        let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 1e-5);
+        assert!(err > 1e-6, "perturbed α̇2 passed with {err:e}");
+    }
+    std::println!("restarted envelope: worst relative error of α̇2 = {worst:e}");
 }
 
 /// The test above can fail: a relative perturbation of 1e-5 of α̇2 is caught.
@@ -293,9 +352,16 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
     assert!(!s.latched && s.rise1 == Vector2::zeros() && s.w_hat.abs().max() == 0.0);
 }
 
+fn without_restart() -> Ctrl<f64> {
+    let mut cfg = paper::controller_config::<f64>();
+    cfg.ppf.restart.enabled = false;
+    cfg.build(paper::nominal_arm()).unwrap()
+}
+
 #[test]
 fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
-    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    // The clamp of SPEC.md 2.6 alone (restart policy off).
+    let ctrl = without_restart();
     let mut s = ctrl.init_state();
     let (m, r) = paper_measurement(0.0, 1.0);
     ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
@@ -317,6 +383,16 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
         before.w_hat.column(0),
         "joint 1's weights are held"
     );
+    assert_eq!(f.envelope_restarted, [false, false]);
+    assert_eq!(
+        cmd.diagnostics.mu_joint,
+        Vector2::repeat(cmd.diagnostics.mu)
+    );
+    assert!(
+        cmd.diagnostics.rho[0] > 1e9,
+        "clamped ρ: {}",
+        cmd.diagnostics.rho[0]
+    );
     // The baselines have no envelope: the same error is ordinary for them.
     for v in [Variant::RiseNn, Variant::Rise] {
         let c = controller::<f64>(v);
@@ -325,6 +401,70 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
         assert_eq!(cmd.diagnostics.rho, Vector2::repeat(1.0));
         assert!((cmd.diagnostics.z1 - (m.q - r.q)).abs().max() < 1e-15);
     }
+}
+
+/// With the restart policy (the default), the same exit restarts joint 1's
+/// envelope at |e|/(λ_r δ̄): flagged and held for that step, then the joint
+/// runs unclamped on the restarted envelope with its integrals and weights
+/// advancing, and the command is the normal law again (flags nominal).
+#[test]
+fn envelope_exit_restarts_and_control_resumes() {
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (m, r) = paper_measurement(0.0, 1.0);
+    ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
+    let t = 5.0;
+    let (mut m, r) = paper_measurement(t, 1.0);
+    m.q[0] = r.q[0] + 0.05;
+    let before = s;
+    let cmd = ctrl.update(&mut s, &m, &r, t, 1e-4);
+    let (d, f) = (cmd.diagnostics, cmd.diagnostics.flags);
+    assert_eq!(f.envelope_violated, [true, false]);
+    assert_eq!(f.envelope_restarted, [true, false]);
+    assert!(!f.is_nominal());
+    let level = 0.05 / (crate::ppc::RESTART_LAMBDA * 0.2);
+    assert!((d.mu_joint[0] - level).abs() < 1e-12, "{}", d.mu_joint);
+    assert_eq!(d.mu_joint[1], d.mu);
+    assert!(d.rho[0] < 100.0, "ρ {} is not the clamp's", d.rho[0]);
+    assert_eq!(s.rise1[0], before.rise1[0], "held on the exit step");
+    assert_eq!(s.w_hat.column(0), before.w_hat.column(0));
+    assert!(s.restart.is_active(0) && !s.restart.is_active(1) && s.restart.t_r[0] == t);
+    // Next sample, same error: inside the restarted envelope.
+    let (t2, before) = (t + 1e-4, s);
+    let cmd = ctrl.update(&mut s, &m, &r, t2, 1e-4);
+    let f = cmd.diagnostics.flags;
+    assert_eq!(
+        (f.envelope_violated, f.envelope_restarted),
+        ([false; 2], [false; 2])
+    );
+    assert!(f.is_nominal(), "{f:?}");
+    assert!(cmd.diagnostics.mu_joint[0] < level && cmd.diagnostics.mu_joint[0] > 0.9 * level);
+    assert_ne!(
+        s.rise1[0], before.rise1[0],
+        "joint 1's integral advances again"
+    );
+    assert_ne!(s.w_hat.column(0), before.w_hat.column(0));
+    // reset() drops the restart.
+    s.reset();
+    assert_eq!(s.restart, crate::ppc::RestartState::default());
+}
+
+/// A step that ends with the safe command commits no restart, and says so.
+#[test]
+fn safe_command_commits_no_restart() {
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (m, r) = paper_measurement(0.0, 1.0);
+    ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
+    let before = s;
+    let (mut m, r) = paper_measurement(5.0, 1.0);
+    m.q[0] = r.q[0] + 0.05;
+    m.dq[0] = 1e300; // finite, but α̇2 overflows
+    let cmd = ctrl.update(&mut s, &m, &r, 5.0, 1e-4);
+    let f = cmd.diagnostics.flags;
+    assert!(f.nonfinite_internal && f.is_safe_command(), "{f:?}");
+    assert_eq!(f.envelope_restarted, [false, false]);
+    assert_eq!(s, before);
 }
 
 #[test]

@@ -89,6 +89,7 @@ impl<const N: usize> Stepper<N> {
         // fails to compile here until it is exposed.
         let Diagnostics {
             mu,
+            mu_joint,
             e,
             z1,
             z2,
@@ -109,6 +110,7 @@ impl<const N: usize> Stepper<N> {
         let out = PyDict::new(py);
         out.set_item("mu", *mu)?;
         for (name, v) in [
+            ("mu_joint", mu_joint),
             ("e", e),
             ("z1", z1),
             ("z2", z2),
@@ -129,6 +131,7 @@ impl<const N: usize> Stepper<N> {
         }
         let Flags {
             envelope_violated,
+            envelope_restarted,
             saturated,
             pressure_out_of_range,
             phi1_floored,
@@ -141,6 +144,7 @@ impl<const N: usize> Stepper<N> {
         let flags = PyDict::new(py);
         for (name, v) in [
             ("envelope_violated", envelope_violated),
+            ("envelope_restarted", envelope_restarted),
             ("saturated", saturated),
             ("pressure_out_of_range", pressure_out_of_range),
             ("phi1_floored", phi1_floored),
@@ -168,6 +172,11 @@ impl<const N: usize> Stepper<N> {
         out.set_item("z2_0", array1(py, s.z2_0.as_slice()))?;
         out.set_item("z3_0", array1(py, s.z3_0.as_slice()))?;
         out.set_item("latched", s.latched)?;
+        out.set_item(
+            "restart_amplitude",
+            array1(py, s.restart.amplitude.as_slice()),
+        )?;
+        out.set_item("restart_t", array1(py, s.restart.t_r.as_slice()))?;
         Ok(out)
     }
 }
@@ -288,11 +297,13 @@ impl PyController {
     /// What the last :meth:`update` computed, or ``None`` before the first
     /// one (and after :meth:`reset`).
     ///
-    /// Keys: ``mu`` (float); float64 arrays of shape (n,) ``e``, ``z1``,
+    /// Keys: ``mu`` (float); float64 arrays of shape (n,) ``mu_joint`` (the
+    /// performance function in effect per joint, larger than ``mu`` after a
+    /// restart), ``e``, ``z1``,
     /// ``z2``, ``z3``, ``rho``, ``delta_hat``, ``x3``, ``alpha2``,
     /// ``alpha2_dot``, ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
     /// ``u_unsat``; and ``flags``, a dict of boolean arrays of shape (n,)
-    /// ``envelope_violated``, ``saturated``, ``pressure_out_of_range``,
+    /// ``envelope_violated``, ``envelope_restarted``, ``saturated``, ``pressure_out_of_range``,
     /// ``phi1_floored``, ``overflow_held`` and booleans ``nonfinite_input``, ``nonfinite_internal``,
     /// ``model_singular``, ``remark1_violated``, ``nominal`` (nothing
     /// clamped, held or replaced) and ``safe_command`` (u was replaced by 0 V).
@@ -304,7 +315,8 @@ impl PyController {
     /// A snapshot of the controller's state: ``rise1``, ``rise2`` (n,),
     /// ``w_hat`` (H, n) network weights (column i = joint i, H = 27 rows of
     /// which the first ``count`` of each joint are used), ``z2_0``, ``z3_0``
-    /// (n,) and ``latched`` (bool).
+    /// (n,), ``latched`` (bool), and the envelope restart per joint:
+    /// ``restart_amplitude`` (n,) (0: none) and ``restart_t`` (n,) (s).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::dispatch!(AnyController: &self.inner, s => s.state(py))

@@ -32,7 +32,7 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     u = c.update(*m, 0.0, 1e-4)
     d = c.diagnostics
     assert d is not None
-    for key in ("e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
+    for key in ("mu_joint", "e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
                 "rise1", "rise2", "u_a", "u_s", "u_rise", "u_unsat"):
         assert d[key].shape == (2,) and d[key].dtype == np.float64, key
     np.testing.assert_array_equal(d["e"], m[0] - m[4])
@@ -41,10 +41,11 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     assert d["mu"] == pytest.approx(paper.ppf.mu0)  # μ(0) = μ0 (16)
     f = d["flags"]
     assert f["nominal"] and not f["safe_command"] and not f["nonfinite_input"]
-    assert set(f) == {"envelope_violated", "saturated", "pressure_out_of_range", "phi1_floored",
-                      "overflow_held", "nonfinite_input", "nonfinite_internal", "model_singular",
-                      "remark1_violated", "nominal", "safe_command"}
-    for key in ("envelope_violated", "saturated", "pressure_out_of_range", "phi1_floored", "overflow_held"):
+    assert set(f) == {"envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
+                      "phi1_floored", "overflow_held", "nonfinite_input", "nonfinite_internal",
+                      "model_singular", "remark1_violated", "nominal", "safe_command"}
+    for key in ("envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
+                "phi1_floored", "overflow_held"):
         assert f[key].dtype == np.bool_ and f[key].shape == (2,) and not f[key].any(), key
 
 
@@ -61,15 +62,26 @@ def test_nan_measurement_gives_the_safe_command_and_a_flag(paper) -> None:
     assert np.all(np.isfinite(u)) and c.diagnostics["flags"]["nonfinite_input"]  # type: ignore[index]
 
 
-def test_error_outside_the_envelope_is_clamped_and_flagged(paper) -> None:
-    c, p = hydro.Controller(paper), hydro.Plant(paper)
-    m = measurement(p)
-    m[0] = m[4] + np.array([0.5, 0.0])  # e1 = 0.5 rad > δ̄ μ0 = 0.16 rad
-    u = c.update(*m, 0.0, 1e-4)
-    f = c.diagnostics["flags"]  # type: ignore[index]
-    assert np.all(np.isfinite(u))
-    assert f["envelope_violated"].tolist() == [True, False]
-    assert f["remark1_violated"]
+def test_error_outside_the_envelope_restarts_it_or_is_clamped(paper) -> None:
+    for restart in (True, False):
+        s = paper.copy()
+        s.ppf.restart = restart  # the scenario's switch (default on)
+        c, p = hydro.Controller(s), hydro.Plant(s)
+        m = measurement(p)
+        m[0] = m[4] + np.array([0.5, 0.0])  # e1 = 0.5 rad > δ̄ μ0 = 0.16 rad
+        u = c.update(*m, 0.0, 1e-4)
+        d = c.diagnostics
+        assert d is not None
+        f = d["flags"]
+        assert np.all(np.isfinite(u))
+        assert f["envelope_violated"].tolist() == [True, False]
+        assert f["remark1_violated"] and not f["nominal"]
+        assert f["envelope_restarted"].tolist() == [restart, False]
+        # Restarted at |e| / (λ_r δ̄) = 0.5 / (0.3 · 0.2), or clamped at μ(0).
+        want = 0.5 / (s.ppf.restart_lambda * 0.2) if restart else d["mu"]
+        assert d["mu_joint"][0] == pytest.approx(want, rel=1e-12)
+        assert d["mu_joint"][1] == d["mu"]
+        assert (c.state["restart_amplitude"][0] > 0.0) == restart
 
 
 def test_accepts_any_numeric_array_like(paper) -> None:

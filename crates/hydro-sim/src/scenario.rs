@@ -243,6 +243,27 @@ pub struct PpfSpec {
     pub delta_low: Vec<f64>,
     /// δ̄ per joint.
     pub delta_up: Vec<f64>,
+    /// Restart a joint's performance function when its error leaves the
+    /// envelope (hydro-core's fault policy, not in the paper); optional,
+    /// `true` when absent. `false` keeps the clamp of SPEC.md 2.6 alone.
+    #[serde(default = "default_restart")]
+    pub restart: bool,
+    /// λ_r ∈ (0, 1): |e|/(δ μ) right after a restart; optional, 0.3.
+    #[serde(default = "default_restart_lambda")]
+    pub restart_lambda: f64,
+    /// κ_r > 0: decay rate of the restart (1/s); optional, 4.
+    #[serde(default = "default_restart_kappa")]
+    pub restart_kappa: f64,
+}
+
+fn default_restart() -> bool {
+    true
+}
+fn default_restart_lambda() -> f64 {
+    hydro_core::ppc::RESTART_LAMBDA
+}
+fn default_restart_kappa() -> f64 {
+    hydro_core::ppc::RESTART_KAPPA
 }
 
 /// `[rbf]`: network layout and update law (29)–(36).
@@ -625,6 +646,11 @@ impl Scenario {
             kappa: p.kappa,
             delta_low: vector(&p.delta_low, "ppf.delta_low")?,
             delta_up: vector(&p.delta_up, "ppf.delta_up")?,
+            restart: hydro_core::ppc::RestartConfig {
+                enabled: p.restart,
+                lambda: p.restart_lambda,
+                kappa: p.restart_kappa,
+            },
         };
         let r = &self.rbf;
         if r.joint.len() != N {
