@@ -95,6 +95,35 @@ fn core_ppf_delta_not_positive() {
 }
 
 #[test]
+fn core_ppf_restart_lambda_out_of_range() {
+    // λ_r ∈ (0, 1): the restart must put the error strictly inside.
+    assert_eq!(
+        core_err(|c| c.ppf.restart.lambda = 1.0),
+        ConfigError::OutOfRange("ppf.restart_lambda")
+    );
+    assert_eq!(
+        core_err(|c| c.ppf.restart.lambda = 0.0),
+        ConfigError::NonPositive("ppf.restart_lambda")
+    );
+    // Checked with the policy off too, so that switching it on cannot fail.
+    assert_eq!(
+        core_err(|c| {
+            c.ppf.restart.enabled = false;
+            c.ppf.restart.lambda = f64::NAN;
+        }),
+        ConfigError::NonFinite("ppf.restart_lambda")
+    );
+}
+
+#[test]
+fn core_ppf_restart_kappa_not_positive() {
+    assert_eq!(
+        core_err(|c| c.ppf.restart.kappa = 0.0),
+        ConfigError::NonPositive("ppf.restart_kappa")
+    );
+}
+
+#[test]
 fn core_ppf_is_checked_only_when_used() {
     // The baselines have no envelope: a broken PPF does not stop them.
     let mut cfg = paper::controller_config::<f64>().with_variant(hydro::core::Variant::Rise);
@@ -444,6 +473,20 @@ fn scenario_delta_not_positive() {
 }
 
 #[test]
+fn scenario_restart_parameters_out_of_range() {
+    assert_scen(
+        scen_err(|s| s.ppf.restart_lambda = 1.5),
+        "ppf.restart_lambda",
+        "out of range",
+    );
+    assert_scen(
+        scen_err(|s| s.ppf.restart_kappa = -4.0),
+        "ppf.restart_kappa",
+        "positive",
+    );
+}
+
+#[test]
 fn scenario_remark1_initial_error_outside_envelope() {
     assert_scen(
         scen_err(|s| s.initial.q_rad[1] = 0.5),
@@ -710,6 +753,33 @@ fn toml_missing_field() {
     let e = toml_err(&text);
     assert_eq!(e.field, "kappa", "{e}");
     assert!(e.reason.contains("missing"), "{e}");
+}
+
+#[test]
+fn toml_restart_keys_are_optional() {
+    // Scenario files written before the restart policy still load, with it on.
+    let mut text = Scenario::paper().to_toml();
+    for key in [
+        "restart = true\n",
+        "restart_lambda = 0.3\n",
+        "restart_kappa = 4.0\n",
+    ] {
+        assert!(text.contains(key), "{key} not in the serialised scenario");
+        text = text.replace(key, "");
+    }
+    let s = Scenario::from_toml_str(&text).unwrap();
+    assert_eq!(s, Scenario::paper());
+    let ppf = s.build::<2>().unwrap().controller.ppf;
+    assert_eq!(ppf.restart, hydro::core::ppc::RestartConfig::default());
+    // And the switch turns it off.
+    let text = Scenario::paper()
+        .to_toml()
+        .replace("restart = true", "restart = false");
+    let setup = Scenario::from_toml_str(&text)
+        .unwrap()
+        .build::<2>()
+        .unwrap();
+    assert!(!setup.controller.ppf.restart.enabled);
 }
 
 #[test]
