@@ -10,8 +10,9 @@
 //!   seeded; joint rates are passed through exactly (an ideal rate sensor:
 //!   differentiating the quantised angle is a separate design choice).
 //! - [`long_run`]: PPF-RISE-NN on a scenario for hours of simulated time,
-//!   with per-window statistics: envelope use, RISE integral means (their
-//!   drift), weights against their bounds, safe commands.
+//!   with per-window statistics: envelope use, samples outside, restarts of
+//!   the performance function, RISE integral means (their drift), weights
+//!   against their bounds, safe commands.
 //! - [`monte_carlo`]: runs with the true plant's masses, payload, βe and
 //!   valve gains perturbed uniformly by ±`mismatch` against the unchanged
 //!   nominal controller, with sensor noise, at a chosen sample period,
@@ -294,6 +295,9 @@ pub struct Window {
     pub max_weight_use: Vec<f64>,
     /// Samples with the valve saturated.
     pub saturated: Vec<u64>,
+    /// Restarts of the joint's performance function (hydro-core's fault
+    /// policy: an exit from the envelope in effect).
+    pub restarts: Vec<u64>,
     /// Samples whose command was the safe 0 V.
     pub safe_commands: u64,
 }
@@ -319,6 +323,11 @@ pub struct LongRunReport {
     pub metrics: Vec<JointMetrics>,
     /// First sample outside the envelope per joint (s), if any.
     pub first_violation_s: Vec<Option<f64>>,
+    /// Last sample outside the envelope per joint (s), if any: how the run
+    /// ended after an exit (recovered or not).
+    pub last_violation_s: Vec<Option<f64>>,
+    /// Restarts of the performance function over the run, per joint.
+    pub restarts: Vec<u64>,
     /// Largest weight use over the run per joint (≤ 1 means inside the bounds).
     pub max_weight_use: Vec<f64>,
     /// Drift of the window means of the RISE integrals: least-squares slope
@@ -337,6 +346,7 @@ struct LongRunObserver<'a, const N: usize> {
     windows: Vec<Window>,
     counts: Vec<u64>,
     first_violation: [Option<f64>; N],
+    last_violation: [Option<f64>; N],
 }
 
 impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserver<'_, N> {
@@ -364,7 +374,9 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserve
             if usage >= 1.0 {
                 w.violations[i] += 1;
                 self.first_violation[i].get_or_insert(t);
+                self.last_violation[i] = Some(t);
             }
+            w.restarts[i] += u64::from(f.envelope_restarted[i]);
             w.rise1_mean[i] += s.rise1[i];
             w.rise2_mean[i] += s.rise2[i];
             w.saturated[i] += u64::from(f.saturated[i]);
@@ -418,6 +430,7 @@ pub fn long_run_setup<const N: usize>(
         rise2_mean: vec![0.0; N],
         max_weight_use: vec![0.0; N],
         saturated: vec![0; N],
+        restarts: vec![0; N],
         safe_commands: 0,
     };
     let mut obs = LongRunObserver {
@@ -429,6 +442,7 @@ pub fn long_run_setup<const N: usize>(
         windows: (0..n_windows).map(|k| blank(k as f64 * window_s)).collect(),
         counts: vec![0; n_windows],
         first_violation: [None; N],
+        last_violation: [None; N],
     };
     let l = Loop {
         plant: &setup.plant,
@@ -474,6 +488,9 @@ pub fn long_run_setup<const N: usize>(
                 .fold(0.0, f64::max)
         })
         .collect();
+    let restarts = (0..N)
+        .map(|i| windows.iter().map(|w| w.restarts[i]).sum())
+        .collect();
     LongRunReport {
         scenario: name.to_string(),
         duration_s,
@@ -484,6 +501,8 @@ pub fn long_run_setup<const N: usize>(
         windows,
         metrics,
         first_violation_s: obs.first_violation.to_vec(),
+        last_violation_s: obs.last_violation.to_vec(),
+        restarts,
         max_weight_use,
         rise1_drift_per_hour,
         rise2_drift_per_hour,
@@ -905,12 +924,14 @@ impl LongRunReport {
         );
         for (i, m) in self.metrics.iter().enumerate() {
             s += &format!(
-                "joint {}: max use {:.3} at t = {:.1} s, first outside {}, samples outside {}, max|u| {:.3} V, saturated {:.4} s, max weight use {:.3}, RISE drift {:+.3e} / {:+.3e} per hour\n",
+                "joint {}: max use {:.3} at t = {:.1} s, first outside {}, last outside {}, samples outside {}, restarts {}, max|u| {:.3} V, saturated {:.4} s, max weight use {:.3}, RISE drift {:+.3e} / {:+.3e} per hour\n",
                 i + 1,
                 m.max_envelope_use,
                 m.max_envelope_use_t_s,
                 self.first_violation_s[i].map_or("never".to_string(), |t| format!("{t:.3} s")),
+                self.last_violation_s[i].map_or("never".to_string(), |t| format!("{t:.3} s")),
                 m.envelope_violations,
+                self.restarts[i],
                 m.max_abs_u,
                 m.saturated_s,
                 self.max_weight_use[i],
@@ -919,15 +940,18 @@ impl LongRunReport {
             );
         }
         s += &format!(
-            "{:>9} {:>9} | {:>17} | {:>21} | {:>21} | {:>13} | {:>5}\n",
+            "{:>9} {:>9} | {:>17} | {:>13} | {:>9} | {:>21} | {:>21} | {:>13} | {:>5}\n",
             "t0 [s]",
             "t1 [s]",
             "max use j1 j2…",
+            "outside",
+            "restarts",
             "mean rise1 j1 j2…",
             "mean rise2 j1 j2…",
             "weight use",
             "safe"
         );
+        let ints = |v: &[u64]| v.iter().map(u64::to_string).collect::<Vec<_>>().join(" ");
         let fmt = |v: &[f64], p: usize| {
             v.iter()
                 .map(|x| format!("{x:.p$e}"))
@@ -936,7 +960,7 @@ impl LongRunReport {
         };
         for w in self.windows.iter().filter(|w| w.samples > 0) {
             s += &format!(
-                "{:>9.1} {:>9.1} | {:>17} | {:>21} | {:>21} | {:>13} | {:>5}\n",
+                "{:>9.1} {:>9.1} | {:>17} | {:>13} | {:>9} | {:>21} | {:>21} | {:>13} | {:>5}\n",
                 w.t0_s,
                 w.t1_s,
                 w.max_envelope_use
@@ -944,6 +968,8 @@ impl LongRunReport {
                     .map(|x| format!("{x:.3}"))
                     .collect::<Vec<_>>()
                     .join(" "),
+                ints(&w.violations),
+                ints(&w.restarts),
                 fmt(&w.rise1_mean, 3),
                 fmt(&w.rise2_mean, 3),
                 w.max_weight_use
