@@ -6,34 +6,57 @@
 //! out of the envelope, a stuck valve and a sensor step. For each:
 //! - every command is finite and within ±10 V, and the plant stays finite;
 //! - a flag says what happened while the fault is active;
-//! - for the faults that leave the *true* error inside the envelope (short
-//!   NaN, ±inf and subnormal bursts, which the controller answers with 0 V
-//!   or a clamped step, and a 0.1 s sensor step), the flags are nominal again and tracking is back to
-//!   the fault-free level within a recovery time.
+//! - for every fault but one, the flags are nominal again, the true error is
+//!   back inside the envelope and tracking is back to the fault-free level
+//!   within a stated recovery time after the fault ends.
 //!
-//! NOTE (measured, not asserted): once the true error has left the
-//! envelope late in the run (±0.01 rad at t = 4 s), the clamp policy of
-//! SPEC.md 2.6 does not bring it back: at the clamp ρ ≈ 1/(2μεδ) ≈ 5e10, the
-//! position feedback (ks + kr1) k1 z1/ρ of (33) vanishes and the integrals
-//! are held, so the law only damps v = ė − e μ̇/μ and the error stays
-//! outside for the rest of the run (measured over the last second: stuck
-//! valve 0.2 s: max|e| 0.014 rad on joint 1 against a bound of 0.010; a
-//! 600 N·m pulse beyond joint 2's authority: 0.46 rad on joint 2). Those tests assert the bounded command, the flags
-//! and a finite plant, and print the outcome; recovery needs a change of
-//! the policy (e.g. re-initialising μ after an exit), see the README's
-//! Reliability section.
+//! With the restart policy of hydro-core (`PpfConfig::restart`, on by
+//! default: see `hydro_core::backstepping`'s fault policy), the faults that
+//! push the *true* error out of the envelope late in the run (±0.01 rad at
+//! t = 4 s) are recovered from too: a 20 ms pressure reading 12 MPa high, a
+//! 5 ms reading of 1e300 Pa, a −300 N·m pulse of 50 ms and a 0.2 s stuck
+//! valve. Each exit restarts the joint's performance function at
+//! μ_i = |e|/(λ_r δ), finite ρ, so the law keeps acting, and μ_i decays back
+//! onto μ(t). Measured recovery (true error back inside the nominal
+//! envelope for good, after the fault ends), fault at t = 4 s: 0.19 s, 0.18 s,
+//! 0.32 s, 0.40 s; over 14 fault times from 4 to 13.7 s at most 0.60 s,
+//! 0.45 s, 0.43 s, 0.85 s. The tests allow 1.5 s.
+//!
+//! The 0.1 s sensor step is now acted on: the exit restarts the envelope
+//! around the wrong reading, the law drives the *measured* error back, and
+//! the true error leaves the envelope until 0.10 s after the step ends
+//! (with the clamp alone the feedback was lost for the step and the true
+//! error stayed inside).
+//!
+//! NOTE (measured, not asserted): a 600 N·m pulse of 0.2 s beyond joint 2's
+//! authority is not recovered from within the run. During the pulse the
+//! joint is pushed 0.8 rad away and the first RISE integral of joint 2 winds
+//! up to about 9e4 (±3e3 without the fault) against its network weights,
+//! several at their bound: the two integrate the same z2, so their
+//! difference is invisible in the error and (33) has nothing that unwinds
+//! it. The error comes back inside within about 0.6 s but then leaves again
+//! every few seconds (each exit restarted, command bounded, plant finite);
+//! over 14 fault times the error was last outside 3.4 s after the pulse at
+//! the earliest, and still outside 6 s after it in 2 of 14.
+//! With the policy off (clamp only) none of these five recovers, see
+//! `without_the_restart_policy_a_stuck_valve_is_not_recovered`.
 
 #![allow(clippy::needless_range_loop)] // joint loops index several per-joint arrays at once
 
 use hydro::core::na::SVector;
+use hydro::core::Variant;
 use hydro::core::{Command, ControllerState, Flags};
 use hydro::sim::hydraulic_arm::ArmState;
 use hydro::sim::robustness::{Channel, Fault, Faults, TimedFault};
-use hydro::sim::run::{simulate_with, Hooks, Loop, Method};
+use hydro::sim::run::{simulate, simulate_with, Hooks, Loop, Method};
 use hydro::sim::scenario::{Scenario, NODES};
 
 const START: f64 = 4.0;
 const END_OF_RUN: f64 = 9.0;
+/// Recovery time allowed after the faults that push the true error out of
+/// the envelope (measured at most 0.85 s over 14 fault times, see the module
+/// docs).
+const RESTART_RECOVERY_S: f64 = 1.5;
 
 struct Logged {
     faults: Faults,
@@ -68,6 +91,8 @@ impl Hooks<ControllerState<f64, 2, NODES>, 2> for Logged {
 struct Outcome {
     /// The flags seen while the fault was active, OR-ed.
     during: Flags<2>,
+    /// Restarts of a performance function, both joints, whole run.
+    restarts: usize,
     /// Last time the flags were not nominal (s).
     last_abnormal_s: f64,
     /// Last time the true error was outside the envelope (s), if ever after the start.
@@ -81,6 +106,7 @@ struct Outcome {
 fn or(a: &mut Flags<2>, b: &Flags<2>) {
     for i in 0..2 {
         a.envelope_violated[i] |= b.envelope_violated[i];
+        a.envelope_restarted[i] |= b.envelope_restarted[i];
         a.saturated[i] |= b.saturated[i];
         a.pressure_out_of_range[i] |= b.pressure_out_of_range[i];
         a.phi1_floored[i] |= b.phi1_floored[i];
@@ -93,9 +119,15 @@ fn or(a: &mut Flags<2>, b: &Flags<2>) {
 }
 
 fn run(name: &str, fault: Fault, width_s: f64) -> Outcome {
+    run_with(name, fault, width_s, true)
+}
+
+/// `run` with the restart policy on or off (`ppf.restart` of the scenario).
+fn run_with(name: &str, fault: Fault, width_s: f64, restart: bool) -> Outcome {
     let mut s = Scenario::paper();
     s.sim.duration_s = END_OF_RUN;
     s.sim.record_every = 10;
+    s.ppf.restart = restart;
     let setup = s.build::<2>().unwrap();
     let ctrl = setup.controller.build(setup.nominal).unwrap();
     let envelope = setup.controller.ppf.build().unwrap();
@@ -125,7 +157,9 @@ fn run(name: &str, fault: Fault, width_s: f64) -> Outcome {
     let mut during = Flags::<2>::default();
     let mut last_abnormal_s: f64 = 0.0;
     let mut max_abs_u: f64 = 0.0;
+    let mut restarts = 0;
     for (t, u, f) in &hooks.log {
+        restarts += f.envelope_restarted.iter().filter(|&&r| r).count();
         assert!(
             u.iter().all(|x| x.is_finite() && x.abs() <= 10.0),
             "{name}: u = {u} at t = {t}"
@@ -153,10 +187,11 @@ fn run(name: &str, fault: Fault, width_s: f64) -> Outcome {
         }
     }
     println!(
-        "{name}: during {during:?}\n  last abnormal flags at {last_abnormal_s:.4} s, last outside the envelope at {last_outside_s:?} s, max|u| {max_abs_u:.3} V, final max|e| {:.3e} {:.3e}", final_max_e[0], final_max_e[1]
+        "{name}: during {during:?}\n  last abnormal flags at {last_abnormal_s:.4} s, last outside the envelope at {last_outside_s:?} s, {restarts} restarts, max|u| {max_abs_u:.3} V, final max|e| {:.3e} {:.3e}", final_max_e[0], final_max_e[1]
     );
     Outcome {
         during,
+        restarts,
         last_abnormal_s,
         last_outside_s,
         max_abs_u,
@@ -187,6 +222,12 @@ fn normal() -> [f64; 2] {
 /// the fault-free run's.
 fn assert_recovers(name: &str, o: &Outcome, width_s: f64, recovery_s: f64) {
     let end = START + width_s;
+    println!(
+        "{name}: recovered {:.3} s after the fault ended (flags {:.3} s), {} restarts",
+        o.last_outside_s.map_or(0.0, |t| (t - end).max(0.0)),
+        (o.last_abnormal_s - end).max(0.0),
+        o.restarts
+    );
     assert!(
         o.last_abnormal_s < end + recovery_s,
         "{name}: flags still abnormal at {} s (fault ended at {end} s)",
@@ -211,17 +252,18 @@ fn assert_recovers(name: &str, o: &Outcome, width_s: f64, recovery_s: f64) {
     assert!(o.max_abs_u <= 10.0);
 }
 
-/// For the faults after which the error stays outside the envelope (see
-/// the module docs): the plant stayed finite (`run` panics otherwise) and
-/// the command bounded; print how it ended.
+/// For the fault after which the error keeps leaving the envelope (see the
+/// module docs): the plant stayed finite (`run` panics otherwise) and the
+/// command bounded; print how it ended.
 fn report_recovery(name: &str, o: &Outcome, width_s: f64) {
     assert!(o.max_abs_u <= 10.0);
     let n = normal();
     println!(
-        "{name}: fault ended at {:.3} s; flags last abnormal at {:.3} s; last outside the envelope at {:?} s; final max|e| {:.3e} / {:.3e} rad (fault-free {:.3e} / {:.3e})",
+        "{name}: fault ended at {:.3} s; flags last abnormal at {:.3} s; last outside the envelope at {:?} s; {} restarts; final max|e| {:.3e} / {:.3e} rad (fault-free {:.3e} / {:.3e})",
         START + width_s,
         o.last_abnormal_s,
         o.last_outside_s,
+        o.restarts,
         o.final_max_e[0],
         o.final_max_e[1],
         n[0],
@@ -271,7 +313,9 @@ fn huge_pressure_reading() {
     let o = run("P2 of joint 2 reads 1e300 Pa for 5 ms", fault, 0.005);
     assert!(o.during.pressure_out_of_range[1] || o.during.nonfinite_internal);
     assert!(o.during.saturated[1] || o.during.nonfinite_internal);
-    report_recovery("huge", &o, 0.005);
+    // The saturated 5 ms push the true error out of the envelope: restarted.
+    assert!(o.restarts > 0, "the true error left the envelope");
+    assert_recovers("huge", &o, 0.005, RESTART_RECOVERY_S);
 }
 
 #[test]
@@ -296,7 +340,8 @@ fn pressure_reading_above_supply() {
     };
     let o = run("P1 of joint 1 reads +12 MPa high for 20 ms", fault, 0.02);
     assert!(o.during.pressure_out_of_range[0]);
-    report_recovery("pressure bias", &o, 0.02);
+    assert!(o.restarts > 0, "the true error left the envelope");
+    assert_recovers("pressure bias", &o, 0.02, RESTART_RECOVERY_S);
 }
 
 #[test]
@@ -311,6 +356,8 @@ fn torque_pulse_beyond_the_actuators_authority() {
     assert!(o.during.envelope_violated[1]);
     assert!(o.during.saturated[1]);
     assert!(o.during.phi1_floored[1], "no floored φ1 flagged");
+    assert!(o.during.envelope_restarted[1]);
+    // Not recovered from (see the module docs): reported only.
     report_recovery("authority", &o, 0.2);
 }
 
@@ -321,16 +368,91 @@ fn torque_pulse_pushes_the_error_out_of_the_envelope() {
         torque_nm: -300.0,
     };
     let o = run("-300 N·m on joint 1 for 50 ms", fault, 0.05);
-    assert!(o.during.envelope_violated[0]);
-    report_recovery("pulse", &o, 0.05);
+    assert!(o.during.envelope_violated[0] && o.during.envelope_restarted[0]);
+    assert_recovers("pulse", &o, 0.05, RESTART_RECOVERY_S);
 }
 
 #[test]
 fn stuck_valve() {
     let fault = Fault::ValveStuck { joint: 0, u_v: 0.0 };
     let o = run("valve of joint 1 stuck at 0 V for 0.2 s", fault, 0.2);
-    assert!(o.during.envelope_violated[0]);
-    report_recovery("stuck valve", &o, 0.2);
+    assert!(o.during.envelope_violated[0] && o.during.envelope_restarted[0]);
+    assert_recovers("stuck valve", &o, 0.2, RESTART_RECOVERY_S);
+}
+
+/// The switch works, and the check below could fail: with the policy off
+/// (the clamp of SPEC.md 2.6 alone) the same stuck valve leaves the error
+/// outside the envelope to the end of the run (measured: 0.014 rad on
+/// joint 1 over the last second against a bound of 0.010).
+#[test]
+fn without_the_restart_policy_a_stuck_valve_is_not_recovered() {
+    let fault = Fault::ValveStuck { joint: 0, u_v: 0.0 };
+    let o = run_with("stuck valve, clamp only", fault, 0.2, false);
+    assert_eq!(o.restarts, 0);
+    let last = o.last_outside_s.expect("the error left the envelope");
+    assert!(last > END_OF_RUN - 0.01, "last outside at {last} s");
+    assert!(
+        o.final_max_e[0] > 1.2 * 0.01,
+        "final max|e| {:e}",
+        o.final_max_e[0]
+    );
+}
+
+/// A run that never leaves the envelope is the same, bit for bit, with the
+/// restart policy on and off: the 20 s paper and heavy scenarios, every
+/// recorded signal (q, u, e, ρ, z1–z3, …) and every metric.
+#[test]
+fn restart_policy_changes_nothing_inside_the_envelope() {
+    for scenario in [Scenario::paper(), Scenario::heavy()] {
+        let runs: Vec<_> = [true, false]
+            .into_iter()
+            .map(|restart| {
+                let mut s = scenario.clone();
+                s.ppf.restart = restart;
+                s.sim.record_every = 1;
+                let setup = s.build::<2>().unwrap();
+                let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
+                let l = Loop {
+                    plant: &setup.plant,
+                    nominal: &setup.nominal,
+                    trajectory: &setup.trajectory,
+                    envelope: &envelope,
+                    x0: setup.x0,
+                    sim: setup.sim,
+                    method: Method::Rk4,
+                    has_network: true,
+                };
+                simulate(&l, &ctrl, None).expect("shipped scenario runs")
+            })
+            .collect();
+        let (on, off) = (&runs[0], &runs[1]);
+        let name = &scenario.name;
+        assert!(
+            on.metrics.iter().all(|m| m.envelope_violations == 0),
+            "{name}: the run left the envelope, the comparison means nothing"
+        );
+        assert_eq!(on.recording.len(), off.recording.len());
+        let same_bits = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        assert!(
+            same_bits(&on.recording.q, &off.recording.q),
+            "{name}: q differs"
+        );
+        assert!(
+            same_bits(&on.recording.u, &off.recording.u),
+            "{name}: u differs"
+        );
+        assert_eq!(
+            on.recording, off.recording,
+            "{name}: a recorded signal differs"
+        );
+        assert_eq!(on.metrics, off.metrics, "{name}: metrics differ");
+        assert!(
+            same_bits(&on.final_state, &off.final_state),
+            "{name}: final state differs"
+        );
+    }
 }
 
 #[test]
