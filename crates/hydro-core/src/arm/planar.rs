@@ -126,7 +126,8 @@ impl<T: Real, const N: usize> PlanarArmConfig<T, N> {
 }
 
 /// A built planar arm: [`PlanarArmConfig`] plus the precomputed constants
-/// K, Gc and S of the module docs.
+/// K and Gc of the module docs (S, the lower-triangular ones, is applied
+/// as running sums).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarArm<T: Real, const N: usize> {
     config: PlanarArmConfig<T, N>,
@@ -134,14 +135,38 @@ pub struct PlanarArm<T: Real, const N: usize> {
     k: SMatrix<T, N, N>,
     /// g · Gc_s: gravity coefficients of the absolute angles.
     g_c: SVector<T, N>,
-    /// S: absolute angles θ = S q (lower triangular ones).
-    s: SMatrix<T, N, N>,
 }
 
 /// Trigonometry of the absolute angles, shared by M, C, G and their rates.
 struct Trig<T: Real, const N: usize> {
     sin: SVector<T, N>,
     cos: SVector<T, N>,
+}
+
+/// θ = S v for the lower-triangular ones S of the module docs: running
+/// sums, in the order S·v adds them, without the N² products.
+#[inline]
+fn absolute<T: Real, const N: usize>(v: &SVector<T, N>) -> SVector<T, N> {
+    let mut out = *v;
+    for s in 1..N {
+        out[s] = out[s - 1] + v[s];
+    }
+    out
+}
+
+/// Sᵀ τ: (Sᵀ τ)_i = Σ_{s ≥ i} τ_s, summed in ascending s as the product does.
+#[inline]
+fn to_joint<T: Real, const N: usize>(tau: &SVector<T, N>) -> SVector<T, N> {
+    SVector::from_fn(|i, _| (i + 1..N).fold(tau[i], |acc, s| acc + tau[s]))
+}
+
+/// Sᵀ A S: (Sᵀ A S)_ij = Σ_{t ≥ j} Σ_{s ≥ i} A_st, the inner sums first, as
+/// (Sᵀ A) S adds them.
+#[inline]
+fn congruence<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+    let sta =
+        SMatrix::<T, N, N>::from_fn(|i, t| (i + 1..N).fold(a[(i, t)], |acc, s| acc + a[(s, t)]));
+    SMatrix::from_fn(|i, j| (j + 1..N).fold(sta[(i, j)], |acc, t| acc + sta[(i, t)]))
 }
 
 impl<T: Real, const N: usize> Trig<T, N> {
@@ -184,8 +209,7 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
             let links = (0..N).fold(T::zero(), |acc, kk| acc + config.mass_kg[kk] * r(kk, s));
             config.gravity_mps2 * (links + config.payload_kg * l[s])
         });
-        let s = SMatrix::from_fn(|i, j| if i >= j { T::one() } else { T::zero() });
-        Self { config, k, g_c, s }
+        Self { config, k, g_c }
     }
 
     /// The parameters this model was built from.
@@ -194,7 +218,7 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
     }
 
     fn trig(&self, q: &SVector<T, N>) -> Trig<T, N> {
-        let theta = self.s * q;
+        let theta = absolute(q);
         let mut tr = Trig {
             sin: SVector::zeros(),
             cos: SVector::zeros(),
@@ -228,19 +252,19 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
 impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
     fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
         let tr = self.trig(q);
-        self.s.transpose() * self.d_abs(&tr) * self.s // (68)
+        congruence(&self.d_abs(&tr)) // (68)
     }
 
     fn coriolis(&self, q: &SVector<T, N>, dq: &SVector<T, N>) -> SMatrix<T, N, N> {
         let tr = self.trig(q);
-        let omega = self.s * dq;
+        let omega = absolute(dq);
         let c_abs = SMatrix::from_fn(|s, t| self.k[(s, t)] * tr.sin_diff(s, t) * omega[t]);
-        self.s.transpose() * c_abs * self.s // (69)
+        congruence(&c_abs) // (69)
     }
 
     fn gravity(&self, q: &SVector<T, N>) -> SVector<T, N> {
         let tr = self.trig(q);
-        self.s.transpose() * self.g_c.component_mul(&tr.cos) // (70)
+        to_joint(&self.g_c.component_mul(&tr.cos)) // (70)
     }
 
     fn friction(&self, dq: &SVector<T, N>) -> SVector<T, N> {
@@ -255,7 +279,7 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
     ) -> SVector<T, N> {
         // One evaluation of the trigonometry for M, C and G.
         let tr = self.trig(q);
-        self.s.transpose() * self.torque_abs(&tr, &(self.s * dq), &(self.s * ddq))
+        to_joint(&self.torque_abs(&tr, &absolute(dq), &absolute(ddq)))
             + self.config.friction.torque(dq)
     }
 
@@ -277,12 +301,11 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
         dddq: &SVector<T, N>,
     ) -> (SVector<T, N>, SVector<T, N>) {
         let tr = self.trig(q);
-        let (omega, alpha, jerk) = (self.s * dq, self.s * ddq, self.s * dddq);
-        let st = self.s.transpose();
+        let (omega, alpha, jerk) = (absolute(dq), absolute(ddq), absolute(dddq));
         let (tf, tf_slope) = self.config.friction.torque_and_slope(dq);
         (
-            st * self.torque_abs(&tr, &omega, &alpha) + tf,
-            st * self.rate_abs(&tr, &omega, &alpha, &jerk) + tf_slope.component_mul(ddq),
+            to_joint(&self.torque_abs(&tr, &omega, &alpha)) + tf,
+            to_joint(&self.rate_abs(&tr, &omega, &alpha, &jerk)) + tf_slope.component_mul(ddq),
         )
     }
 
@@ -295,9 +318,8 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
         // One trigonometry for M, C q̇ and G: the bias torque is the inverse
         // dynamics at zero acceleration.
         let tr = self.trig(q);
-        let bias = self.s.transpose() * self.torque_abs(&tr, &(self.s * dq), &SVector::zeros())
-            + self.config.friction.torque(dq);
-        let m = self.s.transpose() * self.d_abs(&tr) * self.s;
+        let bias = to_joint(&self.bias_abs(&tr, &absolute(dq))) + self.config.friction.torque(dq);
+        let m = congruence(&self.d_abs(&tr));
         m.cholesky().map(|ch| ch.solve(&(torque - bias)))
     }
 }
@@ -320,6 +342,16 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
                 };
                 acc + (d + inertia) * alpha[t]
                     + self.k[(s, t)] * tr.sin_diff(s, t) * omega[t] * omega[t]
+            }) + self.g_c[s] * tr.cos[s]
+        })
+    }
+
+    /// [`torque_abs`](Self::torque_abs) at α = 0: c(θ, ω) + G, the bias
+    /// torque of the forward dynamics (the same sums without the zero terms).
+    fn bias_abs(&self, tr: &Trig<T, N>, omega: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|s, _| {
+            (0..N).fold(T::zero(), |acc, t| {
+                acc + self.k[(s, t)] * tr.sin_diff(s, t) * omega[t] * omega[t]
             }) + self.g_c[s] * tr.cos[s]
         })
     }
