@@ -23,11 +23,11 @@
 //!   negative, infinite and NaN arguments go to the library routine.
 //!
 //! Measured against the exact value (f64 std, dense sweeps in this module's
-//! tests; the test bounds in brackets): `exp` 1.21 ulp [1.5], `tanh`
-//! 1.27 ulp [1.5], `sqrt` 0.75 ulp [1], `sin_cos` 1.45 ulp for |x| ≤ 10
-//! where |value| ≥ 10⁻³ [2] and 8.4·10⁻⁸ absolute up to |x| = 10⁵
-//! [1.2·10⁻⁷]. That is below what the f32 controller resolves (its command
-//! agrees with f64 to ~3·10⁻⁵). None of them panics; NaN in gives NaN out.
+//! tests; the test bounds in parentheses): `exp` 1.21 ulp (1.5), `tanh`
+//! 1.27 ulp (1.5), `sqrt` 0.75 ulp (1), `sin_cos` 1.45 ulp for |x| ≤ 10
+//! where |value| ≥ 10⁻³ (2) and 8.4·10⁻⁸ absolute up to |x| = 10⁵
+//! (1.2·10⁻⁷). That is below what the f32 controller resolves (its command
+//! agrees with f64 to ~5·10⁻⁵). None of them panics; NaN in gives NaN out.
 //!
 //! [`Real`](crate::Real) routes the controller's `exp`, `tanh`, `sin_cos`
 //! and `sqrt` for `f32` here (on every target, so that host tests cover
