@@ -3,6 +3,9 @@
 # Cortex-M4F, thumbv7em-none-eabihf):
 #   - flash (.vector_table + .text + .rodata) and static RAM (.data + .bss)
 #     of the release build, with llvm-size;
+#   - the worst-case stack of the control step from the call graph of the
+#     release build (scripts/stack_bound.py: frames from the prologues, the
+#     deepest chain of calls; refuses on indirect calls or recursion);
 #   - size_of the controller and its state, and the stack high-water mark of
 #     the control loop (stack painting), printed by the firmware itself under
 #     qemu (netduinoplus2 = STM32F405) over semihosting;
@@ -25,6 +28,11 @@ cargo build --release --quiet
   /^\.vector_table|^\.text|^\.rodata/ { flash += $2 }
   /^\.data|^\.bss/ { ram += $2 }
   END { printf "flash (.vector_table+.text+.rodata): %d bytes (%.1f KiB)\nstatic RAM (.data+.bss): %d bytes\n", flash, flash/1024, ram }'
+
+# Worst-case stack from the call graph of the release build (control_step =
+# update inlined plus the command sum): every frame on the deepest call chain.
+"$LLVM/llvm-objdump" -d --no-show-raw-insn --demangle "$ELF" \
+  | python3 ../scripts/stack_bound.py hydro_embedded::control_step
 
 cargo build --release --quiet --features report
 timeout 120 "${QEMU[@]}" -kernel "$ELF"
