@@ -245,6 +245,30 @@ impl<T: Real> Accumulator<T> {
         z
     }
 
+    /// One joint's pass over its `count` active nodes, `node(j) = (h_j, ḣ_j)`:
+    /// adds each node, stores its projected rate in column `i` of `w_rate`
+    /// and, when the rate exceeds `w_dot_max`, scales the column (36).
+    #[inline(always)]
+    fn nodes<const N: usize, const H: usize>(
+        &mut self,
+        w_hat: &SMatrix<T, H, N>,
+        w_rate: &mut SMatrix<T, H, N>,
+        i: usize,
+        count: usize,
+        w_dot_max: T,
+        node: impl Fn(usize) -> (T, T),
+    ) {
+        for j in 0..count {
+            let (h, dh) = node(j);
+            w_rate[(j, i)] = self.add(w_hat[(j, i)], h, dh);
+        }
+        if let Some(s0) = self.saturation(w_dot_max) {
+            for j in 0..count {
+                self.rescale(&mut w_rate[(j, i)], s0, node(j).0);
+            }
+        }
+    }
+
     /// The factor of sat (36) when the rate exceeds `w_dot_max` (then the
     /// sum Σ Ŵ̇_j h_j starts again, see [`rescale`](Self::rescale)).
     #[inline(always)]
@@ -408,7 +432,6 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             let count = l.count.min(H);
             let chi = Vector3::new(qd[i], dqd[i], ddqd[i]); // (31)
             let dchi = Vector3::new(dqd[i], ddqd[i], dddqd[i]);
-            let w = w_hat.column(i);
             let mut acc = Accumulator::new(
                 self.cfg.gamma[i] * z2[i], // Γ z2 (34)
                 self.cfg.w_min[i],
@@ -435,15 +458,10 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                         let [a, b, c] = sep.index[j].map(|x| &table[usize::from(x) & (TABLE - 1)]);
                         (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
                     };
-                    for j in 0..count {
+                    acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], |j| {
                         let (hij, log_rate) = h_of(j);
-                        w_rate[(j, i)] = acc.add(w[j], hij, hij * log_rate);
-                    }
-                    if let Some(s0) = acc.saturation(self.cfg.w_dot_max[i]) {
-                        for j in 0..count {
-                            acc.rescale(&mut w_rate[(j, i)], s0, h_of(j).0);
-                        }
-                    }
+                        (hij, hij * log_rate)
+                    });
                 }
                 None => {
                     let h_of = |j: usize| {
@@ -452,15 +470,7 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                         let hij = exp(-d.norm_squared() * k); // (30)
                         (hij, -hij * two * k * d.dot(&dchi))
                     };
-                    for j in 0..count {
-                        let (hij, dhij) = h_of(j);
-                        w_rate[(j, i)] = acc.add(w[j], hij, dhij);
-                    }
-                    if let Some(s0) = acc.saturation(self.cfg.w_dot_max[i]) {
-                        for j in 0..count {
-                            acc.rescale(&mut w_rate[(j, i)], s0, h_of(j).0);
-                        }
-                    }
+                    acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], h_of);
                 }
             }
             delta_hat[i] = acc.y;
