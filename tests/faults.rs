@@ -48,7 +48,7 @@ use hydro::core::Variant;
 use hydro::core::{Command, ControllerState, Flags};
 use hydro::sim::hydraulic_arm::ArmState;
 use hydro::sim::robustness::{Channel, Fault, Faults, TimedFault};
-use hydro::sim::run::{simulate, simulate_with, Hooks, Loop, Method};
+use hydro::sim::run::{simulate, simulate_with, Hooks, Method};
 use hydro::sim::scenario::{Scenario, NODES};
 
 const START: f64 = 4.0;
@@ -129,18 +129,8 @@ fn run_with(name: &str, fault: Fault, width_s: f64, restart: bool) -> Outcome {
     s.sim.record_every = 10;
     s.ppf.restart = restart;
     let setup = s.build::<2>().unwrap();
-    let ctrl = setup.controller.build(setup.nominal).unwrap();
-    let envelope = setup.controller.ppf.build().unwrap();
-    let l = Loop {
-        plant: &setup.plant,
-        nominal: &setup.nominal,
-        trajectory: &setup.trajectory,
-        envelope: &envelope,
-        x0: setup.x0,
-        sim: setup.sim,
-        method: Method::Rk4,
-        has_network: true,
-    };
+    let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
+    let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
     let mut hooks = Logged {
         faults: Faults {
             faults: vec![TimedFault {
@@ -412,16 +402,7 @@ fn restart_policy_changes_nothing_inside_the_envelope() {
                 s.sim.record_every = 1;
                 let setup = s.build::<2>().unwrap();
                 let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
-                let l = Loop {
-                    plant: &setup.plant,
-                    nominal: &setup.nominal,
-                    trajectory: &setup.trajectory,
-                    envelope: &envelope,
-                    x0: setup.x0,
-                    sim: setup.sim,
-                    method: Method::Rk4,
-                    has_network: true,
-                };
+                let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
                 simulate(&l, &ctrl, None).expect("shipped scenario runs")
             })
             .collect();

@@ -445,14 +445,8 @@ pub fn long_run_setup<const N: usize>(
         last_violation: [None; N],
     };
     let l = Loop {
-        plant: &setup.plant,
-        nominal: &setup.nominal,
-        trajectory: &setup.trajectory,
-        envelope: &envelope,
-        x0: setup.x0,
         sim,
-        method: Method::Rk4,
-        has_network: true,
+        ..setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4)
     };
     let start = std::time::Instant::now();
     let result = simulate_with(&l, &controller, &mut obs, progress);

@@ -13,7 +13,7 @@
 
 use crate::hydraulic_arm::{ArmState, Disturbance, HydraulicArm};
 use crate::reference::Sinusoid;
-use crate::run::SimConfig;
+use crate::run::{Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
 use hydro_core::{
     Actuator, Compensator, ConfigError, ControllerConfig, Cylinder, ErrorTransform, Friction,
@@ -440,6 +440,28 @@ impl<const N: usize> Setup<N> {
             .build()
             .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
         (controller, envelope)
+    }
+
+    /// The closed loop of this setup for controller `variant`: its plant,
+    /// nominal model, trajectory, x0 and sampling, integrated by `method`,
+    /// with the metrics measured against `envelope` (from
+    /// [`controller_and_envelope`](Self::controller_and_envelope)).
+    pub fn closed_loop<'a>(
+        &'a self,
+        envelope: &'a hydro_core::PrescribedPerformance<f64, N>,
+        variant: hydro_core::Variant,
+        method: Method,
+    ) -> Loop<'a, PlanarArm<f64, N>, PlanarArm<f64, N>, N> {
+        Loop {
+            plant: &self.plant,
+            nominal: &self.nominal,
+            trajectory: &self.trajectory,
+            envelope,
+            x0: self.x0,
+            sim: self.sim,
+            method,
+            has_network: variant != hydro_core::Variant::Rise,
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! Runs of scenarios with the paper's controllers, and the three-controller
 //! comparison of Section V with its `metrics.json`.
 
-use crate::run::{simulate, Loop, Method, RunOutput, SimFailure};
+use crate::run::{simulate, Method, RunOutput, SimFailure};
 use crate::scenario::{Scenario, ScenarioError, Setup};
 use hydro_core::Variant;
 use serde_json::json;
@@ -40,16 +40,7 @@ pub fn run_setup<const N: usize>(
     progress: Option<&mut dyn FnMut(f64)>,
 ) -> Result<ControllerRun, Box<SimFailure>> {
     let (controller, envelope) = setup.controller_and_envelope(variant);
-    let l = Loop {
-        plant: &setup.plant,
-        nominal: &setup.nominal,
-        trajectory: &setup.trajectory,
-        envelope: &envelope,
-        x0: setup.x0,
-        sim: setup.sim,
-        method,
-        has_network: variant != Variant::Rise,
-    };
+    let l = setup.closed_loop(&envelope, variant, method);
     let start = Instant::now();
     let output = simulate(&l, &controller, progress)?;
     Ok(ControllerRun {
