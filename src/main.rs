@@ -16,7 +16,7 @@ use hydro::core::Variant;
 use hydro::sim::gains::{check_scenario, CheckOptions};
 use hydro::sim::robustness::{self, McConfig};
 use hydro::sim::run::Method;
-use hydro::sim::scenario::Scenario;
+use hydro::sim::scenario::{EstimatorKind, Scenario};
 use hydro::sim::study::{self, ControllerRun};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -47,6 +47,9 @@ enum Command {
         /// Skip the figures.
         #[arg(long)]
         no_figures: bool,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
     },
     /// Run one controller on a scenario.
     Run {
@@ -62,6 +65,9 @@ enum Command {
         /// Integrate adaptively (Dormand–Prince 5(4)) with this relative tolerance instead of RK4.
         #[arg(long)]
         adaptive_rtol: Option<f64>,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
     },
     /// Check the Theorem's conditions (Λ of (58), step-1 margin, (51)–(52), Remark 1) for a scenario's gains.
     CheckGains {
@@ -71,12 +77,15 @@ enum Command {
         /// Envelope margin m: ρ over λ within m of the bounds (0 < m < 1).
         #[arg(long, default_value_t = 0.05)]
         margin: f64,
-        /// The constant ϖ of Lemma 2 (k2 − ϖ in Λ).
-        #[arg(long, default_value_t = 0.0)]
-        lemma2_constant: f64,
+        /// Skip the simulations (the α̇2-error part of (52), the run with the suggested gains).
+        #[arg(long)]
+        no_simulate: bool,
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
     },
     /// Run PPF-RISE-NN for hours of simulated time (no NaN, weights, RISE drift, envelope use over time).
     LongRun {
@@ -92,6 +101,9 @@ enum Command {
         /// Also write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
     },
     /// Monte-Carlo robustness study: sensor noise, Ts, ±mismatch of the true plant, in parallel.
     Study {
@@ -128,13 +140,29 @@ enum Command {
         /// Also write the report (every run) as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
     },
 }
 
 /// Prints a warning to stderr when the scenario's gains fail the Theorem's
 /// conditions (never an error: the conditions are sufficient, not necessary).
 fn warn_gains(scenario: &Scenario) {
-    if let Ok(report) = check_scenario(scenario, &CheckOptions::default()) {
+    // Without the simulations first: when that already fails (52) on τ2
+    // alone, the α̇2-error estimate cannot change the verdict.
+    let quick = CheckOptions {
+        simulate: false,
+        ..CheckOptions::default()
+    };
+    let report = check_scenario(scenario, &quick).and_then(|r| {
+        if r.condition_52.iter().all(|c| c.holds) {
+            check_scenario(scenario, &CheckOptions::default())
+        } else {
+            Ok(r)
+        }
+    });
+    if let Ok(report) = report {
         let failures = report.failures();
         if !failures.is_empty() {
             eprintln!(
@@ -153,13 +181,25 @@ fn parse_variant(s: &str) -> Result<Variant, String> {
         .ok_or_else(|| format!("unknown controller `{s}`: expected ppf-rise-nn, rise-nn or rise"))
 }
 
-fn load(name: &str) -> Result<Scenario, String> {
-    match name {
-        "paper" => Ok(Scenario::paper()),
-        "heavy" => Ok(Scenario::heavy()),
-        "excavator" => Ok(Scenario::excavator()),
-        path => Scenario::from_file(Path::new(path)).map_err(|e| e.to_string()),
+fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
+    EstimatorKind::from_name(s).ok_or_else(|| {
+        format!("unknown estimator `{s}`: expected nominal, desired, nominal-network, observer or oracle")
+    })
+}
+
+/// The shipped scenario `name` or the file at that path, with the
+/// estimator overridden when `estimator` is given.
+fn load(name: &str, estimator: Option<EstimatorKind>) -> Result<Scenario, String> {
+    let mut s = match name {
+        "paper" => Scenario::paper(),
+        "heavy" => Scenario::heavy(),
+        "excavator" => Scenario::excavator(),
+        path => Scenario::from_file(Path::new(path)).map_err(|e| e.to_string())?,
+    };
+    if let Some(kind) = estimator {
+        s.set_estimator(kind);
     }
+    Ok(s)
 }
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
@@ -239,10 +279,11 @@ fn main() -> ExitCode {
             out,
             scenario,
             no_figures,
+            estimator,
         } => (|| {
             let scenario = match scenario {
-                Some(p) => load(&p.to_string_lossy())?,
-                None => Scenario::paper(),
+                Some(p) => load(&p.to_string_lossy(), estimator)?,
+                None => load("paper", estimator)?,
             };
             warn_gains(&scenario);
             let start = Instant::now();
@@ -262,8 +303,9 @@ fn main() -> ExitCode {
             controller,
             out,
             adaptive_rtol,
+            estimator,
         } => (|| {
-            let scenario = load(&scenario)?;
+            let scenario = load(&scenario, estimator)?;
             warn_gains(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
@@ -288,13 +330,14 @@ fn main() -> ExitCode {
         Command::CheckGains {
             scenario,
             margin,
-            lemma2_constant,
+            no_simulate,
             json,
+            estimator,
         } => (|| {
-            let scenario = load(&scenario)?;
+            let scenario = load(&scenario, estimator)?;
             let opts = CheckOptions {
                 envelope_margin: margin,
-                lemma2_constant,
+                simulate: !no_simulate,
                 ..CheckOptions::default()
             };
             let report = check_scenario(&scenario, &opts).map_err(|e| e.to_string())?;
@@ -310,8 +353,9 @@ fn main() -> ExitCode {
             hours,
             window_s,
             json,
+            estimator,
         } => (|| {
-            let scenario = load(&scenario)?;
+            let scenario = load(&scenario, estimator)?;
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
             let mut progress = |f: f64| {
@@ -349,8 +393,9 @@ fn main() -> ExitCode {
             pressure_noise_mpa,
             threads,
             json,
+            estimator,
         } => (|| {
-            let scenario = load(&scenario)?;
+            let scenario = load(&scenario, estimator)?;
             let cfg = McConfig {
                 runs,
                 seed,

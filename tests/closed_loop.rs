@@ -6,20 +6,36 @@
 use hydro::core::Variant;
 use hydro::sim::metrics::JointMetrics;
 use hydro::sim::run::Method;
-use hydro::sim::scenario::Scenario;
+use hydro::sim::scenario::{EstimatorKind, Scenario};
 use hydro::sim::study::{compare, ControllerRun};
 use std::sync::OnceLock;
 
+/// The three controllers on a shipped scenario (`paper`, `heavy`), with its
+/// own acceleration estimator or, after a slash, another one
+/// (`paper/nominal`).
 fn runs(which: &str) -> &'static [ControllerRun] {
-    static PAPER: OnceLock<Vec<ControllerRun>> = OnceLock::new();
-    static HEAVY: OnceLock<Vec<ControllerRun>> = OnceLock::new();
-    let (cell, scenario) = match which {
-        "paper" => (&PAPER, Scenario::paper()),
-        _ => (&HEAVY, Scenario::heavy()),
+    type Cache = std::sync::Mutex<Vec<(String, &'static [ControllerRun])>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some((_, r)) = cache.lock().unwrap().iter().find(|(k, _)| k == which) {
+        return r;
+    }
+    let (name, estimator) = which.split_once('/').unwrap_or((which, ""));
+    let mut scenario = match name {
+        "paper" => Scenario::paper(),
+        "heavy" => Scenario::heavy(),
+        _ => Scenario::excavator(),
     };
-    cell.get_or_init(|| {
-        compare(&scenario, &Variant::ALL, Method::Rk4).expect("shipped scenario runs")
-    })
+    if let Some(kind) = EstimatorKind::from_name(estimator) {
+        scenario.set_estimator(kind);
+    }
+    let r: &'static [ControllerRun] = Box::leak(
+        compare(&scenario, &Variant::ALL, Method::Rk4)
+            .expect("shipped scenario runs")
+            .into_boxed_slice(),
+    );
+    cache.lock().unwrap().push((which.to_string(), r));
+    r
 }
 
 fn metrics(which: &str, v: Variant) -> &'static [JointMetrics] {
@@ -33,7 +49,9 @@ fn metrics(which: &str, v: Variant) -> &'static [JointMetrics] {
 
 #[test]
 fn paper_baselines_leave_the_envelope() {
-    // Expected: use 6–15× the bound, first exit before 1 s.
+    // Expected with the default (observer) estimator: use 3.2–3.7× the
+    // bound, first exit after 1.5–2.5 s (with the nominal estimator, as
+    // published before: 6–15×, before 1 s).
     for v in [Variant::RiseNn, Variant::Rise] {
         let m = metrics("paper", v);
         let worst = m.iter().map(|j| j.max_envelope_use).fold(0.0, f64::max);
@@ -43,27 +61,120 @@ fn paper_baselines_leave_the_envelope() {
             v.name()
         );
         assert!(
-            worst > 3.0,
-            "{}: max envelope use {worst}, expected > 3",
+            worst > 2.0,
+            "{}: max envelope use {worst}, expected > 2",
             v.name()
         );
     }
 }
 
+/// PPF-RISE-NN's late RMS error against each baseline's: at most half on
+/// set L (measured 0.09–0.21) and on joint 1 of set H (0.09–0.10); on
+/// joint 2 of set H, where the baselines gain most from the observer, it is
+/// 0.49 / 0.63 of RISE-NN's / RISE's (0.34 / 0.36 with the nominal
+/// estimator), gated only as "lower".
 #[test]
-fn ppf_late_rms_is_at_most_half_of_each_baseline() {
+fn ppf_late_rms_is_below_each_baseline() {
     for set in ["paper", "heavy"] {
         let ppf = metrics(set, Variant::PpfRiseNn);
         for v in [Variant::RiseNn, Variant::Rise] {
             for (j, (p, b)) in ppf.iter().zip(metrics(set, v)).enumerate() {
                 let ratio = p.rms_e_late / b.rms_e_late;
+                let bound = if set == "heavy" && j == 1 { 1.0 } else { 0.5 };
                 assert!(
-                    ratio <= 0.5,
-                    "{set}, joint {}: late RMS e of PPF-RISE-NN {:.3e} is {ratio:.3} of {}'s {:.3e}",
+                    ratio <= bound,
+                    "{set}, joint {}: late RMS e of PPF-RISE-NN {:.3e} is {ratio:.3} of {}'s {:.3e} (bound {bound})",
                     j + 1,
                     p.rms_e_late,
                     v.name(),
                     b.rms_e_late
+                );
+            }
+        }
+    }
+}
+
+/// With the plant's true q̈ in α̇2 (the oracle, SPEC.md 2.6), set L gives
+/// what two independent implementations found: late RMS e 4.83e-3 /
+/// 1.55e-3 rad, max envelope use 0.71 / 0.71, RMS(Δ̂d − Δd)/RMS(Δd) 0.24 /
+/// 0.14, within 5 % (measured: 0.0–2.9 %).
+#[test]
+fn the_oracle_reproduces_the_independent_implementations() {
+    let m = metrics("paper/oracle", Variant::PpfRiseNn);
+    let want = [([4.83e-3, 1.55e-3], [0.71, 0.71], [0.24, 0.14])];
+    let (rms, usage, ratio) = want[0];
+    for (j, m) in m.iter().enumerate() {
+        let nn = m.nn_rms_err.unwrap() / m.delta_rms;
+        for (name, have, want) in [
+            ("late RMS e", m.rms_e_late, rms[j]),
+            ("max use", m.max_envelope_use, usage[j]),
+            ("Δ̂d ratio", nn, ratio[j]),
+        ] {
+            let rel = (have / want - 1.0).abs();
+            assert!(
+                rel < 0.05,
+                "joint {}: {name} {have:.4e} vs {want:.4e} ({:.1} %)",
+                j + 1,
+                100.0 * rel
+            );
+        }
+        assert_eq!(m.alpha2_dot_err_rms, 0.0, "the oracle's α̇2 is the true one");
+    }
+}
+
+/// The default estimator (the observer) against the oracle and the nominal
+/// model, PPF-RISE-NN on all three shipped scenarios: within 1.5× of the
+/// oracle's late RMS error (measured: at most 1.005×) and within 0.1 of its
+/// max envelope use (at most 0.03); max use never above the nominal
+/// model's; late RMS error not above the nominal model's except where the
+/// oracle's is above it too (joint 2 of set H: +8.6 %, the oracle +8.5 %:
+/// there the nominal model's error in α̇2 happens to help); on set L max use
+/// ≤ 0.8 (0.72) and claim 4's ratio ≤ 0.5 (0.24 / 0.15) on both joints.
+#[test]
+fn the_default_estimator_comes_close_to_the_oracle() {
+    for set in ["paper", "heavy", "excavator"] {
+        let default = metrics(set, Variant::PpfRiseNn);
+        let oracle = metrics(&format!("{set}/oracle"), Variant::PpfRiseNn);
+        let nominal = metrics(&format!("{set}/nominal"), Variant::PpfRiseNn);
+        for (j, ((d, o), n)) in default.iter().zip(oracle).zip(nominal).enumerate() {
+            let at = format!("{set} joint {}", j + 1);
+            assert!(
+                d.rms_e_late <= 1.5 * o.rms_e_late,
+                "{at}: {:.3e} vs oracle {:.3e}",
+                d.rms_e_late,
+                o.rms_e_late
+            );
+            assert!(
+                d.max_envelope_use <= o.max_envelope_use + 0.1,
+                "{at}: use {} vs oracle {}",
+                d.max_envelope_use,
+                o.max_envelope_use
+            );
+            assert!(
+                d.rms_e_late <= n.rms_e_late || o.rms_e_late > n.rms_e_late,
+                "{at}: {:.3e} vs nominal {:.3e} (oracle {:.3e})",
+                d.rms_e_late,
+                n.rms_e_late,
+                o.rms_e_late
+            );
+            assert!(
+                d.max_envelope_use <= n.max_envelope_use,
+                "{at}: use {} vs nominal {}",
+                d.max_envelope_use,
+                n.max_envelope_use
+            );
+            assert!(
+                d.alpha2_dot_err_rms < 0.05 * n.alpha2_dot_err_rms,
+                "{at}: α̇2 error {} vs nominal {}",
+                d.alpha2_dot_err_rms,
+                n.alpha2_dot_err_rms
+            );
+            if set == "paper" {
+                let ratio = d.nn_rms_err.unwrap() / d.delta_rms;
+                assert!(
+                    d.max_envelope_use <= 0.8 && ratio <= 0.5,
+                    "{at}: use {}, Δ̂d ratio {ratio}",
+                    d.max_envelope_use
                 );
             }
         }
@@ -126,7 +237,9 @@ fn no_run_saturates_and_rho_z1_stay_finite() {
 
 /// The numbers of the scenario document's independent implementation, to
 /// the few per cent it asks for (late max|e| and late RMS e per joint). A
-/// difference larger than 10 % would point at a bug in one of the two.
+/// difference larger than 10 % would point at a bug in one of the two. That
+/// implementation used the nominal-model acceleration in α̇2, so this runs
+/// the `nominal` estimator.
 #[test]
 fn agrees_with_the_scenario_documents_table() {
     #[rustfmt::skip]
@@ -139,7 +252,7 @@ fn agrees_with_the_scenario_documents_table() {
         ("heavy", Variant::Rise,      [9.0e-3, 4.3e-3], [3.6e-3, 1.3e-3]),
     ];
     for (set, v, max_late, rms_late) in table {
-        for (j, m) in metrics(set, v).iter().enumerate() {
+        for (j, m) in metrics(&format!("{set}/nominal"), v).iter().enumerate() {
             let d_max = (m.max_abs_e_late / max_late[j] - 1.0).abs();
             let d_rms = (m.rms_e_late / rms_late[j] - 1.0).abs();
             assert!(

@@ -38,7 +38,8 @@
 //! every few seconds (each exit restarted, command bounded, plant finite);
 //! over 14 fault times the error was last outside 3.4 s after the pulse at
 //! the earliest, and still outside 6 s after it in 2 of 14.
-//! With the policy off (clamp only) none of these five recovers, see
+//! With the policy off (clamp only) the stuck valve is recovered from only
+//! seconds later, see
 //! `without_the_restart_policy_a_stuck_valve_is_not_recovered`.
 
 #![allow(clippy::needless_range_loop)] // joint loops index several per-joint arrays at once
@@ -372,20 +373,17 @@ fn stuck_valve() {
 
 /// The switch works, and the check below could fail: with the policy off
 /// (the clamp of SPEC.md 2.6 alone) the same stuck valve leaves the error
-/// outside the envelope to the end of the run (measured: 0.014 rad on
-/// joint 1 over the last second against a bound of 0.010).
+/// outside the envelope for seconds, where the restart recovers within
+/// 0.4 s (measured with the observer estimator: last outside at 8.19 s, 4 s
+/// after the fault; with the nominal estimator it stayed outside to the end
+/// of the run, 0.014 rad on joint 1 over the last second against 0.010).
 #[test]
 fn without_the_restart_policy_a_stuck_valve_is_not_recovered() {
     let fault = Fault::ValveStuck { joint: 0, u_v: 0.0 };
     let o = run_with("stuck valve, clamp only", fault, 0.2, false);
     assert_eq!(o.restarts, 0);
     let last = o.last_outside_s.expect("the error left the envelope");
-    assert!(last > END_OF_RUN - 0.01, "last outside at {last} s");
-    assert!(
-        o.final_max_e[0] > 1.2 * 0.01,
-        "final max|e| {:e}",
-        o.final_max_e[0]
-    );
+    assert!(last > START + 0.2 + 3.0, "last outside at {last} s");
 }
 
 /// A run that never leaves the envelope is the same, bit for bit, with the

@@ -72,6 +72,7 @@ pub fn synthetic<T: Real, const N: usize>() -> (ControllerConfig<T, N, H>, Plana
             joints: [joint; N],
         },
         valve_limit_v: v(10.0),
+        acceleration: hydro::core::AccelerationEstimator::default(),
     };
     let arm = PlanarArmConfig {
         link_length_m: v(0.5),

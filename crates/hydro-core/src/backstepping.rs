@@ -19,8 +19,8 @@
 //! | α2 = ρ⁻¹ Ja⁻¹ (α2a + α2s1 + α2s2) | virtual control (33) | N |
 //! | u = ua + urise + us | valve command (45) | V |
 //! | k1, k2, k3, kr2 | rates | 1/s |
-//! | ks, kr1, β1 | torque-level gains | N·m·s, N·m·s, N·m |
-//! | β2 | force-level sign gain | N/s |
+//! | ks, kr1, β1 | torque-level gains (under the PPF per unit of ρ, 1/rad) | N·m·s, N·m·s, N·m/s |
+//! | β2 | force-level sign gain | N/s² (N·m/s² rotary) |
 //!
 //! # Sampling
 //! At each call the command is computed from the current measurement and
@@ -31,8 +31,12 @@
 //! # α̇2
 //! α̇2 is the exact time derivative of (33) (SPEC.md 2.6): by the chain
 //! rule through μ(t), ρ(e, t), Ja(q), the reference up to x⃛1d, Ŵ̇ of (34)
-//! and the RISE integrand, with q̈ replaced by the nominal estimate
-//! q̈̂ = M0⁻¹(q) (Ja x3 − C0 q̇ − G0 − Tf0(q̇)).
+//! and the RISE integrand, with q̈ replaced by the configured estimate
+//! ([`ControllerConfig::acceleration`], see [`crate::acceleration`]; a
+//! measured q̈ through `update_with_acceleration`). α̇2 is affine in that
+//! estimate with slope ∂α̇2_i/∂q̈_i = −(ks_i + kr1_i)/J_ai, reported in
+//! [`Diagnostics::alpha2_dot_slope`] with the estimate itself
+//! ([`Diagnostics::ddq_hat`]).
 //!
 //! # Fault policy
 //! - Non-finite measurement, reference, `t` or `dt`, or negative `t`/`dt`:
@@ -129,6 +133,7 @@
 // in range by construction.
 #![allow(clippy::indexing_slicing)]
 
+use crate::acceleration::{self, AccelerationEstimator, AccelerationState};
 use crate::control::Controller;
 use crate::dynamics::ArmDynamics;
 use crate::error::{check, ConfigError};
@@ -159,9 +164,9 @@ pub struct Gains<T: Real, const N: usize> {
     pub kr1: SVector<T, N>,
     /// kr2 (45), 1/s.
     pub kr2: SVector<T, N>,
-    /// β1 (33), N·m.
+    /// β1 (33), N·m/s.
     pub beta1: SVector<T, N>,
-    /// β2 (45), N/s (N·m/s for rotary).
+    /// β2 (45), N/s² (N·m/s² for rotary).
     pub beta2: SVector<T, N>,
 }
 
@@ -285,6 +290,9 @@ pub struct ControllerConfig<T: Real, const N: usize, const H: usize> {
     pub hydraulics: Hydraulics<T, N>,
     /// Valve command limit per joint (V): u ∈ [−limit, limit].
     pub valve_limit_v: SVector<T, N>,
+    /// Where α̇2 takes the joint acceleration q̈ from (SPEC.md 2.6; see
+    /// [`crate::acceleration`]).
+    pub acceleration: AccelerationEstimator<T, N>,
 }
 
 impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
@@ -320,7 +328,8 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
             self.rbf.validate()?;
         }
         self.hydraulics.validate()?;
-        check::all_positive(&self.valve_limit_v, "valve_limit_v")
+        check::all_positive(&self.valve_limit_v, "valve_limit_v")?;
+        self.acceleration.validate()
     }
 
     /// Validates, precomputes and pairs the configuration with the nominal
@@ -379,6 +388,8 @@ pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     /// Per joint, the restart of the performance function in effect (the
     /// fault policy; all zero in a run that never left the envelope).
     pub restart: RestartState<T, N>,
+    /// The acceleration estimator's state (see [`crate::acceleration`]).
+    pub acceleration: AccelerationState<T, N>,
 }
 
 impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, H> {
@@ -391,6 +402,7 @@ impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, 
             z3_0: SVector::zeros(),
             latched: false,
             restart: RestartState::default(),
+            acceleration: AccelerationState::default(),
         }
     }
 }
@@ -417,6 +429,8 @@ pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     pub delta_hat: SVector<T, N>,
     pub alpha2: SVector<T, N>,
     pub alpha2_dot: SVector<T, N>,
+    /// ∂α̇2_i/∂q̈_i (α̇2 is affine in the acceleration estimate).
+    pub alpha2_dot_slope: SVector<T, N>,
     pub violated: [bool; N],
     pub remark1_violated: bool,
     pub restarted: [bool; N],
@@ -496,22 +510,69 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         }
     }
 
-    /// The nominal acceleration estimate q̈̂ = M0⁻¹(q)(Ja x3 − C0 q̇ − G0 − Tf0)
-    /// (SPEC.md 2.6); `None` if M0(q) is not positive definite.
-    pub fn acceleration_estimate(&self, m: &Measurement<T, N>) -> Option<SVector<T, N>> {
+    /// The nominal model's acceleration under the measured load force,
+    /// a0 = M0⁻¹(q)(Ja x3 − C0 q̇ − G0 − Tf0(q̇)) (SPEC.md 2.6); `None` if
+    /// M0(q) is not positive definite.
+    pub fn nominal_acceleration(&self, m: &Measurement<T, N>) -> Option<SVector<T, N>> {
         let h = &self.cfg.hydraulics;
         let ja = h.jacobian(&m.q);
-        self.acceleration_estimate_with(m, &ja, &h.load_force(&m.p1, &m.p2))
+        self.model
+            .forward_dynamics(&m.q, &m.dq, &ja.component_mul(&h.load_force(&m.p1, &m.p2)))
     }
 
-    fn acceleration_estimate_with(
+    /// The acceleration estimate q̈̂ the next [`Controller::update`] at time
+    /// `t` over `dt` would put into α̇2, from state `s` (which is not
+    /// changed); see [`crate::acceleration`]. `None` if M0(q) is not
+    /// positive definite (the update then uses 0 and flags `model_singular`).
+    pub fn acceleration_estimate(
         &self,
+        s: &ControllerState<T, N, H>,
         m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+    ) -> Option<SVector<T, N>> {
+        let h = &self.cfg.hydraulics;
+        let ja = h.jacobian(&m.q);
+        self.estimate_with(s, m, r, t, dt, &ja, &h.load_force(&m.p1, &m.p2))
+            .0
+    }
+
+    /// q̈̂ for the configured estimator and, for the observer, its d̂.
+    #[allow(clippy::too_many_arguments)] // the estimator's inputs, kept apart for readability
+    fn estimate_with(
+        &self,
+        s: &ControllerState<T, N, H>,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
         ja: &SVector<T, N>,
         x3: &SVector<T, N>,
-    ) -> Option<SVector<T, N>> {
-        self.model
-            .forward_dynamics(&m.q, &m.dq, &ja.component_mul(x3)) // (11), SPEC.md 2.6
+    ) -> (Option<SVector<T, N>>, SVector<T, N>) {
+        let torque = ja.component_mul(x3); // (11)
+        let nominal = || self.model.forward_dynamics(&m.q, &m.dq, &torque); // SPEC.md 2.6
+        match &self.cfg.acceleration {
+            AccelerationEstimator::Nominal | AccelerationEstimator::Measured => {
+                (nominal(), SVector::zeros())
+            }
+            AccelerationEstimator::Desired => (Some(r.ddq), SVector::zeros()),
+            AccelerationEstimator::NominalNetwork => (
+                self.model
+                    .forward_dynamics(&m.q, &m.dq, &(torque + s.acceleration.d_hat)),
+                SVector::zeros(),
+            ),
+            AccelerationEstimator::Observer { bandwidth_rad_s } => {
+                let d_hat = acceleration::observer_disturbance(
+                    bandwidth_rad_s,
+                    &s.acceleration,
+                    &m.dq,
+                    t,
+                    dt,
+                );
+                (nominal().map(|a0| a0 + d_hat), d_hat)
+            }
+        }
     }
 
     /// Step 1 of the design: z1, z2, ρ, Δ̂d, α2 (33) and α̇2, for joint state
@@ -630,6 +691,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let den = rho.component_mul(&ja);
         let dden = drho.component_mul(&ja) + rho.component_mul(&dja);
         let alpha2 = s_sum.component_div(&den); // (33)
+                                                // q̈ enters α̇2 only through ë in z̈1 (coefficient ρ) inside the
+                                                // −(ks + kr1) ż2 of the first RISE term: ∂α̇2/∂q̈ = −(ks + kr1) ρ / (ρ Ja).
+        let alpha2_dot_slope = SVector::from_fn(|i, _| -self.rise1.k_r[i] * rho[i] / den[i]);
         let alpha2_dot =
             SVector::from_fn(|i, _| ds_sum[i] / den[i] - s_sum[i] * dden[i] / (den[i] * den[i]));
         let restarted = lv.map_or([false; N], |lv| lv.restarted);
@@ -647,6 +711,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             delta_hat,
             alpha2,
             alpha2_dot,
+            alpha2_dot_slope,
             violated,
             remark1_violated,
             restarted,
@@ -676,8 +741,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         ControllerState::default()
     }
 
-    /// One step of (33) and (45); see the module docs for the sampling rule
-    /// and the fault policy.
+    /// One step of (33) and (45) with the configured acceleration estimate
+    /// in α̇2; see the module docs for the sampling rule and the fault
+    /// policy.
     ///
     /// # Panics
     /// Never.
@@ -689,9 +755,45 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         t: T,
         dt: T,
     ) -> Command<T, N> {
+        self.step(s, m, r, t, dt, None)
+    }
+
+    /// One step of (33) and (45) with the measured joint acceleration `ddq`
+    /// in α̇2, whatever the configured estimator (which does not advance on
+    /// this step). A non-finite `ddq` is a non-finite input.
+    ///
+    /// # Panics
+    /// Never.
+    fn update_with_acceleration(
+        &self,
+        s: &mut Self::State,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+        ddq: &SVector<T, N>,
+    ) -> Command<T, N> {
+        self.step(s, m, r, t, dt, Some(ddq))
+    }
+}
+
+impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
+    BacksteppingController<T, A, N, H>
+{
+    /// The control step behind both `update`s: `supplied` is a measured q̈.
+    fn step(
+        &self,
+        s: &mut ControllerState<T, N, H>,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+        supplied: Option<&SVector<T, N>>,
+    ) -> Command<T, N> {
         let mut diag = Diagnostics::<T, N>::default();
         let timing_ok = t.is_finite() && dt.is_finite() && t >= T::zero() && dt >= T::zero();
-        if !(m.is_finite() && r.is_finite() && timing_ok) {
+        let supplied_ok = supplied.is_none_or(all_finite);
+        if !(m.is_finite() && r.is_finite() && timing_ok && supplied_ok) {
             diag.flags.nonfinite_input = true;
             return Self::safe_command(diag);
         }
@@ -701,7 +803,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         let x3 = h.load_force(&m.p1, &m.p2); // (13)
                                              // Ja, ∂Ja/∂q and the chamber volumes once for the whole step.
         let kin = h.kinematics(&m.q);
-        let ddq_hat = match self.acceleration_estimate_with(m, &kin.ja, &x3) {
+        // The acceleration inside α̇2 (SPEC.md 2.6, crate::acceleration).
+        let (estimate, obs_d_hat) = match supplied {
+            Some(a) => (Some(*a), SVector::zeros()),
+            None => self.estimate_with(s, m, r, t, dt, &kin.ja, &x3),
+        };
+        diag.flags.acceleration_missing =
+            supplied.is_none() && self.cfg.acceleration == AccelerationEstimator::Measured;
+        let ddq_hat = match estimate {
             Some(a) => a,
             None => {
                 diag.flags.model_singular = true;
@@ -780,6 +889,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             x3,
             alpha2: st1.alpha2,
             alpha2_dot: st1.alpha2_dot,
+            ddq_hat,
+            alpha2_dot_slope: st1.alpha2_dot_slope,
             rise1: s.rise1,
             rise2: s.rise2,
             u_a,
@@ -796,6 +907,31 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
             s.latched = true;
         }
         s.restart = st1.restart;
+        // The estimator follows the plant whatever the law does (held or
+        // saturated joints included): it is a filter of measured signals.
+        // A pressure outside [P_r, P_s] is not a load force it can trust
+        // (one reading of 1e300 Pa would drive v̂ to 1e290): such a step is
+        // left out, and the observer re-primes with its last d̂.
+        let pressures_ok = !diag.flags.pressure_out_of_range.iter().any(|&b| b);
+        match (&self.cfg.acceleration, supplied) {
+            (AccelerationEstimator::Observer { .. }, None) if !pressures_ok => {
+                s.acceleration.primed = false;
+            }
+            (AccelerationEstimator::Observer { bandwidth_rad_s }, None) => {
+                acceleration::observer_advance(
+                    bandwidth_rad_s,
+                    &mut s.acceleration,
+                    &m.dq,
+                    &obs_d_hat,
+                    &ddq_hat,
+                    t,
+                    dt,
+                );
+            }
+            (AccelerationEstimator::Observer { .. }, Some(_)) => s.acceleration.primed = false,
+            (AccelerationEstimator::NominalNetwork, _) => s.acceleration.d_hat = st1.delta_hat,
+            _ => {}
+        }
         let d1 = self.rise1.integrand(&st1.z2_adapt); // (33), z2/σ on a restarted joint
         let d2 = self.rise2.integrand(&z3);
         // Iterators over the N joints (no indexing, so no bounds check left

@@ -36,6 +36,22 @@ pub trait Controller<T: Real, const N: usize> {
         t: T,
         dt: T,
     ) -> Command<T, N>;
+
+    /// [`update`](Self::update) with a measured joint acceleration q̈
+    /// (rad/s²), for laws that use one (an accelerometer; in simulation, the
+    /// plant's true q̈). The default ignores it and calls `update`.
+    fn update_with_acceleration(
+        &self,
+        state: &mut Self::State,
+        m: &Measurement<T, N>,
+        r: &Reference<T, N>,
+        t: T,
+        dt: T,
+        ddq: &SVector<T, N>,
+    ) -> Command<T, N> {
+        let _ = ddq;
+        self.update(state, m, r, t, dt)
+    }
 }
 
 /// A joint-space PD law on the valve, u = −kp e − kd ė (saturated): the

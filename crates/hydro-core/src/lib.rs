@@ -17,6 +17,7 @@ extern crate std;
 
 pub use nalgebra as na;
 
+pub mod acceleration;
 pub mod arm;
 pub mod backstepping;
 pub mod control;
@@ -35,6 +36,7 @@ pub mod signals;
 #[cfg(test)]
 mod tests;
 
+pub use acceleration::AccelerationEstimator;
 pub use arm::planar::{PlanarArm, PlanarArmConfig};
 pub use backstepping::{
     BacksteppingController, Compensator, ControllerConfig, ControllerState, ErrorTransform, Gains,

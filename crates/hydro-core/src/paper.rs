@@ -6,6 +6,7 @@
 //! (the source of truth for runs); a test in hydro-sim checks that the two
 //! agree. Provenance of each number: `scenarios/paper_2dof.toml`.
 
+use crate::acceleration::AccelerationEstimator;
 use crate::arm::planar::{PlanarArm, PlanarArmConfig};
 use crate::backstepping::{Compensator, ControllerConfig, ErrorTransform, Gains};
 use crate::dynamics::Friction;
@@ -107,7 +108,9 @@ pub fn rbf<T: Real>() -> RbfConfig<T, 2, NODES> {
 }
 
 /// The full PPF-RISE-NN configuration of Section V (switch it with
-/// [`ControllerConfig::with_variant`]).
+/// [`ControllerConfig::with_variant`]), with the default acceleration
+/// estimator of α̇2 (the observer, ℓ = 300 rad/s; the paper leaves that
+/// estimate open, SPEC.md 2.6).
 ///
 /// ```
 /// use hydro_core::{paper, Variant};
@@ -124,5 +127,6 @@ pub fn controller_config<T: Real>() -> ControllerConfig<T, 2, NODES> {
         rbf: rbf(),
         hydraulics: hydraulics(),
         valve_limit_v: Vector2::new(c(10.0), c(10.0)),
+        acceleration: AccelerationEstimator::default(),
     }
 }

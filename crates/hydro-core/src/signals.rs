@@ -121,6 +121,9 @@ pub struct Flags<const N: usize> {
     /// The nominal mass matrix M0(q) was not positive definite; the
     /// acceleration estimate of α̇2 used q̈̂ = 0 for this step.
     pub model_singular: bool,
+    /// The estimator is `Measured` but the step was a plain `update`
+    /// without an acceleration: α̇2 used the nominal model's instead.
+    pub acceleration_missing: bool,
     /// Remark 1 failed at the first update: the initial error lay outside the
     /// envelope (the run continues with the clamp policy).
     pub remark1_violated: bool,
@@ -138,6 +141,7 @@ impl<const N: usize> Default for Flags<N> {
             nonfinite_input: false,
             nonfinite_internal: false,
             model_singular: false,
+            acceleration_missing: false,
             remark1_violated: false,
         }
     }
@@ -157,6 +161,7 @@ impl<const N: usize> Flags<N> {
         !(self.nonfinite_input
             || self.nonfinite_internal
             || self.model_singular
+            || self.acceleration_missing
             || self.remark1_violated
             || self.envelope_violated.iter().any(|&b| b)
             || self.envelope_restarted.iter().any(|&b| b)
@@ -200,6 +205,14 @@ pub struct Diagnostics<T: Real, const N: usize> {
     pub alpha2: SVector<T, N>,
     /// Its time derivative α̇2 (SPEC.md 2.6).
     pub alpha2_dot: SVector<T, N>,
+    /// The joint acceleration q̈̂ that α̇2 was computed with (rad/s²): the
+    /// configured estimate, or the supplied measurement (see
+    /// [`crate::acceleration`]).
+    pub ddq_hat: SVector<T, N>,
+    /// ∂α̇2_i/∂q̈_i = −(ks_i + kr1_i)/J_ai: α̇2 is affine in the acceleration,
+    /// so α̇2 at another acceleration a is `alpha2_dot + alpha2_dot_slope ⊙
+    /// (a − ddq_hat)` (the error of the estimate, seen by (45)).
+    pub alpha2_dot_slope: SVector<T, N>,
     /// First RISE integral ∫((ks + kr1) k2 z2 + β1 sign z2) of (33), before this step advanced it.
     pub rise1: SVector<T, N>,
     /// Second RISE integral ∫(kr2 k3 z3 + β2 sign z3) of (45), before this step advanced it.
@@ -231,6 +244,8 @@ impl<T: Real, const N: usize> Default for Diagnostics<T, N> {
             x3: z,
             alpha2: z,
             alpha2_dot: z,
+            ddq_hat: z,
+            alpha2_dot_slope: z,
             rise1: z,
             rise2: z,
             u_a: z,

@@ -1,6 +1,7 @@
 //! Controller-level tests: α̇2 against a finite difference of α2, both
 //! scalars, the three variants, and the fault policy.
 
+use crate::acceleration::{AccelerationEstimator, AccelerationState};
 use crate::backstepping::{BacksteppingController, ControllerState};
 use crate::real::Real;
 use crate::{paper, Controller, Measurement, PlanarArm, Reference, Variant};
@@ -71,6 +72,25 @@ fn controller<T: Real>(v: Variant) -> Ctrl<T> {
         .unwrap()
 }
 
+/// Every acceleration estimator (the observer's bandwidths differ per joint).
+fn estimators() -> [AccelerationEstimator<f64, 2>; 5] {
+    [
+        AccelerationEstimator::Nominal,
+        AccelerationEstimator::Desired,
+        AccelerationEstimator::NominalNetwork,
+        AccelerationEstimator::Observer {
+            bandwidth_rad_s: Vector2::new(300.0, 120.0),
+        },
+        AccelerationEstimator::Measured,
+    ]
+}
+
+fn controller_with(v: Variant, acceleration: AccelerationEstimator<f64, 2>) -> Ctrl<f64> {
+    let mut cfg = paper::controller_config::<f64>().with_variant(v);
+    cfg.acceleration = acceleration;
+    cfg.build(paper::nominal_arm()).unwrap()
+}
+
 /// A random mid-run situation: time, reference, measurement inside the
 /// envelope (|λ| ≤ 0.7 δ), pressures inside (P_r, P_s), and a state with
 /// integrals, weights and latched z2(0), z3(0).
@@ -92,7 +112,16 @@ fn random_case(
         p1: p(rng),
         p2: p(rng),
     };
+    // An estimator state mid-run: a primed observer predicting this instant
+    // (d̂ = ℓ (q̇ − v̂) is then random), and a previous Δ̂d.
+    let acceleration = AccelerationState {
+        v_hat: dq + Vector2::new(rng.uniform(-1e-2, 1e-2), rng.uniform(-1e-2, 1e-2)),
+        d_hat: Vector2::new(rng.uniform(-50.0, 50.0), rng.uniform(-20.0, 20.0)),
+        t_next: t,
+        primed: true,
+    };
     let s = ControllerState {
+        acceleration,
         rise1: Vector2::new(rng.uniform(-50.0, 50.0), rng.uniform(-20.0, 20.0)),
         rise2: Vector2::new(rng.uniform(-1e4, 1e4), rng.uniform(-1e3, 1e3)),
         w_hat: SMatrix::from_fn(|_, i| rng.uniform(-100.0, 100.0) / (i as f64 + 1.0)),
@@ -115,7 +144,9 @@ fn alpha2_dot_error(
     s: &ControllerState<f64, 2, 27>,
     perturb: f64,
 ) -> f64 {
-    let ddq = ctrl.acceleration_estimate(m).unwrap();
+    let ddq = ctrl
+        .acceleration_estimate(s, m, &sine.at(t), t, 1e-4)
+        .unwrap();
     let (centre, w_rate) = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
     // The integral advances with the controller's adaptation signal (z2, or
     // z2/σ on a restarted envelope).
@@ -141,24 +172,104 @@ fn alpha2_dot_error(
         .fold(0.0, f64::max)
 }
 
+/// α̇2 is the exact derivative of α2 along the motion with q̈ = q̈̂, for every
+/// variant and every acceleration estimator (SPEC.md 2.6).
 #[test]
 fn alpha2_dot_matches_finite_difference_of_alpha2() {
     let mut rng = Rng::new(1);
     for v in Variant::ALL {
-        let ctrl = controller::<f64>(v);
-        let mut worst: f64 = 0.0;
-        for _ in 0..300 {
-            let (t, sine, m, s) = random_case(&mut rng, v == Variant::PpfRiseNn);
-            let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
-            assert!(
-                err < 1e-6,
-                "{}: relative error {err:e} at t = {t}, m = {m:?}",
-                v.name()
+        for est in estimators() {
+            let ctrl = controller_with(v, est);
+            let mut worst: f64 = 0.0;
+            for _ in 0..150 {
+                let (t, sine, m, s) = random_case(&mut rng, v == Variant::PpfRiseNn);
+                let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
+                assert!(
+                    err < 1e-6,
+                    "{} / {}: relative error {err:e} at t = {t}, m = {m:?}",
+                    v.name(),
+                    est.name()
+                );
+                worst = worst.max(err);
+            }
+            std::println!(
+                "{} / {}: worst relative error of α̇2 = {worst:e}",
+                v.name(),
+                est.name()
             );
-            worst = worst.max(err);
         }
-        std::println!("{}: worst relative error of α̇2 = {worst:e}", v.name());
     }
+}
+
+/// The estimators give what their definitions say at a mid-run state, and
+/// α̇2 moves with the estimate by exactly `alpha2_dot_slope`.
+#[test]
+fn each_estimator_gives_its_acceleration() {
+    let mut rng = Rng::new(9);
+    let (t, sine, m, s) = random_case(&mut rng, true);
+    let r = sine.at(t);
+    let dt = 1e-4;
+    let nominal = controller_with(Variant::PpfRiseNn, AccelerationEstimator::Nominal);
+    let a0 = nominal.nominal_acceleration(&m).unwrap();
+    let get = |est| {
+        controller_with(Variant::PpfRiseNn, est)
+            .acceleration_estimate(&s, &m, &r, t, dt)
+            .unwrap()
+    };
+    assert_eq!(get(AccelerationEstimator::Nominal), a0);
+    assert_eq!(get(AccelerationEstimator::Measured), a0);
+    assert_eq!(get(AccelerationEstimator::Desired), r.ddq);
+    // Nominal + the previous Δ̂d: M0 (q̈̂ − a0) = Δ̂d⁻.
+    let m0 = crate::ArmDynamics::mass_matrix(nominal.model(), &m.q);
+    let nn = get(AccelerationEstimator::NominalNetwork);
+    let back = m0 * (nn - a0);
+    assert!(
+        (back - s.acceleration.d_hat).norm() < 1e-9,
+        "{back} vs {}",
+        s.acceleration.d_hat
+    );
+    // The observer: a0 + ℓ (q̇ − v̂).
+    let bw = Vector2::new(300.0, 120.0);
+    let obs = get(AccelerationEstimator::Observer {
+        bandwidth_rad_s: bw,
+    });
+    let want = a0 + bw.component_mul(&(m.dq - s.acceleration.v_hat));
+    assert!((obs - want).norm() < 1e-9 * want.norm(), "{obs} vs {want}");
+    // A supplied acceleration replaces the estimate, and α̇2 moves by the slope.
+    let ctrl = controller_with(Variant::PpfRiseNn, AccelerationEstimator::Nominal);
+    let a = a0 + Vector2::new(3.0, -2.0);
+    let c0 = ctrl.update(&mut s.clone(), &m, &r, t, dt).diagnostics;
+    let c1 = ctrl
+        .update_with_acceleration(&mut s.clone(), &m, &r, t, dt, &a)
+        .diagnostics;
+    assert_eq!(c1.ddq_hat, a);
+    let moved = c0.alpha2_dot + c0.alpha2_dot_slope.component_mul(&(a - a0));
+    assert!((c1.alpha2_dot - moved).norm() < 1e-9 * c1.alpha2_dot.norm());
+    // The slope is −(ks + kr1)/J_a.
+    let ja = ctrl.config().hydraulics.jacobian(&m.q);
+    for i in 0..2 {
+        let want = -101.0 / ja[i];
+        assert!((c0.alpha2_dot_slope[i] - want).abs() < 1e-9 * want.abs());
+    }
+}
+
+/// A `Measured` controller stepped without an acceleration says so.
+#[test]
+fn measured_without_an_acceleration_is_flagged() {
+    let ctrl = controller_with(Variant::PpfRiseNn, AccelerationEstimator::Measured);
+    let (m, r) = paper_measurement(0.0, 1.0);
+    let mut s = ctrl.init_state();
+    let cmd = ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
+    assert!(cmd.diagnostics.flags.acceleration_missing);
+    assert!(!cmd.diagnostics.flags.is_nominal());
+    let cmd = ctrl.update_with_acceleration(&mut s, &m, &r, 1e-4, 1e-4, &Vector2::zeros());
+    assert!(!cmd.diagnostics.flags.acceleration_missing);
+    // A non-finite supplied acceleration is a non-finite input.
+    let before = s;
+    let nan = Vector2::new(f64::NAN, 0.0);
+    let cmd = ctrl.update_with_acceleration(&mut s, &m, &r, 2e-4, 1e-4, &nan);
+    assert!(cmd.diagnostics.flags.nonfinite_input && cmd.u == Vector2::zeros());
+    assert_eq!(s, before);
 }
 
 /// A PPF case with a restarted envelope on one or both joints (bump of
@@ -198,7 +309,9 @@ fn alpha2_dot_matches_finite_difference_on_a_restarted_envelope() {
     let mut worst: f64 = 0.0;
     for _ in 0..300 {
         let (t, sine, m, s) = random_restarted_case(&mut rng);
-        let ddq = ctrl.acceleration_estimate(&m).unwrap();
+        let ddq = ctrl
+            .acceleration_estimate(&s, &m, &sine.at(t), t, 1e-4)
+            .unwrap();
         let (st1, _) = ctrl.step1(&s, &m.q, &m.dq, &ddq, &sine.at(t), t);
         assert!(
             st1.restarted == [false; 2] && st1.violated == [false; 2],
@@ -668,6 +781,7 @@ fn generic_over_joint_count() {
             joints: [joint; 3],
         },
         valve_limit_v: v(10.0),
+        acceleration: crate::AccelerationEstimator::default(),
     };
     let arm = PlanarArmConfig {
         link_length_m: v(0.5),

@@ -57,6 +57,7 @@ impl<const N: usize> Stepper<N> {
         args: [&Bound<'py, PyAny>; 8],
         t: f64,
         dt: f64,
+        ddq: Option<&Bound<'py, PyAny>>,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
         let [q, dq, p1, p2, qd, dqd, ddqd, dddqd] = args;
         let m = Measurement {
@@ -71,7 +72,14 @@ impl<const N: usize> Stepper<N> {
             ddq: to_vector(ddqd, "ddqd")?,
             dddq: to_vector(dddqd, "dddqd")?,
         };
-        let cmd = self.ctrl.update(&mut self.state, &m, &r, t, dt);
+        let cmd = match ddq {
+            Some(a) => {
+                let a = to_vector(a, "ddq")?;
+                self.ctrl
+                    .update_with_acceleration(&mut self.state, &m, &r, t, dt, &a)
+            }
+            None => self.ctrl.update(&mut self.state, &m, &r, t, dt),
+        };
         self.last = Some(cmd.diagnostics);
         Ok(array1(py, cmd.u.as_slice()))
     }
@@ -99,6 +107,8 @@ impl<const N: usize> Stepper<N> {
             x3,
             alpha2,
             alpha2_dot,
+            ddq_hat,
+            alpha2_dot_slope,
             rise1,
             rise2,
             u_a,
@@ -120,6 +130,8 @@ impl<const N: usize> Stepper<N> {
             ("x3", x3),
             ("alpha2", alpha2),
             ("alpha2_dot", alpha2_dot),
+            ("ddq_hat", ddq_hat),
+            ("alpha2_dot_slope", alpha2_dot_slope),
             ("rise1", rise1),
             ("rise2", rise2),
             ("u_a", u_a),
@@ -139,6 +151,7 @@ impl<const N: usize> Stepper<N> {
             nonfinite_input,
             nonfinite_internal,
             model_singular,
+            acceleration_missing,
             remark1_violated,
         } = f;
         let flags = PyDict::new(py);
@@ -155,6 +168,7 @@ impl<const N: usize> Stepper<N> {
         flags.set_item("nonfinite_input", *nonfinite_input)?;
         flags.set_item("nonfinite_internal", *nonfinite_internal)?;
         flags.set_item("model_singular", *model_singular)?;
+        flags.set_item("acceleration_missing", *acceleration_missing)?;
         flags.set_item("remark1_violated", *remark1_violated)?;
         flags.set_item("nominal", f.is_nominal())?;
         flags.set_item("safe_command", f.is_safe_command())?;
@@ -177,6 +191,10 @@ impl<const N: usize> Stepper<N> {
             array1(py, s.restart.amplitude.as_slice()),
         )?;
         out.set_item("restart_t", array1(py, s.restart.t_r.as_slice()))?;
+        let a = &s.acceleration;
+        out.set_item("observer_v_hat", array1(py, a.v_hat.as_slice()))?;
+        out.set_item("observer_d_hat", array1(py, a.d_hat.as_slice()))?;
+        out.set_item("observer_primed", a.primed)?;
         Ok(out)
     }
 }
@@ -260,6 +278,11 @@ impl PyController {
     ///     dddqd: third derivative (rad/s³), shape (n,).
     ///     t (float): time since the controller started (s).
     ///     dt (float): the sample period the states advance by (s).
+    ///     ddq: optional measured joint accelerations (rad/s²), shape (n,):
+    ///         when given, α̇2 uses them instead of the scenario's estimator
+    ///         (``[acceleration]``); required for the ``oracle`` estimator,
+    ///         without them that one falls back to the nominal model and
+    ///         sets ``flags["acceleration_missing"]``.
     ///
     /// Returns:
     ///     numpy.ndarray: the valve command u (V), float64 of shape (n,),
@@ -268,7 +291,7 @@ impl PyController {
     /// Raises:
     ///     ValueError: an array does not have shape (n,).
     ///     TypeError: an argument is not a numeric array-like.
-    #[pyo3(signature = (q, dq, p1, p2, qd, dqd, ddqd, dddqd, t, dt))]
+    #[pyo3(signature = (q, dq, p1, p2, qd, dqd, ddqd, dddqd, t, dt, ddq = None))]
     #[allow(clippy::too_many_arguments)]
     fn update<'py>(
         &mut self,
@@ -283,9 +306,10 @@ impl PyController {
         dddqd: &Bound<'py, PyAny>,
         t: f64,
         dt: f64,
+        ddq: Option<&Bound<'py, PyAny>>,
     ) -> Result<Bound<'py, PyArray1<f64>>> {
         let args = [q, dq, p1, p2, qd, dqd, ddqd, dddqd];
-        crate::dispatch!(AnyController: &mut self.inner, s => s.update(py, args, t, dt))
+        crate::dispatch!(AnyController: &mut self.inner, s => s.update(py, args, t, dt, ddq))
     }
 
     /// Back to the state at t = 0: RISE integrals and weights zero, z2(0)
@@ -301,11 +325,12 @@ impl PyController {
     /// performance function in effect per joint, larger than ``mu`` after a
     /// restart), ``e``, ``z1``,
     /// ``z2``, ``z3``, ``rho``, ``delta_hat``, ``x3``, ``alpha2``,
-    /// ``alpha2_dot``, ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
+    /// ``alpha2_dot``, ``ddq_hat`` (the acceleration α̇2 used),
+    /// ``alpha2_dot_slope`` (∂α̇2/∂q̈), ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
     /// ``u_unsat``; and ``flags``, a dict of boolean arrays of shape (n,)
     /// ``envelope_violated``, ``envelope_restarted``, ``saturated``, ``pressure_out_of_range``,
     /// ``phi1_floored``, ``overflow_held`` and booleans ``nonfinite_input``, ``nonfinite_internal``,
-    /// ``model_singular``, ``remark1_violated``, ``nominal`` (nothing
+    /// ``model_singular``, ``acceleration_missing``, ``remark1_violated``, ``nominal`` (nothing
     /// clamped, held or replaced) and ``safe_command`` (u was replaced by 0 V).
     #[getter]
     fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
@@ -316,7 +341,9 @@ impl PyController {
     /// ``w_hat`` (H, n) network weights (column i = joint i, H = 27 rows of
     /// which the first ``count`` of each joint are used), ``z2_0``, ``z3_0``
     /// (n,), ``latched`` (bool), and the envelope restart per joint:
-    /// ``restart_amplitude`` (n,) (0: none) and ``restart_t`` (n,) (s).
+    /// ``restart_amplitude`` (n,) (0: none) and ``restart_t`` (n,) (s); the
+    /// acceleration observer's ``observer_v_hat``, ``observer_d_hat`` (n,)
+    /// and ``observer_primed`` (bool).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::dispatch!(AnyController: &self.inner, s => s.state(py))

@@ -8,16 +8,22 @@ use crate::error::{Error, Result};
 use crate::scenario::PyScenario;
 
 /// Checks a scenario's gains against the Theorem's conditions (SPEC.md 2.7):
-/// positive definiteness of Λ (58) over the range of ρ Ja the envelope
-/// allows, the step-1 margin of SPEC.md 2.7a, conditions (51)–(52) against
-/// the scenario's disturbances, and Remark 1.
+/// Λ (58) positive definite for some Lyapunov weights over the range of
+/// ρ Ja the envelope allows, with Lemma 2's ϖ > ς5; the step-1 margin of
+/// SPEC.md 2.7a; (51) against the part of τ1 the network cannot learn; (52)
+/// against τ2 and the α̇2 error of the scenario's acceleration estimator
+/// (estimated along a run); Remark 1. Each entry says how its number was
+/// obtained (``"basis"``: certain, lower bound or estimate), and
+/// ``"suggestion"`` gives gains that satisfy the computable conditions,
+/// with a run of them (can the valve deliver them).
 ///
 /// Args:
 ///     scenario (Scenario): the experiment (validated here).
 ///     envelope_margin (float): m in (0, 1): ρ is taken over λ within m of
 ///         the envelope's bounds (default 0.05).
-///     lemma2_constant (float): ϖ of Lemma 2 (default 0, the most lenient).
 ///     samples (int): time samples over the run (default 4001).
+///     simulate (bool): run the closed loop for the α̇2-error part of (52)
+///         and for the suggested gains (default True).
 ///
 /// Returns:
 ///     dict: the report (the fields of ``hydro_sim::gains::GainReport``)
@@ -32,20 +38,20 @@ use crate::scenario::PyScenario;
 ///     >>> r["step1"]["holds"]
 ///     True
 #[pyfunction]
-#[pyo3(signature = (scenario, envelope_margin = 0.05, lemma2_constant = 0.0, samples = 4001))]
+#[pyo3(signature = (scenario, envelope_margin = 0.05, samples = 4001, simulate = true))]
 pub(crate) fn check_gains(
     py: Python<'_>,
     scenario: PyRef<'_, PyScenario>,
     envelope_margin: f64,
-    lemma2_constant: f64,
     samples: usize,
+    simulate: bool,
 ) -> Result<Py<PyAny>> {
     let s = scenario.snapshot();
     drop(scenario);
     let opts = CheckOptions {
         envelope_margin,
-        lemma2_constant,
         samples,
+        simulate,
     };
     let report = py.detach(|| check_scenario(&s, &opts))?;
     let mut doc =

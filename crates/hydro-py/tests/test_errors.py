@@ -222,12 +222,23 @@ def test_no_input_prints_a_rust_panic() -> None:
 
 def test_check_gains_reports_the_theorems_conditions():
     r = hydro.check_gains(hydro.Scenario.paper())
-    # The paper's gains: step-1 margin about 3 (SPEC.md 2.7a), Λ not positive
-    # definite over the envelope's range of ρ Ja, so the report lists failures.
+    # The paper's gains: step-1 margin about 3 (SPEC.md 2.7a) and Λ feasible
+    # with Lyapunov weights (ϖ = ς5 ≈ 126 < k2² kr1), but β1, β2 far below
+    # (51)-(52), so the report lists failures.
     assert abs(r["step1"]["margin_true"] - 3.0) < 0.1
     assert r["step1"]["holds"] is True
+    assert all(lam["holds"] and lam["basis"] == "certain" for lam in r["lambda"])
+    assert abs(r["lemma2"][0]["varsigma5"] - 126.0) < 1.0
+    assert [c["basis"] for c in r["condition_52"]] == ["estimate", "estimate"]
+    assert r["estimator"] == "observer"
     assert r["failures"] and all(isinstance(f, str) for f in r["failures"])
     assert "step-1 margin" in r["text"]
+    # The suggested gains were run: the valve check is part of the report.
+    v = r["suggestion"]["valve"]
+    assert v["finite"] is True and len(v["max_abs_u"]) == 2
+    quick = hydro.check_gains(hydro.Scenario.paper(), simulate=False)
+    assert [c["basis"] for c in quick["condition_52"]] == ["lower-bound", "lower-bound"]
+    assert quick["suggestion"]["valve"] is None
 
 
 def test_check_gains_rejects_bad_options():

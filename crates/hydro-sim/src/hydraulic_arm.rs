@@ -147,6 +147,21 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         })
     }
 
+    /// The joint acceleration q̈ of (1) at time t and state x (it does not
+    /// depend on the valve command: the valve acts on the pressure rates).
+    pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
+        self.acceleration_with(&self.hydraulics.kinematics(&x.q).ja, t, x)
+    }
+
+    fn acceleration_with(&self, ja: &SVector<f64, N>, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
+        // (1), (11). A non-positive-definite M (impossible for a valid arm)
+        // gives NaN, which the runner reports as a non-finite state.
+        let torque = ja.component_mul(&self.load_force(x)) - self.disturbance.tau1.value(t);
+        self.arm
+            .forward_dynamics(&x.q, &x.dq, &torque)
+            .unwrap_or(SVector::repeat(f64::NAN))
+    }
+
     /// The true lumped uncertainty Δd of (28) against a nominal model:
     /// Δd = −( ΔM(x1d) ẍ1d + ΔC(x1d, ẋ1d) ẋ1d + ΔG(x1d) + ΔTf(ẋ1d) + τ1(t) ),
     /// Δ = true − nominal: what the network's Δ̂d should approximate.
@@ -171,14 +186,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
         let h = &self.hydraulics;
         // Ja and the chamber volumes from one evaluation of the actuators.
         let kin = h.kinematics(&x.q);
-        // (1), (11). A non-positive-definite M (impossible for a valid arm)
-        // gives NaN, which the runner reports as a non-finite state.
-        let torque =
-            kin.ja.component_mul(&h.load_force(&x.p1, &x.p2)) - self.disturbance.tau1.value(t);
-        let ddq = self
-            .arm
-            .forward_dynamics(&x.q, &x.dq, &torque)
-            .unwrap_or(SVector::repeat(f64::NAN));
+        let ddq = self.acceleration_with(&kin.ja, t, x);
         let (dp1, dp2) = h.pressure_rates_with(
             &kin,
             &x.dq,

@@ -45,6 +45,16 @@ pub struct JointMetrics {
     pub max_rho: f64,
     /// Largest |z1|.
     pub max_abs_z1: f64,
+    /// RMS over [T/2, T] of the true dα2/dt: α̇2 at the same state with
+    /// the plant's q̈ (N/s, N·m/s rotary).
+    pub alpha2_dot_rms: f64,
+    /// RMS over [T/2, T] of the error of the α̇2 the controller used in (45)
+    /// (its acceleration estimate's), against the true dα2/dt.
+    pub alpha2_dot_err_rms: f64,
+    /// max over [T/2, T] of |that error|.
+    pub alpha2_dot_err_max: f64,
+    /// RMS z3 over [T/2, T] (N, N·m rotary): the force error of (24).
+    pub z3_rms: f64,
     /// Smallest chamber pressure of either chamber (Pa).
     pub p_min_pa: f64,
     /// Largest chamber pressure of either chamber (Pa).
@@ -73,6 +83,10 @@ struct Acc {
     max_abs_z1: f64,
     p_min: f64,
     p_max: f64,
+    sum_a2_late: f64,
+    sum_a2err2_late: f64,
+    max_a2err_late: f64,
+    sum_z3_2_late: f64,
 }
 
 impl Default for Acc {
@@ -97,6 +111,10 @@ impl Default for Acc {
             max_abs_z1: 0.0,
             p_min: f64::INFINITY,
             p_max: f64::NEG_INFINITY,
+            sum_a2_late: 0.0,
+            sum_a2err2_late: 0.0,
+            max_a2err_late: 0.0,
+            sum_z3_2_late: 0.0,
         }
     }
 }
@@ -124,6 +142,12 @@ pub struct Sample {
     pub rho: f64,
     /// z1.
     pub z1: f64,
+    /// The true dα2/dt (α̇2 with the plant's q̈).
+    pub alpha2_dot: f64,
+    /// The α̇2 the controller used minus the true dα2/dt.
+    pub alpha2_dot_err: f64,
+    /// z3.
+    pub z3: f64,
 }
 
 /// Accumulates [`JointMetrics`] for n joints over a run.
@@ -194,6 +218,10 @@ impl MetricsAccumulator {
                 a.sum_e2_late += s.e * s.e;
                 a.sum_nn2_late += (s.delta_hat - s.delta).powi(2);
                 a.sum_d2_late += s.delta * s.delta;
+                a.sum_a2_late += s.alpha2_dot * s.alpha2_dot;
+                a.sum_a2err2_late += s.alpha2_dot_err * s.alpha2_dot_err;
+                a.max_a2err_late = a.max_a2err_late.max(s.alpha2_dot_err.abs());
+                a.sum_z3_2_late += s.z3 * s.z3;
                 if q4 {
                     a.sum_e2_q4 += s.e * s.e;
                 } else {
@@ -227,6 +255,10 @@ impl MetricsAccumulator {
                 max_du: a.max_du,
                 max_rho: a.max_rho,
                 max_abs_z1: a.max_abs_z1,
+                alpha2_dot_rms: (a.sum_a2_late / n).sqrt(),
+                alpha2_dot_err_rms: (a.sum_a2err2_late / n).sqrt(),
+                alpha2_dot_err_max: a.max_a2err_late,
+                z3_rms: (a.sum_z3_2_late / n).sqrt(),
                 p_min_pa: a.p_min,
                 p_max_pa: a.p_max,
             })
@@ -252,6 +284,9 @@ mod tests {
             p: (1e6, 2e6),
             rho: 1.0 + e.abs(),
             z1: e,
+            alpha2_dot: 4.0,
+            alpha2_dot_err: -e,
+            z3: 2.0 * e,
         };
         for (t, e) in [(0.0, 0.1), (0.5, -0.15), (1.0, 0.3), (1.5, 0.0)] {
             m.push(&[s(t, e)]);
@@ -270,5 +305,10 @@ mod tests {
         assert!((j.rms_e_q3 - 0.3).abs() < 1e-12 && j.rms_e_q4 == 0.0);
         assert!((j.max_du - 4.5).abs() < 1e-12); // from −0.15·−10 = 1.5 to −3
         assert!((j.max_rho - 1.3).abs() < 1e-12 && (j.max_abs_z1 - 0.3).abs() < 1e-12);
+        // The late samples are e = 0.3 and 0: α̇2 error −0.3 and 0, z3 0.6 and 0.
+        assert!((j.alpha2_dot_rms - 4.0).abs() < 1e-12);
+        assert!((j.alpha2_dot_err_rms - (0.09f64 / 2.0).sqrt()).abs() < 1e-12);
+        assert!((j.alpha2_dot_err_max - 0.3).abs() < 1e-12);
+        assert!((j.z3_rms - (0.36f64 / 2.0).sqrt()).abs() < 1e-12);
     }
 }

@@ -709,6 +709,8 @@ fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> Mc
         },
         method: Method::Rk4,
         has_network: true,
+        supply_acceleration: setup.controller.acceleration
+            == hydro_core::AccelerationEstimator::Measured,
     };
     let mut noise = SensorNoise {
         q_step_rad: cfg.q_step_rad,

@@ -13,6 +13,14 @@
 //!    (zero-order hold): `substeps` fixed RK4 steps, or adaptively with
 //!    Dormand–Prince 5(4) for reference solutions.
 //!
+//! The acceleration inside the controller's α̇2 is the controller's own
+//! estimate, unless the loop's `supply_acceleration` is set: then step 2
+//! is `update_with_acceleration` with the plant's true q̈(t_k), an oracle
+//! that exists only in simulation (SPEC.md 2.6). In either case the true
+//! q̈(t_k) gives the error of the α̇2 the controller used (its estimate
+//! against the true acceleration, times `Diagnostics::alpha2_dot_slope`),
+//! which the metrics accumulate.
+//!
 //! The run stops at the first non-finite state with an error carrying the
 //! time and the sample index, and returns what was recorded until then.
 //! Nothing allocates inside the loop: the record is reserved up front.
@@ -141,6 +149,10 @@ pub struct Loop<'a, A, B, const N: usize> {
     pub method: Method,
     /// Whether `nn_rms_err` is reported.
     pub has_network: bool,
+    /// Hand the controller the plant's true q̈ at every sample
+    /// ([`Controller::update_with_acceleration`]): the acceleration oracle,
+    /// a diagnostic that no real loop can run (see the module docs).
+    pub supply_acceleration: bool,
 }
 
 /// Injection of sensor models, faults and disturbances into the closed loop,
@@ -211,6 +223,23 @@ impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Plant for Pushed
 
     fn output(&self, t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
         self.plant.output(t, x)
+    }
+}
+
+impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Pushed<'_, A, H, S, N> {
+    /// The plant's true q̈ at (t, x), external torque included.
+    fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
+        let mut ddq = self.plant.acceleration(t, x);
+        if self.hooks.has_torque() {
+            let tau = self.hooks.torque(t);
+            if tau.iter().any(|&v| v != 0.0) {
+                ddq += match self.plant.arm.mass_matrix(&x.q).cholesky() {
+                    Some(ch) => ch.solve(&tau),
+                    None => SVector::repeat(f64::NAN),
+                };
+            }
+        }
+        ddq
     }
 }
 
@@ -287,6 +316,9 @@ where
         p: (0.0, 0.0),
         rho: 0.0,
         z1: 0.0,
+        alpha2_dot: 0.0,
+        alpha2_dot_err: 0.0,
+        z3: 0.0,
     }; N];
 
     for k in 0..=k_end {
@@ -294,14 +326,30 @@ where
         let mut y = l.plant.output(t, &x);
         hooks.sense(k, t, &mut y);
         let r = l.trajectory.reference(t);
-        let cmd = controller.update(&mut state, &y, &r, t, ts);
+        // The true q̈ now: for the oracle, and for the α̇2 error metric.
+        let ddq = Pushed {
+            plant: l.plant,
+            hooks: &*hooks,
+            state: PhantomData,
+        }
+        .acceleration(t, &x);
+        let cmd = if l.supply_acceleration {
+            controller.update_with_acceleration(&mut state, &y, &r, t, ts, &ddq)
+        } else {
+            controller.update(&mut state, &y, &r, t, ts)
+        };
         hooks.observe(k, t, &x, &cmd, &state);
         let d = &cmd.diagnostics;
         let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
         let (lo, hi) = l.envelope.bounds(t);
         let e = x.q - r.q;
+        // α̇2 is affine in q̈: its error is the slope times the estimate's.
+        let alpha2_dot_err = d.alpha2_dot_slope.component_mul(&(d.ddq_hat - ddq));
         for (i, s) in samples.iter_mut().enumerate() {
             *s = Sample {
+                alpha2_dot: d.alpha2_dot[i] - alpha2_dot_err[i],
+                alpha2_dot_err: alpha2_dot_err[i],
+                z3: d.z3[i],
                 t,
                 e: e[i],
                 env: (lo[i], hi[i]),

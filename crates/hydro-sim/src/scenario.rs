@@ -16,9 +16,9 @@ use crate::reference::Sinusoid;
 use crate::run::{Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
 use hydro_core::{
-    Actuator, Compensator, ConfigError, ControllerConfig, Cylinder, ErrorTransform, Friction,
-    Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig, PpfConfig, RbfConfig, RbfLayout,
-    Supply,
+    AccelerationEstimator, Actuator, Compensator, ConfigError, ControllerConfig, Cylinder,
+    ErrorTransform, Friction, Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig,
+    PpfConfig, RbfConfig, RbfLayout, Supply,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -223,9 +223,9 @@ pub struct GainsSpec {
     pub kr1: Vec<f64>,
     /// kr2 (1/s).
     pub kr2: Vec<f64>,
-    /// β1 (N·m).
+    /// β1 (N·m/s: the integrand of (33) is at torque level times ρ).
     pub beta1: Vec<f64>,
-    /// β2 (N/s or N·m/s).
+    /// β2 (N/s², N·m/s² for a rotary actuator: the integrand of (45) is at ẋ3 level).
     pub beta2: Vec<f64>,
 }
 
@@ -368,6 +368,80 @@ pub struct SimSpec {
     pub record_every: u32,
 }
 
+/// `[acceleration]` `estimator`: where α̇2 takes the joint acceleration
+/// from (SPEC.md 2.6, `hydro_core::acceleration`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorKind {
+    /// The nominal model under the measured load force (the first version's).
+    Nominal,
+    /// The desired acceleration ẍ1d.
+    Desired,
+    /// The nominal model plus the network's Δ̂d.
+    NominalNetwork,
+    /// The nominal model corrected by a disturbance observer (`bandwidth_rad_s`).
+    Observer,
+    /// Simulation only, **not realizable**: the runner hands the controller
+    /// the plant's true q̈ (a diagnostic of what a perfect estimate would give).
+    Oracle,
+}
+
+impl EstimatorKind {
+    /// Every kind, in the order of the documentation.
+    pub const ALL: [EstimatorKind; 5] = [
+        EstimatorKind::Nominal,
+        EstimatorKind::Desired,
+        EstimatorKind::NominalNetwork,
+        EstimatorKind::Observer,
+        EstimatorKind::Oracle,
+    ];
+
+    /// The name in scenario files: `nominal`, `desired`, `nominal-network`,
+    /// `observer`, `oracle`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EstimatorKind::Nominal => "nominal",
+            EstimatorKind::Desired => "desired",
+            EstimatorKind::NominalNetwork => "nominal-network",
+            EstimatorKind::Observer => "observer",
+            EstimatorKind::Oracle => "oracle",
+        }
+    }
+
+    /// Parses a name of [`name`](Self::name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// The default estimator of a scenario without an `[acceleration]` table.
+pub const DEFAULT_ESTIMATOR: EstimatorKind = EstimatorKind::Observer;
+
+/// The default observer bandwidth (rad/s), every joint.
+pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 300.0;
+
+/// `[acceleration]`: the joint-acceleration estimate inside α̇2 (optional;
+/// the default is [`DEFAULT_ESTIMATOR`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelerationSpec {
+    /// Which estimator.
+    pub estimator: EstimatorKind,
+    /// Observer bandwidth ℓ per joint (rad/s), `observer` only; optional,
+    /// [`DEFAULT_OBSERVER_BANDWIDTH_RAD_S`] on every joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bandwidth_rad_s: Option<Vec<f64>>,
+}
+
+impl Default for AccelerationSpec {
+    fn default() -> Self {
+        Self {
+            estimator: DEFAULT_ESTIMATOR,
+            bandwidth_rad_s: None,
+        }
+    }
+}
+
 /// A whole scenario (the TOML file's schema).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -399,6 +473,9 @@ pub struct Scenario {
     pub initial: InitialSpec,
     /// Sampling.
     pub sim: SimSpec,
+    /// The acceleration estimate inside α̇2 (optional table).
+    #[serde(default)]
+    pub acceleration: AccelerationSpec,
 }
 
 /// A scenario converted to typed, validated parts for `N` joints.
@@ -461,6 +538,7 @@ impl<const N: usize> Setup<N> {
             sim: self.sim,
             method,
             has_network: variant != hydro_core::Variant::Rise,
+            supply_acceleration: self.controller.acceleration == AccelerationEstimator::Measured,
         }
     }
 }
@@ -556,6 +634,15 @@ impl Scenario {
     pub fn excavator() -> Self {
         Self::from_toml_str(EXCAVATOR_TOML)
             .unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
+    }
+
+    /// Selects the acceleration estimator `kind` (SPEC.md 2.6), keeping the
+    /// observer's bandwidths only for the observer.
+    pub fn set_estimator(&mut self, kind: EstimatorKind) {
+        self.acceleration.estimator = kind;
+        if kind != EstimatorKind::Observer {
+            self.acceleration.bandwidth_rad_s = None;
+        }
     }
 
     /// Number of joints n (length of `arm.link_length_m`).
@@ -709,6 +796,7 @@ impl Scenario {
             rbf,
             hydraulics,
             valve_limit_v: vector(&self.valve.limit_v, "valve.limit_v")?,
+            acceleration: self.acceleration_for::<N>()?,
         };
         controller
             .validate()
@@ -814,6 +902,34 @@ impl Scenario {
             trajectory,
             x0,
             sim,
+        })
+    }
+
+    fn acceleration_for<const N: usize>(
+        &self,
+    ) -> Result<AccelerationEstimator<f64, N>, ScenarioError> {
+        let a = &self.acceleration;
+        if a.estimator != EstimatorKind::Observer && a.bandwidth_rad_s.is_some() {
+            return Err(ScenarioError::new(
+                "acceleration.bandwidth_rad_s",
+                format!("not used by the `{}` estimator", a.estimator.name()),
+            ));
+        }
+        Ok(match a.estimator {
+            EstimatorKind::Nominal => AccelerationEstimator::Nominal,
+            EstimatorKind::Desired => AccelerationEstimator::Desired,
+            EstimatorKind::NominalNetwork => AccelerationEstimator::NominalNetwork,
+            EstimatorKind::Oracle => AccelerationEstimator::Measured,
+            EstimatorKind::Observer => {
+                let bandwidth_rad_s = match &a.bandwidth_rad_s {
+                    Some(v) => vector(v, "acceleration.bandwidth_rad_s")?,
+                    None => SVector::repeat(DEFAULT_OBSERVER_BANDWIDTH_RAD_S),
+                };
+                let est = AccelerationEstimator::Observer { bandwidth_rad_s };
+                est.validate()
+                    .map_err(|e| ScenarioError::from_config(e, None))?;
+                est
+            }
         })
     }
 

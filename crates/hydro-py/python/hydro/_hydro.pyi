@@ -123,6 +123,7 @@ class Controller:
         dddqd: ArrayLike,
         t: float,
         dt: float,
+        ddq: ArrayLike | None = None,
     ) -> NDArray[np.float64]: ...
     def reset(self) -> None: ...
     @property
@@ -211,7 +212,7 @@ def simulate(
     scenario: Scenario, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
 ) -> SimulationResult: ...
 def check_gains(
-    scenario: Scenario, envelope_margin: float = 0.05, lemma2_constant: float = 0.0, samples: int = 4001
+    scenario: Scenario, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
 ) -> dict[str, Any]: ...
 @overload
 def simulate_many(
