@@ -33,7 +33,7 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     d = c.diagnostics
     assert d is not None
     for key in ("mu_joint", "e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
-                "rise1", "rise2", "u_a", "u_s", "u_rise", "u_unsat"):
+                "ddq_hat", "alpha2_dot_slope", "rise1", "rise2", "u_a", "u_s", "u_rise", "u_unsat"):
         assert d[key].shape == (2,) and d[key].dtype == np.float64, key
     np.testing.assert_array_equal(d["e"], m[0] - m[4])
     np.testing.assert_allclose(d["u_a"] + d["u_s"] + d["u_rise"], d["u_unsat"], rtol=1e-12)
@@ -43,7 +43,8 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     assert f["nominal"] and not f["safe_command"] and not f["nonfinite_input"]
     assert set(f) == {"envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
                       "phi1_floored", "overflow_held", "nonfinite_input", "nonfinite_internal",
-                      "model_singular", "remark1_violated", "nominal", "safe_command"}
+                      "model_singular", "acceleration_missing", "remark1_violated", "nominal",
+                      "safe_command"}
     for key in ("envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
                 "phi1_floored", "overflow_held"):
         assert f[key].dtype == np.bool_ and f[key].shape == (2,) and not f[key].any(), key

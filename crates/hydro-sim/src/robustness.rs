@@ -634,6 +634,11 @@ pub struct McJointSummary {
     pub worst_max_abs_u: f64,
     /// Runs with any saturated sample.
     pub runs_saturated: usize,
+    /// Median over the runs of the late RMS of the α̇2 error (the α̇2 the
+    /// law used minus the true dα2/dt).
+    pub median_alpha2_dot_err_rms: f64,
+    /// Median over the runs of the late RMS z3.
+    pub median_z3_rms: f64,
 }
 
 /// The Monte-Carlo study's result.
@@ -804,6 +809,8 @@ pub fn monte_carlo_setup<const N: usize>(
                     .iter()
                     .filter(|r| r.metrics.get(i).is_some_and(|m| m.saturated_s > 0.0))
                     .count(),
+                median_alpha2_dot_err_rms: percentile(col(&|m| m.alpha2_dot_err_rms), 0.5),
+                median_z3_rms: percentile(col(&|m| m.z3_rms), 0.5),
             }
         })
         .collect();
@@ -875,7 +882,7 @@ impl McReport {
             self.failed
         );
         s += &format!(
-            "{:>5} {:>7} {:>9} {:>9} {:>9} {:>11} {:>11} {:>11} {:>9} {:>6}\n",
+            "{:>5} {:>7} {:>9} {:>9} {:>9} {:>11} {:>11} {:>11} {:>9} {:>6} {:>11} {:>11}\n",
             "joint",
             "kept",
             "use p50",
@@ -885,11 +892,13 @@ impl McReport {
             "late max|e|",
             "late RMS",
             "max|u|",
-            "sat."
+            "sat.",
+            "α̇2 err p50",
+            "z3 RMS p50"
         );
         for j in &self.joints {
             s += &format!(
-                "{:>5} {:>6.1}% {:>9.3} {:>9.3} {:>9.3} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>6}\n",
+                "{:>5} {:>6.1}% {:>9.3} {:>9.3} {:>9.3} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>6} {:>11.3e} {:>11.3e}\n",
                 j.joint,
                 100.0 * j.kept_share,
                 j.median_max_use,
@@ -899,7 +908,9 @@ impl McReport {
                 j.worst_late_max_abs_e,
                 j.worst_late_rms_e,
                 j.worst_max_abs_u,
-                j.runs_saturated
+                j.runs_saturated,
+                j.median_alpha2_dot_err_rms,
+                j.median_z3_rms
             );
         }
         s
