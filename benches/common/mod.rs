@@ -73,6 +73,8 @@ pub fn synthetic<T: Real, const N: usize>() -> (ControllerConfig<T, N, H>, Plana
         },
         valve_limit_v: v(10.0),
         acceleration: hydro::core::AccelerationEstimator::default(),
+        anti_windup: hydro::core::AntiWindup::default(),
+        supervisor: hydro::core::SupervisorConfig::default(),
     };
     let arm = PlanarArmConfig {
         link_length_m: v(0.5),

@@ -40,10 +40,8 @@
 //! q̇ minus a0). The observer is re-primed, keeping its last d̂, whenever a
 //! call does not follow the previous one by its `dt` (a skipped sample, a
 //! safe-command step or a restarted clock): v̂ = q̇ − d̂/ℓ_eff, so that d̂ is
-//! continuous across the gap. A step with a measured pressure outside
-//! [P_r, P_s] (`Flags::pressure_out_of_range`) does not advance it (the
-//! load force of such a reading is no information about q̈) and re-primes
-//! it the same way.
+//! continuous across the gap (an implausible pressure reading is such a
+//! step: its command is the safe one and nothing advances).
 //!
 //! Every estimator is exact for α̇2 in the sense of SPEC.md 2.6: α̇2 is the
 //! derivative of α2 along the motion that has q̈ = q̈̂ (the α̇2 tests check
@@ -183,9 +181,13 @@ pub(crate) fn observer_disturbance<T: Real, const N: usize>(
 ) -> SVector<T, N> {
     // A call that does not follow the previous one by its period (a gap, a
     // repeated or restarted clock) re-primes the observer: half a period of
-    // slack absorbs the rounding of t_k = k T_s.
+    // slack absorbs the rounding of t_k = k T_s, and a few roundings of t
+    // itself the spacing of large times (in f32 one ulp of t reaches
+    // T_s/2 = 50 µs at t ≈ 800 s).
     let half: T = crate::real::c(0.5);
-    let on_time = s.primed && (t - s.t_next).abs() <= half * dt;
+    let ulps: T = crate::real::c(4.0);
+    let slack = half * dt + ulps * T::default_epsilon() * (t.abs() + s.t_next.abs());
+    let on_time = s.primed && (t - s.t_next).abs() <= slack;
     if !on_time {
         return s.d_hat;
     }
@@ -211,6 +213,18 @@ pub(crate) fn observer_advance<T: Real, const N: usize>(
     s.d_hat = *d_hat;
     s.t_next = t + dt;
     s.primed = true;
+    // A prediction that overflowed (an absurd dt, say) is no prediction: the
+    // next call re-primes from its measurement instead of carrying ±∞.
+    if !(s.v_hat.iter().all(|v| v.is_finite()) && s.t_next.is_finite()) {
+        *s = AccelerationState {
+            d_hat: if d_hat.iter().all(|d| d.is_finite()) {
+                *d_hat
+            } else {
+                SVector::zeros()
+            },
+            ..AccelerationState::default()
+        };
+    }
 }
 
 #[cfg(test)]
@@ -271,6 +285,49 @@ mod tests {
             );
         }
         assert!((last - 2.0).abs() < 1e-9, "{last}");
+    }
+
+    /// In f32 the observer keeps tracking with t = k T_s far into a long run,
+    /// where one ulp of t exceeds T_s/2: on a ramp q̇ = 2 (t − t0) with a0 = 0
+    /// its d̂ settles at q̈ = 2 (with the first version's dt/2 test it held a
+    /// stale d̂ on most steps there).
+    #[test]
+    fn observer_keeps_tracking_in_f32_late_in_a_run() {
+        let bw = Vector1::new(300.0f32);
+        let dt = 1e-4f32;
+        let mut s = AccelerationState::<f32, 1>::default();
+        let start = 20_000_000u32; // t = 2000 s
+        let (mut at_1000, mut last) = (0.0, 0.0);
+        let mut dq = 0.0f32;
+        for k in 0..2000u32 {
+            let t = (start + k) as f32 * dt;
+            // q̈ = 2, then −3 from the 1000th step on.
+            dq += if k < 1000 { 2.0 } else { -3.0 } * dt;
+            let d = observer_disturbance(&bw, &s, &Vector1::new(dq), t, dt);
+            observer_advance(&bw, &mut s, &Vector1::new(dq), &d, &d, t, dt);
+            if k == 999 {
+                at_1000 = d[0];
+            }
+            last = d[0];
+        }
+        assert!(
+            (at_1000 - 2.0).abs() < 0.05,
+            "d̂ = {at_1000} after the first ramp"
+        );
+        assert!((last + 3.0).abs() < 0.05, "d̂ = {last} after the second");
+        // A rate that zigzags every sample: an on-time step always changes
+        // d̂, a held one repeats it.
+        let mut held = 0;
+        let mut prev = f32::NAN;
+        for k in 0..2000u32 {
+            let t = (start + 5000 + k) as f32 * dt;
+            let dq = Vector1::new(if k % 2 == 0 { 0.0 } else { 0.01 });
+            let d = observer_disturbance(&bw, &s, &dq, t, dt);
+            observer_advance(&bw, &mut s, &dq, &d, &d, t, dt);
+            held += usize::from(d[0] == prev);
+            prev = d[0];
+        }
+        assert_eq!(held, 0, "held a stale d̂ on {held} of 2000 steps");
     }
 
     /// A gap re-primes the observer without a jump of d̂.

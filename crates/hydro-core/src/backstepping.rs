@@ -38,75 +38,40 @@
 //! [`Diagnostics::alpha2_dot_slope`] with the estimate itself
 //! ([`Diagnostics::ddq_hat`]).
 //!
-//! # Fault policy
-//! - Non-finite measurement, reference, `t` or `dt`, or negative `t`/`dt`:
-//!   u = 0 V on every joint (the valve closes and the actuators hold their
-//!   load up to leakage), no state advances, z2(0)/z3(0) are not latched,
-//!   `flags.nonfinite_input`. A non-finite intermediate from finite inputs
-//!   (overflow from absurd magnitudes) is treated the same way
-//!   (`flags.nonfinite_internal`).
-//! - Error outside the envelope (PPF only), with the restart policy
-//!   (`PpfConfig::restart`, **on by default**; not in the paper): on the
-//!   step where joint i's error is found where the clamp would act, that
-//!   joint's performance function is restarted at μ_r0 = |e_i|/(λ_r δ) and
-//!   decays back onto μ(t): μ_i(t) = μ(t) + A_i e^(−κ_r (t − t_r)), with
-//!   exact μ̇_i, μ̈_i (see [`crate::ppc`]); λ_r = 0.3, κ_r = 4/s by default
-//!   (configurable, `ppf.restart_lambda`/`ppf.restart_kappa` in a scenario).
-//!   That step is flagged (`flags.envelope_violated` and
-//!   `flags.envelope_restarted`) and holds the joint's integrals and
-//!   weights; from the next step the joint runs the law unclamped on μ_i,
-//!   with finite ρ, so the position feedback of (33) acts again. Two
-//!   adjustments keep the adaptive parts at their nominal scale while
-//!   μ_i > μ (σ_i = μ/μ_i < 1), since ρ ∝ 1/μ_i shrinks every gain that goes
-//!   through z2: the network (34) and the first RISE integrand adapt with
-//!   z2/σ_i, and the stored first RISE offset (ks + kr1) z2(0) − ∫ enters
-//!   (33) times σ_i (its torque is then what it would be at the same λ in the
-//!   nominal envelope); α̇2 includes σ̇_i. z2(0), z3(0) are not re-latched and
-//!   no integral is reset. The bump is dropped once below one rounding of
-//!   μ(t), after which the joint runs the paper's law exactly. There is no
-//!   hysteresis or rate limit: with λ_r = 0.3 the error must grow 3.3× to
-//!   leave again, and the measured restarts are few (1–12 per fault in
-//!   `tests/faults.rs`, about 4 per minute in the 1-hour paper run).
+//! # Fault policy (not in the paper)
+//! The law itself is (33) and (45) as above; four parts around it decide
+//! what happens at the edge and under faults. Rationale and measurements:
+//! `docs/edge-safety.md`.
 //!
-//!   Why these choices (measured on the paper scenario, faults at 14 times
-//!   between 4 and 13.7 s): a restart alone, with the adaptation left in
-//!   units of the restarted ρ, made the excursions larger than the clamp
-//!   (up to 0.5–2 rad) and diverged in 3 of 42 runs: in a widened envelope
-//!   the network and the first RISE integral adapt σ times slower and can
-//!   no longer follow the time-varying disturbance (τ1 = 150 sin t), the
-//!   RISE offset's torque is scaled by 1/σ, and the error oscillates with
-//!   growing amplitude on the barrier of each new envelope. Re-latching
-//!   z2(0), z3(0) at a restart (a previous attempt) moves the stored RISE
-//!   offsets, (ks + kr1) z2(0) − ∫ and kr2 z3(0) − ∫, by whatever z2 and z3
-//!   are at that restart, i.e. throws the learned compensation away at
-//!   every restart, and fixes neither (with it, the −300 N·m pulse went to
-//!   0.45 rad, and diverged at 5.4 s once the RISE offset was σ-scaled as
-//!   well). Holding the adaptation while outside the nominal envelope
-//!   lets the disturbance go uncompensated and the error drift to 1–2 rad.
-//!   Smaller λ_r and faster κ_r recovered fastest (worst recovery 0.85 s
-//!   over the 70 runs of the five recoverable faults).
-//!
-//!   What it does not fix: a fault that winds the first RISE integral and
-//!   the network up against each other (a 600 N·m pulse beyond joint 2's
-//!   authority) leaves that difference in place, since both integrate the
-//!   same z2 and (33) has nothing that unwinds it; the error returns inside
-//!   but leaves again every few seconds, each exit restarted. A sensor step
-//!   is now acted on (the restarted envelope contains the wrong reading), so
-//!   the true error leaves the envelope briefly, where with the clamp alone
-//!   it did not. The measured outcomes are in the README's Reliability
-//!   section.
-//! - Without the restart policy (`restart.enabled = false`), or when the
-//!   restart level would not be finite: λ is clamped into
-//!   (−δ + εδ, δ̄ − εδ̄), ε = 1e-9 (f64), the command stays finite and is
-//!   saturated like any other, and that joint's RISE integrals and weights
-//!   are held while it is outside (`flags.envelope_violated`). At the clamp
-//!   ρ ≈ 1/(2μεδ), the position feedback of (33) vanishes and the error is
-//!   not brought back. The baselines have no domain to leave and never do
-//!   either.
-//! - Valve saturation: u is clipped to ±`valve_limit_v`; while a joint is
-//!   clipped its two RISE integrals and its weights are held (anti-windup),
-//!   `flags.saturated`. A run that never saturates and stays inside the
-//!   envelope is exactly the paper's law.
+//! - **Non-finite input** (measurement, reference, `t`, `dt`, a supplied
+//!   acceleration; or negative `t`/`dt`): u = 0 V on every joint (the valve
+//!   closes and the actuators hold their load up to leakage), no state
+//!   advances, z2(0)/z3(0) are not latched, `flags.nonfinite_input`. A
+//!   non-finite intermediate from finite inputs (overflow from absurd
+//!   magnitudes) is treated the same way (`flags.nonfinite_internal`).
+//! - **The envelope's edge** is the transform's [`EdgePolicy`]
+//!   ([`crate::ppc`]). Relaxed (default): beyond |λ| = (1 − m) δ, (20) is
+//!   continued as a C² function of bounded slope, so ρ stays finite and the
+//!   law acts unchanged (`flags.edge_relaxed`; `flags.envelope_violated`
+//!   where the error is outside (17)). Clamp (SPEC.md 2.6): λ is clamped by
+//!   ε and the joint's integrals and weights are held while outside.
+//! - **Valve saturation**: u is clipped to ±`valve_limit_v`
+//!   (`flags.saturated`) and the [`AntiWindup`] acts on that joint: with
+//!   back-calculation (default) the two RISE integrands get the terms of
+//!   `windup_excess`: the second integral is driven so that the excess
+//!   decays with T_aw, the first so that α2 follows the force the
+//!   saturated actuator delivers; the weights are held. With `Hold`, all
+//!   three are held.
+//! - **The supervisor** ([`crate::supervisor`], on by default) latches a
+//!   safe stop when the envelope cannot be regained; the latching step and
+//!   every step after it return the safe mode's command, no state of the
+//!   law advances, and `flags.latched` names the criterion, until
+//!   [`ControllerState::reset`].
+//! - **Implausible input**: a pressure farther than P_s − P_r outside
+//!   [P_r, P_s] is no reading of any circuit (a sensor fault): the step is
+//!   treated like a non-finite input (u = 0 V, no state advances,
+//!   `flags.implausible_input`); through M0⁻¹ it would corrupt every joint's
+//!   acceleration estimate.
 //! - Pressures outside [P_r, P_s] are flagged (`flags.pressure_out_of_range`);
 //!   φ1's square-root arguments are floored at 1 Pa so φ1 > 0 always, and a
 //!   floored argument for the chosen sign of u is flagged
@@ -114,14 +79,14 @@
 //!   authority in that direction; the command then usually saturates).
 //! - An advance of the RISE integrals that would overflow (finite inputs but
 //!   an absurd `dt`) is not committed: the joint's integrals and weights
-//!   keep their value, `flags.overflow_held`. The state therefore stays finite whatever
-//!   the inputs, and normal control resumes as soon as they are sane.
-//! - None of this changes a step that is inside the envelope, unsaturated
-//!   and with finite inputs: every rule above acts only on a flagged step,
-//!   and the restart policy only on the joint of a flagged step until its
-//!   bump is gone. A run that never leaves the envelope is bit for bit the
-//!   same with the restart policy on and off
-//!   (`tests/faults.rs::restart_policy_changes_nothing_inside_the_envelope`).
+//!   keep their value, `flags.overflow_held`. The state therefore stays
+//!   finite whatever the inputs, and normal control resumes as soon as they
+//!   are sane.
+//!
+//! None of this changes a step that is inside the relaxed barrier's
+//! threshold, unsaturated, with finite inputs and no latch: such a run is
+//! the paper's law bit for bit
+//! (`tests/faults.rs::edge_parts_change_nothing_inside_the_threshold`).
 //!
 //! The command is therefore always finite and within ±`valve_limit_v`: the
 //! clamp maps NaN to the lower limit, and a non-finite intermediate replaces
@@ -138,11 +103,12 @@ use crate::control::Controller;
 use crate::dynamics::ArmDynamics;
 use crate::error::{check, ConfigError};
 use crate::hydraulics::{Hydraulics, Kinematics};
-use crate::ppc::{PpfConfig, PrescribedPerformance, RestartState, Transformed};
+use crate::ppc::{EdgePolicy, PpfConfig, PrescribedPerformance, Transformed};
 use crate::rbf::{RbfConfig, RbfNetwork};
 use crate::real::{c, clamp, Real};
 use crate::rise::Rise;
 use crate::signals::{all_finite, Command, Diagnostics, Flags, Measurement, Reference};
+use crate::supervisor::{Latch, Observation, SupervisorConfig, SupervisorState};
 use nalgebra::{SMatrix, SVector};
 
 /// Floor of the square-root arguments of φ1 (SPEC.md 2.6), Pa.
@@ -293,6 +259,50 @@ pub struct ControllerConfig<T: Real, const N: usize, const H: usize> {
     /// Where α̇2 takes the joint acceleration q̈ from (SPEC.md 2.6; see
     /// [`crate::acceleration`]).
     pub acceleration: AccelerationEstimator<T, N>,
+    /// What a saturated valve does to the RISE integrals (not in the paper).
+    pub anti_windup: AntiWindup<T>,
+    /// The latched safe stop (not in the paper; see [`crate::supervisor`]).
+    pub supervisor: SupervisorConfig<T, N>,
+}
+
+/// Default anti-windup time T_aw (s) of [`AntiWindup::BackCalculation`].
+pub const ANTI_WINDUP_S: f64 = 0.05;
+
+/// The largest saturation excess the back-calculation acts on, as a multiple
+/// of the valve limit: beyond it the excess decays linearly, at
+/// `WINDUP_EXCESS_CAP × limit / T_aw`.
+pub const WINDUP_EXCESS_CAP: f64 = 10.0;
+
+/// What a saturated valve does to the two RISE integrals (SPEC.md 2.6 asks
+/// that it change nothing in a run that never saturates; both do so).
+///
+/// ```
+/// use hydro_core::backstepping::AntiWindup;
+/// assert_eq!(AntiWindup::<f64>::default(), AntiWindup::BackCalculation { time_s: 0.05 });
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum AntiWindup<T: Real> {
+    /// Hold both integrals and the weights while the joint is saturated
+    /// (the first version's rule: a wound-up state stays wound up).
+    Hold,
+    /// Back-calculation [Åström & Hägglund, 2006], in cascade form: the
+    /// second RISE integral is driven so that the saturation excess decays
+    /// with the time constant `time_s`, the first so that α2 follows the
+    /// force the saturated actuator delivers; the weights are held.
+    BackCalculation {
+        /// T_aw (s), positive.
+        time_s: T,
+    },
+}
+
+impl<T: Real> Default for AntiWindup<T> {
+    /// Back-calculation with T_aw = [`ANTI_WINDUP_S`].
+    fn default() -> Self {
+        AntiWindup::BackCalculation {
+            time_s: c(ANTI_WINDUP_S),
+        }
+    }
 }
 
 impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
@@ -329,7 +339,11 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
         }
         self.hydraulics.validate()?;
         check::all_positive(&self.valve_limit_v, "valve_limit_v")?;
-        self.acceleration.validate()
+        self.acceleration.validate()?;
+        if let AntiWindup::BackCalculation { time_s } = self.anti_windup {
+            check::positive(time_s, "anti_windup.time_s")?;
+        }
+        self.supervisor.validate()
     }
 
     /// Validates, precomputes and pairs the configuration with the nominal
@@ -385,9 +399,8 @@ pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     pub z3_0: SVector<T, N>,
     /// Whether z2(0) and z3(0) hold values.
     pub latched: bool,
-    /// Per joint, the restart of the performance function in effect (the
-    /// fault policy; all zero in a run that never left the envelope).
-    pub restart: RestartState<T, N>,
+    /// The supervisor's state, with its latch (see [`crate::supervisor`]).
+    pub supervisor: SupervisorState<T, N>,
     /// The acceleration estimator's state (see [`crate::acceleration`]).
     pub acceleration: AccelerationState<T, N>,
 }
@@ -401,7 +414,7 @@ impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, 
             z2_0: SVector::zeros(),
             z3_0: SVector::zeros(),
             latched: false,
-            restart: RestartState::default(),
+            supervisor: SupervisorState::default(),
             acceleration: AccelerationState::default(),
         }
     }
@@ -409,7 +422,7 @@ impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, 
 
 impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
     /// Back to the state at t = 0: integrals and weights 0, z2(0), z3(0)
-    /// cleared, no restarted envelope.
+    /// cleared, the supervisor's latch cleared (the only way to clear it).
     pub fn reset(&mut self) {
         *self = Self::default();
     }
@@ -419,23 +432,21 @@ impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     pub mu: T,
-    pub mu_joint: SVector<T, N>,
     pub z1: SVector<T, N>,
     pub z2: SVector<T, N>,
-    /// The adaptation signal of (34) and of the first RISE integrand: z2,
-    /// or z2/σ on a joint with a restarted envelope.
-    pub z2_adapt: SVector<T, N>,
     pub rho: SVector<T, N>,
+    /// ρ Ja, the divisor of (33).
+    pub den: SVector<T, N>,
     pub delta_hat: SVector<T, N>,
     pub alpha2: SVector<T, N>,
     pub alpha2_dot: SVector<T, N>,
     /// ∂α̇2_i/∂q̈_i (α̇2 is affine in the acceleration estimate).
     pub alpha2_dot_slope: SVector<T, N>,
     pub violated: [bool; N],
+    pub relaxed: [bool; N],
+    /// The envelope's use per joint (1 at the bound).
+    pub usage: SVector<T, N>,
     pub remark1_violated: bool,
-    pub restarted: [bool; N],
-    /// The restart state after this step.
-    pub restart: RestartState<T, N>,
 }
 
 /// The paper's controller, built from a [`ControllerConfig`] and a nominal
@@ -611,42 +622,24 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let e = q - r.q; // (15)
         let de = dq - r.dq;
         let dde = ddq - r.ddq;
-        let (tr, lv, restart) = match &self.ppf {
-            Some(ppf) => {
-                let (lv, restart) = ppf.levels(&e, t, &s.restart); // (16), restart policy
-                let tr = ppf.transform_with(&e, &de, &dde, &lv.mu, &lv.dmu, &lv.ddmu); // (20)–(21)
-                (tr, Some(lv), restart)
-            }
-            None => (
-                Transformed {
-                    mu: SVector::repeat(T::one()),
-                    z1: e,
-                    dz1: de,
-                    ddz1: dde,
-                    rho: SVector::repeat(T::one()),
-                    drho: SVector::zeros(),
-                    violated: [false; N],
-                },
-                None,
-                s.restart,
-            ),
+        let tr = match &self.ppf {
+            Some(ppf) => ppf.transform(&e, &de, &dde, t), // (16), (20)–(21), edge policy
+            None => Transformed {
+                mu: T::one(),
+                z1: e,
+                dz1: de,
+                ddz1: dde,
+                rho: SVector::repeat(T::one()),
+                drho: SVector::zeros(),
+                violated: [false; N],
+                relaxed: [false; N],
+                usage: SVector::zeros(),
+            },
         };
         let (z1, dz1, ddz1, rho, drho) = (tr.z1, tr.dz1, tr.ddz1, tr.rho, tr.drho);
         let z2 = dz1 + g.k1.component_mul(&z1); // (24)
         let dz2 = ddz1 + g.k1.component_mul(&dz1);
         let z2_0 = if s.latched { s.z2_0 } else { z2 };
-        // NOTE: fault policy, not the paper. On a joint whose envelope was
-        // restarted, ρ ∝ 1/μ_i is σ times its nominal size, and so would be
-        // every gain that goes through z2: adapt with z2/σ instead, so that
-        // the network and the first RISE integral keep their nominal speed.
-        let mut z2_adapt = z2;
-        if let Some(lv) = &lv {
-            for i in 0..N {
-                if lv.active[i] {
-                    z2_adapt[i] = z2[i] / lv.sigma[i];
-                }
-            }
-        }
 
         // Nominal compensation on the desired trajectory (27): Fn = −ρ B.
         let (b, db) = self
@@ -656,7 +649,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
         let (delta_hat, d_delta_hat) = match &self.rbf {
             Some(net) => {
-                net.evaluate_into(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2_adapt, w_rate)
+                net.evaluate_into(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2, w_rate)
                 // (29)–(36)
             }
             None => (SVector::zeros(), SVector::zeros()),
@@ -664,25 +657,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
 
         // α2 ρ Ja = α2a + α2s1 + α2s2 =: S (33), with α2a = −Fn − ρ Δ̂d = ρ (B − Δ̂d).
         let comp = b - delta_hat;
-        let mut rise1_term = self.rise1.term(&z2, &z2_0, &s.rise1); // (33)
-        let mut rise1_rate = self.rise1.term_rate(&z2, &dz2);
-        if let Some(lv) = lv.filter(|lv| lv.active.iter().any(|&a| a)) {
-            // NOTE: fault policy, not the paper. The stored part of the first
-            // RISE term, (ks + kr1) z2(0) − ∫, is in units of the nominal ρ:
-            // on a restarted joint it enters (33) times σ, so that the torque
-            // it gives, σ (…)/ρ_i = (…) μ/g(λ), is what it would be at the
-            // same λ in the nominal envelope.
-            let integrand = self.rise1.integrand(&z2_adapt);
-            for i in 0..N {
-                if lv.active[i] {
-                    let k_r = self.rise1.k_r[i];
-                    let stored = k_r * z2_0[i] - s.rise1[i];
-                    rise1_term[i] = -k_r * z2[i] + lv.sigma[i] * stored; // (33), scaled
-                    rise1_rate[i] =
-                        -k_r * dz2[i] - lv.sigma[i] * integrand[i] + lv.dsigma[i] * stored;
-                }
-            }
-        }
+        let rise1_term = self.rise1.term(&z2, &z2_0, &s.rise1); // α2s1 + α2s2 (33)
+        let rise1_rate = self.rise1.term_rate(&z2, &dz2);
         let s_sum = rho.component_mul(&comp) + rise1_term; // (33)
         let ds_sum =
             drho.component_mul(&comp) + rho.component_mul(&(db - d_delta_hat)) + rise1_rate;
@@ -691,31 +667,26 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let den = rho.component_mul(&ja);
         let dden = drho.component_mul(&ja) + rho.component_mul(&dja);
         let alpha2 = s_sum.component_div(&den); // (33)
-                                                // q̈ enters α̇2 only through ë in z̈1 (coefficient ρ) inside the
-                                                // −(ks + kr1) ż2 of the first RISE term: ∂α̇2/∂q̈ = −(ks + kr1) ρ / (ρ Ja).
-        let alpha2_dot_slope = SVector::from_fn(|i, _| -self.rise1.k_r[i] * rho[i] / den[i]);
         let alpha2_dot =
             SVector::from_fn(|i, _| ds_sum[i] / den[i] - s_sum[i] * dden[i] / (den[i] * den[i]));
-        let restarted = lv.map_or([false; N], |lv| lv.restarted);
-        // A restarted joint left its envelope at this step: it is flagged
-        // and held like a clamped one, for this one step.
-        let violated: [bool; N] = core::array::from_fn(|i| tr.violated[i] || restarted[i]);
-        let remark1_violated = !s.latched && violated.iter().any(|&v| v);
+        // q̈ enters α̇2 only through ë in z̈1 (coefficient ρ) inside the
+        // −(ks + kr1) ż2 of the first RISE term: ∂α̇2/∂q̈ = −(ks + kr1) ρ / (ρ Ja).
+        let alpha2_dot_slope = SVector::from_fn(|i, _| -self.rise1.k_r[i] * rho[i] / den[i]);
+        let remark1_violated = !s.latched && tr.violated.iter().any(|&v| v);
         Step1 {
-            mu: lv.map_or(T::one(), |lv| lv.nominal),
-            mu_joint: tr.mu,
+            mu: tr.mu,
             z1,
             z2,
-            z2_adapt,
             rho,
+            den,
             delta_hat,
             alpha2,
             alpha2_dot,
             alpha2_dot_slope,
-            violated,
+            violated: tr.violated,
+            relaxed: tr.relaxed,
+            usage: tr.usage,
             remark1_violated,
-            restarted,
-            restart,
         }
     }
 
@@ -791,14 +762,34 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         supplied: Option<&SVector<T, N>>,
     ) -> Command<T, N> {
         let mut diag = Diagnostics::<T, N>::default();
+        diag.flags.latched = s.supervisor.latch.map(|l| l.reason);
         let timing_ok = t.is_finite() && dt.is_finite() && t >= T::zero() && dt >= T::zero();
         let supplied_ok = supplied.is_none_or(all_finite);
         if !(m.is_finite() && r.is_finite() && timing_ok && supplied_ok) {
             diag.flags.nonfinite_input = true;
             return Self::safe_command(diag);
         }
-        let g = &self.cfg.gains;
         let h = &self.cfg.hydraulics;
+        let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
+        // NOTE: fault policy, not the paper. A pressure farther than P_s − P_r
+        // outside [P_r, P_s] is no reading of any hydraulic circuit (a sensor
+        // fault): like a non-finite one, it gets the safe command. Through
+        // M0⁻¹ it would corrupt every joint's acceleration estimate.
+        let band = ps - pr;
+        let plausible = |p: &SVector<T, N>| p.iter().all(|&x| x >= pr - band && x <= ps + band);
+        if !(plausible(&m.p1) && plausible(&m.p2)) {
+            diag.flags.implausible_input = true;
+            return Self::safe_command(diag);
+        }
+        if let Some(latch) = &s.supervisor.latch {
+            // Latched: the safe mode's command, nothing of the law advances.
+            diag.e = m.q - r.q;
+            return Command {
+                u: self.cfg.supervisor.safe_command(latch, &m.q, &m.dq),
+                diagnostics: diag,
+            };
+        }
+        let g = &self.cfg.gains;
 
         let x3 = h.load_force(&m.p1, &m.p2); // (13)
                                              // Ja, ∂Ja/∂q and the chamber volumes once for the whole step.
@@ -828,29 +819,29 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let rise_term = self.rise2.term(&z3, &z3_0, &s.rise2); // (45)
         let mut flags = Flags {
             envelope_violated: st1.violated,
-            envelope_restarted: st1.restarted,
+            edge_relaxed: st1.relaxed,
             remark1_violated: st1.remark1_violated,
             ..diag.flags
         };
-        let (mut u_a, mut u_s, mut u_rise, mut u_unsat, mut u) = (
+        let (mut u_a, mut u_s, mut u_rise, mut u_unsat, mut u, mut phi1) = (
+            SVector::zeros(),
             SVector::zeros(),
             SVector::zeros(),
             SVector::zeros(),
             SVector::zeros(),
             SVector::zeros(),
         );
-        let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
         for i in 0..N {
             let model_part = st1.alpha2_dot[i] + phi2[i] + phi3[i];
             let feedback = -g.k3[i] * z3[i];
             let numerator = model_part + feedback + rise_term[i];
             // NOTE: φ1 depends on the sign of u (SPEC.md 1.7): take the sign
             // from the numerator, then divide by φ1 for that sign.
-            let phi1 = h.phi1(&kin, i, m.p1[i], m.p2[i], numerator >= T::zero(), floor); // (13)
-            u_a[i] = model_part / phi1; // (45)
-            u_s[i] = feedback / phi1; // (45)
-            u_rise[i] = rise_term[i] / phi1; // (45)
-            u_unsat[i] = numerator / phi1; // (45)
+            phi1[i] = h.phi1(&kin, i, m.p1[i], m.p2[i], numerator >= T::zero(), floor); // (13)
+            u_a[i] = model_part / phi1[i]; // (45)
+            u_s[i] = feedback / phi1[i]; // (45)
+            u_rise[i] = rise_term[i] / phi1[i]; // (45)
+            u_unsat[i] = numerator / phi1[i]; // (45)
             let lim = self.cfg.valve_limit_v[i];
             u[i] = clamp(u_unsat[i], -lim, lim);
             {
@@ -872,15 +863,42 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         if !internal_ok {
             diag.flags.nonfinite_internal = true;
             diag.flags.saturated = [false; N];
-            // No state advances, so no restart is committed either.
-            diag.flags.envelope_restarted = [false; N];
             return Self::safe_command(diag);
+        }
+        let e = m.q - r.q;
+
+        // The supervisor sees the step before anything advances; a latch
+        // replaces this step's command already (crate::supervisor).
+        if self.cfg.supervisor.enabled {
+            let seen = Observation {
+                e: &e,
+                q: &m.q,
+                usage: &st1.usage,
+                outside: &diag.flags.envelope_violated,
+                saturated: &diag.flags.saturated,
+            };
+            if let Some(reason) = self.cfg.supervisor.observe(&mut s.supervisor, &seen, t, dt) {
+                let latch = Latch {
+                    reason,
+                    t,
+                    q_hold: m.q,
+                };
+                s.supervisor.latch = Some(latch);
+                diag.flags.latched = Some(reason);
+                diag.e = e;
+                return Command {
+                    u: self.cfg.supervisor.safe_command(&latch, &m.q, &m.dq),
+                    diagnostics: Diagnostics {
+                        flags: diag.flags,
+                        ..diag
+                    },
+                };
+            }
         }
 
         diag = Diagnostics {
             mu: st1.mu,
-            mu_joint: st1.mu_joint,
-            e: m.q - r.q,
+            e,
             z1: st1.z1,
             z2: st1.z2,
             z3,
@@ -906,17 +924,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             s.z3_0 = z3;
             s.latched = true;
         }
-        s.restart = st1.restart;
         // The estimator follows the plant whatever the law does (held or
         // saturated joints included): it is a filter of measured signals.
-        // A pressure outside [P_r, P_s] is not a load force it can trust
-        // (one reading of 1e300 Pa would drive v̂ to 1e290): such a step is
-        // left out, and the observer re-primes with its last d̂.
-        let pressures_ok = !diag.flags.pressure_out_of_range.iter().any(|&b| b);
         match (&self.cfg.acceleration, supplied) {
-            (AccelerationEstimator::Observer { .. }, None) if !pressures_ok => {
-                s.acceleration.primed = false;
-            }
             (AccelerationEstimator::Observer { bandwidth_rad_s }, None) => {
                 acceleration::observer_advance(
                     bandwidth_rad_s,
@@ -932,8 +942,15 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             (AccelerationEstimator::NominalNetwork, _) => s.acceleration.d_hat = st1.delta_hat,
             _ => {}
         }
-        let d1 = self.rise1.integrand(&st1.z2_adapt); // (33), z2/σ on a restarted joint
-        let d2 = self.rise2.integrand(&z3);
+        let d1 = self.rise1.integrand(&st1.z2); // (33)
+        let d2 = self.rise2.integrand(&z3); // (45)
+        let excess = self.windup_excess(&u_unsat, &u, &phi1, &st1.den, &z3, dt);
+        let clamp_holds = self
+            .ppf
+            .as_ref()
+            .is_some_and(|p| p.config().edge == EdgePolicy::Clamp);
+
+        let hold_on_saturation = self.cfg.anti_windup == AntiWindup::Hold;
         // Iterators over the N joints (no indexing, so no bounds check left
         // for the no-panic proof).
         let flags = &mut diag.flags;
@@ -944,13 +961,20 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             .zip(flags.overflow_held.iter_mut())
             .zip(s.rise1.iter_mut().zip(s.rise2.iter_mut()))
             .zip(d1.iter().zip(d2.iter()))
+            .zip(excess.0.iter().zip(excess.1.iter()))
             .enumerate();
-        for (i, ((((&violated, &saturated), overflow), (r1, r2)), (&d1, &d2))) in joints {
-            if violated || saturated {
+        for (i, (((((&violated, &saturated), overflow), (r1, r2)), (&d1, &d2)), (&a1, &a2))) in
+            joints
+        {
+            // NOTE: fault policy, not the paper. SPEC.md 2.6's clamp holds a
+            // joint's adaptation while outside; the relaxed barrier does not
+            // need to (ρ stays finite). On a saturated joint the anti-windup
+            // holds it, or drives the integrals back (a1, a2).
+            if (violated && clamp_holds) || (saturated && hold_on_saturation) {
                 continue;
             }
-            let rise1 = *r1 + d1 * dt; // (33)
-            let rise2 = *r2 + d2 * dt; // (45)
+            let rise1 = *r1 + (d1 + a1) * dt; // (33), + back-calculation
+            let rise2 = *r2 + (d2 + a2) * dt; // (45), + back-calculation
             if !(rise1.is_finite() && rise2.is_finite()) {
                 // NOTE: fault policy, not the paper: an advance that overflows
                 // (absurd dt) would poison the state for good; hold it instead.
@@ -959,6 +983,11 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             }
             *r1 = rise1;
             *r2 = rise2;
+            if saturated {
+                // The weights are bounded by their projection and not driven
+                // back: held while the valve is saturated.
+                continue;
+            }
             if let Some(net) = &self.rbf {
                 net.advance_weights(&mut s.w_hat, &w_rate, i, dt); // (34), Property 5
             }
@@ -967,5 +996,56 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             u,
             diagnostics: diag,
         }
+    }
+
+    /// The back-calculation terms (a1, a2) added to the integrands of the
+    /// two RISE integrals on saturated joints (zero elsewhere, and for
+    /// [`AntiWindup::Hold`]), the cascade form of back-calculation: with
+    /// Δu = u_unsat − u the saturation excess and T = max(T_aw, dt) (so that
+    /// one step removes at most the whole excess, whatever dt),
+    ///
+    /// ```text
+    /// a2 = φ1 Δu / T,     a1 = −ρ Ja z3 / T.
+    /// ```
+    ///
+    /// a2 lowers u_unsat φ1 (which contains −rise2, (45)) at the rate φ1 Δu/T,
+    /// so the inner excess decays with T_aw; a1 moves α2 (which contains
+    /// −rise1/(ρ Ja), (33)) towards the force x3 the saturated actuator
+    /// actually delivers (z3 → 0 with T_aw), so the outer stage does not ask
+    /// for more than the inner one can give. Δu and the z3 of a1 are capped
+    /// at [`WINDUP_EXCESS_CAP`] times the valve limit (z3 at the force whose
+    /// feedback (k3 + kr2) z3/φ1 is that voltage): an excess of absurd size
+    /// comes from an absurd input, not from the integrals, and one step
+    /// never moves them by more than that bound times dt/T.
+    fn windup_excess(
+        &self,
+        u_unsat: &SVector<T, N>,
+        u: &SVector<T, N>,
+        phi1: &SVector<T, N>,
+        den: &SVector<T, N>,
+        z3: &SVector<T, N>,
+        dt: T,
+    ) -> (SVector<T, N>, SVector<T, N>) {
+        let AntiWindup::BackCalculation { time_s } = self.cfg.anti_windup else {
+            return (SVector::zeros(), SVector::zeros());
+        };
+        let span = time_s.max(dt);
+        let cap: T = c(WINDUP_EXCESS_CAP);
+        let g = &self.cfg.gains;
+        let mut a1 = SVector::zeros();
+        let mut a2 = SVector::zeros();
+        for i in 0..N {
+            let lim = cap * self.cfg.valve_limit_v[i];
+            let du = clamp(u_unsat[i] - u[i], -lim, lim);
+            // Not saturated, or not finite (NaN compares false).
+            if du.abs().partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
+                continue;
+            }
+            // The z3 whose feedback (k3 + kr2) z3/φ1 is as large as the cap.
+            let z3_cap = lim * phi1[i] / (g.k3[i] + g.kr2[i]);
+            a2[i] = phi1[i] * du / span;
+            a1[i] = -den[i] * clamp(z3[i], -z3_cap, z3_cap) / span;
+        }
+        (a1, a2)
     }
 }

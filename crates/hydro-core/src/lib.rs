@@ -32,6 +32,7 @@ pub mod rbf;
 pub mod real;
 pub mod rise;
 pub mod signals;
+pub mod supervisor;
 
 #[cfg(test)]
 mod tests;
@@ -39,18 +40,19 @@ mod tests;
 pub use acceleration::AccelerationEstimator;
 pub use arm::planar::{PlanarArm, PlanarArmConfig};
 pub use backstepping::{
-    BacksteppingController, Compensator, ControllerConfig, ControllerState, ErrorTransform, Gains,
-    Variant,
+    AntiWindup, BacksteppingController, Compensator, ControllerConfig, ControllerState,
+    ErrorTransform, Gains, Variant,
 };
 pub use control::{Controller, PdController};
 pub use dynamics::{ArmDynamics, Friction};
 pub use error::ConfigError;
 pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
-pub use ppc::{PpfConfig, PrescribedPerformance};
+pub use ppc::{EdgePolicy, PpfConfig, PrescribedPerformance};
 pub use rbf::{RbfConfig, RbfLayout, RbfNetwork};
 pub use real::Real;
 pub use rise::Rise;
 pub use signals::{Command, Diagnostics, Flags, Measurement, Reference};
+pub use supervisor::{LatchReason, SafeMode, SupervisorConfig};
 
 /// Items the doctests share (the paper's configuration); not part of the API.
 #[doc(hidden)]

@@ -8,12 +8,13 @@
 
 use crate::acceleration::AccelerationEstimator;
 use crate::arm::planar::{PlanarArm, PlanarArmConfig};
-use crate::backstepping::{Compensator, ControllerConfig, ErrorTransform, Gains};
+use crate::backstepping::{AntiWindup, Compensator, ControllerConfig, ErrorTransform, Gains};
 use crate::dynamics::Friction;
 use crate::hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
 use crate::ppc::PpfConfig;
 use crate::rbf::{RbfConfig, RbfLayout};
 use crate::real::{c, Real};
+use crate::supervisor::SupervisorConfig;
 use nalgebra::{Vector2, Vector3};
 
 /// Node capacity per joint used by the paper's configuration (H1 = 27).
@@ -108,9 +109,11 @@ pub fn rbf<T: Real>() -> RbfConfig<T, 2, NODES> {
 }
 
 /// The full PPF-RISE-NN configuration of Section V (switch it with
-/// [`ControllerConfig::with_variant`]), with the default acceleration
-/// estimator of α̇2 (the observer, ℓ = 300 rad/s; the paper leaves that
-/// estimate open, SPEC.md 2.6).
+/// [`ControllerConfig::with_variant`]), with the defaults of what the paper
+/// leaves open: the acceleration estimator of α̇2 (the observer, ℓ = 300
+/// rad/s, SPEC.md 2.6), the relaxed barrier at the envelope's edge, the
+/// back-calculation anti-windup and the supervisor (no joint range: the
+/// firmware does not know the arm's).
 ///
 /// ```
 /// use hydro_core::{paper, Variant};
@@ -119,14 +122,18 @@ pub fn rbf<T: Real>() -> RbfConfig<T, 2, NODES> {
 /// # Ok::<(), hydro_core::ConfigError>(())
 /// ```
 pub fn controller_config<T: Real>() -> ControllerConfig<T, 2, NODES> {
+    let ppf = PpfConfig::paper();
+    let valve_limit_v = Vector2::new(c(10.0), c(10.0));
     ControllerConfig {
         gains: Gains::paper(),
         transform: ErrorTransform::Ppf,
         compensator: Compensator::Rbf,
-        ppf: PpfConfig::paper(),
+        ppf,
         rbf: rbf(),
         hydraulics: hydraulics(),
-        valve_limit_v: Vector2::new(c(10.0), c(10.0)),
+        valve_limit_v,
         acceleration: AccelerationEstimator::default(),
+        anti_windup: AntiWindup::default(),
+        supervisor: SupervisorConfig::default(),
     }
 }

@@ -13,32 +13,38 @@
 //! The shift −½ ln(δ/δ̄) makes z1 = 0 ⟺ e = 0 for asymmetric bounds; it is
 //! zero for the paper's symmetric bounds and changes neither ż1 nor ρ.
 //!
-//! Outside the envelope (20) is undefined: λ is clamped into
-//! (−δ + εδ, δ̄ − εδ̄) and the joint is flagged (SPEC.md 2.6).
+//! Outside the envelope (20) is undefined. What the transform does there is
+//! the [`EdgePolicy`] (not in the paper):
 //!
-//! # Restarted performance functions (a fault policy, not in the paper)
-//! With [`RestartConfig::enabled`] (the default), an exit of joint i at
-//! time t_r restarts that joint's performance function instead of clamping:
+//! - **Relaxed** (the default): a relaxed barrier. Each logarithm of (20),
+//!   ln x with x = λ + δ or δ̄ − λ, is kept for x ≥ k = m δ (m the margin:
+//!   within (1 − m) of each bound) and continued below k by
 //!
-//! ```text
-//! μ_i(t) = μ(t) + b_i(t),   b_i(t) = A_i e^(−κ_r (t − t_r)),
-//! A_i = μ_r0 − μ(t_r),      μ_r0 = |e_i(t_r)| / (λ_r δ)   (δ̄ for e > 0)
-//! ```
+//!   ```text
+//!   L(x) = ln k − 2s + 1 − e^(−s),   s = (k − x)/k ≥ 0,
+//!   L'(x) = (2 − e^(−s))/k,          L''(x) = −e^(−s)/k²,
+//!   ```
 //!
-//! so that right after the restart |λ_i| = λ_r, and μ_i decays smoothly back
-//! onto the nominal μ(t) of (16) (μ̇_i = μ̇ − κ_r b_i, μ̈_i = μ̈ + κ_r² b_i, the
-//! rates that (21) and α̇2 need). The bump is dropped once b_i ≤ ε_mach μ(t),
-//! where adding it no longer changes μ_i by more than one rounding. σ_i =
-//! μ(t)/μ_i(t) ∈ (0, 1] measures how far the envelope is widened; the
-//! controller uses it to keep its adaptive parts at their nominal scale
-//! (see the fault policy of [`crate::backstepping`]).
+//!   which matches ln x with its first two derivatives at x = k (so z1, ż1,
+//!   z̈1 and ρ, ρ̇ are continuous: α̇2 stays exact), is defined for every x,
+//!   and has a slope between 1/k and 2/k. So z1 is a strictly increasing,
+//!   C² function of e for every error, ρ (21) is bounded by
+//!   (1/k_lo + 1/k_up)/μ for every error (each slope is at most 2/k), and
+//!   z1 grows linearly beyond the threshold: the law's position feedback,
+//!   k1 z1/ρ in (33), keeps growing with the error instead of vanishing as
+//!   it does at the clamp. Inside the threshold the transform is (20)–(21)
+//!   exactly, bit for bit.
+//! - **Clamp**: SPEC.md 2.6's policy: λ is clamped into (−δ + εδ, δ̄ − εδ̄)
+//!   (ε = 1e-9 in f64) and the joint is flagged; the controller holds the
+//!   joint's adaptation while it is outside.
 //!
 //! | symbol | field | meaning | unit |
 //! |---|---|---|---|
-//! | λ_r | `restart.lambda` | \|λ\|/δ right after a restart, in (0, 1) | 1 |
-//! | κ_r | `restart.kappa` | decay rate of the restart bump b_i | 1/s |
-//! | A_i, t_r | [`RestartState`] | height and start of joint i's bump | 1, s |
-//! | σ_i | [`Levels::sigma`] | μ(t)/μ_i(t) | 1 |
+//! | m | `EdgePolicy::Relaxed::margin` | the relaxed barrier starts at \|λ\| = (1 − m) δ | 1 |
+//! | k | | m δ_i (lower bound) or m δ̄_i (upper) | 1 |
+//!
+//! The choice of the default and what was measured with it are in
+//! `docs/edge-safety.md`.
 
 // Every index in this module ranges over the joints 0..N of a fixed-size
 // vector, or over the active nodes 0..count with count <= H checked at build:
@@ -53,101 +59,37 @@ use nalgebra::SVector;
 /// ε of the envelope clamp (SPEC.md 2.6) for f64.
 pub const ENVELOPE_EPSILON: f64 = 1e-9;
 
-/// Default λ_r: a restart puts the error at 30 % of the envelope's half-width.
-///
-/// Measured on the paper scenario (`tests/faults.rs`, fault start times
-/// from 4 to 13.7 s): 0.3 leaves room for an error that keeps growing while
-/// the fault still acts (fewer restarts, each of which steps α2), and
-/// recovered fastest of 0.3–0.8.
-pub const RESTART_LAMBDA: f64 = 0.3;
+/// Default margin m of the relaxed barrier: (20) is kept for |λ| up to
+/// (1 − m) δ (see the module docs and `docs/edge-safety.md`).
+pub const RELAXED_MARGIN: f64 = 0.2;
 
-/// Default κ_r (1/s), twice the paper's κ: the widened envelope, where ρ is
-/// small and the PPF's gain is low, is left sooner; measured to recover
-/// faster than κ_r = 1 or 2 and as fast as 8.
-pub const RESTART_KAPPA: f64 = 4.0;
-
-/// What an exit from the envelope does (a fault policy, not in the paper:
-/// see the module docs and [`crate::backstepping`]).
+/// What the transform does at and beyond the envelope's edge (not in the
+/// paper: see the module docs).
 ///
 /// ```
-/// let r = hydro_core::ppc::RestartConfig::<f64>::default();
-/// assert!(r.enabled);
-/// assert_eq!((r.lambda, r.kappa), (0.3, 4.0));
+/// use hydro_core::ppc::EdgePolicy;
+/// assert_eq!(EdgePolicy::<f64>::default(), EdgePolicy::Relaxed { margin: 0.2 });
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct RestartConfig<T: Real> {
-    /// Restart a joint's performance function when its error leaves the
-    /// envelope; `false` keeps the clamp of SPEC.md 2.6 alone.
-    pub enabled: bool,
-    /// λ_r ∈ (0, 1): |e|/(δ μ_i) right after a restart.
-    pub lambda: T,
-    /// κ_r > 0: decay rate of the restart bump (1/s).
-    pub kappa: T,
+pub enum EdgePolicy<T: Real> {
+    /// The relaxed barrier: (20) continued beyond |λ| = (1 − m) δ so that z1
+    /// and ρ are finite, C² and of bounded slope for every error.
+    Relaxed {
+        /// m ∈ (0, 1).
+        margin: T,
+    },
+    /// SPEC.md 2.6's clamp of λ by ε, with the joint's adaptation held.
+    Clamp,
 }
 
-impl<T: Real> Default for RestartConfig<T> {
-    /// Enabled, λ_r = [`RESTART_LAMBDA`], κ_r = [`RESTART_KAPPA`].
+impl<T: Real> Default for EdgePolicy<T> {
+    /// `Relaxed` with [`RELAXED_MARGIN`].
     fn default() -> Self {
-        Self {
-            enabled: true,
-            lambda: c(RESTART_LAMBDA),
-            kappa: c(RESTART_KAPPA),
+        EdgePolicy::Relaxed {
+            margin: c(RELAXED_MARGIN),
         }
     }
-}
-
-/// Per joint, the restart of the performance function in effect (part of
-/// the controller's state).
-///
-/// ```
-/// let s = hydro_core::ppc::RestartState::<f64, 2>::default();
-/// assert!(!s.is_active(0) && !s.is_active(1));
-/// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RestartState<T: Real, const N: usize> {
-    /// A_i, the height of the bump b_i at its start (0: no restart).
-    pub amplitude: SVector<T, N>,
-    /// t_r, the time of joint i's last restart (s).
-    pub t_r: SVector<T, N>,
-}
-
-impl<T: Real, const N: usize> Default for RestartState<T, N> {
-    fn default() -> Self {
-        Self {
-            amplitude: SVector::zeros(),
-            t_r: SVector::zeros(),
-        }
-    }
-}
-
-impl<T: Real, const N: usize> RestartState<T, N> {
-    /// Whether joint i runs on a restarted performance function.
-    pub fn is_active(&self, i: usize) -> bool {
-        self.amplitude.get(i).is_some_and(|&a| a > T::zero())
-    }
-}
-
-/// The performance functions of every joint at one instant, after the
-/// restart rule (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Levels<T: Real, const N: usize> {
-    /// μ(t) of (16), the nominal level.
-    pub nominal: T,
-    /// μ_i(t).
-    pub mu: SVector<T, N>,
-    /// μ̇_i(t).
-    pub dmu: SVector<T, N>,
-    /// μ̈_i(t).
-    pub ddmu: SVector<T, N>,
-    /// σ_i = μ(t)/μ_i(t) (1 without a bump).
-    pub sigma: SVector<T, N>,
-    /// σ̇_i.
-    pub dsigma: SVector<T, N>,
-    /// Joints with a bump (μ_i ≠ μ).
-    pub active: [bool; N],
-    /// Joints restarted at this instant.
-    pub restarted: [bool; N],
 }
 
 /// Parameters of the prescribed performance function (dimensionless, the
@@ -165,13 +107,13 @@ pub struct PpfConfig<T: Real, const N: usize> {
     pub delta_low: SVector<T, N>,
     /// δ̄_i: upper envelope factor (17).
     pub delta_up: SVector<T, N>,
-    /// What an exit from the envelope does (not in the paper).
-    pub restart: RestartConfig<T>,
+    /// What the transform does at the envelope's edge (not in the paper).
+    pub edge: EdgePolicy<T>,
 }
 
 impl<T: Real, const N: usize> PpfConfig<T, N> {
     /// The paper's Section V values: μ0 = 0.8, μ∞ = 0.05, κ = 2, δ = δ̄ = 0.2,
-    /// with the default restart policy.
+    /// with the default edge policy.
     pub fn paper() -> Self {
         Self {
             mu0: c(0.8),
@@ -179,17 +121,16 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
             kappa: c(2.0),
             delta_low: SVector::repeat(c(0.2)),
             delta_up: SVector::repeat(c(0.2)),
-            restart: RestartConfig::default(),
+            edge: EdgePolicy::default(),
         }
     }
 
-    /// Checks μ0 > μ∞ > 0 and κ, δ, δ̄ > 0 (16)–(17), and 0 < λ_r < 1,
-    /// κ_r > 0 for the restart (checked also when it is disabled, so that
-    /// switching it on cannot make a valid configuration invalid).
+    /// Checks μ0 > μ∞ > 0 and κ, δ, δ̄ > 0 (16)–(17), and 0 < m < 1 for the
+    /// relaxed barrier.
     ///
     /// # Errors
     /// `NonFinite`, `NonPositive` or `InvertedRange("ppf.mu0")` when μ0 ≤ μ∞;
-    /// `OutOfRange("ppf.restart_lambda")` when λ_r ≥ 1.
+    /// `OutOfRange("ppf.relax_margin")` when m ≥ 1.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.mu_inf, "ppf.mu_inf")?;
         check::positive(self.mu0, "ppf.mu0")?;
@@ -199,11 +140,13 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
         if self.mu0 <= self.mu_inf {
             return Err(ConfigError::InvertedRange("ppf.mu0"));
         }
-        check::positive(self.restart.lambda, "ppf.restart_lambda")?;
-        if self.restart.lambda >= T::one() {
-            return Err(ConfigError::OutOfRange("ppf.restart_lambda"));
+        if let EdgePolicy::Relaxed { margin } = self.edge {
+            check::positive(margin, "ppf.relax_margin")?;
+            if margin >= T::one() {
+                return Err(ConfigError::OutOfRange("ppf.relax_margin"));
+            }
         }
-        check::positive(self.restart.kappa, "ppf.restart_kappa")
+        Ok(())
     }
 
     /// Validates and precomputes.
@@ -217,10 +160,16 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
         // epsilons where the scalar cannot resolve 1e-9 (f32: 9.5e-7).
         let eps = c::<T>(ENVELOPE_EPSILON).max(T::default_epsilon() * c(8.0));
         let one = T::one();
+        let m = match self.edge {
+            EdgePolicy::Relaxed { margin } => margin,
+            EdgePolicy::Clamp => T::zero(),
+        };
         Ok(PrescribedPerformance {
             cfg: *self,
             lambda_lo: self.delta_low.map(|d| -d * (one - eps)),
             lambda_hi: self.delta_up.map(|d| d * (one - eps)),
+            k_lo: self.delta_low * m,
+            k_up: self.delta_up * m,
             shift: self
                 .delta_low
                 .zip_map(&self.delta_up, |lo, up| half::<T>() * (lo / up).ln()),
@@ -231,8 +180,8 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
 /// The error transform and its first two time derivatives, per joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transformed<T: Real, const N: usize> {
-    /// μ_i(t) per joint (μ(t) on every joint for [`PrescribedPerformance::transform`]).
-    pub mu: SVector<T, N>,
+    /// μ(t) (16).
+    pub mu: T,
     /// z1 (20).
     pub z1: SVector<T, N>,
     /// ż1 = ρ (ė − e μ̇/μ) (21).
@@ -243,8 +192,14 @@ pub struct Transformed<T: Real, const N: usize> {
     pub rho: SVector<T, N>,
     /// ρ̇.
     pub drho: SVector<T, N>,
-    /// Joints whose error lay outside the envelope (λ clamped).
+    /// Joints whose error lay at or outside the envelope (17).
     pub violated: [bool; N],
+    /// Joints beyond the relaxed barrier's threshold |λ| = (1 − m) δ, where
+    /// (20) is continued (never with [`EdgePolicy::Clamp`]).
+    pub relaxed: [bool; N],
+    /// The envelope's use per joint: λ/δ̄ for e ≥ 0, −λ/δ below (1 at the
+    /// bound, beyond 1 outside; of the measured error, before any clamp).
+    pub usage: SVector<T, N>,
 }
 
 /// A validated prescribed performance function (built from [`PpfConfig`]).
@@ -253,6 +208,9 @@ pub struct PrescribedPerformance<T: Real, const N: usize> {
     cfg: PpfConfig<T, N>,
     lambda_lo: SVector<T, N>,
     lambda_hi: SVector<T, N>,
+    /// The relaxed barrier's thresholds k = m δ, m δ̄ (zero for the clamp).
+    k_lo: SVector<T, N>,
+    k_up: SVector<T, N>,
     shift: SVector<T, N>,
 }
 
@@ -294,7 +252,7 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         (-self.cfg.delta_low * mu, self.cfg.delta_up * mu)
     }
 
-    /// z1 (20) alone (with the clamp).
+    /// z1 (20) alone (with the edge policy).
     ///
     /// ```
     /// use hydro_core::na::Vector2;
@@ -307,13 +265,11 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
     /// ```
     pub fn z1(&self, e: &SVector<T, N>, t: T) -> SVector<T, N> {
         let (mu, _, _) = self.mu(t);
-        SVector::from_fn(|i, _| {
-            let lambda = self.clamp_lambda(e[i] / mu, i).0;
-            self.z1_of_lambda(lambda, i)
-        })
+        SVector::from_fn(|i, _| self.shape(e[i] / mu, i).z1)
     }
 
-    /// The inverse of (20): the error e with transformed error z1 at time t.
+    /// The inverse of (20) inside the envelope: the error e with transformed
+    /// error z1 at time t (the relaxed continuation is not inverted).
     pub fn inverse(&self, z1: &SVector<T, N>, t: T) -> SVector<T, N> {
         let (mu, _, _) = self.mu(t);
         let two: T = c(2.0);
@@ -331,6 +287,42 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         })
     }
 
+    /// z1 and its first two derivatives in λ for joint i, under the edge
+    /// policy (see the module docs).
+    #[inline]
+    fn shape(&self, lambda: T, i: usize) -> Shape<T> {
+        let (lo, up) = (self.cfg.delta_low[i], self.cfg.delta_up[i]);
+        let one = T::one();
+        let violated = !(lambda > -lo && lambda < up);
+        let (x1, x2) = (lambda + lo, up - lambda);
+        let (k1, k2) = (self.k_lo[i], self.k_up[i]);
+        let relaxed =
+            matches!(self.cfg.edge, EdgePolicy::Relaxed { .. }) && !(x1 >= k1 && x2 >= k2);
+        if relaxed {
+            let (l1, d1, dd1) = relaxed_ln(x1, k1);
+            let (l2, d2, dd2) = relaxed_ln(x2, k2);
+            return Shape {
+                z1: half::<T>() * (l1 - l2) - self.shift[i], // (20), relaxed
+                g: half::<T>() * (d1 + d2),                  // dz1/dλ
+                dg: half::<T>() * (dd1 - dd2),               // d²z1/dλ²
+                violated,
+                relaxed: true,
+            };
+        }
+        // The paper's (20) and its derivatives (λ clamped for the clamp
+        // policy; inside the threshold for the relaxed one, where the clamp
+        // never acts).
+        let (lambda, clamped) = self.clamp_lambda(lambda, i);
+        let (a, b) = (one / (lambda + lo), one / (up - lambda));
+        Shape {
+            z1: half::<T>() * ((lambda + lo) / (up - lambda)).ln() - self.shift[i], // (20), SPEC.md 2.1 shift
+            g: half::<T>() * (a + b),                                               // dz1/dλ
+            dg: half::<T>() * (b * b - a * a),                                      // d²z1/dλ²
+            violated: violated || clamped,
+            relaxed: false,
+        }
+    }
+
     #[inline]
     fn clamp_lambda(&self, lambda: T, i: usize) -> (T, bool) {
         let (lo, hi) = (self.lambda_lo[i], self.lambda_hi[i]);
@@ -341,12 +333,6 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         } else {
             (lambda, false)
         }
-    }
-
-    #[inline]
-    fn z1_of_lambda(&self, lambda: T, i: usize) -> T {
-        let (lo, up) = (self.cfg.delta_low[i], self.cfg.delta_up[i]);
-        half::<T>() * ((lambda + lo) / (up - lambda)).ln() - self.shift[i] // (20), SPEC.md 2.1 shift
     }
 
     /// z1, ż1, z̈1, ρ and ρ̇ at time t for error e with rates ė, ë.
@@ -367,56 +353,38 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         dde: &SVector<T, N>,
         t: T,
     ) -> Transformed<T, N> {
-        let (mu, dmu, ddmu) = self.mu(t);
-        self.transform_with(
-            e,
-            de,
-            dde,
-            &SVector::repeat(mu),
-            &SVector::repeat(dmu),
-            &SVector::repeat(ddmu),
-        )
-    }
-
-    /// [`transform`](Self::transform) with a performance function per joint
-    /// (μ_i, μ̇_i, μ̈_i), e.g. the [`Levels`] of [`levels`](Self::levels).
-    /// With μ(t) on every joint it computes exactly what `transform` does.
-    pub fn transform_with(
-        &self,
-        e: &SVector<T, N>,
-        de: &SVector<T, N>,
-        dde: &SVector<T, N>,
-        mu: &SVector<T, N>,
-        dmu: &SVector<T, N>,
-        ddmu: &SVector<T, N>,
-    ) -> Transformed<T, N> {
+        let (mu, dmu, ddmu) = self.mu(t); // (16)
         let mut out = Transformed {
-            mu: *mu,
+            mu,
             z1: SVector::zeros(),
             dz1: SVector::zeros(),
             ddz1: SVector::zeros(),
             rho: SVector::zeros(),
             drho: SVector::zeros(),
             violated: [false; N],
+            relaxed: [false; N],
+            usage: SVector::zeros(),
         };
-        let one = T::one();
         for i in 0..N {
-            let (mu, dmu, ddmu) = (mu[i], dmu[i], ddmu[i]);
-            let (lo, up) = (self.cfg.delta_low[i], self.cfg.delta_up[i]);
-            let (lambda, violated) = self.clamp_lambda(e[i] / mu, i);
+            let lambda = e[i] / mu;
+            let sh = self.shape(lambda, i);
             {
-                out.violated[i] = violated;
+                out.violated[i] = sh.violated;
+                out.relaxed[i] = sh.relaxed;
             }
-            let (a, b) = (one / (lambda + lo), one / (up - lambda));
-            let g = half::<T>() * (a + b); // dz1/dλ
-            let dg = half::<T>() * (b * b - a * a); // d²z1/dλ²
+            out.usage[i] = if lambda >= T::zero() {
+                lambda / self.cfg.delta_up[i]
+            } else {
+                -lambda / self.cfg.delta_low[i]
+            };
+            let (g, dg) = (sh.g, sh.dg); // dz1/dλ, d²z1/dλ²
             let rho = g / mu; // (21)
                               // v = ė − e μ̇/μ, so that ż1 = ρ v (21) and λ̇ = v/μ.
             let v = de[i] - e[i] * dmu / mu;
             let dv = dde[i] - (de[i] * dmu + e[i] * ddmu) / mu + e[i] * dmu * dmu / (mu * mu);
             let dlambda = v / mu;
             let drho = (dg * dlambda * mu - g * dmu) / (mu * mu);
-            out.z1[i] = self.z1_of_lambda(lambda, i); // (20)
+            out.z1[i] = sh.z1; // (20)
             out.rho[i] = rho;
             out.drho[i] = drho;
             out.dz1[i] = rho * v; // (21)
@@ -424,98 +392,32 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         }
         out
     }
+}
 
-    /// The performance function of every joint at time t for error e, and
-    /// the restart state after this instant (see the module docs): an active
-    /// bump decays (and is dropped once below ε_mach μ(t)); with the policy
-    /// enabled, a joint whose error lies outside its envelope (where the
-    /// clamp would act) is restarted at t so that |λ_i| = λ_r. A restart
-    /// whose level would not be finite (|e| near the largest float) is not
-    /// made, and that joint is clamped as without the policy.
-    ///
-    /// With the policy disabled, or a state without bumps and an error
-    /// inside the envelope, every μ_i is μ(t) exactly.
-    ///
-    /// ```
-    /// use hydro_core::{na::Vector2, ppc::RestartState, PpfConfig};
-    /// let ppf = PpfConfig::<f64, 2>::paper().build()?;
-    /// let t = 5.0; // μ(t) ≈ 0.05: the envelope is ±0.01 rad
-    /// let (lv, s) = ppf.levels(&Vector2::new(0.03, 0.0), t, &RestartState::default());
-    /// assert_eq!(lv.restarted, [true, false]);
-    /// // |e| / (λ_r δ̄) = 0.03 / (0.3 · 0.2) = 0.5
-    /// assert!((lv.mu[0] - 0.5).abs() < 1e-12 && lv.mu[1] == lv.nominal);
-    /// // 0.1 s later the bump has decayed by e^(−κ_r 0.1)
-    /// let (later, _) = ppf.levels(&Vector2::new(0.03, 0.0), t + 0.1, &s);
-    /// let b = s.amplitude[0] * (-4.0_f64 * 0.1).exp();
-    /// assert!((later.mu[0] - (later.nominal + b)).abs() < 1e-15);
-    /// # Ok::<(), hydro_core::ConfigError>(())
-    /// ```
-    pub fn levels(
-        &self,
-        e: &SVector<T, N>,
-        t: T,
-        state: &RestartState<T, N>,
-    ) -> (Levels<T, N>, RestartState<T, N>) {
-        let (mu, dmu, ddmu) = self.mu(t); // (16)
-        let rc = self.cfg.restart;
-        let mut next = *state;
-        let mut lv = Levels {
-            nominal: mu,
-            mu: SVector::repeat(mu),
-            dmu: SVector::repeat(dmu),
-            ddmu: SVector::repeat(ddmu),
-            sigma: SVector::repeat(T::one()),
-            dsigma: SVector::zeros(),
-            active: [false; N],
-            restarted: [false; N],
-        };
-        if !rc.enabled {
-            return (lv, next);
-        }
-        let k = rc.kappa;
-        for i in 0..N {
-            // The bump b_i in effect before this instant's exit check.
-            let mut b = T::zero();
-            if next.amplitude[i] > T::zero() {
-                let tau = (t - next.t_r[i]).max(T::zero());
-                b = next.amplitude[i] * (-k * tau).exp();
-                if b <= mu * T::default_epsilon() {
-                    // Below one rounding of μ: back to the nominal function.
-                    next.amplitude[i] = T::zero();
-                    b = T::zero();
-                }
-            }
-            if self.clamp_lambda(e[i] / (mu + b), i).1 {
-                let a = self.restart_level(e[i], i) - mu;
-                if a.is_finite() && a > T::zero() {
-                    next.amplitude[i] = a;
-                    next.t_r[i] = t;
-                    b = a;
-                    lv.restarted[i] = true;
-                }
-            }
-            if b > T::zero() {
-                let mu_i = mu + b;
-                lv.active[i] = true;
-                lv.mu[i] = mu_i;
-                lv.dmu[i] = dmu - k * b;
-                lv.ddmu[i] = ddmu + k * k * b;
-                lv.sigma[i] = mu / mu_i;
-                lv.dsigma[i] = (dmu * mu_i - mu * lv.dmu[i]) / (mu_i * mu_i);
-            }
-        }
-        (lv, next)
-    }
+/// z1 and its derivatives in λ at one instant (internal).
+#[derive(Debug, Clone, Copy)]
+struct Shape<T> {
+    z1: T,
+    g: T,
+    dg: T,
+    violated: bool,
+    relaxed: bool,
+}
 
-    /// μ_r0 = |e| / (λ_r δ), with the δ of e's side (δ̄ for e > 0).
-    fn restart_level(&self, e: T, i: usize) -> T {
-        let d = if e < T::zero() {
-            self.cfg.delta_low[i]
-        } else {
-            self.cfg.delta_up[i]
-        };
-        e.abs() / (self.cfg.restart.lambda * d)
+/// ln x and its first two derivatives for x ≥ k, and the relaxed barrier's
+/// continuation below k (module docs): L = ln k − 2s + 1 − e^(−s),
+/// L' = (2 − e^(−s))/k, L'' = −e^(−s)/k², s = (k − x)/k.
+#[inline]
+fn relaxed_ln<T: Real>(x: T, k: T) -> (T, T, T) {
+    let one = T::one();
+    if x >= k {
+        let r = one / x;
+        return (x.ln(), r, -r * r);
     }
+    let s = (k - x) / k;
+    let q = exp(-s);
+    let two: T = c(2.0);
+    (k.ln() - two * s + one - q, (two - q) / k, -q / (k * k))
 }
 
 #[cfg(test)]
@@ -524,17 +426,25 @@ mod tests {
     use nalgebra::Vector2;
     use proptest::prelude::*;
 
-    fn asym() -> PrescribedPerformance<f64, 2> {
+    fn asym_with(edge: EdgePolicy<f64>) -> PrescribedPerformance<f64, 2> {
         PpfConfig {
             mu0: 0.8,
             mu_inf: 0.05,
             kappa: 2.0,
             delta_low: Vector2::new(0.2, 0.1),
             delta_up: Vector2::new(0.2, 0.4),
-            restart: RestartConfig::default(),
+            edge,
         }
         .build()
         .unwrap()
+    }
+
+    fn asym() -> PrescribedPerformance<f64, 2> {
+        asym_with(EdgePolicy::default())
+    }
+
+    fn clamp() -> PrescribedPerformance<f64, 2> {
+        asym_with(EdgePolicy::Clamp)
     }
 
     #[test]
@@ -573,6 +483,20 @@ mod tests {
                 Vector2::new(0.01, 0.02),
                 Vector2::new(0.1, 0.2),
                 3.0,
+            ),
+            // Beyond the relaxed barrier's threshold (λ/δ = 0.95, −1.4) and
+            // far beyond the envelope (λ/δ̄ = 3, −8).
+            (
+                Vector2::new(0.95 * 0.2 * 0.26, -1.4 * 0.1 * 0.26),
+                Vector2::new(0.02, -0.05),
+                Vector2::new(0.3, 0.1),
+                0.8,
+            ),
+            (
+                Vector2::new(-8.0 * 0.2 * 0.0632, 3.0 * 0.4 * 0.0632),
+                Vector2::new(-0.3, 0.2),
+                Vector2::new(1.0, -2.0),
+                2.0,
             ),
         ] {
             let at = |s: f64| {
@@ -650,7 +574,7 @@ mod tests {
 
     #[test]
     fn clamp_outside_envelope_is_finite_and_flagged() {
-        let p = asym();
+        let p = clamp();
         for e in [
             Vector2::new(10.0, -10.0),
             Vector2::new(0.16, -0.08),
@@ -662,9 +586,15 @@ mod tests {
                 "{e}: {tr:?}"
             );
             assert_eq!(tr.violated, [true, true], "{e}");
+            assert_eq!(tr.relaxed, [false, false], "{e}");
         }
         // And in f32, where ε = 1e-9 would round away.
-        let p32 = PpfConfig::<f32, 2>::paper().build().unwrap();
+        let p32 = PpfConfig::<f32, 2> {
+            edge: EdgePolicy::Clamp,
+            ..PpfConfig::paper()
+        }
+        .build()
+        .unwrap();
         let tr = p32.transform(
             &Vector2::new(5.0, -5.0),
             &Vector2::zeros(),
@@ -688,173 +618,96 @@ mod tests {
         let mut c = PpfConfig::<f64, 2>::paper();
         c.kappa = f64::INFINITY;
         assert_eq!(c.validate(), Err(ConfigError::NonFinite("ppf.kappa")));
-    }
-
-    fn off(p: &PrescribedPerformance<f64, 2>) -> PrescribedPerformance<f64, 2> {
-        let mut c = *p.config();
-        c.restart.enabled = false;
-        c.build().unwrap()
-    }
-
-    #[test]
-    fn restart_validate_rules() {
-        for (lambda, kappa, want) in [
-            (0.0, 4.0, ConfigError::NonPositive("ppf.restart_lambda")),
-            (1.0, 4.0, ConfigError::OutOfRange("ppf.restart_lambda")),
-            (f64::NAN, 4.0, ConfigError::NonFinite("ppf.restart_lambda")),
-            (0.3, 0.0, ConfigError::NonPositive("ppf.restart_kappa")),
-            (
-                0.3,
-                f64::INFINITY,
-                ConfigError::NonFinite("ppf.restart_kappa"),
-            ),
+        for (m, err) in [
+            (0.0, ConfigError::NonPositive("ppf.relax_margin")),
+            (1.0, ConfigError::OutOfRange("ppf.relax_margin")),
+            (f64::NAN, ConfigError::NonFinite("ppf.relax_margin")),
         ] {
-            let mut c = PpfConfig::<f64, 2>::paper();
-            c.restart = RestartConfig {
-                enabled: false, // checked even when off
-                lambda,
-                kappa,
+            let c = PpfConfig::<f64, 2> {
+                edge: EdgePolicy::Relaxed { margin: m },
+                ..PpfConfig::paper()
             };
-            assert_eq!(c.validate(), Err(want), "λ_r {lambda}, κ_r {kappa}");
+            assert_eq!(c.validate(), Err(err), "m = {m}");
         }
     }
 
-    /// Without a bump, and inside the envelope, the levels are μ(t) and the
-    /// transform is bit for bit the nominal one; the restart fires exactly
-    /// where the clamp would.
+    /// Inside the relaxed barrier's threshold the transform is the paper's
+    /// (the clamp policy's, which does not act there), bit for bit.
     #[test]
-    fn restart_fires_exactly_where_the_clamp_would() {
-        let p = asym();
-        let none = RestartState::default();
-        let t = 2.0;
-        let mu = p.mu(t).0;
-        // Joint 1 (δ = δ̄ = 0.2) at the last λ the clamp lets through, and at
-        // the next float beyond it.
-        let hi = 0.2 * (1.0 - ENVELOPE_EPSILON);
-        let inside = Vector2::new(hi * mu, 0.0);
-        assert!(
-            !p.transform(&inside, &Vector2::zeros(), &Vector2::zeros(), t)
-                .violated[0]
-        );
-        let (lv, next) = p.levels(&inside, t, &none);
-        assert_eq!(
-            (lv.restarted, lv.active, next),
-            ([false; 2], [false; 2], none)
-        );
-        assert_eq!(lv.mu, Vector2::repeat(mu));
-        let (e, de, dde) = (inside, Vector2::new(0.3, -0.1), Vector2::new(1.0, 2.0));
-        assert_eq!(
-            p.transform_with(&e, &de, &dde, &lv.mu, &lv.dmu, &lv.ddmu),
-            p.transform(&e, &de, &dde, t)
-        );
-        let mut outside = inside;
-        outside[0] = f64::from_bits((hi * mu).to_bits() + 1) * (1.0 + 1e-15);
-        assert!(p.transform(&outside, &de, &dde, t).violated[0]);
-        let (lv, next) = p.levels(&outside, t, &none);
-        assert_eq!(lv.restarted, [true, false]);
-        assert!(next.is_active(0) && !next.is_active(1) && next.t_r[0] == t);
-        // With the policy off: never.
-        let (lv, next) = off(&p).levels(&Vector2::new(10.0, -10.0), t, &none);
-        assert_eq!(
-            (lv.restarted, lv.active, next),
-            ([false; 2], [false; 2], none)
-        );
+    fn relaxed_is_the_paper_inside_the_threshold() {
+        let (r, c) = (asym(), clamp());
+        for k in 0..=400 {
+            let inside = 0.999 * (1.0 - RELAXED_MARGIN);
+            let l = -inside + 2.0 * inside * k as f64 / 400.0; // λ/δ inside the threshold
+            let t = 0.01 * k as f64;
+            let mu = r.mu(t).0;
+            let e = Vector2::new(l * 0.2 * mu, if l < 0.0 { l * 0.1 } else { l * 0.4 } * mu);
+            let (de, dde) = (Vector2::new(0.3, -0.2), Vector2::new(1.0, 2.0));
+            let (a, b) = (r.transform(&e, &de, &dde, t), c.transform(&e, &de, &dde, t));
+            assert_eq!(a, b, "λ/δ = {l}");
+            assert_eq!(a.relaxed, [false, false]);
+        }
     }
 
-    /// A restart puts the error at λ_r of its side's bound, for either sign
-    /// and asymmetric bounds, and the restarted transform is finite and
-    /// unclamped.
+    /// The continuation matches ln x with its first two derivatives at the
+    /// threshold (C²), has a slope between 1/k and 2/k, and keeps z1 finite
+    /// and increasing for any error.
     #[test]
-    fn restart_contains_the_error_at_lambda_r() {
-        let p = asym(); // joint 2: δ = 0.1, δ̄ = 0.4
-        let t = 3.0;
-        for e in [
-            Vector2::new(0.05, -0.02),
-            Vector2::new(-0.3, 0.5),
-            Vector2::new(2.0, -1.0),
-        ] {
-            let (lv, _) = p.levels(&e, t, &RestartState::default());
-            assert_eq!(lv.restarted, [true, true], "{e}");
-            for i in 0..2 {
-                let side = if e[i] < 0.0 {
-                    p.config().delta_low[i]
-                } else {
-                    p.config().delta_up[i]
-                };
-                let lambda = e[i] / lv.mu[i] / side;
-                assert!(
-                    (lambda.abs() - RESTART_LAMBDA).abs() < 1e-12,
-                    "{e}: λ/δ = {lambda}"
-                );
-                assert!(lv.sigma[i] > 0.0 && lv.sigma[i] < 1.0);
-            }
-            let tr = p.transform_with(
-                &e,
-                &Vector2::zeros(),
-                &Vector2::zeros(),
-                &lv.mu,
-                &lv.dmu,
-                &lv.ddmu,
+    fn relaxed_barrier_is_c2_monotone_and_of_bounded_slope() {
+        for k in [0.02f64, 1e-3, 0.3] {
+            let (below, at) = (relaxed_ln(k * (1.0 - 1e-9), k), relaxed_ln(k, k));
+            assert!((below.0 - at.0).abs() < 1e-8, "value at {k}");
+            assert!((below.1 - at.1).abs() < 1e-7 * at.1, "slope at {k}");
+            assert!(
+                (below.2 - at.2).abs() < 1e-6 * at.2.abs(),
+                "curvature at {k}"
             );
-            assert_eq!(tr.violated, [false, false]);
-            assert!(tr.z1.iter().chain(tr.rho.iter()).all(|x| x.is_finite()));
-        }
-        // A level that would overflow is not made: the clamp acts instead.
-        let (lv, next) = p.levels(&Vector2::new(1e308, 0.0), t, &RestartState::default());
-        assert_eq!((lv.restarted[0], next.is_active(0)), (false, false));
-    }
-
-    /// μ̇_i, μ̈_i and σ̇_i are the time derivatives of μ_i and σ_i along a
-    /// restart (what ρ̇, z̈1 and α̇2 rely on).
-    #[test]
-    fn restarted_levels_rates_match_finite_difference() {
-        let p = asym();
-        let (_, state) = p.levels(&Vector2::new(0.08, -0.03), 1.5, &RestartState::default());
-        assert!(state.is_active(0) && state.is_active(1));
-        let e = Vector2::zeros(); // inside: no new restart along the stencil
-        let h = 1e-6;
-        for k in 0..30 {
-            let t = 1.55 + 0.1 * k as f64; // after t_r = 1.5: the bump is one-sided there
-            let at = |t: f64| p.levels(&e, t, &state).0;
-            let (lp, lm, l0) = (at(t + h), at(t - h), at(t));
-            for i in 0..2 {
-                let rel = |have: f64, want: f64| (have - want).abs() / want.abs().max(1e-3);
-                assert!(
-                    rel(l0.dmu[i], (lp.mu[i] - lm.mu[i]) / (2.0 * h)) < 1e-7,
-                    "μ̇ at {t}"
-                );
-                assert!(
-                    rel(l0.ddmu[i], (lp.dmu[i] - lm.dmu[i]) / (2.0 * h)) < 1e-6,
-                    "μ̈ at {t}"
-                );
-                assert!(
-                    rel(l0.dsigma[i], (lp.sigma[i] - lm.sigma[i]) / (2.0 * h)) < 1e-6,
-                    "σ̇ at {t}"
-                );
-                assert_eq!(l0.sigma[i], l0.nominal / l0.mu[i]);
+            let mut last = f64::INFINITY;
+            for j in 0..2000 {
+                let x = k - 1e-3 * (j as f64).powi(3); // down to −8 k·1e6
+                let (l, d, dd) = relaxed_ln(x, k);
+                assert!(l.is_finite() && l < last, "{x}");
+                assert!(d >= 1.0 / k && d <= 2.0 / k, "slope {d} at {x}");
+                assert!(dd <= 0.0 && dd >= -(1.0 + 1e-12) / (k * k));
+                last = l;
             }
         }
-    }
-
-    /// The bump decays onto μ(t) and is dropped once below one rounding of
-    /// μ: from then on the levels are exactly the nominal ones.
-    #[test]
-    fn restart_decays_back_to_the_nominal_function() {
         let p = asym();
-        let (_, mut state) = p.levels(&Vector2::new(0.5, 0.0), 4.0, &RestartState::default());
-        let a = state.amplitude[0];
-        // b = A e^(−κ_r τ) ≤ ε μ∞ after τ = ln(A / (ε μ∞)) / κ_r.
-        let gone = (a / (f64::EPSILON * 0.05)).ln() / RESTART_KAPPA;
-        let (lv, next) = p.levels(&Vector2::zeros(), 4.0 + 0.99 * gone, &state);
-        assert!(lv.active[0] && next.is_active(0));
-        state = next;
-        let t = 4.0 + 1.01 * gone;
-        let (lv, next) = p.levels(&Vector2::zeros(), t, &state);
-        assert!(!lv.active[0] && !next.is_active(0));
-        assert_eq!(lv.mu, Vector2::repeat(p.mu(t).0));
-        assert_eq!(
-            (lv.sigma, lv.dsigma),
-            (Vector2::repeat(1.0), Vector2::zeros())
+        let t = 5.0;
+        let mu = p.mu(t).0;
+        let mut last = f64::NEG_INFINITY;
+        for j in -2000..=2000 {
+            let e = 1e-3 * j as f64; // up to ±2 rad, 100× the envelope
+            let tr = p.transform(&Vector2::new(e, e), &Vector2::zeros(), &Vector2::zeros(), t);
+            assert!(tr.z1[0] > last, "z1 not increasing at e = {e}");
+            last = tr.z1[0];
+            // ρ ≤ (1/(2μ)) (2/k + 2/k) with k = m δ on joint 1.
+            assert!(
+                tr.rho[0] <= 2.0 / (mu * RELAXED_MARGIN * 0.2) && tr.rho[0] > 0.0,
+                "ρ {} at {e}",
+                tr.rho[0]
+            );
+            assert_eq!(
+                tr.relaxed[0],
+                (e / mu).abs() > (1.0 - RELAXED_MARGIN) * 0.2,
+                "e = {e}"
+            );
+            assert_eq!(tr.violated[0], (e / mu).abs() >= 0.2, "e = {e}");
+        }
+        // Absurd errors stay finite.
+        let tr = p.transform(
+            &Vector2::new(1e300, -1e300),
+            &Vector2::new(1.0, 1.0),
+            &Vector2::zeros(),
+            t,
+        );
+        assert!(
+            tr.z1
+                .iter()
+                .chain(tr.rho.iter())
+                .chain(tr.dz1.iter())
+                .all(|x| x.is_finite()),
+            "{tr:?}"
         );
     }
 
@@ -862,7 +715,8 @@ mod tests {
         /// Round trip e → z1 → e inside the envelope, for f64 and f32.
         #[test]
         fn round_trip(l1 in -0.999f64..0.999, l2 in -0.999f64..0.999, t in 0.0f64..10.0) {
-            let p = asym();
+            // (20) itself, over the whole envelope: the clamp policy.
+            let p = clamp();
             let mu = p.mu(t).0;
             // map l ∈ (−1, 1) into (−δ, δ̄)
             let e = Vector2::new(l1 * 0.2 * mu, if l2 < 0.0 { l2 * 0.1 } else { l2 * 0.4 } * mu);
@@ -870,17 +724,22 @@ mod tests {
             prop_assert!((back - e).abs().max() < 1e-12, "e {} back {}", e, back);
 
             let p32 = PpfConfig::<f32, 2> { mu0: 0.8, mu_inf: 0.05, kappa: 2.0,
-                delta_low: Vector2::new(0.2, 0.1), delta_up: Vector2::new(0.2, 0.4), restart: RestartConfig::default() }.build().unwrap();
+                delta_low: Vector2::new(0.2, 0.1), delta_up: Vector2::new(0.2, 0.4), edge: EdgePolicy::Clamp }.build().unwrap();
             let e32 = e.map(|x| x as f32);
             let back = p32.inverse(&p32.z1(&e32, t as f32), t as f32);
             prop_assert!((back - e32).abs().max() < 1e-5 * mu as f32 + 1e-7, "f32 e {} back {}", e32, back);
         }
 
-        /// Inside the envelope z1 is finite and grows monotonically with e; it is
-        /// bounded by the clamp outside.
+        /// z1 is finite and grows monotonically with e; with the clamp it is
+        /// bounded outside the envelope.
         #[test]
         fn z1_finite_and_monotone(e in -5.0f64..5.0, t in 0.0f64..10.0) {
-            let p = asym();
+            let r = asym();
+            let z = r.z1(&Vector2::new(e, e), t);
+            let z2 = r.z1(&Vector2::new(e + 1e-6, e + 1e-6), t);
+            prop_assert!(z.iter().chain(z2.iter()).all(|x| x.is_finite()));
+            prop_assert!(z2[0] > z[0] && z2[1] > z[1]);
+            let p = clamp();
             let z = p.z1(&Vector2::new(e, e), t);
             let z2 = p.z1(&Vector2::new(e + 1e-6, e + 1e-6), t);
             prop_assert!(z.iter().all(|x| x.is_finite()));

@@ -9,6 +9,7 @@
 //! | u | `Command::u` | servo-valve command | V |
 
 use crate::real::Real;
+use crate::supervisor::LatchReason;
 use nalgebra::SVector;
 
 /// One sample of the sensors, in SI units.
@@ -84,19 +85,15 @@ impl<T: Real, const N: usize> Reference<T, N> {
 /// `false` in normal operation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Flags<const N: usize> {
-    /// Per joint: the error lay at or outside the envelope in effect at this
-    /// step ((17) with μ(t), or a restarted μ_i(t)), and the joint's integrals
-    /// and weights were held for the step. With the restart policy
-    /// (`PpfConfig::restart`, on by default) the envelope was restarted at
-    /// once (`envelope_restarted`); without it, or when the restart level
-    /// would not be finite, λ was clamped by ε (SPEC.md 2.6). Always `false`
-    /// for the identity transform (the baselines).
+    /// Per joint: the error lay at or outside the envelope (17). With the
+    /// clamp edge policy λ was clamped by ε (SPEC.md 2.6) and the joint's
+    /// integrals and weights were held for the step; with the relaxed
+    /// barrier (the default) the law acted as usual. Always `false` for the
+    /// identity transform (the baselines).
     pub envelope_violated: [bool; N],
-    /// Per joint: the joint's performance function was restarted at this
-    /// step, at μ_i = |e_i|/(λ_r δ), decaying back onto μ(t) (see
-    /// [`crate::ppc`]); the step is also `envelope_violated`. Never set on a
-    /// step that returned the safe command (no state advanced there).
-    pub envelope_restarted: [bool; N],
+    /// Per joint: |λ| lay beyond the relaxed barrier's threshold (1 − m) δ,
+    /// where (20) is continued (see [`crate::ppc`]).
+    pub edge_relaxed: [bool; N],
     /// Per joint: the valve command was clipped to the configured limit.
     pub saturated: [bool; N],
     /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
@@ -118,6 +115,10 @@ pub struct Flags<const N: usize> {
     /// The inputs were finite but an intermediate value overflowed: the
     /// command is 0 V on every joint and no state advanced.
     pub nonfinite_internal: bool,
+    /// A pressure reading lay farther than P_s − P_r outside [P_r, P_s] (a
+    /// sensor fault): the command is 0 V on every joint and no state
+    /// advanced.
+    pub implausible_input: bool,
     /// The nominal mass matrix M0(q) was not positive definite; the
     /// acceleration estimate of α̇2 used q̈̂ = 0 for this step.
     pub model_singular: bool,
@@ -125,24 +126,29 @@ pub struct Flags<const N: usize> {
     /// without an acceleration: α̇2 used the nominal model's instead.
     pub acceleration_missing: bool,
     /// Remark 1 failed at the first update: the initial error lay outside the
-    /// envelope (the run continues with the clamp policy).
+    /// envelope (the run continues under the edge policy).
     pub remark1_violated: bool,
+    /// The supervisor has latched the safe stop, and why (see
+    /// [`crate::supervisor`]); stays until the state is reset.
+    pub latched: Option<LatchReason>,
 }
 
 impl<const N: usize> Default for Flags<N> {
     fn default() -> Self {
         Self {
             envelope_violated: [false; N],
-            envelope_restarted: [false; N],
+            edge_relaxed: [false; N],
             saturated: [false; N],
             pressure_out_of_range: [false; N],
             phi1_floored: [false; N],
             overflow_held: [false; N],
             nonfinite_input: false,
             nonfinite_internal: false,
+            implausible_input: false,
             model_singular: false,
             acceleration_missing: false,
             remark1_violated: false,
+            latched: None,
         }
     }
 }
@@ -160,20 +166,23 @@ impl<const N: usize> Flags<N> {
     pub fn is_nominal(&self) -> bool {
         !(self.nonfinite_input
             || self.nonfinite_internal
+            || self.implausible_input
             || self.model_singular
             || self.acceleration_missing
             || self.remark1_violated
+            || self.latched.is_some()
             || self.envelope_violated.iter().any(|&b| b)
-            || self.envelope_restarted.iter().any(|&b| b)
+            || self.edge_relaxed.iter().any(|&b| b)
             || self.saturated.iter().any(|&b| b)
             || self.pressure_out_of_range.iter().any(|&b| b)
             || self.phi1_floored.iter().any(|&b| b)
             || self.overflow_held.iter().any(|&b| b))
     }
 
-    /// `true` if the command was replaced by the safe command (0 V).
+    /// `true` if the command was replaced by the safe command (0 V) of a
+    /// non-finite or implausible input or a non-finite intermediate.
     pub fn is_safe_command(&self) -> bool {
-        self.nonfinite_input || self.nonfinite_internal
+        self.nonfinite_input || self.nonfinite_internal || self.implausible_input
     }
 }
 
@@ -183,10 +192,6 @@ impl<const N: usize> Flags<N> {
 pub struct Diagnostics<T: Real, const N: usize> {
     /// Performance function μ(t) (16); 1 for the identity transform.
     pub mu: T,
-    /// The performance function in effect per joint, μ_i(t): μ(t) unless the
-    /// joint's envelope was restarted (then larger, decaying back onto μ(t));
-    /// ones for the identity transform.
-    pub mu_joint: SVector<T, N>,
     /// Tracking error e = x1 − x1d (15) (rad).
     pub e: SVector<T, N>,
     /// Transformed error z1 (20) (e itself for the identity transform).
@@ -234,7 +239,6 @@ impl<T: Real, const N: usize> Default for Diagnostics<T, N> {
         let z = SVector::zeros();
         Self {
             mu: T::one(),
-            mu_joint: SVector::repeat(T::one()),
             e: z,
             z1: z,
             z2: z,

@@ -148,9 +148,8 @@ fn alpha2_dot_error(
         .acceleration_estimate(s, m, &sine.at(t), t, 1e-4)
         .unwrap();
     let (centre, w_rate) = ctrl.step1(s, &m.q, &m.dq, &ddq, &sine.at(t), t);
-    // The integral advances with the controller's adaptation signal (z2, or
-    // z2/σ on a restarted envelope).
-    let rise1_rate = ctrl.rise1.integrand(&centre.z2_adapt);
+    // The integral advances with its integrand (33).
+    let rise1_rate = ctrl.rise1.integrand(&centre.z2);
     let alpha2_at = |h: f64| {
         let mut sh = *s;
         sh.rise1 += rise1_rate * h;
@@ -272,62 +271,67 @@ fn measured_without_an_acceleration_is_flagged() {
     assert_eq!(s, before);
 }
 
-/// A PPF case with a restarted envelope on one or both joints (bump of
-/// 0.1–20 μ(t) started 0.01–1 s ago), the error inside the restarted
-/// envelope (|λ_i| ≤ 0.7 δ).
-fn random_restarted_case(
+/// A PPF case whose error lies beyond the relaxed barrier's threshold on one
+/// or both joints: |λ| between 0.92 δ and 5 δ (inside and outside the
+/// envelope), with rates of either sign.
+fn random_edge_case(
     rng: &mut Rng,
 ) -> (f64, Sine, Measurement<f64, 2>, ControllerState<f64, 2, 27>) {
-    let (t, sine, mut m, mut s) = random_case(rng, true);
+    let (t, sine, mut m, s) = random_case(rng, true);
     let r = sine.at(t);
-    let kappa_r = crate::ppc::RESTART_KAPPA;
     let mu = (0.8 - 0.05) * (-2.0 * t).exp() + 0.05;
     let which = (rng.uniform(0.0, 3.0)) as usize; // 0: joint 1, 1: joint 2, 2: both
     for i in 0..2 {
         if which != 2 && which != i {
             continue;
         }
-        let age = rng.uniform(0.01, 1.0);
-        let b = mu * 10f64.powf(rng.uniform(-1.0, 1.3)); // bump now
-        s.restart.amplitude[i] = b * (kappa_r * age).exp();
-        s.restart.t_r[i] = t - age;
-        let scale = (mu + b) / mu;
-        m.q[i] = r.q[i] + (m.q[i] - r.q[i]) * scale;
-        m.dq[i] = r.dq[i] + (m.dq[i] - r.dq[i]) * scale;
+        let sign = if rng.uniform(0.0, 1.0) < 0.5 {
+            -1.0
+        } else {
+            1.0
+        };
+        m.q[i] = r.q[i] + sign * rng.uniform(0.92, 5.0) * 0.2 * mu;
     }
     (t, sine, m, s)
 }
 
-/// α̇2 stays the exact derivative of α2 on a restarted envelope: μ_i's bump,
-/// σ_i = μ/μ_i in the first RISE term and z2/σ_i in the adaptation are all
-/// differentiated (the centre of the stencil is 10 ms or more after t_r).
-/// A perturbation of 1e-5 is caught, so the check can fail.
+/// α̇2 stays the exact derivative of α2 beyond the relaxed barrier's
+/// threshold, inside and outside the envelope (the continuation of (20) is
+/// C²), for every estimator. A perturbation of 1e-5 is caught, so the check
+/// can fail.
 #[test]
-fn alpha2_dot_matches_finite_difference_on_a_restarted_envelope() {
+fn alpha2_dot_matches_finite_difference_beyond_the_threshold() {
     let mut rng = Rng::new(4);
-    let ctrl = controller::<f64>(Variant::PpfRiseNn);
-    let mut worst: f64 = 0.0;
-    for _ in 0..300 {
-        let (t, sine, m, s) = random_restarted_case(&mut rng);
-        let ddq = ctrl
-            .acceleration_estimate(&s, &m, &sine.at(t), t, 1e-4)
-            .unwrap();
-        let (st1, _) = ctrl.step1(&s, &m.q, &m.dq, &ddq, &sine.at(t), t);
-        assert!(
-            st1.restarted == [false; 2] && st1.violated == [false; 2],
-            "the case must lie inside its envelope"
+    for est in estimators() {
+        let ctrl = controller_with(Variant::PpfRiseNn, est);
+        let mut worst: f64 = 0.0;
+        for _ in 0..150 {
+            let (t, sine, m, s) = random_edge_case(&mut rng);
+            let ddq = ctrl
+                .acceleration_estimate(&s, &m, &sine.at(t), t, 1e-4)
+                .unwrap();
+            let (st1, _) = ctrl.step1(&s, &m.q, &m.dq, &ddq, &sine.at(t), t);
+            assert!(
+                st1.relaxed.iter().any(|&r| r),
+                "the case must lie beyond the threshold"
+            );
+            let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
+            // The stencil must not cross the threshold (the continuation is
+            // C² there, but a 5-point stencil across it loses an order).
+            assert!(
+                err < 1e-6,
+                "{}: relative error {err:e} at t = {t}, m {m:?}",
+                est.name()
+            );
+            worst = worst.max(err);
+            let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 1e-5);
+            assert!(err > 1e-6, "perturbed α̇2 passed with {err:e}");
+        }
+        std::println!(
+            "beyond the threshold, {}: worst relative error of α̇2 = {worst:e}",
+            est.name()
         );
-        let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 0.0);
-        assert!(
-            err < 1e-6,
-            "relative error {err:e} at t = {t}, state {:?}",
-            s.restart
-        );
-        worst = worst.max(err);
-        let err = alpha2_dot_error(&ctrl, t, &sine, &m, &s, 1e-5);
-        assert!(err > 1e-6, "perturbed α̇2 passed with {err:e}");
     }
-    std::println!("restarted envelope: worst relative error of α̇2 = {worst:e}");
 }
 
 /// The test above can fail: a relative perturbation of 1e-5 of α̇2 is caught.
@@ -466,9 +470,13 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
     assert!(!s.latched && s.rise1 == Vector2::zeros() && s.w_hat.abs().max() == 0.0);
 }
 
-fn without_restart() -> Ctrl<f64> {
+/// SPEC.md 2.6's policies alone: the clamp, hold-while-saturated, no
+/// supervisor (the first version's controller).
+fn clamp_alone() -> Ctrl<f64> {
     let mut cfg = paper::controller_config::<f64>();
-    cfg.ppf.restart.enabled = false;
+    cfg.ppf.edge = crate::EdgePolicy::Clamp;
+    cfg.anti_windup = crate::AntiWindup::Hold;
+    cfg.supervisor.enabled = false;
     cfg.build(paper::nominal_arm()).unwrap()
 }
 
@@ -498,8 +506,8 @@ fn nonfinite_weight_rate_gives_safe_command() {
 
 #[test]
 fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
-    // The clamp of SPEC.md 2.6 alone (restart policy off).
-    let ctrl = without_restart();
+    // The clamp of SPEC.md 2.6 alone.
+    let ctrl = clamp_alone();
     let mut s = ctrl.init_state();
     let (m, r) = paper_measurement(0.0, 1.0);
     ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
@@ -521,11 +529,7 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
         before.w_hat.column(0),
         "joint 1's weights are held"
     );
-    assert_eq!(f.envelope_restarted, [false, false]);
-    assert_eq!(
-        cmd.diagnostics.mu_joint,
-        Vector2::repeat(cmd.diagnostics.mu)
-    );
+    assert_eq!(f.edge_relaxed, [false, false]);
     assert!(
         cmd.diagnostics.rho[0] > 1e9,
         "clamped ρ: {}",
@@ -541,55 +545,52 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
     }
 }
 
-/// With the restart policy (the default), the same exit restarts joint 1's
-/// envelope at |e|/(λ_r δ̄): flagged and held for that step, then the joint
-/// runs unclamped on the restarted envelope with its integrals and weights
-/// advancing, and the command is the normal law again (flags nominal).
+/// With the relaxed barrier (the default) the same exit is no special step:
+/// flagged (outside (17), beyond the threshold), ρ bounded, the law acts and
+/// joint 1's integrals and weights advance.
 #[test]
-fn envelope_exit_restarts_and_control_resumes() {
+fn envelope_exit_under_the_relaxed_barrier_keeps_the_law_acting() {
     let ctrl = controller::<f64>(Variant::PpfRiseNn);
     let mut s = ctrl.init_state();
     let (m, r) = paper_measurement(0.0, 1.0);
     ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
     let t = 5.0;
     let (mut m, r) = paper_measurement(t, 1.0);
-    m.q[0] = r.q[0] + 0.05;
+    m.q[0] = r.q[0] + 0.05; // 5× the envelope's half-width
     let before = s;
     let cmd = ctrl.update(&mut s, &m, &r, t, 1e-4);
     let (d, f) = (cmd.diagnostics, cmd.diagnostics.flags);
     assert_eq!(f.envelope_violated, [true, false]);
-    assert_eq!(f.envelope_restarted, [true, false]);
-    assert!(!f.is_nominal());
-    let level = 0.05 / (crate::ppc::RESTART_LAMBDA * 0.2);
-    assert!((d.mu_joint[0] - level).abs() < 1e-12, "{}", d.mu_joint);
-    assert_eq!(d.mu_joint[1], d.mu);
-    assert!(d.rho[0] < 100.0, "ρ {} is not the clamp's", d.rho[0]);
-    assert_eq!(s.rise1[0], before.rise1[0], "held on the exit step");
-    assert_eq!(s.w_hat.column(0), before.w_hat.column(0));
-    assert!(s.restart.is_active(0) && !s.restart.is_active(1) && s.restart.t_r[0] == t);
-    // Next sample, same error: inside the restarted envelope.
-    let (t2, before) = (t + 1e-4, s);
-    let cmd = ctrl.update(&mut s, &m, &r, t2, 1e-4);
-    let f = cmd.diagnostics.flags;
-    assert_eq!(
-        (f.envelope_violated, f.envelope_restarted),
-        ([false; 2], [false; 2])
+    assert_eq!(f.edge_relaxed, [true, false]);
+    assert!(!f.is_nominal() && f.latched.is_none());
+    // ρ ≤ (1/k_lo + 1/k_up)/μ, k = 0.1 · 0.2: about 2000 at μ ≈ μ∞.
+    assert!(
+        d.rho[0] < 2.0 / (d.mu * 0.02) && d.rho[0] > 0.0,
+        "ρ {}",
+        d.rho[0]
     );
-    assert!(f.is_nominal(), "{f:?}");
-    assert!(cmd.diagnostics.mu_joint[0] < level && cmd.diagnostics.mu_joint[0] > 0.9 * level);
-    assert_ne!(
-        s.rise1[0], before.rise1[0],
-        "joint 1's integral advances again"
-    );
+    assert!(cmd.u.iter().all(|u| u.is_finite() && u.abs() <= 10.0));
+    assert_ne!(s.rise1[0], before.rise1[0], "joint 1's integral advances");
     assert_ne!(s.w_hat.column(0), before.w_hat.column(0));
-    // reset() drops the restart.
-    s.reset();
-    assert_eq!(s.restart, crate::ppc::RestartState::default());
+    // The position feedback of (33) does not vanish: α2 differs from the
+    // α2 at e = 0 by more than at the clamp.
+    let clamp = clamp_alone();
+    let mut sc = clamp.init_state();
+    clamp.update(
+        &mut sc,
+        &paper_measurement(0.0, 1.0).0,
+        &paper_measurement(0.0, 1.0).1,
+        0.0,
+        1e-4,
+    );
+    let at_clamp = clamp.update(&mut sc, &m, &r, t, 1e-4).diagnostics;
+    assert!(at_clamp.rho[0] > 1e9, "{}", at_clamp.rho[0]);
 }
 
-/// A step that ends with the safe command commits no restart, and says so.
+/// A step that ends with the safe command commits nothing, the
+/// supervisor's counters included.
 #[test]
-fn safe_command_commits_no_restart() {
+fn safe_command_commits_nothing() {
     let ctrl = controller::<f64>(Variant::PpfRiseNn);
     let mut s = ctrl.init_state();
     let (m, r) = paper_measurement(0.0, 1.0);
@@ -601,7 +602,6 @@ fn safe_command_commits_no_restart() {
     let cmd = ctrl.update(&mut s, &m, &r, 5.0, 1e-4);
     let f = cmd.diagnostics.flags;
     assert!(f.nonfinite_internal && f.is_safe_command(), "{f:?}");
-    assert_eq!(f.envelope_restarted, [false, false]);
     assert_eq!(s, before);
 }
 
@@ -641,10 +641,86 @@ fn saturation_clips_and_flags() {
     );
     assert_eq!(cmd.u[1].abs(), 10.0);
     assert!(cmd.diagnostics.flags.saturated[1]);
-    assert_eq!(
-        s.rise2[1], before.rise2[1],
-        "anti-windup holds the integral"
+    // Back-calculation (the default) moves the integral so as to lower the
+    // excess: u_unsat φ1 contains −rise2, so rise2 moves with the excess.
+    let excess = cmd.diagnostics.u_unsat[1] - cmd.u[1];
+    let moved = s.rise2[1] - before.rise2[1];
+    assert!(
+        moved != 0.0 && moved.signum() == excess.signum(),
+        "moved {moved}, excess {excess}"
     );
+    assert_eq!(s.w_hat, before.w_hat, "the weights are held");
+    // With Hold, the integral is frozen.
+    let mut cfg = paper::controller_config::<f64>().with_variant(Variant::Rise);
+    cfg.anti_windup = crate::AntiWindup::Hold;
+    let hold = cfg.build(paper::nominal_arm()).unwrap();
+    let mut s = hold.init_state();
+    hold.update(&mut s, &m, &r, 1.0, 1e-4);
+    let before = s;
+    let cmd = hold.update(&mut s, &m2, &r, 1.0, 1e-4);
+    assert!(cmd.diagnostics.flags.saturated[1]);
+    assert_eq!(s.rise2[1], before.rise2[1], "Hold freezes the integral");
+}
+
+/// A wound-up second RISE integral unwinds under back-calculation: with the
+/// arm at rest on a constant reference late in the run (e = 0, so z2 = 0
+/// and the first integrand is 0; μ constant) and the second stage's own
+/// gains negligible, the only thing that moves u is the anti-windup. A wound integral that saturates
+/// the valve comes back to the limit within a few T_aw; Hold keeps it
+/// saturated for good.
+#[test]
+fn a_wound_up_integral_unwinds() {
+    let run = |aw: crate::AntiWindup<f64>| {
+        let mut cfg = paper::controller_config::<f64>();
+        cfg.anti_windup = aw;
+        cfg.supervisor.enabled = false;
+        cfg.gains.kr2 = Vector2::repeat(1e-12);
+        cfg.gains.beta2 = Vector2::repeat(1e-12);
+        let ctrl = cfg.build(paper::nominal_arm()).unwrap();
+        let mut s = ctrl.init_state();
+        let r = Reference::constant(Vector2::new(1.0, 0.2));
+        let m = Measurement {
+            q: r.q,
+            dq: Vector2::zeros(),
+            p1: Vector2::new(4e6, 5e6),
+            p2: Vector2::new(2e6, 4e6),
+        };
+        // Late in the run (μ ≈ μ∞, ρ constant), so nothing else moves.
+        ctrl.update(&mut s, &m, &r, 10.0, 1e-4);
+        // Wind the integral: −rise2/φ1 alone is then far beyond 10 V.
+        s.rise2[1] -= 1e7;
+        // Samples with a saturation excess u_unsat − u above 1 V.
+        let mut wound = 0;
+        let mut first = 0.0;
+        for k in 1..=20_000 {
+            let cmd = ctrl.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-4, 1e-4);
+            let excess = cmd.diagnostics.u_unsat[1] - cmd.u[1];
+            if k == 1 {
+                first = excess;
+            }
+            wound += usize::from(excess > 1.0);
+        }
+        (first, wound)
+    };
+    let (first, wound_bc) = run(crate::AntiWindup::BackCalculation { time_s: 0.05 });
+    let (_, wound_hold) = run(crate::AntiWindup::Hold);
+    assert!(
+        first > 100.0,
+        "the wound integral saturates the valve: excess {first} V"
+    );
+    // The excess decays with T_aw = 50 ms (back-calculation brings the
+    // command to the limit, not below: nothing else acts here), linearly at
+    // 10 × 10 V / T_aw while above the cap of 10 × the limit, then
+    // exponentially: below 1 V after about (first − 100)/2000 + ln(100) T_aw.
+    let expected = ((first - 100.0) / 2000.0 + 100f64.ln() * 0.05) / 1e-4;
+    std::println!(
+        "back-calculation: excess above 1 V for {wound_bc} samples (expected about {expected:.0})"
+    );
+    assert!(
+        (wound_bc as f64) < 1.2 * expected,
+        "excess above 1 V for {wound_bc} samples"
+    );
+    assert_eq!(wound_hold, 20_000, "Hold never unwinds");
 }
 
 #[test]
@@ -782,6 +858,8 @@ fn generic_over_joint_count() {
         },
         valve_limit_v: v(10.0),
         acceleration: crate::AccelerationEstimator::default(),
+        anti_windup: crate::AntiWindup::default(),
+        supervisor: crate::SupervisorConfig::default(),
     };
     let arm = PlanarArmConfig {
         link_length_m: v(0.5),
@@ -886,3 +964,199 @@ macro_rules! for_each_scalar {
 }
 
 for_each_scalar!(scalar_f32: f32, scalar_f64: f64);
+
+/// The supervisor, one test per criterion: each latches with its reason
+/// (`flags.latched`), the latching step and every later one return the hold
+/// command, no state of the law advances while latched (a nominal
+/// measurement included), and only `reset()` clears it.
+mod supervisor {
+    use super::*;
+    use crate::supervisor::{LatchReason, SafeMode};
+
+    /// The paper's controller with the hold safe mode (the checks below
+    /// need a command that depends on the measurement), edited.
+    fn ctrl(edit: impl FnOnce(&mut crate::ControllerConfig<f64, 2, 27>)) -> Ctrl<f64> {
+        let mut cfg = paper::controller_config::<f64>();
+        cfg.supervisor.safe_mode = SafeMode::hold_for_envelope(&cfg.ppf, &cfg.valve_limit_v);
+        edit(&mut cfg);
+        cfg.build(paper::nominal_arm()).unwrap()
+    }
+
+    /// The default safe mode closes the valve: u = 0 on every joint from the
+    /// latching step on, whatever the measurement.
+    #[test]
+    fn close_valve_is_the_default_safe_mode() {
+        let cfg = paper::controller_config::<f64>();
+        assert_eq!(cfg.supervisor.safe_mode, SafeMode::CloseValve);
+        let c = cfg.build(paper::nominal_arm()).unwrap();
+        let mut s = c.init_state();
+        let mut latched = 0;
+        for k in 0..2_000 {
+            // 5× the envelope, held: stuck after T_s = 0.5 s.
+            let (mut m, r) = at([0.05, 0.0]);
+            m.dq = Vector2::new(0.3 * (k as f64 * 0.01).sin(), -0.2);
+            let cmd = c.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-3, 1e-3);
+            if cmd.diagnostics.flags.latched.is_some() {
+                assert_eq!(cmd.u, Vector2::zeros());
+                latched += 1;
+            }
+        }
+        assert!(latched > 1_400, "latched for {latched} steps");
+    }
+
+    /// Late in the run (μ ≈ μ∞: the envelope is ±0.01 rad), on a constant
+    /// reference, the arm at rest with static pressures.
+    fn at(q_err: [f64; 2]) -> (Measurement<f64, 2>, Reference<f64, 2>) {
+        let r = Reference::constant(Vector2::new(1.0, 0.2));
+        let m = Measurement {
+            q: r.q + Vector2::from(q_err),
+            dq: Vector2::zeros(),
+            p1: Vector2::new(4e6, 5e6),
+            p2: Vector2::new(2e6, 4e6),
+        };
+        (m, r)
+    }
+
+    /// Steps `drive(k)` from t = 10 s at 1 ms until a latch, then checks the
+    /// latch's contract; returns the latch time (s after 10).
+    fn latch_and_check(
+        c: &Ctrl<f64>,
+        want: LatchReason,
+        drive: impl Fn(usize) -> (Measurement<f64, 2>, Reference<f64, 2>),
+    ) -> f64 {
+        let mut s = c.init_state();
+        let dt = 1e-3;
+        let mut latched_at = None;
+        for k in 0..10_000 {
+            let t = 10.0 + k as f64 * dt;
+            let (m, r) = drive(k);
+            let before = s;
+            let cmd = c.update(&mut s, &m, &r, t, dt);
+            if let Some(reason) = cmd.diagnostics.flags.latched {
+                assert_eq!(reason, want);
+                latched_at = Some(k as f64 * dt);
+                // The latching step advanced nothing of the law.
+                assert_eq!(
+                    (s.rise1, s.rise2, s.w_hat),
+                    (before.rise1, before.rise2, before.w_hat)
+                );
+                let latch = s.supervisor.latch.expect("latch stored");
+                assert_eq!((latch.reason, latch.q_hold), (want, m.q));
+                // Its command is the hold's: u = sat(−kp (q − q_hold) − kd q̇), q = q_hold.
+                let SafeMode::HoldPosition {
+                    kd_v_s_per_rad,
+                    limit_v,
+                    ..
+                } = c.config().supervisor.safe_mode
+                else {
+                    unreachable!()
+                };
+                let want_u =
+                    (-kd_v_s_per_rad.component_mul(&m.dq)).zip_map(&limit_v, |u, l| u.clamp(-l, l));
+                assert_eq!(cmd.u, want_u);
+                break;
+            }
+        }
+        let t_latch = latched_at.unwrap_or_else(|| panic!("{want:?} never latched"));
+        // Latched: a nominal measurement 2 mrad off the hold position gets the
+        // hold command; nothing advances; the flag stays.
+        let (mut m, r) = at([0.0, 0.0]);
+        m.q = s.supervisor.latch.unwrap().q_hold + Vector2::new(0.002, 0.0);
+        let frozen = s;
+        let cmd = c.update(&mut s, &m, &r, 30.0, 1e-3);
+        assert_eq!(cmd.diagnostics.flags.latched, Some(want));
+        let SafeMode::HoldPosition { kp_v_per_rad, .. } = c.config().supervisor.safe_mode else {
+            unreachable!()
+        };
+        assert!(
+            (cmd.u[0] + kp_v_per_rad[0] * 0.002).abs() < 1e-12,
+            "{}",
+            cmd.u
+        );
+        assert_eq!(s, frozen);
+        // Only reset() clears it.
+        s.reset();
+        assert!(s.supervisor.latch.is_none());
+        let (m, r) = at([0.0, 0.0]);
+        let cmd = c.update(&mut s, &m, &r, 0.0, 1e-3);
+        assert_eq!(cmd.diagnostics.flags.latched, None);
+        t_latch
+    }
+
+    #[test]
+    fn stuck_outside() {
+        let c = ctrl(|_| {});
+        // 0.05 rad, 5× the envelope, held there: no progress.
+        let t_latch = latch_and_check(&c, LatchReason::Stuck { joint: 0 }, |_| at([0.05, 0.0]));
+        assert!((0.499..=0.502).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn outside_for_too_long_although_coming_back() {
+        // Saturation off: 40× the bound saturates the valve, which would
+        // latch first.
+        let c = ctrl(|cfg| cfg.supervisor.max_saturated_share = 1.0);
+        // From 40× the bound, back by 0.1 % per step: always progress, still
+        // outside after T_o = 3 s.
+        let t_latch = latch_and_check(&c, LatchReason::Outside { joint: 0 }, |k| {
+            at([0.4 * 0.999f64.powi(k as i32), 0.0])
+        });
+        assert!((2.999..=3.002).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn repeated_exits() {
+        let c = ctrl(|_| {});
+        // 20 ms outside every 0.2 s: the 8th exit, at 1.4 s, latches.
+        let t_latch = latch_and_check(&c, LatchReason::RepeatedExits { joint: 1 }, |k| {
+            at([0.0, if k % 200 < 20 { 0.02 } else { 0.0 }])
+        });
+        assert!((1.399..=1.401).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn saturation() {
+        let c = ctrl(|_| {});
+        // Inside the envelope, a rate error far beyond what the valve gives.
+        let t_latch = latch_and_check(&c, LatchReason::Saturation { joint: 1 }, |_| {
+            let (mut m, r) = at([0.0, 0.0]);
+            m.dq[1] = 50.0;
+            (m, r)
+        });
+        // The share reaches 0.5 after ln 2 · W_s ≈ 0.69 s of saturation; the
+        // command swings once from +10 V to −10 V through ~23 unsaturated
+        // samples at 0.17–0.19 s (the inconsistent input: q̇ = 50 rad/s, q
+        // fixed), which delays it to 0.72 s.
+        assert!((0.69..=0.75).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn joint_range() {
+        let c = ctrl(|cfg| cfg.supervisor.q_max_rad = Vector2::new(1.005, 10.0));
+        let t_latch = latch_and_check(&c, LatchReason::JointRange { joint: 0 }, |k| {
+            at([if k < 100 { 0.0 } else { 0.006 }, 0.0])
+        });
+        assert!((0.0995..=0.1005).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn error_limit() {
+        let c = ctrl(|cfg| cfg.supervisor.max_error_rad = Vector2::new(0.1, 0.1));
+        let t_latch = latch_and_check(&c, LatchReason::ErrorLimit { joint: 1 }, |k| {
+            at([0.0, if k < 50 { 0.0 } else { -0.2 }])
+        });
+        assert!((0.0495..=0.0505).contains(&t_latch), "{t_latch}");
+    }
+
+    /// Disabled, it never latches, whatever the inputs.
+    #[test]
+    fn disabled_never_latches() {
+        let c = ctrl(|cfg| cfg.supervisor.enabled = false);
+        let mut s = c.init_state();
+        for k in 0..5000 {
+            let (m, r) = at([0.5, -0.5]);
+            let cmd = c.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-3, 1e-3);
+            assert_eq!(cmd.diagnostics.flags.latched, None);
+        }
+    }
+}

@@ -1,0 +1,663 @@
+//! The supervisor: a latched safe stop when the envelope cannot be regained
+//! (not in the paper).
+//!
+//! At every step the supervisor watches what the law did, per joint, and
+//! latches when one of its criteria fires; from then on the controller
+//! returns the [`SafeMode`] command instead of the law's, none of the law's
+//! states advance, and [`Flags::latched`](crate::Flags::latched) names the
+//! reason, until the state is reset ([`ControllerState::reset`](crate::ControllerState::reset)).
+//!
+//! | criterion | fires when | field |
+//! |---|---|---|
+//! | [`LatchReason::ErrorLimit`] | \|e_i\| > e_max,i | `max_error_rad` |
+//! | [`LatchReason::JointRange`] | q_i leaves [q_min,i, q_max,i] | `q_min_rad`, `q_max_rad` |
+//! | [`LatchReason::Stuck`] | e_i outside the envelope (17) for longer than T_s without a break, on a step that shows no progress: its use \|λ_i\|/δ_i not below the use's first-order average over τ_p = 0.1 s | `max_stuck_s` |
+//! | [`LatchReason::Outside`] | e_i outside the envelope continuously for longer than T_o, progress or not | `max_outside_s` |
+//! | [`LatchReason::RepeatedExits`] | the n_x-th exit from the envelope within W_x (n_x ≤ [`EXIT_CAPACITY`]) | `max_exits`, `exit_window_s` |
+//! | [`LatchReason::Saturation`] | the saturated share of the valve (a first-order average of the saturation indicator over W_s) exceeds s_max | `max_saturated_share`, `saturation_window_s` |
+//!
+//! The safe modes: [`SafeMode::CloseValve`] (the default; u = 0: a
+//! closed-centre valve locks the actuator up to its leakage and the oil's
+//! compliance, with no feedback that could destabilise) and
+//! [`SafeMode::HoldPosition`],
+//! u = sat(−k_p (q − q_hold) − k_d q̇) with q_hold the measured position at
+//! the latch: a valve-level position loop that needs no model (the flow
+//! the valve passes moves the actuator, so the loop's gain is k_p times the
+//! valve's flow gain). It holds tighter than the closed valve on most
+//! plants, but it is a feedback loop: with very soft oil or a delayed
+//! measurement it can oscillate (measured in `docs/edge-safety.md`).
+//!
+//! A run that never meets a criterion is not touched: the supervisor only
+//! observes. Why these criteria and defaults, and what they measured:
+//! `docs/edge-safety.md`.
+
+// Every index in this module ranges over the joints 0..N of a fixed-size
+// vector: in range by construction.
+#![allow(clippy::indexing_slicing)]
+
+use crate::error::{check, ConfigError};
+use crate::real::{c, clamp, Real};
+use nalgebra::SVector;
+
+/// Why the supervisor latched (the joint is 0-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum LatchReason {
+    /// |e| exceeded `max_error_rad`.
+    ErrorLimit {
+        /// The joint.
+        joint: usize,
+    },
+    /// q left [`q_min_rad`, `q_max_rad`].
+    JointRange {
+        /// The joint.
+        joint: usize,
+    },
+    /// The error stayed outside the envelope without coming back for
+    /// `max_stuck_s`.
+    Stuck {
+        /// The joint.
+        joint: usize,
+    },
+    /// The error stayed outside the envelope for longer than `max_outside_s`.
+    Outside {
+        /// The joint.
+        joint: usize,
+    },
+    /// The error left the envelope `max_exits` times within about `exit_window_s`.
+    RepeatedExits {
+        /// The joint.
+        joint: usize,
+    },
+    /// The valve was saturated for more than `max_saturated_share` of
+    /// `saturation_window_s`.
+    Saturation {
+        /// The joint.
+        joint: usize,
+    },
+}
+
+impl LatchReason {
+    /// A short name: `error-limit`, `joint-range`, `stuck`, `outside`,
+    /// `repeated-exits`, `saturation`.
+    ///
+    /// ```
+    /// use hydro_core::supervisor::LatchReason;
+    /// let r = LatchReason::Saturation { joint: 1 };
+    /// assert_eq!((r.name(), r.joint()), ("saturation", 1));
+    /// ```
+    pub fn name(&self) -> &'static str {
+        match self {
+            LatchReason::ErrorLimit { .. } => "error-limit",
+            LatchReason::JointRange { .. } => "joint-range",
+            LatchReason::Stuck { .. } => "stuck",
+            LatchReason::Outside { .. } => "outside",
+            LatchReason::RepeatedExits { .. } => "repeated-exits",
+            LatchReason::Saturation { .. } => "saturation",
+        }
+    }
+
+    /// The joint whose signal fired the criterion (0-based).
+    pub fn joint(&self) -> usize {
+        match *self {
+            LatchReason::ErrorLimit { joint }
+            | LatchReason::JointRange { joint }
+            | LatchReason::Stuck { joint }
+            | LatchReason::Outside { joint }
+            | LatchReason::RepeatedExits { joint }
+            | LatchReason::Saturation { joint } => joint,
+        }
+    }
+}
+
+/// What the controller commands once latched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum SafeMode<T: Real, const N: usize> {
+    /// u = 0 V on every joint.
+    CloseValve,
+    /// u = sat(−k_p (q − q_hold) − k_d q̇) per joint, within ±`limit_v`.
+    HoldPosition {
+        /// k_p (V/rad), non-negative.
+        kp_v_per_rad: SVector<T, N>,
+        /// k_d (V·s/rad), non-negative.
+        kd_v_s_per_rad: SVector<T, N>,
+        /// The safe command's limit (V), positive (and at most the valve's).
+        limit_v: SVector<T, N>,
+    },
+}
+
+impl<T: Real, const N: usize> SafeMode<T, N> {
+    /// The hold with conservative gains for an envelope and a valve limit:
+    /// k_p = half the valve limit per initial envelope half-width
+    /// max(δ, δ̄) μ0, k_d = [`HOLD_DAMPING_S`] k_p, within half the valve
+    /// limit.
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector2, supervisor::SafeMode, PpfConfig};
+    /// let h = SafeMode::<f64, 2>::hold_for_envelope(&PpfConfig::paper(), &Vector2::repeat(10.0));
+    /// let SafeMode::HoldPosition { kp_v_per_rad, .. } = h else { panic!() };
+    /// assert!((kp_v_per_rad[0] - 31.25).abs() < 1e-12); // 0.5 · 10 V / (0.2 · 0.8 rad)
+    /// ```
+    pub fn hold_for_envelope(ppf: &crate::PpfConfig<T, N>, valve_limit_v: &SVector<T, N>) -> Self {
+        let width = SVector::from_fn(|i, _| ppf.delta_low[i].max(ppf.delta_up[i]) * ppf.mu0);
+        let half: T = c(0.5);
+        let kp = valve_limit_v.component_div(&width) * half;
+        SafeMode::HoldPosition {
+            kp_v_per_rad: kp,
+            kd_v_s_per_rad: kp * c::<T>(HOLD_DAMPING_S),
+            limit_v: valve_limit_v * half,
+        }
+    }
+}
+
+/// The supervisor's criteria and safe mode (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SupervisorConfig<T: Real, const N: usize> {
+    /// Whether the supervisor acts at all.
+    pub enabled: bool,
+    /// e_max per joint (rad), positive (may be infinite: off).
+    pub max_error_rad: SVector<T, N>,
+    /// The joint range (rad): q_min < q_max, either may be infinite.
+    pub q_min_rad: SVector<T, N>,
+    /// Upper end of the joint range (rad).
+    pub q_max_rad: SVector<T, N>,
+    /// T_s (s), positive (infinite: off).
+    pub max_stuck_s: T,
+    /// T_o (s), positive (infinite: off).
+    pub max_outside_s: T,
+    /// n_x in 1..=[`EXIT_CAPACITY`].
+    pub max_exits: usize,
+    /// W_x (s), positive.
+    pub exit_window_s: T,
+    /// s_max in (0, 1] (1: off).
+    pub max_saturated_share: T,
+    /// W_s (s), positive.
+    pub saturation_window_s: T,
+    /// The command once latched.
+    pub safe_mode: SafeMode<T, N>,
+}
+
+/// Default T_s (s).
+pub const MAX_STUCK_S: f64 = 0.5;
+/// τ_p (s): the average the use is compared with for progress.
+pub const PROGRESS_S: f64 = 0.1;
+/// Default T_o (s).
+pub const MAX_OUTSIDE_S: f64 = 3.0;
+/// Default n_x.
+pub const MAX_EXITS: usize = 8;
+/// The most exits a window can count (the state keeps their times).
+pub const EXIT_CAPACITY: usize = 8;
+/// Default W_x (s).
+pub const EXIT_WINDOW_S: f64 = 2.0;
+/// Default s_max.
+pub const MAX_SATURATED_SHARE: f64 = 0.5;
+/// Default W_s (s).
+pub const SATURATION_WINDOW_S: f64 = 1.0;
+/// Default k_d/k_p of the hold (s): damping for the hydraulic mode, which a
+/// position loop through the valve alone can destabilise when the oil is
+/// soft.
+pub const HOLD_DAMPING_S: f64 = 0.1;
+
+impl<T: Real, const N: usize> Default for SupervisorConfig<T, N> {
+    /// On, no error limit and no joint range (both infinite), T_s = 0.5 s
+    /// stuck outside, T_o = 3 s outside, 8 exits in 2 s, half of a 1 s
+    /// window saturated; safe mode: close the valve.
+    ///
+    /// ```
+    /// use hydro_core::supervisor::{SafeMode, SupervisorConfig};
+    /// let s = SupervisorConfig::<f64, 2>::default();
+    /// assert!(s.max_error_rad[0].is_infinite() && s.validate().is_ok());
+    /// assert_eq!(s.safe_mode, SafeMode::CloseValve);
+    /// ```
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_error_rad: SVector::repeat(T::one() / T::zero()),
+            q_min_rad: SVector::repeat(T::min_value().unwrap_or(-T::one() / T::zero())),
+            q_max_rad: SVector::repeat(T::max_value().unwrap_or(T::one() / T::zero())),
+            max_stuck_s: c(MAX_STUCK_S),
+            max_outside_s: c(MAX_OUTSIDE_S),
+            max_exits: MAX_EXITS,
+            exit_window_s: c(EXIT_WINDOW_S),
+            max_saturated_share: c(MAX_SATURATED_SHARE),
+            saturation_window_s: c(SATURATION_WINDOW_S),
+            safe_mode: SafeMode::CloseValve,
+        }
+    }
+}
+
+impl<T: Real, const N: usize> SupervisorConfig<T, N> {
+    /// Checks every field (also when disabled, so that enabling it cannot
+    /// make a valid configuration invalid).
+    ///
+    /// # Errors
+    /// `NonPositive("supervisor.max_error_rad")`, `InvertedRange("supervisor.q_min_rad")`,
+    /// `OutOfRange("supervisor.max_saturated_share")`, … naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let not_nan_positive = |x: T, f: &'static str| {
+            if is_nan(x) {
+                Err(ConfigError::NonFinite(f))
+            } else if x > T::zero() {
+                Ok(())
+            } else {
+                Err(ConfigError::NonPositive(f))
+            }
+        };
+        for &x in self.max_error_rad.iter() {
+            not_nan_positive(x, "supervisor.max_error_rad")?;
+        }
+        for (&lo, &hi) in self.q_min_rad.iter().zip(self.q_max_rad.iter()) {
+            if is_nan(lo) || is_nan(hi) {
+                return Err(ConfigError::NonFinite("supervisor.q_min_rad"));
+            }
+            if lo >= hi {
+                return Err(ConfigError::InvertedRange("supervisor.q_min_rad"));
+            }
+        }
+        not_nan_positive(self.max_stuck_s, "supervisor.max_stuck_s")?;
+        not_nan_positive(self.max_outside_s, "supervisor.max_outside_s")?;
+        if !(1..=EXIT_CAPACITY).contains(&self.max_exits) {
+            return Err(ConfigError::OutOfRange("supervisor.max_exits"));
+        }
+        check::positive(self.exit_window_s, "supervisor.exit_window_s")?;
+        check::positive(self.max_saturated_share, "supervisor.max_saturated_share")?;
+        if self.max_saturated_share > T::one() {
+            return Err(ConfigError::OutOfRange("supervisor.max_saturated_share"));
+        }
+        check::positive(self.saturation_window_s, "supervisor.saturation_window_s")?;
+        if let SafeMode::HoldPosition {
+            kp_v_per_rad,
+            kd_v_s_per_rad,
+            limit_v,
+        } = &self.safe_mode
+        {
+            check::all_non_negative(kp_v_per_rad, "supervisor.hold_kp_v_per_rad")?;
+            check::all_non_negative(kd_v_s_per_rad, "supervisor.hold_kd_v_s_per_rad")?;
+            check::all_positive(limit_v, "supervisor.hold_limit_v")?;
+        }
+        Ok(())
+    }
+}
+
+/// The latch: why, when and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Latch<T: Real, const N: usize> {
+    /// The criterion that fired.
+    pub reason: LatchReason,
+    /// The time of the latching step (s).
+    pub t: T,
+    /// The measured position at the latch (the hold target, rad).
+    pub q_hold: SVector<T, N>,
+}
+
+/// The supervisor's state (part of the controller's state).
+///
+/// ```
+/// let s = hydro_core::supervisor::SupervisorState::<f64, 2>::default();
+/// assert!(s.latch.is_none());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorState<T: Real, const N: usize> {
+    /// `Some` once latched (cleared only by a reset).
+    pub latch: Option<Latch<T, N>>,
+    /// Time each joint's error has been outside the envelope without a break (s).
+    pub outside_s: SVector<T, N>,
+    /// Each joint's use averaged over τ_p (first order).
+    pub usage_avg: SVector<T, N>,
+    /// Per joint, the times of the last exits (a ring; −∞: none).
+    pub exits: [[T; EXIT_CAPACITY]; N],
+    /// Per joint, the ring's next slot.
+    pub next_exit: [usize; N],
+    /// The saturated share per joint (first-order average over W_s).
+    pub saturated_share: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Default for SupervisorState<T, N> {
+    fn default() -> Self {
+        Self {
+            latch: None,
+            outside_s: SVector::zeros(),
+            usage_avg: SVector::zeros(),
+            exits: [[T::min_value().unwrap_or(T::zero()); EXIT_CAPACITY]; N],
+            next_exit: [0; N],
+            saturated_share: SVector::zeros(),
+        }
+    }
+}
+
+/// What one step of the law showed the supervisor, per joint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Observation<'a, T: Real, const N: usize> {
+    pub e: &'a SVector<T, N>,
+    pub q: &'a SVector<T, N>,
+    pub usage: &'a SVector<T, N>,
+    pub outside: &'a [bool; N],
+    pub saturated: &'a [bool; N],
+}
+
+impl<T: Real, const N: usize> SupervisorConfig<T, N> {
+    /// Updates the criteria with one step over `dt` and returns the reason
+    /// if one fires (the caller latches). The first joint and the first
+    /// criterion in the order of the module docs win.
+    pub(crate) fn observe(
+        &self,
+        s: &mut SupervisorState<T, N>,
+        o: &Observation<'_, T, N>,
+        t: T,
+        dt: T,
+    ) -> Option<LatchReason> {
+        let mut fired = None;
+        let mut fire = |r: LatchReason| {
+            fired.get_or_insert(r);
+        };
+        let share_gain = (dt / self.saturation_window_s).min(T::one());
+        for i in 0..N {
+            let joint = i;
+            if o.e[i].abs() > self.max_error_rad[i] {
+                fire(LatchReason::ErrorLimit { joint });
+            }
+            if !(o.q[i] >= self.q_min_rad[i] && o.q[i] <= self.q_max_rad[i]) {
+                fire(LatchReason::JointRange { joint });
+            }
+            let was_outside = s.outside_s[i] > T::zero();
+            if o.outside[i] {
+                // The first outside step counts dt too, so T_o is the time
+                // from the exit, not from the step after it.
+                s.outside_s[i] += dt.max(T::default_epsilon());
+                if !was_outside {
+                    let ring = &mut s.exits[i];
+                    let slot = s.next_exit[i] % EXIT_CAPACITY;
+                    if let Some(x) = ring.get_mut(slot) {
+                        *x = t;
+                    }
+                    s.next_exit[i] = (slot + 1) % EXIT_CAPACITY;
+                    let recent = ring
+                        .iter()
+                        .filter(|&&te| t - te <= self.exit_window_s)
+                        .count();
+                    if recent >= self.max_exits {
+                        fire(LatchReason::RepeatedExits { joint });
+                    }
+                }
+                // Past T_s, every step must show progress: the use below its
+                // average over the last τ_p (a descent; an error that rides
+                // outside, grows or oscillates fails it within a swing).
+                let progress =
+                    o.usage[i].partial_cmp(&s.usage_avg[i]) == Some(core::cmp::Ordering::Less);
+                if s.outside_s[i] > self.max_stuck_s && !progress {
+                    fire(LatchReason::Stuck { joint });
+                }
+            } else {
+                s.outside_s[i] = T::zero();
+            }
+            let progress_gain = (dt / c::<T>(PROGRESS_S)).min(T::one());
+            let avg = s.usage_avg[i];
+            s.usage_avg[i] = avg + (o.usage[i] - avg) * progress_gain;
+            if s.outside_s[i] > self.max_outside_s {
+                fire(LatchReason::Outside { joint });
+            }
+            let sat: T = if o.saturated[i] { T::one() } else { T::zero() };
+            let share = s.saturated_share[i];
+            s.saturated_share[i] = share + (sat - share) * share_gain;
+            if s.saturated_share[i] > self.max_saturated_share {
+                fire(LatchReason::Saturation { joint });
+            }
+        }
+        fired
+    }
+
+    /// The safe command at the measured (q, q̇) for a latch (finite inputs).
+    pub(crate) fn safe_command(
+        &self,
+        latch: &Latch<T, N>,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        match &self.safe_mode {
+            SafeMode::CloseValve => SVector::zeros(),
+            SafeMode::HoldPosition {
+                kp_v_per_rad,
+                kd_v_s_per_rad,
+                limit_v,
+            } => SVector::from_fn(|i, _| {
+                let u = -kp_v_per_rad[i] * (q[i] - latch.q_hold[i]) - kd_v_s_per_rad[i] * dq[i];
+                let lim = limit_v[i];
+                let u = clamp(u, -lim, lim);
+                if u.is_finite() {
+                    u
+                } else {
+                    T::zero()
+                }
+            }),
+        }
+    }
+}
+
+/// NaN is the only value neither ≥ 0 nor < 0.
+fn is_nan<T: Real>(x: T) -> bool {
+    !(x >= T::zero() || x < T::zero())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector1;
+
+    fn cfg() -> SupervisorConfig<f64, 1> {
+        let mut c = SupervisorConfig::<f64, 1>::default();
+        c.safe_mode = SafeMode::hold_for_envelope(&crate::PpfConfig::paper(), &Vector1::new(10.0));
+        c.q_min_rad = Vector1::new(-1.0);
+        c.q_max_rad = Vector1::new(2.0);
+        c.max_error_rad = Vector1::new(0.2);
+        c
+    }
+
+    /// One 1 ms step at time k ms.
+    fn step(
+        c: &SupervisorConfig<f64, 1>,
+        s: &mut SupervisorState<f64, 1>,
+        k: usize,
+        (e, q): (f64, f64),
+        outside: bool,
+        saturated: bool,
+    ) -> Option<LatchReason> {
+        let (e, q) = (Vector1::new(e), Vector1::new(q));
+        // Outside at use 2 (flat: no progress), inside at use 0.5.
+        let usage = Vector1::new(if outside { 2.0 } else { 0.5 });
+        c.observe(
+            s,
+            &Observation {
+                e: &e,
+                q: &q,
+                usage: &usage,
+                outside: &[outside],
+                saturated: &[saturated],
+            },
+            k as f64 * 1e-3,
+            1e-3,
+        )
+    }
+
+    #[test]
+    fn error_limit_and_joint_range_fire_at_once() {
+        let c = cfg();
+        let mut s = SupervisorState::default();
+        assert_eq!(step(&c, &mut s, 0, (0.19, 1.0), false, false), None);
+        assert_eq!(
+            step(&c, &mut s, 1, (0.21, 1.0), false, false),
+            Some(LatchReason::ErrorLimit { joint: 0 })
+        );
+        let mut s = SupervisorState::default();
+        assert_eq!(
+            step(&c, &mut s, 0, (0.0, 2.01), false, false),
+            Some(LatchReason::JointRange { joint: 0 })
+        );
+        assert_eq!(
+            step(&c, &mut s, 1, (0.0, f64::NAN), false, false),
+            Some(LatchReason::JointRange { joint: 0 })
+        );
+    }
+
+    #[test]
+    fn stuck_fires_after_max_stuck_s_without_progress() {
+        let c = cfg();
+        let mut s = SupervisorState::default();
+        // 0.4 s out, 1 ms in, 0.4 s out: no latch (no 0.5 s without a break).
+        for k in 0..801 {
+            let out = k != 400;
+            assert_eq!(
+                step(&c, &mut s, k, (0.0, 0.0), out, false),
+                None,
+                "step {k}"
+            );
+        }
+        // 0.5 s without a break and without progress: the step that
+        // completes 0.5 s (the 500th, to the rounding of the sum of 500 steps
+        // of 1 ms) or the next.
+        let mut s = SupervisorState::default();
+        let mut fired_at = None;
+        for k in 0..1000 {
+            if let Some(r) = step(&c, &mut s, k, (0.0, 0.0), true, false) {
+                fired_at = Some((k, r));
+                break;
+            }
+        }
+        assert!(
+            matches!(fired_at, Some((499 | 500, LatchReason::Stuck { joint: 0 }))),
+            "{fired_at:?}"
+        );
+    }
+
+    /// An error that comes back steadily is not stuck, however long it
+    /// takes; only the total time outside (T_o = 3 s) ends it.
+    #[test]
+    fn progress_is_not_stuck_but_outside_has_a_limit() {
+        let c = cfg();
+        let mut s = SupervisorState::default();
+        let (e, q) = (Vector1::new(0.0), Vector1::new(0.0));
+        let mut fired = None;
+        for k in 0..5000 {
+            // Use 40 falling by 1 % per 10 ms: outside the whole time.
+            let usage = Vector1::new(40.0 * 0.99f64.powf(k as f64 / 10.0) + 1.0);
+            let o = Observation {
+                e: &e,
+                q: &q,
+                usage: &usage,
+                outside: &[true],
+                saturated: &[false],
+            };
+            if let Some(r) = c.observe(&mut s, &o, k as f64 * 1e-3, 1e-3) {
+                fired = Some((k, r));
+                break;
+            }
+        }
+        let (k, r) = fired.expect("fired");
+        assert_eq!(r, LatchReason::Outside { joint: 0 });
+        assert!((2999..=3001).contains(&k), "{k}");
+    }
+
+    #[test]
+    fn repeated_exits_fire_at_the_eighth_in_two_seconds() {
+        let c = cfg();
+        let mut s = SupervisorState::default();
+        let mut exits = 0;
+        let mut fired = None;
+        // Short exits every 0.25 s: the eighth (at 1.75 s) fires.
+        for k in 0..3000 {
+            let out = k % 250 == 0;
+            exits += usize::from(out);
+            if let Some(r) = step(&c, &mut s, k, (0.0, 0.0), out, false) {
+                fired = Some((r, exits, k));
+                break;
+            }
+        }
+        assert_eq!(
+            fired,
+            Some((LatchReason::RepeatedExits { joint: 0 }, 8, 1750))
+        );
+        // Exits 0.3 s apart never have eight within 2 s.
+        let mut s = SupervisorState::default();
+        for k in 0..20_000 {
+            assert_eq!(step(&c, &mut s, k, (0.0, 0.0), k % 300 == 0, false), None);
+        }
+    }
+
+    #[test]
+    fn saturation_fires_above_half_of_the_window() {
+        let c = cfg();
+        let mut s = SupervisorState::default();
+        // Saturated 40 % of the time, in bursts: never.
+        for k in 0..20_000 {
+            assert_eq!(step(&c, &mut s, k, (0.0, 0.0), false, k % 100 < 40), None);
+        }
+        // Saturated throughout: after about ln 2 · W_s = 0.69 s.
+        let mut s = SupervisorState::default();
+        let mut at = None;
+        for k in 0..5000 {
+            if step(&c, &mut s, k, (0.0, 0.0), false, true)
+                == Some(LatchReason::Saturation { joint: 0 })
+            {
+                at = Some(k);
+                break;
+            }
+        }
+        let at = at.expect("fired");
+        assert!((690..=695).contains(&at), "{at}");
+    }
+
+    #[test]
+    fn hold_position_pulls_back_within_its_limit() {
+        let c = cfg();
+        let latch = Latch {
+            reason: LatchReason::Outside { joint: 0 },
+            t: 1.0,
+            q_hold: Vector1::new(1.0),
+        };
+        let u = c.safe_command(&latch, &Vector1::new(1.01), &Vector1::zeros());
+        // k_p = 0.5 · 10 / 0.16 = 31.25 V/rad
+        assert!((u[0] + 0.3125).abs() < 1e-12, "{u}");
+        let u = c.safe_command(&latch, &Vector1::new(3.0), &Vector1::zeros());
+        assert_eq!(u[0], -5.0);
+        let close = SupervisorConfig {
+            safe_mode: SafeMode::CloseValve,
+            ..c
+        };
+        assert_eq!(
+            close.safe_command(&latch, &Vector1::new(3.0), &Vector1::zeros())[0],
+            0.0
+        );
+    }
+
+    #[test]
+    fn validate_names_the_field() {
+        let mut c = cfg();
+        c.max_saturated_share = 1.5;
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::OutOfRange("supervisor.max_saturated_share"))
+        );
+        let mut c = cfg();
+        c.q_min_rad = Vector1::new(3.0);
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::InvertedRange("supervisor.q_min_rad"))
+        );
+        let mut c = cfg();
+        c.max_error_rad = Vector1::new(0.0);
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::NonPositive("supervisor.max_error_rad"))
+        );
+        let mut c = cfg();
+        c.max_exits = 0;
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::OutOfRange("supervisor.max_exits"))
+        );
+        let mut c = cfg();
+        c.max_outside_s = f64::INFINITY; // off
+        assert!(c.validate().is_ok());
+    }
+}
