@@ -10,6 +10,10 @@
 //!   simulated time, with per-window envelope use and RISE integral drift.
 //! - `hydro study --runs 200 --scenario paper`: the Monte-Carlo robustness
 //!   study (sensor noise, Ts = 1 ms, ±40 % plant mismatch), in parallel.
+//! - `hydro faults --scenario paper`: the fault table (standard faults at 14
+//!   fault times, recovery or latch).
+//! - `hydro adversarial --scenario paper`: cases under which the envelope is
+//!   lost for good, and how each loss ends.
 
 use clap::{Parser, Subcommand};
 use hydro::core::Variant;
@@ -50,6 +54,9 @@ enum Command {
         /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
         #[arg(long, value_parser = parse_estimator)]
         estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
+        #[arg(long)]
+        clamp_alone: bool,
     },
     /// Run one controller on a scenario.
     Run {
@@ -68,6 +75,9 @@ enum Command {
         /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
         #[arg(long, value_parser = parse_estimator)]
         estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
+        #[arg(long)]
+        clamp_alone: bool,
     },
     /// Check the Theorem's conditions (Λ of (58), step-1 margin, (51)–(52), Remark 1) for a scenario's gains.
     CheckGains {
@@ -104,6 +114,48 @@ enum Command {
         /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
         #[arg(long, value_parser = parse_estimator)]
         estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
+        #[arg(long)]
+        clamp_alone: bool,
+    },
+    /// The fault table: standard sensor, valve and torque faults at several fault times, with recovery.
+    Faults {
+        /// Scenario: `paper`, `heavy`, `excavator` or a TOML file.
+        #[arg(long, default_value = "paper")]
+        scenario: String,
+        /// Fault times, evenly spread over [4 s, 13.7 s].
+        #[arg(long, default_value_t = 14)]
+        times: usize,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`.
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone (the clamp, integrals held while saturated, no supervisor).
+        #[arg(long)]
+        clamp_alone: bool,
+    },
+    /// Adversarial cases (βe, supply, valve gain, measurement delay, payload) under which the envelope is lost for good: how each loss ends.
+    Adversarial {
+        /// Scenario: `paper`, `heavy`, `excavator` or a TOML file.
+        #[arg(long, default_value = "paper")]
+        scenario: String,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`.
+        #[arg(long, value_parser = parse_estimator)]
+        estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone (the clamp, integrals held while saturated, no supervisor).
+        #[arg(long)]
+        clamp_alone: bool,
     },
     /// Monte-Carlo robustness study: sensor noise, Ts, ±mismatch of the true plant, in parallel.
     Study {
@@ -137,12 +189,27 @@ enum Command {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Also run every plant with the clamp alone and compare per run.
+        #[arg(long)]
+        compare_clamp: bool,
         /// Also write the report (every run) as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
         /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
         #[arg(long, value_parser = parse_estimator)]
         estimator: Option<EstimatorKind>,
+        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
+        #[arg(long)]
+        clamp_alone: bool,
+        /// Replay run K alone (the same plant and sensors as in the study) and write its time series to `--csv` (and, with `--compare-clamp`, the clamp alone's next to it as `<stem>.clamp.csv`).
+        #[arg(long, value_name = "K", requires = "csv")]
+        replay: Option<usize>,
+        /// The replayed run's recording (CSV, one row per `--record-every` samples).
+        #[arg(long, requires = "replay")]
+        csv: Option<PathBuf>,
+        /// Record every n-th sample of the replay.
+        #[arg(long, default_value_t = 1)]
+        record_every: u32,
     },
 }
 
@@ -187,6 +254,19 @@ fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
     })
 }
 
+/// [`load`], then the clamp alone if asked for.
+fn load_with(
+    name: &str,
+    estimator: Option<EstimatorKind>,
+    clamp_alone: bool,
+) -> Result<Scenario, String> {
+    let mut s = load(name, estimator)?;
+    if clamp_alone {
+        s.set_clamp_alone();
+    }
+    Ok(s)
+}
+
 /// The shipped scenario `name` or the file at that path, with the
 /// estimator overridden when `estimator` is given.
 fn load(name: &str, estimator: Option<EstimatorKind>) -> Result<Scenario, String> {
@@ -200,6 +280,16 @@ fn load(name: &str, estimator: Option<EstimatorKind>) -> Result<Scenario, String
         s.set_estimator(kind);
     }
     Ok(s)
+}
+
+/// Fails early (before a long run) when `path` cannot be written.
+fn check_writable(path: &Path) -> Result<(), String> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map(|_| ())
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
@@ -280,10 +370,11 @@ fn main() -> ExitCode {
             scenario,
             no_figures,
             estimator,
+            clamp_alone,
         } => (|| {
             let scenario = match scenario {
-                Some(p) => load(&p.to_string_lossy(), estimator)?,
-                None => load("paper", estimator)?,
+                Some(p) => load_with(&p.to_string_lossy(), estimator, clamp_alone)?,
+                None => load_with("paper", estimator, clamp_alone)?,
             };
             warn_gains(&scenario);
             let start = Instant::now();
@@ -304,8 +395,9 @@ fn main() -> ExitCode {
             out,
             adaptive_rtol,
             estimator,
+            clamp_alone,
         } => (|| {
-            let scenario = load(&scenario, estimator)?;
+            let scenario = load_with(&scenario, estimator, clamp_alone)?;
             warn_gains(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
@@ -354,8 +446,9 @@ fn main() -> ExitCode {
             window_s,
             json,
             estimator,
+            clamp_alone,
         } => (|| {
-            let scenario = load(&scenario, estimator)?;
+            let scenario = load_with(&scenario, estimator, clamp_alone)?;
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
             let mut progress = |f: f64| {
@@ -381,6 +474,45 @@ fn main() -> ExitCode {
                 Err("the plant state became non-finite".to_string())
             }
         })(),
+        Command::Adversarial {
+            scenario,
+            threads,
+            json,
+            estimator,
+            clamp_alone,
+        } => (|| {
+            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            if let Some(path) = &json {
+                check_writable(path)?;
+            }
+            let report = hydro::sim::adversarial::adversarial(&scenario, threads)
+                .map_err(|e| e.to_string())?;
+            print!("{}", report.to_text());
+            if let Some(path) = json {
+                write(&path, &to_json!(&report)?)?;
+            }
+            Ok(())
+        })(),
+        Command::Faults {
+            scenario,
+            times,
+            threads,
+            json,
+            estimator,
+            clamp_alone,
+        } => (|| {
+            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            if let Some(path) = &json {
+                check_writable(path)?;
+            }
+            let report = hydro::sim::faults::fault_table(&scenario, times, threads)
+                .map_err(|e| e.to_string())?;
+            print!("{}", report.to_text());
+            if let Some(path) = json {
+                write(&path, &to_json!(&report)?)?;
+            }
+            Ok(())
+        })(),
         Command::Study {
             scenario,
             runs,
@@ -392,10 +524,15 @@ fn main() -> ExitCode {
             counts_per_rev,
             pressure_noise_mpa,
             threads,
+            compare_clamp,
             json,
             estimator,
+            clamp_alone,
+            replay,
+            csv,
+            record_every,
         } => (|| {
-            let scenario = load(&scenario, estimator)?;
+            let scenario = load_with(&scenario, estimator, clamp_alone)?;
             let cfg = McConfig {
                 runs,
                 seed,
@@ -410,7 +547,20 @@ fn main() -> ExitCode {
                 },
                 p_sigma_pa: pressure_noise_mpa * 1e6,
                 threads,
+                compare_clamp,
             };
+            if let (Some(index), Some(path)) = (replay, csv) {
+                check_writable(&path)?;
+                let (run, rec, clamp_rec) =
+                    robustness::monte_carlo_replay_scenario(&scenario, &cfg, index, record_every)
+                        .map_err(|e| e.to_string())?;
+                write(&path, &rec.to_csv())?;
+                if let Some(c) = clamp_rec {
+                    write(&path.with_extension("clamp.csv"), &c.to_csv())?;
+                }
+                println!("{}", to_json!(&run)?);
+                return Ok(());
+            }
             let tty = std::io::stderr().is_terminal();
             let progress = move |done: usize, total: usize| {
                 if tty {

@@ -12,8 +12,8 @@
 //!
 //! | condition | what is checked | basis |
 //! |---|---|---|
-//! | Λ (58) | ∃ positive Lyapunov weights w with Λ_w(p) ≻ 0 for p = ρJa over the envelope; ⟺ ϖ < k2² kr1 per joint | certain |
-//! | Lemma 2 | ϖ > ς5 ≥ Γ max_t ‖h(χ(t))‖² (ϖ is then taken as ς5 in Λ) | lower bound |
+//! | Λ (58) | ∃ positive Lyapunov weights w with Λ_w(p) ≻ 0 for p = ρJa over the envelope; ⟺ ϖ < k2² kr1 per joint, with ϖ = ς5 | lower bound (ϖ is) |
+//! | Lemma 2 | ϖ > ς5 ≥ Γ max_t ‖h(χ(t))‖² (SPEC.md 2.7; ϖ is then taken as ς5 in Λ), and the same with the ρ of N_B1 beside | lower bound |
 //! | (51) | β1 > ς1 + ς3/k2, ς1 ≥ sup‖d(ρε)/dt‖, ς3 ≥ sup‖d²(ρε)/dt²‖, ε = the part of τ1 that is not a function of χ | lower bound |
 //! | (52) | β2 > δ3 + δ4/k3, δ3 ≥ sup‖ḋ2‖, δ4 ≥ sup‖d̈2‖, d2 = τ2 + (α̇2 used − true dα2/dt) | estimate (τ2 part certain) |
 //! | step 1 | min_t λ_min(K^½ M⁻¹ K^½) > max k1k2/(k1+k2), K = ks + kr1 (SPEC.md 2.7a) | certain |
@@ -117,8 +117,9 @@ pub struct LambdaJoint {
     /// Weights (z1, z2, r1, z3, r2) that certify Λ_w(p) ≻ 0 over the whole
     /// range of p, or `None` when none exist.
     pub weights: Option<[f64; 5]>,
-    /// min over the range of λ_min(W^-½ Λ_w W^-½) at those weights (1/s):
-    /// a decay rate of the quadratic part of V, unit-invariant.
+    /// min over the range of λ_min(W̄^-½ Λ_w W̄^-½) at those weights, W̄ =
+    /// diag(w) with r1's weight times λmax(M) (1/s): a rate at which the
+    /// quadratic part of V (55) decays, V̇ ≤ −2c V, unit-invariant.
     pub weighted_margin: Option<f64>,
     /// Informational, the first version's unit-dependent test: λ_min of
     /// Λ with unit weights and ϖ = 0 over the range (its sign changes with
@@ -126,7 +127,11 @@ pub struct LambdaJoint {
     pub unit_weight_min_eigenvalue: f64,
     /// Some weights certify Λ ≻ 0 with ϖ = ς5.
     pub holds: bool,
-    /// Always [`Basis::Certain`] (the criterion ϖ < k2² kr1 is exact).
+    /// Whether weights exist with ϖ = ς5 with ρ ([`Lemma2Joint::varsigma5_with_rho`]).
+    pub holds_with_rho: bool,
+    /// [`Basis::LowerBound`]: the criterion ϖ < k2² kr1 is exact, but ϖ
+    /// is only bounded below (ς5 may be larger), and Λ worsens as ϖ grows,
+    /// so a failure is certain and a pass is not.
     pub basis: Basis,
 }
 
@@ -141,6 +146,10 @@ pub struct Lemma2Joint {
     pub max_h_norm_sq: f64,
     /// ς5 ≥ Γ_i max_t ‖h_i‖²: ϖ must exceed it (SPEC.md 2.7).
     pub varsigma5: f64,
+    /// The same with the ρ that N_B1 = ρ Δ̃_dW of (41) carries, along e = 0:
+    /// max_t ρ0(t) Γ_i ‖h_i(χ_i(t))‖² (SPEC.md 2.7 leaves ρ out; a reading
+    /// of (41) that keeps it, reported beside).
+    pub varsigma5_with_rho: f64,
     /// The rate-saturation route: while (36) holds ‖Ŵ̇‖ at Ẇ_M the term
     /// moves into ς4 instead, ς4 ≥ Ẇ_M sup_t |d(ρ0 ‖h_i‖)/dt|, which (51)
     /// then needs as ς4/k2.
@@ -370,10 +379,14 @@ impl BlockGains {
         lambda_block(self.k1, self.k2, self.kr1, self.k3, self.kr2, varpi, p, w)
     }
 
-    /// min over p ∈ {p_lo, p_hi} of λ_min(W^-½ Λ_w(p) W^-½): by concavity
-    /// of λ_min in p (Λ_w is affine in p), the minimum over the interval.
-    fn margin(&self, varpi: f64, p: (f64, f64), w: [f64; 5]) -> f64 {
-        let s = w.map(|x| 1.0 / x.sqrt());
+    /// min over p ∈ {p_lo, p_hi} of λ_min(W̄^-½ Λ_w(p) W̄^-½), W̄ = diag(w)
+    /// with r1's weight times `m_max` (its Lyapunov term is ½ w_r1 r1ᵀ M r1):
+    /// by concavity of λ_min in p (Λ_w is affine in p), the minimum over the
+    /// interval. Any `m_max` > 0 gives the same sign (the search's).
+    fn margin(&self, varpi: f64, p: (f64, f64), w: [f64; 5], m_max: f64) -> f64 {
+        let mut wbar = w;
+        wbar[2] *= m_max;
+        let s = wbar.map(|x| 1.0 / x.sqrt());
         let scale = Matrix5::from_diagonal(&s.into());
         [p.0, p.1]
             .iter()
@@ -388,8 +401,9 @@ impl BlockGains {
 /// w_z2 = 2 k2 kr1, w_z1 = k1 (k2² kr1 − ϖ), then (w_z3, w_r2) = s (1,
 /// 1/(k3 kr2)) with s doubled until the Schur complement on r1 leaves
 /// Λ_w ≻ 0 at both ends; then a coordinate search on log w raises the
-/// weighted margin.
-fn lambda_weights(g: &BlockGains, varpi: f64, p: (f64, f64)) -> Option<[f64; 5]> {
+/// weighted margin (with r1's weight times `m_max`, the largest eigenvalue
+/// of M).
+fn lambda_weights(g: &BlockGains, varpi: f64, p: (f64, f64), m_max: f64) -> Option<[f64; 5]> {
     let slack = g.k2 * g.k2 * g.kr1 - varpi;
     if slack.is_nan() || slack <= 0.0 {
         return None;
@@ -405,7 +419,7 @@ fn lambda_weights(g: &BlockGains, varpi: f64, p: (f64, f64)) -> Option<[f64; 5]>
     let mut s = 1e-12_f64;
     for _ in 0..160 {
         let cand = [base[0], base[1], base[2], s * base[3], s * base[4]];
-        if g.margin(varpi, p, cand) > 0.0 {
+        if g.margin(varpi, p, cand, 1.0) > 0.0 {
             w = Some(cand);
             break;
         }
@@ -413,7 +427,7 @@ fn lambda_weights(g: &BlockGains, varpi: f64, p: (f64, f64)) -> Option<[f64; 5]>
     }
     let mut w = w?;
     // Coordinate search on log w (w_r1 fixed: the scale is free).
-    let mut best = g.margin(varpi, p, w);
+    let mut best = g.margin(varpi, p, w, m_max);
     let mut step = 1.0_f64;
     while step > 1e-3 {
         let mut improved = false;
@@ -421,7 +435,7 @@ fn lambda_weights(g: &BlockGains, varpi: f64, p: (f64, f64)) -> Option<[f64; 5]>
             for dir in [1.0, -1.0] {
                 let mut c = w;
                 c[k] *= (dir * step).exp();
-                let m = g.margin(varpi, p, c);
+                let m = g.margin(varpi, p, c, m_max);
                 if m > best {
                     best = m;
                     w = c;
@@ -626,6 +640,7 @@ pub fn check_setup<const N: usize>(
         .build()
         .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
     let mut h2 = [0.0f64; N];
+    let mut rho_h2 = [0.0f64; N];
     let mut dnorm = [0.0f64; N];
     for t in times() {
         let r = traj.reference(t);
@@ -637,6 +652,7 @@ pub fn check_setup<const N: usize>(
             );
             h2[i] = h2[i].max(hn2);
             let (r0, dr0, _) = rho0_at(ppf.mu0, ppf.mu_inf, ppf.kappa, factor[i], t);
+            rho_h2[i] = rho_h2[i].max(r0 * hn2);
             let hn = hn2.sqrt();
             let d = dr0 * hn + if hn > 0.0 { r0 * hdh / hn } else { 0.0 };
             dnorm[i] = dnorm[i].max(d.abs());
@@ -648,40 +664,9 @@ pub fn check_setup<const N: usize>(
             gamma: rbf.gamma[i],
             max_h_norm_sq: h2[i],
             varsigma5: rbf.gamma[i] * h2[i],
+            varsigma5_with_rho: rbf.gamma[i] * rho_h2[i],
             saturation_varsigma4: rbf.w_dot_max[i] * dnorm[i],
             basis: Basis::LowerBound,
-        })
-        .collect();
-
-    // Λ: feasibility over weights, with ϖ = ς5.
-    let lambda: Vec<LambdaJoint> = (0..N)
-        .map(|i| {
-            let bg = BlockGains {
-                k1: g.k1[i],
-                k2: g.k2[i],
-                kr1: g.kr1[i],
-                k3: g.k3[i],
-                kr2: g.kr2[i],
-            };
-            let varpi = lemma2[i].varsigma5;
-            let range = (p_lo[i], p_hi[i]);
-            let weights = lambda_weights(&bg, varpi, range);
-            let unit = [p_lo[i], p_hi[i]]
-                .iter()
-                .map(|&p| min_eigenvalue(bg.block(0.0, p, [1.0; 5])))
-                .fold(f64::INFINITY, f64::min);
-            LambdaJoint {
-                joint: i + 1,
-                rho_ja_min: p_lo[i],
-                rho_ja_max: p_hi[i],
-                varpi,
-                varpi_limit: bg.k2 * bg.k2 * bg.kr1,
-                weights,
-                weighted_margin: weights.map(|w| bg.margin(varpi, range, w)),
-                unit_weight_min_eigenvalue: unit,
-                holds: weights.is_some(),
-                basis: Basis::Certain,
-            }
         })
         .collect();
 
@@ -748,6 +733,40 @@ pub fn check_setup<const N: usize>(
         holds: margin_true > 1.0,
         basis: Basis::Certain,
     };
+
+    // Λ: feasibility over weights, with ϖ = ς5.
+    let lambda: Vec<LambdaJoint> = (0..N)
+        .map(|i| {
+            let bg = BlockGains {
+                k1: g.k1[i],
+                k2: g.k2[i],
+                kr1: g.kr1[i],
+                k3: g.k3[i],
+                kr2: g.kr2[i],
+            };
+            let varpi = lemma2[i].varsigma5;
+            let range = (p_lo[i], p_hi[i]);
+            let weights = lambda_weights(&bg, varpi, range, j_true);
+            let limit = bg.k2 * bg.k2 * bg.kr1;
+            let unit = [p_lo[i], p_hi[i]]
+                .iter()
+                .map(|&p| min_eigenvalue(bg.block(0.0, p, [1.0; 5])))
+                .fold(f64::INFINITY, f64::min);
+            LambdaJoint {
+                joint: i + 1,
+                rho_ja_min: p_lo[i],
+                rho_ja_max: p_hi[i],
+                varpi,
+                varpi_limit: limit,
+                weights,
+                weighted_margin: weights.map(|w| bg.margin(varpi, range, w, j_true)),
+                unit_weight_min_eigenvalue: unit,
+                holds: weights.is_some(),
+                holds_with_rho: lemma2[i].varsigma5_with_rho < limit,
+                basis: Basis::LowerBound,
+            }
+        })
+        .collect();
 
     let ratio = |have: f64, need: f64| (need > 0.0).then(|| have / need);
     let condition_51: Vec<Condition51> = (0..N)
@@ -987,7 +1006,7 @@ impl GainReport {
         let bad: Vec<&LambdaJoint> = self.lambda.iter().filter(|l| !l.holds).collect();
         if !bad.is_empty() {
             out.push(format!(
-                "Λ of (58): no Lyapunov weights make it positive definite on joint(s) {} (ϖ = ς5 ≥ k2² kr1; certain)",
+                "Λ of (58): no Lyapunov weights make it positive definite on joint(s) {} (ϖ ≥ ς5 ≥ k2² kr1; certain)",
                 joints(bad.iter().map(|l| l.joint).collect()),
             ));
         }
@@ -1046,7 +1065,7 @@ impl GainReport {
         );
         let _ = writeln!(
             s,
-            "\nΛ of (58) positive definite for some Lyapunov weights (z1, z2, r1, z3, r2) over ρ·Ja, with ϖ = ς5 [certain]:"
+            "\nΛ of (58) positive definite for some Lyapunov weights (z1, z2, r1, z3, r2) over ρ·Ja, with ϖ = ς5 [lower bound: exactly when ϖ < k2² kr1, and ϖ ≥ ς5]:"
         );
         for l in &self.lambda {
             let w = l.weights.map_or_else(
@@ -1063,7 +1082,7 @@ impl GainReport {
             );
             let _ = writeln!(
                 s,
-                "  joint {}: ρJa in [{:.4e}, {:.4e}], ϖ = {:.4e} vs k2² kr1 = {:.4e}: {}, weighted margin {} — {} (unit weights, ϖ = 0: λ_min = {:.3e}, unit-dependent)",
+                "  joint {}: ρJa in [{:.4e}, {:.4e}], ϖ = {:.4e} vs k2² kr1 = {:.4e}: {}, weighted margin {} — {}; with the ρ of N_B1: {} (unit weights, ϖ = 0: λ_min = {:.3e}, unit-dependent)",
                 l.joint,
                 l.rho_ja_min,
                 l.rho_ja_max,
@@ -1073,6 +1092,7 @@ impl GainReport {
                 l.weighted_margin
                     .map_or_else(|| "–".to_string(), |m| format!("{m:.3e} 1/s")),
                 yes(l.holds),
+                if l.holds_with_rho { "holds" } else { "FAILS" },
                 l.unit_weight_min_eigenvalue
             );
         }
@@ -1080,8 +1100,8 @@ impl GainReport {
         for l in &self.lemma2 {
             let _ = writeln!(
                 s,
-                "  joint {}: Γ = {:.4e}, max‖h‖² = {:.4}, ς5 ≥ {:.4e}; on the rate-saturation route ς4 ≥ {:.4e} instead",
-                l.joint, l.gamma, l.max_h_norm_sq, l.varsigma5, l.saturation_varsigma4
+                "  joint {}: Γ = {:.4e}, max‖h‖² = {:.4}, ς5 ≥ {:.4e} (SPEC.md 2.7; {:.4e} with the ρ of N_B1 = ρ Δ̃_dW); on the rate-saturation route ς4 ≥ {:.4e} instead",
+                l.joint, l.gamma, l.max_h_norm_sq, l.varsigma5, l.varsigma5_with_rho, l.saturation_varsigma4
             );
         }
         let st = &self.step1;
@@ -1268,7 +1288,7 @@ mod tests {
             };
             let limit = g.k2 * g.k2 * g.kr1;
             let p = (0.1 * rnd(&mut seed), 10f64.powf(3.0 * rnd(&mut seed)));
-            let w = lambda_weights(&g, 0.9 * limit, p).expect("feasible below the limit");
+            let w = lambda_weights(&g, 0.9 * limit, p, 1.0).expect("feasible below the limit");
             assert!(w.iter().all(|&x| x > 0.0));
             for pp in [p.0, p.1, 0.5 * (p.0 + p.1)] {
                 assert!(
@@ -1276,7 +1296,7 @@ mod tests {
                     "{g:?} {p:?}"
                 );
             }
-            assert!(lambda_weights(&g, 1.01 * limit, p).is_none());
+            assert!(lambda_weights(&g, 1.01 * limit, p, 1.0).is_none());
             for _ in 0..200 {
                 let w: [f64; 5] = core::array::from_fn(|_| 10f64.powf(12.0 * rnd(&mut seed) - 6.0));
                 let full = g.block(1.01 * limit, p.1, w);
@@ -1377,6 +1397,9 @@ mod tests {
             for (a, b) in r.lambda.iter().zip(&r0.lambda) {
                 let rel = (a.varpi / a.varpi_limit) / (b.varpi / b.varpi_limit) - 1.0;
                 assert!(rel.abs() < 1e-9);
+                // The weighted margin is a decay rate (1/s): the same.
+                let (ma, mb) = (a.weighted_margin.unwrap(), b.weighted_margin.unwrap());
+                assert!((ma / mb - 1.0).abs() < 1e-3, "c = {c}: margin {ma} vs {mb}");
             }
         }
         // The unit-weight test of the first version: negative in N, positive in μN.
@@ -1419,9 +1442,13 @@ mod tests {
             k3: 20.0,
             kr2: 8.0,
         };
-        assert!(
-            lambda_weights(&g, 0.0, (r.lambda[0].rho_ja_min, r.lambda[0].rho_ja_max)).is_some()
-        );
+        assert!(lambda_weights(
+            &g,
+            0.0,
+            (r.lambda[0].rho_ja_min, r.lambda[0].rho_ja_max),
+            10.0
+        )
+        .is_some());
         // And the suggestion raises kr1 above ϖ/k2².
         assert!(r.suggestion.kr1[0] > r.lambda[0].varpi / 100.0);
     }

@@ -10,11 +10,15 @@
 //! - [`metrics`], [`record`]: what a run measures and records;
 //! - [`study`]: the paper's three-controller comparison;
 //! - [`gains`]: the Theorem's conditions checked for a scenario's gains;
-//! - [`robustness`]: long runs, fault injection and the Monte-Carlo study.
+//! - [`robustness`]: long runs, fault injection and the Monte-Carlo study;
+//! - [`faults`]: the fault table (standard faults at many fault times);
+//! - [`adversarial`]: plants and sensors under which the envelope is lost for good.
 #![forbid(unsafe_code)]
 
 pub use hydro_core;
 
+pub mod adversarial;
+pub mod faults;
 pub mod gains;
 pub mod hydraulic_arm;
 pub mod integrate;

@@ -55,6 +55,10 @@ pub struct JointMetrics {
     pub alpha2_dot_err_max: f64,
     /// RMS z3 over [T/2, T] (N, N·m rotary): the force error of (24).
     pub z3_rms: f64,
+    /// Smallest joint angle of the true plant (rad).
+    pub q_min_rad: f64,
+    /// Largest joint angle of the true plant (rad).
+    pub q_max_rad: f64,
     /// Smallest chamber pressure of either chamber (Pa).
     pub p_min_pa: f64,
     /// Largest chamber pressure of either chamber (Pa).
@@ -87,6 +91,8 @@ struct Acc {
     sum_a2err2_late: f64,
     max_a2err_late: f64,
     sum_z3_2_late: f64,
+    q_min: f64,
+    q_max: f64,
 }
 
 impl Default for Acc {
@@ -115,6 +121,8 @@ impl Default for Acc {
             sum_a2err2_late: 0.0,
             max_a2err_late: 0.0,
             sum_z3_2_late: 0.0,
+            q_min: f64::INFINITY,
+            q_max: f64::NEG_INFINITY,
         }
     }
 }
@@ -148,6 +156,8 @@ pub struct Sample {
     pub alpha2_dot_err: f64,
     /// z3.
     pub z3: f64,
+    /// The true joint angle (rad).
+    pub q: f64,
 }
 
 /// Accumulates [`JointMetrics`] for n joints over a run.
@@ -212,6 +222,8 @@ impl MetricsAccumulator {
             a.max_rho = a.max_rho.max(s.rho);
             a.max_abs_z1 = a.max_abs_z1.max(s.z1.abs());
             a.p_min = a.p_min.min(s.p.0).min(s.p.1);
+            a.q_min = a.q_min.min(s.q);
+            a.q_max = a.q_max.max(s.q);
             a.p_max = a.p_max.max(s.p.0).max(s.p.1);
             if late {
                 a.max_abs_e_late = a.max_abs_e_late.max(abs_e);
@@ -259,6 +271,8 @@ impl MetricsAccumulator {
                 alpha2_dot_err_rms: (a.sum_a2err2_late / n).sqrt(),
                 alpha2_dot_err_max: a.max_a2err_late,
                 z3_rms: (a.sum_z3_2_late / n).sqrt(),
+                q_min_rad: a.q_min,
+                q_max_rad: a.q_max,
                 p_min_pa: a.p_min,
                 p_max_pa: a.p_max,
             })
@@ -287,6 +301,7 @@ mod tests {
             alpha2_dot: 4.0,
             alpha2_dot_err: -e,
             z3: 2.0 * e,
+            q: 1.0 + e,
         };
         for (t, e) in [(0.0, 0.1), (0.5, -0.15), (1.0, 0.3), (1.5, 0.0)] {
             m.push(&[s(t, e)]);
@@ -310,5 +325,6 @@ mod tests {
         assert!((j.alpha2_dot_err_rms - (0.09f64 / 2.0).sqrt()).abs() < 1e-12);
         assert!((j.alpha2_dot_err_max - 0.3).abs() < 1e-12);
         assert!((j.z3_rms - (0.36f64 / 2.0).sqrt()).abs() < 1e-12);
+        assert_eq!((j.q_min_rad, j.q_max_rad), (1.0 - 0.15, 1.0 + 0.3));
     }
 }

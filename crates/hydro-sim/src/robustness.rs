@@ -10,9 +10,9 @@
 //!   seeded; joint rates are passed through exactly (an ideal rate sensor:
 //!   differentiating the quantised angle is a separate design choice).
 //! - [`long_run`]: PPF-RISE-NN on a scenario for hours of simulated time,
-//!   with per-window statistics: envelope use, samples outside, restarts of
-//!   the performance function, RISE integral means (their drift), weights
-//!   against their bounds, safe commands.
+//!   with per-window statistics: envelope use, samples outside, exits from
+//!   the envelope, RISE integral means (their drift), weights against their
+//!   bounds, safe commands, and the supervisor's latch.
 //! - [`monte_carlo`]: runs with the true plant's masses, payload, βe and
 //!   valve gains perturbed uniformly by ±`mismatch` against the unchanged
 //!   nominal controller, with sensor noise, at a chosen sample period,
@@ -23,6 +23,7 @@
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
 use crate::metrics::JointMetrics;
+use crate::record::Recording;
 use crate::reference::Sinusoid;
 use crate::run::{simulate_with, Hooks, Loop, Method, SimConfig};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
@@ -295,9 +296,9 @@ pub struct Window {
     pub max_weight_use: Vec<f64>,
     /// Samples with the valve saturated.
     pub saturated: Vec<u64>,
-    /// Restarts of the joint's performance function (hydro-core's fault
-    /// policy: an exit from the envelope in effect).
-    pub restarts: Vec<u64>,
+    /// Exits of the true error from the envelope (a sample outside after one
+    /// inside).
+    pub exits: Vec<u64>,
     /// Samples whose command was the safe 0 V.
     pub safe_commands: u64,
 }
@@ -326,8 +327,10 @@ pub struct LongRunReport {
     /// Last sample outside the envelope per joint (s), if any: how the run
     /// ended after an exit (recovered or not).
     pub last_violation_s: Vec<Option<f64>>,
-    /// Restarts of the performance function over the run, per joint.
-    pub restarts: Vec<u64>,
+    /// Exits from the envelope over the run, per joint.
+    pub exits: Vec<u64>,
+    /// When and why the supervisor latched the safe stop, if it did.
+    pub latch: Option<crate::run::LatchInfo>,
     /// Largest weight use over the run per joint (≤ 1 means inside the bounds).
     pub max_weight_use: Vec<f64>,
     /// Drift of the window means of the RISE integrals: least-squares slope
@@ -347,6 +350,7 @@ struct LongRunObserver<'a, const N: usize> {
     counts: Vec<u64>,
     first_violation: [Option<f64>; N],
     last_violation: [Option<f64>; N],
+    was_outside: [bool; N],
 }
 
 impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserver<'_, N> {
@@ -376,7 +380,8 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserve
                 self.first_violation[i].get_or_insert(t);
                 self.last_violation[i] = Some(t);
             }
-            w.restarts[i] += u64::from(f.envelope_restarted[i]);
+            w.exits[i] += u64::from(usage >= 1.0 && !self.was_outside[i]);
+            self.was_outside[i] = usage >= 1.0;
             w.rise1_mean[i] += s.rise1[i];
             w.rise2_mean[i] += s.rise2[i];
             w.saturated[i] += u64::from(f.saturated[i]);
@@ -430,7 +435,7 @@ pub fn long_run_setup<const N: usize>(
         rise2_mean: vec![0.0; N],
         max_weight_use: vec![0.0; N],
         saturated: vec![0; N],
-        restarts: vec![0; N],
+        exits: vec![0; N],
         safe_commands: 0,
     };
     let mut obs = LongRunObserver {
@@ -443,6 +448,7 @@ pub fn long_run_setup<const N: usize>(
         counts: vec![0; n_windows],
         first_violation: [None; N],
         last_violation: [None; N],
+        was_outside: [false; N],
     };
     let l = Loop {
         sim,
@@ -451,9 +457,13 @@ pub fn long_run_setup<const N: usize>(
     let start = std::time::Instant::now();
     let result = simulate_with(&l, &controller, &mut obs, progress);
     let wall_s = start.elapsed().as_secs_f64();
-    let (metrics, failure) = match result {
-        Ok(out) => (out.metrics, None),
-        Err(f) => (f.partial.metrics.clone(), Some(f.error.to_string())),
+    let (metrics, latch, failure) = match result {
+        Ok(out) => (out.metrics, out.latch, None),
+        Err(f) => (
+            f.partial.metrics.clone(),
+            f.partial.latch.clone(),
+            Some(f.error.to_string()),
+        ),
     };
     let mut windows = obs.windows;
     for (w, &n) in windows.iter_mut().zip(&obs.counts) {
@@ -482,8 +492,8 @@ pub fn long_run_setup<const N: usize>(
                 .fold(0.0, f64::max)
         })
         .collect();
-    let restarts = (0..N)
-        .map(|i| windows.iter().map(|w| w.restarts[i]).sum())
+    let exits = (0..N)
+        .map(|i| windows.iter().map(|w| w.exits[i]).sum())
         .collect();
     LongRunReport {
         scenario: name.to_string(),
@@ -496,7 +506,8 @@ pub fn long_run_setup<const N: usize>(
         metrics,
         first_violation_s: obs.first_violation.to_vec(),
         last_violation_s: obs.last_violation.to_vec(),
-        restarts,
+        exits,
+        latch,
         max_weight_use,
         rise1_drift_per_hour,
         rise2_drift_per_hour,
@@ -559,6 +570,8 @@ pub struct McConfig {
     pub p_sigma_pa: f64,
     /// Worker threads.
     pub threads: usize,
+    /// Also run every plant with the clamp alone and compare per run.
+    pub compare_clamp: bool,
 }
 
 impl Default for McConfig {
@@ -575,6 +588,7 @@ impl Default for McConfig {
             q_step_rad: SensorNoise::ENCODER_16_BIT_RAD,
             p_sigma_pa: 0.05e6,
             threads: 2,
+            compare_clamp: false,
         }
     }
 }
@@ -601,14 +615,56 @@ pub struct McRun {
     pub seed: u64,
     /// The true plant's factors.
     pub perturbation: Perturbation,
-    /// No sample of any joint outside the envelope and the run finished.
+    /// No sample of any joint outside the envelope, no latch, and the run
+    /// finished.
     pub kept_envelope: bool,
+    /// Not latched, and a late max|e| above [`RUNAWAY_RAD`], a joint outside
+    /// the arm's range or a non-finite state.
+    pub runaway: bool,
+    /// The supervisor's latch, if it latched.
+    pub latch: Option<crate::run::LatchInfo>,
+    /// max over the joints of the late max|e| (rad).
+    pub late_max_abs_e: f64,
     /// Per-joint metrics (true error).
     pub metrics: Vec<JointMetrics>,
     /// Safe-command (0 V) samples.
     pub safe_commands: u64,
     /// Why the run stopped early, if it did.
     pub failure: Option<String>,
+    /// The same plant and sensors with the clamp alone, if compared.
+    pub clamp: Option<ClampRun>,
+}
+
+/// A run with SPEC.md 2.6's policies alone (clamp, hold-while-saturated, no
+/// supervisor), on the same plant and sensor noise.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClampRun {
+    /// max over the joints of the late max|e| (rad).
+    pub late_max_abs_e: f64,
+    /// It kept the envelope on every joint.
+    pub kept_envelope: bool,
+    /// It ran away (the same criterion).
+    pub runaway: bool,
+    /// Why it stopped early, if it did.
+    pub failure: Option<String>,
+}
+
+/// The per-run comparison with the clamp alone.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClampComparison {
+    /// Runs not latched by the default controller, compared.
+    pub compared: usize,
+    /// Of those, runs whose late max|e| exceeds the clamp's by more than
+    /// 10 % (and 1e-4 rad, below which a difference is no worse tracking).
+    pub worse_than_clamp: usize,
+    /// `worse_than_clamp / compared`.
+    pub worse_share: f64,
+    /// Runaways of the clamp alone.
+    pub clamp_runaways: usize,
+    /// Runs the default latched although the clamp alone kept the envelope.
+    pub latched_where_clamp_kept: usize,
+    /// Runs the default latched where the clamp ran away.
+    pub latched_where_clamp_ran_away: usize,
 }
 
 /// Summary of one joint over all runs.
@@ -648,10 +704,18 @@ pub struct McReport {
     pub scenario: String,
     /// Settings.
     pub config: McConfig,
-    /// Share of runs that kept the envelope on every joint.
+    /// Share of runs that kept the envelope on every joint (not latched).
     pub kept_share: f64,
     /// Runs that stopped early (non-finite plant state).
     pub failed: usize,
+    /// Runaways (see [`McRun::runaway`]).
+    pub runaways: usize,
+    /// Share of runs the supervisor latched.
+    pub latched_share: f64,
+    /// Latched runs per criterion (name → count).
+    pub latched_by: std::collections::BTreeMap<String, usize>,
+    /// The per-run comparison with the clamp alone, if run.
+    pub clamp_comparison: Option<ClampComparison>,
     /// Per joint.
     pub joints: Vec<McJointSummary>,
     /// Every run.
@@ -669,7 +733,17 @@ fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
     v[k.min(v.len() - 1)]
 }
 
-fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> McRun {
+/// The true plant of run `index` (every factor drawn from its seed) and its
+/// initial state (the static balance of that plant).
+fn perturbed<const N: usize>(
+    setup: &Setup<N>,
+    cfg: &McConfig,
+    index: usize,
+) -> (
+    HydraulicArm<PlanarArm<f64, N>, N>,
+    ArmState<N>,
+    Perturbation,
+) {
     let seed = cfg.seed.wrapping_add(index as u64);
     let mut rng = Rng::new(seed);
     let mut factor = || 1.0 + cfg.mismatch * (2.0 * rng.uniform() - 1.0);
@@ -699,23 +773,43 @@ fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> Mc
         p1: plant.static_pressures(&setup.x0.q, &setup.x0.p2, 0.0),
         ..setup.x0
     };
+    let perturbation = Perturbation {
+        mass,
+        payload,
+        bulk_modulus: bulk,
+        valve_gain: valve,
+    };
+    (plant, x0, perturbation)
+}
+
+/// What one controller did in one Monte-Carlo run.
+struct McOutcome {
+    metrics: Vec<JointMetrics>,
+    latch: Option<crate::run::LatchInfo>,
+    failure: Option<String>,
+    safe_commands: u64,
+}
+
+/// Runs `setup`'s controller on `plant` from `x0` with the study's sensors.
+fn mc_simulate<const N: usize>(
+    setup: &Setup<N>,
+    plant: &HydraulicArm<PlanarArm<f64, N>, N>,
+    x0: ArmState<N>,
+    cfg: &McConfig,
+    seed: u64,
+    record_every: u32,
+) -> (McOutcome, Recording) {
     let (controller, envelope) = setup.controller_and_envelope(setup.controller.variant());
     let l = Loop {
-        plant: &plant,
-        nominal: &setup.nominal,
-        trajectory: &setup.trajectory,
-        envelope: &envelope,
+        plant,
         x0,
         sim: SimConfig {
             ts_s: cfg.ts_s,
             substeps: cfg.substeps.max(1),
             duration_s: cfg.duration_s,
-            record_every: u32::MAX,
+            record_every,
         },
-        method: Method::Rk4,
-        has_network: true,
-        supply_acceleration: setup.controller.acceleration
-            == hydro_core::AccelerationEstimator::Measured,
+        ..setup.closed_loop(&envelope, setup.controller.variant(), Method::Rk4)
     };
     let mut noise = SensorNoise {
         q_step_rad: cfg.q_step_rad,
@@ -723,25 +817,108 @@ fn one_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> Mc
         rng: Rng::new(seed ^ 0x5EED_0F5E_4502),
         safe_commands: 0,
     };
-    let (metrics, failure) = match simulate_with(&l, &controller, &mut noise, None) {
-        Ok(out) => (out.metrics, None),
-        Err(f) => (f.partial.metrics.clone(), Some(f.error.to_string())),
+    let (out, failure) = match simulate_with(&l, &controller, &mut noise, None) {
+        Ok(out) => (out, None),
+        Err(f) => {
+            let error = f.error.to_string();
+            (f.partial, Some(error))
+        }
     };
-    let kept_envelope = failure.is_none() && metrics.iter().all(|m| m.envelope_violations == 0);
-    McRun {
+    let outcome = McOutcome {
+        metrics: out.metrics,
+        latch: out.latch,
+        failure,
+        safe_commands: noise.safe_commands,
+    };
+    (outcome, out.recording)
+}
+
+/// A late error above this (rad) on any joint makes a run a runaway.
+pub const RUNAWAY_RAD: f64 = 0.2;
+
+/// Whether a run ran away: not latched, and a late max|e| above
+/// [`RUNAWAY_RAD`], a joint outside the arm's range, or a non-finite state.
+fn runaway<const N: usize>(setup: &Setup<N>, o: &McOutcome) -> bool {
+    let range = &setup.controller.supervisor;
+    o.latch.is_none()
+        && (o.failure.is_some()
+            || o.metrics.iter().enumerate().any(|(i, m)| {
+                m.max_abs_e_late > RUNAWAY_RAD
+                    || m.q_min_rad < range.q_min_rad[i]
+                    || m.q_max_rad > range.q_max_rad[i]
+            }))
+}
+
+fn one_run<const N: usize>(
+    setup: &Setup<N>,
+    clamp: Option<&Setup<N>>,
+    cfg: &McConfig,
+    index: usize,
+) -> McRun {
+    one_run_recorded(setup, clamp, cfg, index, u32::MAX).0
+}
+
+fn one_run_recorded<const N: usize>(
+    setup: &Setup<N>,
+    clamp: Option<&Setup<N>>,
+    cfg: &McConfig,
+    index: usize,
+    record_every: u32,
+) -> (McRun, Recording, Option<Recording>) {
+    let seed = cfg.seed.wrapping_add(index as u64);
+    let (plant, x0, perturbation) = perturbed(setup, cfg, index);
+    let (o, recording) = mc_simulate(setup, &plant, x0, cfg, seed, record_every);
+    let mut clamp_recording = None;
+    let kept_envelope = o.failure.is_none()
+        && o.latch.is_none()
+        && o.metrics.iter().all(|m| m.envelope_violations == 0);
+    let late = |m: &[JointMetrics]| m.iter().map(|j| j.max_abs_e_late).fold(0.0, f64::max);
+    let clamp = clamp.map(|c| {
+        let (co, rec) = mc_simulate(c, &plant, x0, cfg, seed, record_every);
+        clamp_recording = Some(rec);
+        ClampRun {
+            late_max_abs_e: late(&co.metrics),
+            kept_envelope: co.failure.is_none()
+                && co.metrics.iter().all(|m| m.envelope_violations == 0),
+            runaway: runaway(c, &co),
+            failure: co.failure,
+        }
+    });
+    let run = McRun {
         index,
         seed,
-        perturbation: Perturbation {
-            mass,
-            payload,
-            bulk_modulus: bulk,
-            valve_gain: valve,
-        },
+        perturbation,
         kept_envelope,
-        metrics,
-        safe_commands: noise.safe_commands,
-        failure,
-    }
+        runaway: runaway(setup, &o),
+        latch: o.latch,
+        late_max_abs_e: late(&o.metrics),
+        metrics: o.metrics,
+        safe_commands: o.safe_commands,
+        failure: o.failure,
+        clamp,
+    };
+    (run, recording, clamp_recording)
+}
+
+/// Run `index` of the Monte-Carlo study alone (the same plant, sensors and
+/// result as inside [`monte_carlo_setup`]), e.g. to replay a runaway.
+pub fn monte_carlo_run<const N: usize>(setup: &Setup<N>, cfg: &McConfig, index: usize) -> McRun {
+    let clamp = cfg.compare_clamp.then(|| setup.clamp_alone());
+    one_run(setup, clamp.as_ref(), cfg, index)
+}
+
+/// Run `index` of the Monte-Carlo study replayed with its time series: the
+/// run as [`monte_carlo_run`] reports it, its recording (every
+/// `record_every`-th sample) and, with `cfg.compare_clamp`, the clamp
+/// alone's recording on the same plant and sensors.
+pub fn monte_carlo_replay<const N: usize>(
+    setup: &Setup<N>,
+    cfg: &McConfig,
+    index: usize,
+    record_every: u32,
+) -> (McRun, Recording, Option<Recording>) {
+    let clamp = cfg.compare_clamp.then(|| setup.clamp_alone());
+    one_run_recorded(setup, clamp.as_ref(), cfg, index, record_every.max(1))
 }
 
 /// The Monte-Carlo study on a validated setup (see [`McConfig`]).
@@ -752,6 +929,7 @@ pub fn monte_carlo_setup<const N: usize>(
     progress: Option<&(dyn Fn(usize, usize) + Sync)>,
 ) -> McReport {
     let start = std::time::Instant::now();
+    let clamp = cfg.compare_clamp.then(|| setup.clamp_alone());
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let results: Mutex<Vec<McRun>> = Mutex::new(Vec::with_capacity(cfg.runs));
@@ -762,7 +940,7 @@ pub fn monte_carlo_setup<const N: usize>(
                 if k >= cfg.runs {
                     break;
                 }
-                let run = one_run(setup, cfg, k);
+                let run = one_run(setup, clamp.as_ref(), cfg, k);
                 results
                     .lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -814,11 +992,49 @@ pub fn monte_carlo_setup<const N: usize>(
             }
         })
         .collect();
+    let mut latched_by = std::collections::BTreeMap::new();
+    for r in &runs {
+        if let Some(l) = &r.latch {
+            *latched_by.entry(l.reason.clone()).or_insert(0) += 1;
+        }
+    }
+    let clamp_comparison = cfg.compare_clamp.then(|| {
+        let pairs: Vec<(&McRun, &ClampRun)> = runs
+            .iter()
+            .filter_map(|r| r.clamp.as_ref().map(|c| (r, c)))
+            .collect();
+        let compared: Vec<_> = pairs.iter().filter(|(r, _)| r.latch.is_none()).collect();
+        let worse = compared
+            .iter()
+            .filter(|(r, c)| {
+                r.late_max_abs_e > 1.1 * c.late_max_abs_e
+                    && r.late_max_abs_e > c.late_max_abs_e + 1e-4
+            })
+            .count();
+        ClampComparison {
+            compared: compared.len(),
+            worse_than_clamp: worse,
+            worse_share: worse as f64 / compared.len().max(1) as f64,
+            clamp_runaways: pairs.iter().filter(|(_, c)| c.runaway).count(),
+            latched_where_clamp_kept: pairs
+                .iter()
+                .filter(|(r, c)| r.latch.is_some() && c.kept_envelope)
+                .count(),
+            latched_where_clamp_ran_away: pairs
+                .iter()
+                .filter(|(r, c)| r.latch.is_some() && c.runaway)
+                .count(),
+        }
+    });
     McReport {
         scenario: name.to_string(),
         config: *cfg,
         kept_share: runs.iter().filter(|r| r.kept_envelope).count() as f64 / n,
         failed: runs.iter().filter(|r| r.failure.is_some()).count(),
+        runaways: runs.iter().filter(|r| r.runaway).count(),
+        latched_share: runs.iter().filter(|r| r.latch.is_some()).count() as f64 / n,
+        latched_by,
+        clamp_comparison,
         joints,
         runs,
         wall_s: start.elapsed().as_secs_f64(),
@@ -834,6 +1050,24 @@ pub fn monte_carlo(
     cfg: &McConfig,
     progress: Option<&(dyn Fn(usize, usize) + Sync)>,
 ) -> Result<McReport, ScenarioError> {
+    check_config(cfg)?;
+    let bad = |field: &str, reason: &str| ScenarioError {
+        file: None,
+        field: format!("study.{field}"),
+        reason: reason.into(),
+    };
+    macro_rules! dispatch {
+        ($($n:literal),*) => {
+            match scenario.joints() {
+                $($n => Ok(monte_carlo_setup(&scenario.name, &scenario.build::<$n>()?, cfg, progress)),)*
+                _ => Err(scenario.validate().err().unwrap_or_else(|| bad("scenario", "unsupported joint count"))),
+            }
+        };
+    }
+    dispatch!(1, 2, 3, 6)
+}
+
+fn check_config(cfg: &McConfig) -> Result<(), ScenarioError> {
     let bad = |field: &str, reason: &str| ScenarioError {
         file: None,
         field: format!("study.{field}"),
@@ -848,11 +1082,30 @@ pub fn monte_carlo(
     if !(cfg.q_step_rad >= 0.0 && cfg.p_sigma_pa >= 0.0) {
         return Err(bad("noise", "must not be negative"));
     }
+    Ok(())
+}
+
+/// [`monte_carlo_replay`] of run `index` on a scenario (any supported joint
+/// count; `index` need not be below `cfg.runs`).
+///
+/// # Errors
+/// The scenario's or the study settings' validation error.
+pub fn monte_carlo_replay_scenario(
+    scenario: &Scenario,
+    cfg: &McConfig,
+    index: usize,
+    record_every: u32,
+) -> Result<(McRun, Recording, Option<Recording>), ScenarioError> {
+    check_config(cfg)?;
     macro_rules! dispatch {
         ($($n:literal),*) => {
             match scenario.joints() {
-                $($n => Ok(monte_carlo_setup(&scenario.name, &scenario.build::<$n>()?, cfg, progress)),)*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| bad("scenario", "unsupported joint count"))),
+                $($n => Ok(monte_carlo_replay(&scenario.build::<$n>()?, cfg, index, record_every)),)*
+                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
+                    file: None,
+                    field: "study.scenario".into(),
+                    reason: "unsupported joint count".into(),
+                })),
             }
         };
     }
@@ -877,10 +1130,24 @@ impl McReport {
             self.wall_s
         );
         s += &format!(
-            "kept the envelope on every joint: {:.1} % of runs; stopped early (non-finite): {}\n",
+            "kept the envelope on every joint: {:.1} % of runs; stopped early (non-finite): {}; runaways (late |e| > {RUNAWAY_RAD} rad or out of range, not latched): {}; latched safe: {:.1} % {:?}\n",
             100.0 * self.kept_share,
-            self.failed
+            self.failed,
+            self.runaways,
+            100.0 * self.latched_share,
+            self.latched_by
         );
+        if let Some(c) = &self.clamp_comparison {
+            s += &format!(
+                "against the clamp alone (same plants): worse by more than 10 % of late max|e| in {} of {} runs not latched ({:.2} %); clamp runaways {}; latched where the clamp kept the envelope {}, where it ran away {}\n",
+                c.worse_than_clamp,
+                c.compared,
+                100.0 * c.worse_share,
+                c.clamp_runaways,
+                c.latched_where_clamp_kept,
+                c.latched_where_clamp_ran_away
+            );
+        }
         s += &format!(
             "{:>5} {:>7} {:>9} {:>9} {:>9} {:>11} {:>11} {:>11} {:>9} {:>6} {:>11} {:>11}\n",
             "joint",
@@ -931,14 +1198,14 @@ impl LongRunReport {
         );
         for (i, m) in self.metrics.iter().enumerate() {
             s += &format!(
-                "joint {}: max use {:.3} at t = {:.1} s, first outside {}, last outside {}, samples outside {}, restarts {}, max|u| {:.3} V, saturated {:.4} s, max weight use {:.3}, RISE drift {:+.3e} / {:+.3e} per hour\n",
+                "joint {}: max use {:.3} at t = {:.1} s, first outside {}, last outside {}, samples outside {}, exits {}, max|u| {:.3} V, saturated {:.4} s, max weight use {:.3}, RISE drift {:+.3e} / {:+.3e} per hour\n",
                 i + 1,
                 m.max_envelope_use,
                 m.max_envelope_use_t_s,
                 self.first_violation_s[i].map_or("never".to_string(), |t| format!("{t:.3} s")),
                 self.last_violation_s[i].map_or("never".to_string(), |t| format!("{t:.3} s")),
                 m.envelope_violations,
-                self.restarts[i],
+                self.exits[i],
                 m.max_abs_u,
                 m.saturated_s,
                 self.max_weight_use[i],
@@ -952,7 +1219,7 @@ impl LongRunReport {
             "t1 [s]",
             "max use j1 j2…",
             "outside",
-            "restarts",
+            "exits",
             "mean rise1 j1 j2…",
             "mean rise2 j1 j2…",
             "weight use",
@@ -976,7 +1243,7 @@ impl LongRunReport {
                     .collect::<Vec<_>>()
                     .join(" "),
                 ints(&w.violations),
-                ints(&w.restarts),
+                ints(&w.exits),
                 fmt(&w.rise1_mean, 3),
                 fmt(&w.rise2_mean, 3),
                 w.max_weight_use

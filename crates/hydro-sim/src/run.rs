@@ -101,6 +101,25 @@ pub enum SimError {
     },
 }
 
+/// When and why the controller's supervisor latched its safe stop.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct LatchInfo {
+    /// The sample index of the latch.
+    pub step: u64,
+    /// The criterion (`error-limit`, `joint-range`, `outside`,
+    /// `repeated-exits`, `saturation`).
+    pub reason: String,
+    /// The joint whose signal fired it (1-based).
+    pub joint: usize,
+}
+
+impl LatchInfo {
+    /// The latch's time (s) for sample period `ts_s`.
+    pub fn t_s(&self, ts_s: f64) -> f64 {
+        self.step as f64 * ts_s
+    }
+}
+
 /// A finished run.
 #[derive(Debug, Clone)]
 pub struct RunOutput {
@@ -108,6 +127,8 @@ pub struct RunOutput {
     pub recording: Recording,
     /// Per-joint metrics on every sample.
     pub metrics: Vec<JointMetrics>,
+    /// The supervisor's latch, if it latched.
+    pub latch: Option<LatchInfo>,
     /// Final plant state flattened [q, q̇, P1, P2].
     pub final_state: Vec<f64>,
     /// Adaptive integrator counters (zero for RK4).
@@ -305,6 +326,7 @@ where
     let mut adaptive = AdaptiveStats::default();
     let mut h_adapt = ts;
     let progress_every = (k_end / 100).max(1);
+    let mut latch: Option<LatchInfo> = None;
     let mut samples = [Sample {
         t: 0.0,
         e: 0.0,
@@ -319,6 +341,7 @@ where
         alpha2_dot: 0.0,
         alpha2_dot_err: 0.0,
         z3: 0.0,
+        q: 0.0,
     }; N];
 
     for k in 0..=k_end {
@@ -340,6 +363,15 @@ where
         };
         hooks.observe(k, t, &x, &cmd, &state);
         let d = &cmd.diagnostics;
+        if latch.is_none() {
+            if let Some(r) = d.flags.latched {
+                latch = Some(LatchInfo {
+                    step: k,
+                    reason: r.name().to_string(),
+                    joint: r.joint() + 1,
+                });
+            }
+        }
         let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
         let (lo, hi) = l.envelope.bounds(t);
         let e = x.q - r.q;
@@ -350,6 +382,7 @@ where
                 alpha2_dot: d.alpha2_dot[i] - alpha2_dot_err[i],
                 alpha2_dot_err: alpha2_dot_err[i],
                 z3: d.z3[i],
+                q: x.q[i],
                 t,
                 e: e[i],
                 env: (lo[i], hi[i]),
@@ -392,12 +425,14 @@ where
                     x: &ArmState<N>,
                     rec: Recording,
                     metrics: &MetricsAccumulator,
-                    adaptive: AdaptiveStats| {
+                    adaptive: AdaptiveStats,
+                    latch: Option<LatchInfo>| {
             Box::new(SimFailure {
                 error,
                 partial: RunOutput {
                     recording: rec,
                     metrics: metrics.finish(l.has_network),
+                    latch,
                     final_state: x.to_flat(),
                     adaptive,
                 },
@@ -429,6 +464,7 @@ where
                             rec,
                             &metrics,
                             adaptive,
+                            latch,
                         ));
                     }
                 }
@@ -444,12 +480,14 @@ where
                 rec,
                 &metrics,
                 adaptive,
+                latch,
             ));
         }
     }
     Ok(RunOutput {
         recording: rec,
         metrics: metrics.finish(l.has_network),
+        latch,
         final_state: x.to_flat(),
         adaptive,
     })

@@ -16,9 +16,9 @@ use crate::reference::Sinusoid;
 use crate::run::{Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
 use hydro_core::{
-    AccelerationEstimator, Actuator, Compensator, ConfigError, ControllerConfig, Cylinder,
-    ErrorTransform, Friction, Gains, HydraulicJoint, Hydraulics, PlanarArm, PlanarArmConfig,
-    PpfConfig, RbfConfig, RbfLayout, Supply,
+    AccelerationEstimator, Actuator, AntiWindup, Compensator, ConfigError, ControllerConfig,
+    Cylinder, EdgePolicy, ErrorTransform, Friction, Gains, HydraulicJoint, Hydraulics, PlanarArm,
+    PlanarArmConfig, PpfConfig, RbfConfig, RbfLayout, SafeMode, SupervisorConfig, Supply,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -243,27 +243,110 @@ pub struct PpfSpec {
     pub delta_low: Vec<f64>,
     /// δ̄ per joint.
     pub delta_up: Vec<f64>,
-    /// Restart a joint's performance function when its error leaves the
-    /// envelope (hydro-core's fault policy, not in the paper); optional,
-    /// `true` when absent. `false` keeps the clamp of SPEC.md 2.6 alone.
-    #[serde(default = "default_restart")]
-    pub restart: bool,
-    /// λ_r ∈ (0, 1): |e|/(δ μ) right after a restart; optional, 0.3.
-    #[serde(default = "default_restart_lambda")]
-    pub restart_lambda: f64,
-    /// κ_r > 0: decay rate of the restart (1/s); optional, 4.
-    #[serde(default = "default_restart_kappa")]
-    pub restart_kappa: f64,
+    /// What the transform does at the envelope's edge (not in the paper):
+    /// `"relaxed"` (the default: the relaxed barrier of `hydro_core::ppc`)
+    /// or `"clamp"` (SPEC.md 2.6's clamp, the joint's adaptation held).
+    #[serde(default)]
+    pub edge: EdgeKind,
+    /// m ∈ (0, 1): the relaxed barrier starts at |λ| = (1 − m) δ; optional,
+    /// `hydro_core::ppc::RELAXED_MARGIN`; `relaxed` only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relax_margin: Option<f64>,
+    /// Replaced by `edge` (the restart policy was removed): rejected with a
+    /// message that says so.
+    #[serde(default, skip_serializing)]
+    pub restart: Option<toml::Value>,
+    /// Replaced by `edge` (rejected).
+    #[serde(default, skip_serializing)]
+    pub restart_lambda: Option<toml::Value>,
+    /// Replaced by `edge` (rejected).
+    #[serde(default, skip_serializing)]
+    pub restart_kappa: Option<toml::Value>,
 }
 
-fn default_restart() -> bool {
-    true
+/// `[ppf]` `edge`: see `hydro_core::ppc::EdgePolicy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EdgeKind {
+    /// The relaxed barrier (default).
+    #[default]
+    Relaxed,
+    /// SPEC.md 2.6's clamp.
+    Clamp,
 }
-fn default_restart_lambda() -> f64 {
-    hydro_core::ppc::RESTART_LAMBDA
+
+/// `[safety]` `anti_windup`: see `hydro_core::AntiWindup`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AntiWindupKind {
+    /// Back-calculation with `anti_windup_s` (default).
+    #[default]
+    BackCalculation,
+    /// Hold the integrals while saturated (the first version's).
+    Hold,
 }
-fn default_restart_kappa() -> f64 {
-    hydro_core::ppc::RESTART_KAPPA
+
+/// `[safety]` `safe_mode`: see `hydro_core::SafeMode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SafeModeKind {
+    /// u = 0 (default).
+    #[default]
+    CloseValve,
+    /// Hold the position at the latch.
+    Hold,
+}
+
+/// `[safety]`: what the controller does beyond the paper's law at a
+/// saturated valve and when the envelope cannot be regained (optional; every
+/// key optional; the defaults are hydro-core's, see
+/// `hydro_core::supervisor`). The supervisor's joint range is the arm's
+/// `q_min_rad`/`q_max_rad`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetySpec {
+    /// `"back-calculation"` or `"hold"`.
+    #[serde(default)]
+    pub anti_windup: AntiWindupKind,
+    /// T_aw (s) of the back-calculation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anti_windup_s: Option<f64>,
+    /// The supervisor on (default) or off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<bool>,
+    /// e_max per joint (rad); default none (the criterion off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_error_rad: Option<Vec<f64>>,
+    /// T_s (s): stuck outside without progress.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_stuck_s: Option<f64>,
+    /// T_o (s): outside without a break.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_outside_s: Option<f64>,
+    /// n_x.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_exits: Option<usize>,
+    /// W_x (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exit_window_s: Option<f64>,
+    /// s_max.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_saturated_share: Option<f64>,
+    /// W_s (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saturation_window_s: Option<f64>,
+    /// `"hold"` or `"close-valve"`.
+    #[serde(default)]
+    pub safe_mode: SafeModeKind,
+    /// k_p of the hold (V/rad) per joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_kp_v_per_rad: Option<Vec<f64>>,
+    /// k_d of the hold (V·s/rad) per joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_kd_v_s_per_rad: Option<Vec<f64>>,
+    /// The hold's command limit (V) per joint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_limit_v: Option<Vec<f64>>,
 }
 
 /// `[rbf]`: network layout and update law (29)–(36).
@@ -476,6 +559,9 @@ pub struct Scenario {
     /// The acceleration estimate inside α̇2 (optional table).
     #[serde(default)]
     pub acceleration: AccelerationSpec,
+    /// Anti-windup and the supervisor (optional table).
+    #[serde(default)]
+    pub safety: SafetySpec,
 }
 
 /// A scenario converted to typed, validated parts for `N` joints.
@@ -517,6 +603,18 @@ impl<const N: usize> Setup<N> {
             .build()
             .unwrap_or_else(|e| unreachable!("validated setup: {e}"));
         (controller, envelope)
+    }
+
+    /// The same setup with SPEC.md 2.6's policies alone: the clamp at the
+    /// envelope's edge, the integrals held while saturated, no supervisor
+    /// (the first version's controller, the comparison for the edge-safety
+    /// parts).
+    pub fn clamp_alone(&self) -> Self {
+        let mut s = *self;
+        s.controller.ppf.edge = EdgePolicy::Clamp;
+        s.controller.anti_windup = AntiWindup::Hold;
+        s.controller.supervisor.enabled = false;
+        s
     }
 
     /// The closed loop of this setup for controller `variant`: its plant,
@@ -645,6 +743,17 @@ impl Scenario {
         }
     }
 
+    /// Selects SPEC.md 2.6's policies alone: `ppf.edge = "clamp"`,
+    /// `safety.anti_windup = "hold"`, `safety.supervisor = false` (see
+    /// [`Setup::clamp_alone`]).
+    pub fn set_clamp_alone(&mut self) {
+        self.ppf.edge = EdgeKind::Clamp;
+        self.ppf.relax_margin = None;
+        self.safety.anti_windup = AntiWindupKind::Hold;
+        self.safety.anti_windup_s = None;
+        self.safety.supervisor = Some(false);
+    }
+
     /// Number of joints n (length of `arm.link_length_m`).
     pub fn joints(&self) -> usize {
         self.arm.link_length_m.len()
@@ -755,12 +864,31 @@ impl Scenario {
             kappa: p.kappa,
             delta_low: vector(&p.delta_low, "ppf.delta_low")?,
             delta_up: vector(&p.delta_up, "ppf.delta_up")?,
-            restart: hydro_core::ppc::RestartConfig {
-                enabled: p.restart,
-                lambda: p.restart_lambda,
-                kappa: p.restart_kappa,
+            edge: match p.edge {
+                EdgeKind::Relaxed => EdgePolicy::Relaxed {
+                    margin: p.relax_margin.unwrap_or(hydro_core::ppc::RELAXED_MARGIN),
+                },
+                EdgeKind::Clamp => EdgePolicy::Clamp,
             },
         };
+        for (v, key) in [
+            (&p.restart, "ppf.restart"),
+            (&p.restart_lambda, "ppf.restart_lambda"),
+            (&p.restart_kappa, "ppf.restart_kappa"),
+        ] {
+            if v.is_some() {
+                return Err(ScenarioError::new(
+                    key,
+                    "the restart policy was replaced by `ppf.edge` (\"relaxed\", the default, or \"clamp\") and `ppf.relax_margin`",
+                ));
+            }
+        }
+        if p.edge == EdgeKind::Clamp && p.relax_margin.is_some() {
+            return Err(ScenarioError::new(
+                "ppf.relax_margin",
+                "not used by the `clamp` edge policy",
+            ));
+        }
         let r = &self.rbf;
         if r.joint.len() != N {
             return Err(ScenarioError::new(
@@ -788,6 +916,7 @@ impl Scenario {
             w_max: vector(&r.w_max, "rbf.w_max")?,
             w_dot_max: vector(&r.w_dot_max, "rbf.w_dot_max")?,
         };
+        let valve_limit: SVector<f64, N> = vector(&self.valve.limit_v, "valve.limit_v")?;
         let controller = ControllerConfig {
             gains,
             transform: ErrorTransform::Ppf,
@@ -795,9 +924,12 @@ impl Scenario {
             ppf,
             rbf,
             hydraulics,
-            valve_limit_v: vector(&self.valve.limit_v, "valve.limit_v")?,
+            valve_limit_v: valve_limit,
             acceleration: self.acceleration_for::<N>()?,
+            anti_windup: AntiWindup::default(),
+            supervisor: SupervisorConfig::default(),
         };
+        let controller = self.safety_for::<N>(controller, &q_min, &q_max)?;
         controller
             .validate()
             .map_err(|e| ScenarioError::from_config(e, None))?;
@@ -903,6 +1035,118 @@ impl Scenario {
             x0,
             sim,
         })
+    }
+
+    /// The `[safety]` table applied to `c` (the supervisor's range: the arm's).
+    fn safety_for<const N: usize>(
+        &self,
+        mut c: ControllerConfig<f64, N, NODES>,
+        q_min: &SVector<f64, N>,
+        q_max: &SVector<f64, N>,
+    ) -> Result<ControllerConfig<f64, N, NODES>, ScenarioError> {
+        let f = &self.safety;
+        if f.anti_windup == AntiWindupKind::Hold && f.anti_windup_s.is_some() {
+            return Err(ScenarioError::new(
+                "safety.anti_windup_s",
+                "not used by the `hold` anti-windup",
+            ));
+        }
+        c.anti_windup = match f.anti_windup {
+            AntiWindupKind::Hold => AntiWindup::Hold,
+            AntiWindupKind::BackCalculation => AntiWindup::BackCalculation {
+                time_s: f
+                    .anti_windup_s
+                    .unwrap_or(hydro_core::backstepping::ANTI_WINDUP_S),
+            },
+        };
+        let hold_default = SafeMode::hold_for_envelope(&c.ppf, &c.valve_limit_v);
+        let sup = &mut c.supervisor;
+        sup.enabled = f.supervisor.unwrap_or(true);
+        sup.q_min_rad = *q_min;
+        sup.q_max_rad = *q_max;
+        if let Some(v) = &f.max_error_rad {
+            sup.max_error_rad = vector(v, "safety.max_error_rad")?;
+        }
+        let scalar = |v: Option<f64>, field: &str, into: &mut f64| -> Result<(), ScenarioError> {
+            if let Some(x) = v {
+                if x.is_nan() {
+                    return Err(ScenarioError::new(field, "must not be NaN"));
+                }
+                *into = x;
+            }
+            Ok(())
+        };
+        scalar(f.max_stuck_s, "safety.max_stuck_s", &mut sup.max_stuck_s)?;
+        scalar(
+            f.max_outside_s,
+            "safety.max_outside_s",
+            &mut sup.max_outside_s,
+        )?;
+        scalar(
+            f.exit_window_s,
+            "safety.exit_window_s",
+            &mut sup.exit_window_s,
+        )?;
+        scalar(
+            f.max_saturated_share,
+            "safety.max_saturated_share",
+            &mut sup.max_saturated_share,
+        )?;
+        scalar(
+            f.saturation_window_s,
+            "safety.saturation_window_s",
+            &mut sup.saturation_window_s,
+        )?;
+        if let Some(n) = f.max_exits {
+            sup.max_exits = n;
+        }
+        let hold_keys = f.hold_kp_v_per_rad.is_some()
+            || f.hold_kd_v_s_per_rad.is_some()
+            || f.hold_limit_v.is_some();
+        sup.safe_mode = match f.safe_mode {
+            SafeModeKind::CloseValve if hold_keys => {
+                return Err(ScenarioError::new(
+                    "safety.hold_kp_v_per_rad",
+                    "the hold gains are not used by the `close-valve` safe mode",
+                ))
+            }
+            SafeModeKind::CloseValve => SafeMode::CloseValve,
+            SafeModeKind::Hold => {
+                let SafeMode::HoldPosition {
+                    kp_v_per_rad,
+                    kd_v_s_per_rad,
+                    limit_v,
+                } = hold_default
+                else {
+                    unreachable!("hold_for_envelope builds a hold")
+                };
+                SafeMode::HoldPosition {
+                    kp_v_per_rad: match &f.hold_kp_v_per_rad {
+                        Some(v) => vector(v, "safety.hold_kp_v_per_rad")?,
+                        None => kp_v_per_rad,
+                    },
+                    kd_v_s_per_rad: match &f.hold_kd_v_s_per_rad {
+                        Some(v) => vector(v, "safety.hold_kd_v_s_per_rad")?,
+                        None => kd_v_s_per_rad,
+                    },
+                    limit_v: match &f.hold_limit_v {
+                        Some(v) => vector(v, "safety.hold_limit_v")?,
+                        None => limit_v,
+                    },
+                }
+            }
+        };
+        if let SafeMode::HoldPosition { limit_v, .. } = &sup.safe_mode {
+            if let Some(i) =
+                (0..N).find(|&i| c.valve_limit_v[i] > 0.0 && limit_v[i] > c.valve_limit_v[i])
+            {
+                return Err(ScenarioError::new(
+                    format!("safety.hold_limit_v[{i}]"),
+                    "must not exceed the valve limit (valve.limit_v)",
+                ));
+            }
+        }
+        Ok(c)
     }
 
     fn acceleration_for<const N: usize>(

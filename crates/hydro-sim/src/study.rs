@@ -103,7 +103,7 @@ pub fn compare(
 }
 
 /// The `metrics.json` document for a set of runs:
-/// `{"scenario": name, "controllers": {name: {"joints": [...], "wall_s": ...}}, "claims": {...}}`
+/// `{"scenario": name, "controllers": {name: {"joints": [...], "latch": null | {...}, "wall_s": ...}}, "claims": {...}}`
 /// (`claims` only when all three controllers ran; see [`claims_json`]).
 pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::Value {
     let controllers: serde_json::Map<String, serde_json::Value> = runs
@@ -111,7 +111,7 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
         .map(|r| {
             (
                 r.variant.name().to_string(),
-                json!({ "joints": r.output.metrics, "wall_s": r.wall_s }),
+                json!({ "joints": r.output.metrics, "latch": r.output.latch, "wall_s": r.wall_s }),
             )
         })
         .collect();
