@@ -97,7 +97,6 @@ impl<const N: usize> Stepper<N> {
         // fails to compile here until it is exposed.
         let Diagnostics {
             mu,
-            mu_joint,
             e,
             z1,
             z2,
@@ -120,7 +119,6 @@ impl<const N: usize> Stepper<N> {
         let out = PyDict::new(py);
         out.set_item("mu", *mu)?;
         for (name, v) in [
-            ("mu_joint", mu_joint),
             ("e", e),
             ("z1", z1),
             ("z2", z2),
@@ -143,21 +141,23 @@ impl<const N: usize> Stepper<N> {
         }
         let Flags {
             envelope_violated,
-            envelope_restarted,
+            edge_relaxed,
             saturated,
             pressure_out_of_range,
             phi1_floored,
             overflow_held,
             nonfinite_input,
             nonfinite_internal,
+            implausible_input,
             model_singular,
             acceleration_missing,
             remark1_violated,
+            latched,
         } = f;
         let flags = PyDict::new(py);
         for (name, v) in [
             ("envelope_violated", envelope_violated),
-            ("envelope_restarted", envelope_restarted),
+            ("edge_relaxed", edge_relaxed),
             ("saturated", saturated),
             ("pressure_out_of_range", pressure_out_of_range),
             ("phi1_floored", phi1_floored),
@@ -167,9 +167,12 @@ impl<const N: usize> Stepper<N> {
         }
         flags.set_item("nonfinite_input", *nonfinite_input)?;
         flags.set_item("nonfinite_internal", *nonfinite_internal)?;
+        flags.set_item("implausible_input", *implausible_input)?;
         flags.set_item("model_singular", *model_singular)?;
         flags.set_item("acceleration_missing", *acceleration_missing)?;
         flags.set_item("remark1_violated", *remark1_violated)?;
+        // None, or the latch's criterion and 0-based joint.
+        flags.set_item("latched", latched.map(|r| (r.name(), r.joint())))?;
         flags.set_item("nominal", f.is_nominal())?;
         flags.set_item("safe_command", f.is_safe_command())?;
         out.set_item("flags", flags)?;
@@ -186,11 +189,23 @@ impl<const N: usize> Stepper<N> {
         out.set_item("z2_0", array1(py, s.z2_0.as_slice()))?;
         out.set_item("z3_0", array1(py, s.z3_0.as_slice()))?;
         out.set_item("latched", s.latched)?;
+        let sup = &s.supervisor;
         out.set_item(
-            "restart_amplitude",
-            array1(py, s.restart.amplitude.as_slice()),
+            "latch",
+            sup.latch.map(|l| {
+                (
+                    l.reason.name(),
+                    l.reason.joint(),
+                    l.t,
+                    l.q_hold.as_slice().to_vec(),
+                )
+            }),
         )?;
-        out.set_item("restart_t", array1(py, s.restart.t_r.as_slice()))?;
+        out.set_item("supervisor_outside_s", array1(py, sup.outside_s.as_slice()))?;
+        out.set_item(
+            "supervisor_saturated_share",
+            array1(py, sup.saturated_share.as_slice()),
+        )?;
         let a = &s.acceleration;
         out.set_item("observer_v_hat", array1(py, a.v_hat.as_slice()))?;
         out.set_item("observer_d_hat", array1(py, a.d_hat.as_slice()))?;
@@ -321,17 +336,17 @@ impl PyController {
     /// What the last :meth:`update` computed, or ``None`` before the first
     /// one (and after :meth:`reset`).
     ///
-    /// Keys: ``mu`` (float); float64 arrays of shape (n,) ``mu_joint`` (the
-    /// performance function in effect per joint, larger than ``mu`` after a
-    /// restart), ``e``, ``z1``,
+    /// Keys: ``mu`` (float); float64 arrays of shape (n,) ``e``, ``z1``,
     /// ``z2``, ``z3``, ``rho``, ``delta_hat``, ``x3``, ``alpha2``,
     /// ``alpha2_dot``, ``ddq_hat`` (the acceleration α̇2 used),
     /// ``alpha2_dot_slope`` (∂α̇2/∂q̈), ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
     /// ``u_unsat``; and ``flags``, a dict of boolean arrays of shape (n,)
-    /// ``envelope_violated``, ``envelope_restarted``, ``saturated``, ``pressure_out_of_range``,
-    /// ``phi1_floored``, ``overflow_held`` and booleans ``nonfinite_input``, ``nonfinite_internal``,
-    /// ``model_singular``, ``acceleration_missing``, ``remark1_violated``, ``nominal`` (nothing
-    /// clamped, held or replaced) and ``safe_command`` (u was replaced by 0 V).
+    /// ``envelope_violated``, ``edge_relaxed``, ``saturated``, ``pressure_out_of_range``,
+    /// ``phi1_floored``, ``overflow_held``; booleans ``nonfinite_input``, ``nonfinite_internal``,
+    /// ``implausible_input``, ``model_singular``, ``acceleration_missing``, ``remark1_violated``,
+    /// ``nominal`` (nothing clamped, held or replaced) and ``safe_command`` (u was
+    /// replaced by 0 V); and ``latched``: ``None`` or (criterion, joint) of the
+    /// supervisor's safe stop, which stays until :meth:`reset`.
     #[getter]
     fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         crate::dispatch!(AnyController: &self.inner, s => s.diagnostics(py))
@@ -340,10 +355,12 @@ impl PyController {
     /// A snapshot of the controller's state: ``rise1``, ``rise2`` (n,),
     /// ``w_hat`` (H, n) network weights (column i = joint i, H = 27 rows of
     /// which the first ``count`` of each joint are used), ``z2_0``, ``z3_0``
-    /// (n,), ``latched`` (bool), and the envelope restart per joint:
-    /// ``restart_amplitude`` (n,) (0: none) and ``restart_t`` (n,) (s); the
-    /// acceleration observer's ``observer_v_hat``, ``observer_d_hat`` (n,)
-    /// and ``observer_primed`` (bool).
+    /// (n,), ``latched`` (bool: z2(0), z3(0) taken); the supervisor's
+    /// ``latch`` (``None`` or (criterion, joint, t, q_hold)),
+    /// ``supervisor_outside_s``,
+    /// ``supervisor_saturated_share`` (n,); the acceleration observer's
+    /// ``observer_v_hat``, ``observer_d_hat`` (n,) and ``observer_primed``
+    /// (bool).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::dispatch!(AnyController: &self.inner, s => s.state(py))

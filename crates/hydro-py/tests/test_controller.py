@@ -32,7 +32,7 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     u = c.update(*m, 0.0, 1e-4)
     d = c.diagnostics
     assert d is not None
-    for key in ("mu_joint", "e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
+    for key in ("e", "z1", "z2", "z3", "rho", "delta_hat", "x3", "alpha2", "alpha2_dot",
                 "ddq_hat", "alpha2_dot_slope", "rise1", "rise2", "u_a", "u_s", "u_rise", "u_unsat"):
         assert d[key].shape == (2,) and d[key].dtype == np.float64, key
     np.testing.assert_array_equal(d["e"], m[0] - m[4])
@@ -41,11 +41,12 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     assert d["mu"] == pytest.approx(paper.ppf.mu0)  # μ(0) = μ0 (16)
     f = d["flags"]
     assert f["nominal"] and not f["safe_command"] and not f["nonfinite_input"]
-    assert set(f) == {"envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
+    assert set(f) == {"envelope_violated", "edge_relaxed", "saturated", "pressure_out_of_range",
                       "phi1_floored", "overflow_held", "nonfinite_input", "nonfinite_internal",
-                      "model_singular", "acceleration_missing", "remark1_violated", "nominal",
-                      "safe_command"}
-    for key in ("envelope_violated", "envelope_restarted", "saturated", "pressure_out_of_range",
+                      "implausible_input", "model_singular", "acceleration_missing",
+                      "remark1_violated", "latched", "nominal", "safe_command"}
+    assert f["latched"] is None
+    for key in ("envelope_violated", "edge_relaxed", "saturated", "pressure_out_of_range",
                 "phi1_floored", "overflow_held"):
         assert f[key].dtype == np.bool_ and f[key].shape == (2,) and not f[key].any(), key
 
@@ -63,10 +64,12 @@ def test_nan_measurement_gives_the_safe_command_and_a_flag(paper) -> None:
     assert np.all(np.isfinite(u)) and c.diagnostics["flags"]["nonfinite_input"]  # type: ignore[index]
 
 
-def test_error_outside_the_envelope_restarts_it_or_is_clamped(paper) -> None:
-    for restart in (True, False):
+def test_error_outside_the_envelope_is_relaxed_or_clamped(paper) -> None:
+    for clamp in (False, True):
         s = paper.copy()
-        s.ppf.restart = restart  # the scenario's switch (default on)
+        if clamp:
+            s.ppf.edge = "clamp"  # SPEC.md 2.6's clamp (the default is "relaxed")
+            del s.ppf.relax_margin
         c, p = hydro.Controller(s), hydro.Plant(s)
         m = measurement(p)
         m[0] = m[4] + np.array([0.5, 0.0])  # e1 = 0.5 rad > δ̄ μ0 = 0.16 rad
@@ -77,12 +80,56 @@ def test_error_outside_the_envelope_restarts_it_or_is_clamped(paper) -> None:
         assert np.all(np.isfinite(u))
         assert f["envelope_violated"].tolist() == [True, False]
         assert f["remark1_violated"] and not f["nominal"]
-        assert f["envelope_restarted"].tolist() == [restart, False]
-        # Restarted at |e| / (λ_r δ̄) = 0.5 / (0.3 · 0.2), or clamped at μ(0).
-        want = 0.5 / (s.ppf.restart_lambda * 0.2) if restart else d["mu"]
-        assert d["mu_joint"][0] == pytest.approx(want, rel=1e-12)
-        assert d["mu_joint"][1] == d["mu"]
-        assert (c.state["restart_amplitude"][0] > 0.0) == restart
+        assert f["edge_relaxed"].tolist() == [not clamp, False]
+        # Clamped: ρ ≈ 1/(2 μ ε δ) ≈ 3e9; relaxed: at most (1/k + 1/k)/μ0 = 62.5
+        # (k = m δ = 0.2 · 0.2).
+        assert (d["rho"][0] > 1e9) == clamp
+        assert d["rho"][0] <= 62.5 or clamp
+
+
+def test_the_supervisor_latches_until_reset(paper) -> None:
+    c, p = hydro.Controller(paper), hydro.Plant(paper)
+    m = measurement(p)
+    c.update(*m, 0.0, 1e-4)
+    # Hold the error outside the envelope (e1 = 0.5 rad, far beyond its
+    # 0.16 rad bound) without progress: stuck after 0.5 s.
+    m[0] = m[4] + np.array([0.5, 0.0])
+    latched_at = None
+    for k in range(1, 8000):
+        c.update(*m, k * 1e-4, 1e-4)
+        if c.diagnostics["flags"]["latched"] is not None:
+            latched_at = k * 1e-4
+            break
+    assert latched_at is not None and 0.49 <= latched_at <= 0.52, latched_at
+    assert c.diagnostics["flags"]["latched"] == ("stuck", 0)
+    assert c.state["latch"][:2] == ("stuck", 0)
+    # Latched: the safe command (the default closes the valve), even for a
+    # nominal measurement; nothing advances.
+    rise = c.state["rise1"].copy()
+    good = measurement(p)
+    u = c.update(*good, 1.0, 1e-4)
+    assert c.diagnostics["flags"]["latched"] == ("stuck", 0)
+    np.testing.assert_array_equal(c.state["rise1"], rise)
+    np.testing.assert_array_equal(u, np.zeros(2))
+    c.reset()
+    assert c.state["latch"] is None
+    c.update(*good, 0.0, 1e-4)
+    assert c.diagnostics["flags"]["latched"] is None
+
+
+def test_the_hold_safe_mode_pulls_back_within_its_limit(paper) -> None:
+    s = paper.copy()
+    s.safety.safe_mode = "hold"
+    c, p = hydro.Controller(s), hydro.Plant(s)
+    m = measurement(p)
+    m[0] = m[4] + np.array([0.5, 0.0])  # stuck outside: latches after 0.5 s
+    for k in range(8000):
+        c.update(*m, k * 1e-4, 1e-4)
+    assert c.diagnostics["flags"]["latched"] == ("stuck", 0)
+    q_hold = np.array(c.state["latch"][3])
+    m[0] = q_hold + np.array([0.01, 0.0])  # 10 mrad past the hold position
+    u = c.update(*m, 1.0, 1e-4)
+    assert -5.0 <= u[0] < 0.0 and u[1] == 0.0  # back towards it, within half the valve
 
 
 def test_accepts_any_numeric_array_like(paper) -> None:

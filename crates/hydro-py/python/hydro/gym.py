@@ -90,6 +90,7 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         self.scenario = Scenario.paper() if scenario is None else scenario.copy()
         self.plant = Plant(self.scenario)
         self.controller = Controller(self.scenario) if residual else None
+        self._oracle = self.scenario.acceleration.estimator == "oracle"
         self.residual = residual
         self.max_steps = int(max_steps)
         self.frame_skip = int(frame_skip)
@@ -168,8 +169,12 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
             if self.controller is not None:
                 qd, dqd, ddqd, dddqd = self.plant.reference(t)
                 x = self._x
+                # The oracle estimator is the plant's true q̈ (the valve
+                # command does not enter it).
+                ddq = self.plant.derivative(t, x, np.zeros(n))[n : 2 * n] if self._oracle else None
                 u_ppf = self.controller.update(
-                    x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], qd, dqd, ddqd, dddqd, t, self.ts
+                    x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], qd, dqd, ddqd, dddqd, t, self.ts,
+                    ddq=ddq,
                 )
                 u = np.clip(u_ppf + a, -self.limit, self.limit)
             x = self._x
