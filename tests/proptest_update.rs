@@ -49,8 +49,10 @@ fn state_finite<T: Real>(s: &ControllerState<T, 2, { paper::NODES }>) -> bool {
         .chain(s.w_hat.iter())
         .chain(s.z2_0.iter())
         .chain(s.z3_0.iter())
-        .chain(s.restart.amplitude.iter())
-        .chain(s.restart.t_r.iter())
+        .chain(s.acceleration.v_hat.iter())
+        .chain(s.acceleration.d_hat.iter())
+        .chain(s.supervisor.usage_avg.iter())
+        .chain(s.supervisor.saturated_share.iter())
         .all(|x| x.is_finite())
 }
 

@@ -137,11 +137,17 @@ fn toml_errors_name_file_field_and_line() {
 }
 
 /// hydro-core's `paper` module (for firmware and doctests) holds the same
-/// numbers as `scenarios/paper_2dof.toml`.
+/// numbers as `scenarios/paper_2dof.toml`, except the supervisor's joint
+/// range: the scenario's arm range (`[arm] q_min_rad`, `q_max_rad`), which
+/// the paper does not give and the core module leaves open.
 #[test]
 fn core_paper_module_matches_the_scenario_file() {
     let setup = Scenario::paper().build::<2>().unwrap();
-    assert_eq!(setup.controller, paper::controller_config::<f64>());
+    let mut want = paper::controller_config::<f64>();
+    assert!(want.supervisor.q_max_rad.iter().all(|q| *q == f64::MAX));
+    want.supervisor.q_min_rad = setup.controller.supervisor.q_min_rad;
+    want.supervisor.q_max_rad = setup.controller.supervisor.q_max_rad;
+    assert_eq!(setup.controller, want);
     assert_eq!(*setup.plant.arm.config(), paper::arm_config::<f64>());
     assert_eq!(setup.nominal, paper::nominal_arm::<f64>());
 }
@@ -163,7 +169,7 @@ fn initial_pressures_hold_the_arm_static() {
 /// The scenario document's negative result: the paper's gains verbatim on
 /// the heavy arm (set H) are far too small at torque level (SPEC.md 2.7a):
 /// the loop is unstable and every controller loses the trajectory within
-/// a few seconds.
+/// a few seconds; PPF-RISE-NN's supervisor latches it safe.
 #[test]
 fn heavy_arm_with_the_paper_gains_diverges() {
     let light = Scenario::paper();
@@ -183,13 +189,20 @@ fn heavy_arm_with_the_paper_gains_diverges() {
                     v.name()
                 );
                 if v == Variant::PpfRiseNn {
-                    // The clamp and anti-windup keep it bounded, but it leaves the
-                    // envelope and rides the valve limit most of the time.
+                    // It leaves the envelope at once and its supervisor latches
+                    // safe (the clamp alone rode the valve limit instead).
+                    println!("PPF-RISE-NN latch: {:?}", r.output.latch);
                     assert!(
-                        m.iter().all(|j| j.envelope_violations > 0),
+                        m.iter().any(|j| j.envelope_violations > 0),
                         "PPF-RISE-NN kept the envelope"
                     );
-                    assert!(saturated > 2.0, "PPF-RISE-NN saturated only {saturated} s");
+                    // Measured: the saturation criterion latches joint 2 at
+                    // 2.09 s, after max|e| 0.68 rad (the error grows while it
+                    // keeps coming back inside between exits).
+                    let latch = r.output.latch.as_ref().expect("PPF-RISE-NN latched safe");
+                    let at_s = latch.step as f64 * s.sim.ts_s;
+                    println!("latched at {at_s:.3} s");
+                    assert!(at_s < 3.0, "latched only at {at_s} s");
                 } else {
                     assert!(worst > 0.5, "{}: max|e| only {worst} rad", v.name());
                 }

@@ -95,31 +95,70 @@ fn core_ppf_delta_not_positive() {
 }
 
 #[test]
-fn core_ppf_restart_lambda_out_of_range() {
-    // λ_r ∈ (0, 1): the restart must put the error strictly inside.
+fn core_ppf_relax_margin_out_of_range() {
+    // m ∈ (0, 1): the threshold (1 − m) δ must lie inside the envelope.
+    let relaxed = |m: f64| hydro::core::EdgePolicy::Relaxed { margin: m };
     assert_eq!(
-        core_err(|c| c.ppf.restart.lambda = 1.0),
-        ConfigError::OutOfRange("ppf.restart_lambda")
+        core_err(|c| c.ppf.edge = relaxed(1.0)),
+        ConfigError::OutOfRange("ppf.relax_margin")
     );
     assert_eq!(
-        core_err(|c| c.ppf.restart.lambda = 0.0),
-        ConfigError::NonPositive("ppf.restart_lambda")
+        core_err(|c| c.ppf.edge = relaxed(0.0)),
+        ConfigError::NonPositive("ppf.relax_margin")
     );
-    // Checked with the policy off too, so that switching it on cannot fail.
     assert_eq!(
-        core_err(|c| {
-            c.ppf.restart.enabled = false;
-            c.ppf.restart.lambda = f64::NAN;
-        }),
-        ConfigError::NonFinite("ppf.restart_lambda")
+        core_err(|c| c.ppf.edge = relaxed(f64::NAN)),
+        ConfigError::NonFinite("ppf.relax_margin")
     );
 }
 
 #[test]
-fn core_ppf_restart_kappa_not_positive() {
+fn core_anti_windup_time_not_positive() {
     assert_eq!(
-        core_err(|c| c.ppf.restart.kappa = 0.0),
-        ConfigError::NonPositive("ppf.restart_kappa")
+        core_err(|c| c.anti_windup = hydro::core::AntiWindup::BackCalculation { time_s: 0.0 }),
+        ConfigError::NonPositive("anti_windup.time_s")
+    );
+}
+
+#[test]
+fn core_supervisor_rules() {
+    assert_eq!(
+        core_err(|c| c.supervisor.max_stuck_s = f64::NAN),
+        ConfigError::NonFinite("supervisor.max_stuck_s")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.max_outside_s = -1.0),
+        ConfigError::NonPositive("supervisor.max_outside_s")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.max_exits = 9),
+        ConfigError::OutOfRange("supervisor.max_exits")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.saturation_window_s = 0.0),
+        ConfigError::NonPositive("supervisor.saturation_window_s")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.q_max_rad[1] = c.supervisor.q_min_rad[1]),
+        ConfigError::InvertedRange("supervisor.q_min_rad")
+    );
+    // Checked while disabled too, so that enabling it cannot fail.
+    assert_eq!(
+        core_err(|c| {
+            c.supervisor.enabled = false;
+            c.supervisor.max_saturated_share = 2.0;
+        }),
+        ConfigError::OutOfRange("supervisor.max_saturated_share")
+    );
+    assert_eq!(
+        core_err(|c| {
+            c.supervisor.safe_mode = hydro::core::SafeMode::HoldPosition {
+                kp_v_per_rad: hydro::core::na::Vector2::new(1.0, -1.0),
+                kd_v_s_per_rad: hydro::core::na::Vector2::zeros(),
+                limit_v: hydro::core::na::Vector2::repeat(5.0),
+            }
+        }),
+        ConfigError::Negative("supervisor.hold_kp_v_per_rad")
     );
 }
 
@@ -473,16 +512,81 @@ fn scenario_delta_not_positive() {
 }
 
 #[test]
-fn scenario_restart_parameters_out_of_range() {
+fn scenario_edge_and_safety_keys() {
     assert_scen(
-        scen_err(|s| s.ppf.restart_lambda = 1.5),
-        "ppf.restart_lambda",
+        scen_err(|s| s.ppf.relax_margin = Some(1.5)),
+        "ppf.relax_margin",
         "out of range",
     );
     assert_scen(
-        scen_err(|s| s.ppf.restart_kappa = -4.0),
-        "ppf.restart_kappa",
+        scen_err(|s| {
+            s.ppf.edge = hydro::sim::scenario::EdgeKind::Clamp;
+            s.ppf.relax_margin = Some(0.1);
+        }),
+        "ppf.relax_margin",
+        "not used",
+    );
+    assert_scen(
+        scen_err(|s| s.safety.anti_windup_s = Some(-0.05)),
+        "anti_windup.time_s",
         "positive",
+    );
+    assert_scen(
+        scen_err(|s| {
+            s.safety.anti_windup = hydro::sim::scenario::AntiWindupKind::Hold;
+        }),
+        "safety.anti_windup_s",
+        "not used",
+    );
+    assert_scen(
+        scen_err(|s| s.safety.max_stuck_s = Some(f64::NAN)),
+        "safety.max_stuck_s",
+        "NaN",
+    );
+    assert_scen(
+        scen_err(|s| s.safety.max_exits = Some(0)),
+        "supervisor.max_exits",
+        "out of range",
+    );
+    assert_scen(
+        scen_err(|s| {
+            s.safety.safe_mode = hydro::sim::scenario::SafeModeKind::Hold;
+            s.safety.hold_limit_v = Some(vec![20.0, 5.0]);
+        }),
+        "safety.hold_limit_v[0]",
+        "valve limit",
+    );
+    assert_scen(
+        scen_err(|s| s.safety.max_error_rad = Some(vec![0.1])),
+        "safety.max_error_rad",
+        "expected 2 values",
+    );
+    assert_scen(
+        scen_err(|s| {
+            s.safety.safe_mode = hydro::sim::scenario::SafeModeKind::CloseValve;
+            s.safety.hold_kp_v_per_rad = Some(vec![1.0, 1.0]);
+        }),
+        "safety.hold_kp_v_per_rad",
+        "not used",
+    );
+}
+
+#[test]
+fn scenario_acceleration_keys() {
+    assert_scen(
+        scen_err(|s| s.acceleration.bandwidth_rad_s = Some(vec![300.0, 0.0])),
+        "acceleration.bandwidth_rad_s",
+        "positive",
+    );
+    assert_scen(
+        scen_err(|s| s.acceleration.bandwidth_rad_s = Some(vec![300.0, f64::INFINITY])),
+        "acceleration.bandwidth_rad_s[1]",
+        "finite",
+    );
+    assert_scen(
+        scen_err(|s| s.acceleration.estimator = hydro::sim::scenario::EstimatorKind::Desired),
+        "acceleration.bandwidth_rad_s",
+        "not used",
     );
 }
 
@@ -756,30 +860,38 @@ fn toml_missing_field() {
 }
 
 #[test]
-fn toml_restart_keys_are_optional() {
-    // Scenario files written before the restart policy still load, with it on.
+fn toml_edge_safety_and_acceleration_tables_are_optional() {
+    // Scenario files without the keys load with the defaults.
     let mut text = Scenario::paper().to_toml();
-    for key in [
-        "restart = true\n",
-        "restart_lambda = 0.3\n",
-        "restart_kappa = 4.0\n",
-    ] {
+    let margin = format!("relax_margin = {}\n", hydro::core::ppc::RELAXED_MARGIN);
+    for key in ["edge = \"relaxed\"\n", margin.as_str()] {
         assert!(text.contains(key), "{key} not in the serialised scenario");
         text = text.replace(key, "");
     }
+    let cut = |t: &str, table: &str| {
+        let a = t.find(table).expect("table written");
+        let b = t[a + 1..].find("\n[").map_or(t.len(), |b| a + 1 + b + 1);
+        format!("{}{}", &t[..a], &t[b..])
+    };
+    let text = cut(&cut(&text, "[safety]"), "[acceleration]");
     let s = Scenario::from_toml_str(&text).unwrap();
-    assert_eq!(s, Scenario::paper());
-    let ppf = s.build::<2>().unwrap().controller.ppf;
-    assert_eq!(ppf.restart, hydro::core::ppc::RestartConfig::default());
-    // And the switch turns it off.
+    let setup = s.build::<2>().unwrap();
+    let paper = Scenario::paper().build::<2>().unwrap();
+    assert_eq!(setup.controller, paper.controller);
+}
+
+#[test]
+fn toml_restart_keys_are_rejected_with_a_pointer() {
+    // The restart policy was replaced: an old file says what to write instead.
     let text = Scenario::paper()
         .to_toml()
-        .replace("restart = true", "restart = false");
-    let setup = Scenario::from_toml_str(&text)
+        .replace("[ppf]", "[ppf]\nrestart = true");
+    let e = Scenario::from_toml_str(&text)
         .unwrap()
-        .build::<2>()
-        .unwrap();
-    assert!(!setup.controller.ppf.restart.enabled);
+        .validate()
+        .expect_err("old key accepted");
+    assert_eq!(e.field, "ppf.restart");
+    assert!(e.reason.contains("ppf.edge"), "{e}");
 }
 
 #[test]
