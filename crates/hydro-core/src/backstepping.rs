@@ -36,7 +36,11 @@
 //! measured q̈ through `update_with_acceleration`). α̇2 is affine in that
 //! estimate with slope ∂α̇2_i/∂q̈_i = −(ks_i + kr1_i)/J_ai, reported in
 //! [`Diagnostics::alpha2_dot_slope`] with the estimate itself
-//! ([`Diagnostics::ddq_hat`]).
+//! ([`Diagnostics::ddq_hat`]). It is exact along the law's own integrator
+//! dynamics, inside and beyond the relaxed barrier's threshold; on a
+//! saturated joint the back-calculation adds z3/T to the rate of α2 and
+//! holds the weights, which α̇2 (computed before the saturation is known)
+//! does not include.
 //!
 //! # Fault policy (not in the paper)
 //! The law itself is (33) and (45) as above; four parts around it decide
@@ -690,6 +694,30 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         }
     }
 
+    /// The safe command of a faulty step (non-finite or implausible input,
+    /// non-finite intermediate), counted by the supervisor: faults that last
+    /// longer than its T_f latch it (`LatchReason::InputFault`).
+    fn faulty_step(
+        &self,
+        s: &mut ControllerState<T, N, H>,
+        mut diag: Diagnostics<T, N>,
+        q: &SVector<T, N>,
+        t: T,
+        dt: T,
+    ) -> Command<T, N> {
+        if self.cfg.supervisor.enabled && s.supervisor.latch.is_none() {
+            if let Some(reason) = self.cfg.supervisor.observe_fault(&mut s.supervisor, dt) {
+                s.supervisor.latch = Some(Latch {
+                    reason,
+                    t,
+                    q_hold: *q,
+                });
+                diag.flags.latched = Some(reason);
+            }
+        }
+        Self::safe_command(diag)
+    }
+
     fn safe_command(mut diagnostics: Diagnostics<T, N>) -> Command<T, N> {
         let flags = diagnostics.flags;
         diagnostics = Diagnostics {
@@ -767,7 +795,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let supplied_ok = supplied.is_none_or(all_finite);
         if !(m.is_finite() && r.is_finite() && timing_ok && supplied_ok) {
             diag.flags.nonfinite_input = true;
-            return Self::safe_command(diag);
+            return self.faulty_step(s, diag, &m.q, t, dt);
         }
         let h = &self.cfg.hydraulics;
         let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
@@ -779,7 +807,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let plausible = |p: &SVector<T, N>| p.iter().all(|&x| x >= pr - band && x <= ps + band);
         if !(plausible(&m.p1) && plausible(&m.p2)) {
             diag.flags.implausible_input = true;
-            return Self::safe_command(diag);
+            return self.faulty_step(s, diag, &m.q, t, dt);
         }
         if let Some(latch) = &s.supervisor.latch {
             // Latched: the safe mode's command, nothing of the law advances.
@@ -863,7 +891,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         if !internal_ok {
             diag.flags.nonfinite_internal = true;
             diag.flags.saturated = [false; N];
-            return Self::safe_command(diag);
+            return self.faulty_step(s, diag, &m.q, t, dt);
         }
         let e = m.q - r.q;
 

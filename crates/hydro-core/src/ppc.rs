@@ -63,6 +63,13 @@ pub const ENVELOPE_EPSILON: f64 = 1e-9;
 /// (1 − m) δ (see the module docs and `docs/edge-safety.md`).
 pub const RELAXED_MARGIN: f64 = 0.2;
 
+/// The smallest margin m accepted: ρ stays below 2/(m δ μ∞), 200/(δ μ∞).
+pub const RELAXED_MARGIN_MIN: f64 = 0.01;
+
+/// The largest margin m accepted: the paper's law is kept up to half the
+/// envelope.
+pub const RELAXED_MARGIN_MAX: f64 = 0.5;
+
 /// What the transform does at and beyond the envelope's edge (not in the
 /// paper: see the module docs).
 ///
@@ -125,12 +132,14 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
         }
     }
 
-    /// Checks μ0 > μ∞ > 0 and κ, δ, δ̄ > 0 (16)–(17), and 0 < m < 1 for the
-    /// relaxed barrier.
+    /// Checks μ0 > μ∞ > 0 and κ, δ, δ̄ > 0 (16)–(17), and
+    /// [`RELAXED_MARGIN_MIN`] ≤ m ≤ [`RELAXED_MARGIN_MAX`] for the relaxed
+    /// barrier (a smaller m brings back the near-singular ρ of the clamp:
+    /// ρ ≤ 2/(m δ μ∞) grows without bound as m → 0).
     ///
     /// # Errors
     /// `NonFinite`, `NonPositive` or `InvertedRange("ppf.mu0")` when μ0 ≤ μ∞;
-    /// `OutOfRange("ppf.relax_margin")` when m ≥ 1.
+    /// `OutOfRange("ppf.relax_margin")` when m is outside its range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.mu_inf, "ppf.mu_inf")?;
         check::positive(self.mu0, "ppf.mu0")?;
@@ -142,7 +151,7 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
         }
         if let EdgePolicy::Relaxed { margin } = self.edge {
             check::positive(margin, "ppf.relax_margin")?;
-            if margin >= T::one() {
+            if margin < c(RELAXED_MARGIN_MIN) || margin > c(RELAXED_MARGIN_MAX) {
                 return Err(ConfigError::OutOfRange("ppf.relax_margin"));
             }
         }
@@ -621,6 +630,9 @@ mod tests {
         for (m, err) in [
             (0.0, ConfigError::NonPositive("ppf.relax_margin")),
             (1.0, ConfigError::OutOfRange("ppf.relax_margin")),
+            (0.6, ConfigError::OutOfRange("ppf.relax_margin")),
+            (5e-324, ConfigError::OutOfRange("ppf.relax_margin")),
+            (1e-12, ConfigError::OutOfRange("ppf.relax_margin")),
             (f64::NAN, ConfigError::NonFinite("ppf.relax_margin")),
         ] {
             let c = PpfConfig::<f64, 2> {

@@ -268,7 +268,7 @@ fn measured_without_an_acceleration_is_flagged() {
     let nan = Vector2::new(f64::NAN, 0.0);
     let cmd = ctrl.update_with_acceleration(&mut s, &m, &r, 2e-4, 1e-4, &nan);
     assert!(cmd.diagnostics.flags.nonfinite_input && cmd.u == Vector2::zeros());
-    assert_eq!(s, before);
+    assert_eq!(law(&s), law(&before));
 }
 
 /// A PPF case whose error lies beyond the relaxed barrier's threshold on one
@@ -400,6 +400,17 @@ fn f32_and_f64_agree() {
     }
 }
 
+/// The state without the supervisor's fault timer, which counts every
+/// safe-command step (crate::supervisor, `LatchReason::InputFault`): what
+/// "no state advances on a bad sample" compares.
+fn law<T: Real, const N: usize, const H: usize>(
+    s: &ControllerState<T, N, H>,
+) -> ControllerState<T, N, H> {
+    let mut s = *s;
+    s.supervisor.fault_s = T::zero();
+    s
+}
+
 fn paper_measurement(t: f64, dq_scale: f64) -> (Measurement<f64, 2>, Reference<f64, 2>) {
     let r = Sine::paper().at(t);
     let m = Measurement {
@@ -442,7 +453,15 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
         let cmd = ctrl.update(&mut s, &bad, &r, 1e-4, 1e-4);
         assert_eq!(cmd.u, Vector2::zeros());
         assert!(cmd.diagnostics.flags.nonfinite_input && cmd.diagnostics.flags.is_safe_command());
-        assert_eq!(s, before, "state must not advance on a bad sample");
+        assert_eq!(
+            law(&s),
+            law(&before),
+            "state must not advance on a bad sample"
+        );
+        assert!(
+            s.supervisor.fault_s > before.supervisor.fault_s,
+            "the fault timer counts it"
+        );
     }
     for (t, dt) in [
         (f64::NAN, 1e-4),
@@ -452,7 +471,7 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
     ] {
         let cmd = ctrl.update(&mut s, &good, &r, t, dt);
         assert!(cmd.diagnostics.flags.nonfinite_input, "t {t} dt {dt}");
-        assert_eq!(s, before);
+        assert_eq!(law(&s), law(&before));
     }
     let mut bad_ref = r;
     bad_ref.dddq[0] = f64::NAN;
@@ -602,7 +621,7 @@ fn safe_command_commits_nothing() {
     let cmd = ctrl.update(&mut s, &m, &r, 5.0, 1e-4);
     let f = cmd.diagnostics.flags;
     assert!(f.nonfinite_internal && f.is_safe_command(), "{f:?}");
-    assert_eq!(s, before);
+    assert_eq!(law(&s), law(&before));
 }
 
 #[test]
@@ -1093,9 +1112,12 @@ mod supervisor {
 
     #[test]
     fn outside_for_too_long_although_coming_back() {
-        // Saturation off: 40× the bound saturates the valve, which would
-        // latch first.
-        let c = ctrl(|cfg| cfg.supervisor.max_saturated_share = 1.0);
+        // Saturation and the outside share off: 40× the bound saturates
+        // the valve and is well outside, which would latch first.
+        let c = ctrl(|cfg| {
+            cfg.supervisor.max_saturated_share = 1.0;
+            cfg.supervisor.max_outside_share = 1.0;
+        });
         // From 40× the bound, back by 0.1 % per step: always progress, still
         // outside after T_o = 3 s.
         let t_latch = latch_and_check(&c, LatchReason::Outside { joint: 0 }, |k| {
@@ -1116,10 +1138,12 @@ mod supervisor {
 
     #[test]
     fn saturation() {
-        let c = ctrl(|_| {});
-        // Inside the envelope, a rate error far beyond what the valve gives.
+        // Stuck off: the error sits just outside (1.2× the bound, not "well
+        // outside") without progress, and a rate error far beyond what the
+        // valve gives saturates it.
+        let c = ctrl(|cfg| cfg.supervisor.max_stuck_s = f64::INFINITY);
         let t_latch = latch_and_check(&c, LatchReason::Saturation { joint: 1 }, |_| {
-            let (mut m, r) = at([0.0, 0.0]);
+            let (mut m, r) = at([0.0, 0.012]);
             m.dq[1] = 50.0;
             (m, r)
         });
@@ -1146,6 +1170,19 @@ mod supervisor {
             at([0.0, if k < 50 { 0.0 } else { -0.2 }])
         });
         assert!((0.0495..=0.0505).contains(&t_latch), "{t_latch}");
+    }
+
+    #[test]
+    fn input_fault() {
+        let c = ctrl(|_| {});
+        // A pressure sensor stuck at an implausible reading: 0 V from the
+        // first step, latched after T_f = 0.2 s.
+        let t_latch = latch_and_check(&c, LatchReason::InputFault { joint: 0 }, |_| {
+            let (mut m, r) = at([0.0, 0.0]);
+            m.p1[0] = 1e300;
+            (m, r)
+        });
+        assert!((0.199..=0.201).contains(&t_latch), "{t_latch}");
     }
 
     /// Disabled, it never latches, whatever the inputs.
