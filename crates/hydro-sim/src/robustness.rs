@@ -645,6 +645,9 @@ pub struct ClampRun {
     pub kept_envelope: bool,
     /// It ran away (the same criterion).
     pub runaway: bool,
+    /// It ended inside the envelope: the late max|e| of every joint within
+    /// the late half-width μ∞ min(δ_i, δ̄_i).
+    pub ended_inside: bool,
     /// Why it stopped early, if it did.
     pub failure: Option<String>,
 }
@@ -665,6 +668,12 @@ pub struct ClampComparison {
     pub latched_where_clamp_kept: usize,
     /// Runs the default latched where the clamp ran away.
     pub latched_where_clamp_ran_away: usize,
+    /// Runs the default latched although the clamp alone ended inside the
+    /// envelope (a stop the clamp did not need).
+    pub latched_where_clamp_ended_inside: usize,
+    /// Over every run: worse than the clamp (not latched), or latched where
+    /// the clamp ended inside, as a share of all runs.
+    pub worse_or_needless_latch_share: f64,
 }
 
 /// Summary of one joint over all runs.
@@ -876,10 +885,15 @@ fn one_run_recorded<const N: usize>(
     let clamp = clamp.map(|c| {
         let (co, rec) = mc_simulate(c, &plant, x0, cfg, seed, record_every);
         clamp_recording = Some(rec);
+        let ppf = &c.controller.ppf;
         ClampRun {
             late_max_abs_e: late(&co.metrics),
             kept_envelope: co.failure.is_none()
                 && co.metrics.iter().all(|m| m.envelope_violations == 0),
+            ended_inside: co.failure.is_none()
+                && co.metrics.iter().enumerate().all(|(i, m)| {
+                    m.max_abs_e_late <= ppf.mu_inf * ppf.delta_low[i].min(ppf.delta_up[i])
+                }),
             runaway: runaway(c, &co),
             failure: co.failure,
         }
@@ -1011,6 +1025,10 @@ pub fn monte_carlo_setup<const N: usize>(
                     && r.late_max_abs_e > c.late_max_abs_e + 1e-4
             })
             .count();
+        let needless = pairs
+            .iter()
+            .filter(|(r, c)| r.latch.is_some() && c.ended_inside)
+            .count();
         ClampComparison {
             compared: compared.len(),
             worse_than_clamp: worse,
@@ -1024,6 +1042,8 @@ pub fn monte_carlo_setup<const N: usize>(
                 .iter()
                 .filter(|(r, c)| r.latch.is_some() && c.runaway)
                 .count(),
+            latched_where_clamp_ended_inside: needless,
+            worse_or_needless_latch_share: (worse + needless) as f64 / pairs.len().max(1) as f64,
         }
     });
     McReport {
@@ -1139,13 +1159,15 @@ impl McReport {
         );
         if let Some(c) = &self.clamp_comparison {
             s += &format!(
-                "against the clamp alone (same plants): worse by more than 10 % of late max|e| in {} of {} runs not latched ({:.2} %); clamp runaways {}; latched where the clamp kept the envelope {}, where it ran away {}\n",
+                "against the clamp alone (same plants): worse by more than 10 % of late max|e| in {} of {} runs not latched ({:.2} %); clamp runaways {}; latched where the clamp kept the envelope {}, where it ended inside it {}, where it ran away {}; worse or latched where the clamp ended inside: {:.2} % of all runs\n",
                 c.worse_than_clamp,
                 c.compared,
                 100.0 * c.worse_share,
                 c.clamp_runaways,
                 c.latched_where_clamp_kept,
-                c.latched_where_clamp_ran_away
+                c.latched_where_clamp_ended_inside,
+                c.latched_where_clamp_ran_away,
+                100.0 * c.worse_or_needless_latch_share
             );
         }
         s += &format!(

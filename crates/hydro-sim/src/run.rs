@@ -106,10 +106,12 @@ pub enum SimError {
 pub struct LatchInfo {
     /// The sample index of the latch.
     pub step: u64,
-    /// The criterion (`error-limit`, `joint-range`, `outside`,
-    /// `repeated-exits`, `saturation`).
+    /// The criterion (`hydro_core::LatchReason::name`: `error-limit`,
+    /// `joint-range`, `stuck`, `outside`, `repeated-exits`, `outside-share`,
+    /// `saturation`, `input-fault`).
     pub reason: String,
-    /// The joint whose signal fired it (1-based).
+    /// The joint whose signal fired it (1-based, as in the simulator's
+    /// reports; `hydro_core::LatchReason::joint` is 0-based).
     pub joint: usize,
 }
 

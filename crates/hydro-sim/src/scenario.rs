@@ -82,6 +82,10 @@ impl ScenarioError {
                 format!("hydraulics.joint[{j}].{key}")
             }
             ("initial_state.q", _) => "initial.q_rad".to_string(),
+            ("supervisor.q_min_rad" | "supervisor.q_max_rad", _) => "arm.q_min_rad".to_string(),
+            (f, _) if f.starts_with("supervisor.") => {
+                format!("safety.{}", f.trim_start_matches("supervisor."))
+            }
             ("hydraulics.chamber_volume" | "hydraulics.jacobian", _) => match e.joint() {
                 Some(j) => format!("hydraulics.joint[{j}]"),
                 None => "hydraulics.joint".to_string(),
@@ -317,6 +321,9 @@ pub struct SafetySpec {
     /// e_max per joint (rad); default none (the criterion off).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_error_rad: Option<Vec<f64>>,
+    /// h_x: an exit counts, and a step is well outside, above use 1 + h_x.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exit_margin: Option<f64>,
     /// T_s (s): stuck outside without progress.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_stuck_s: Option<f64>,
@@ -329,12 +336,21 @@ pub struct SafetySpec {
     /// W_x (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exit_window_s: Option<f64>,
-    /// s_max.
+    /// s_o: the share of time well outside.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_outside_share: Option<f64>,
+    /// W_o (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outside_window_s: Option<f64>,
+    /// s_max: the share of time saturated while outside.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_saturated_share: Option<f64>,
     /// W_s (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub saturation_window_s: Option<f64>,
+    /// T_f (s): safe commands (input faults) without a break.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_fault_s: Option<f64>,
     /// `"hold"` or `"close-valve"`.
     #[serde(default)]
     pub safe_mode: SafeModeKind,
@@ -1076,7 +1092,19 @@ impl Scenario {
             }
             Ok(())
         };
+        scalar(f.exit_margin, "safety.exit_margin", &mut sup.exit_margin)?;
         scalar(f.max_stuck_s, "safety.max_stuck_s", &mut sup.max_stuck_s)?;
+        scalar(
+            f.max_outside_share,
+            "safety.max_outside_share",
+            &mut sup.max_outside_share,
+        )?;
+        scalar(
+            f.outside_window_s,
+            "safety.outside_window_s",
+            &mut sup.outside_window_s,
+        )?;
+        scalar(f.max_fault_s, "safety.max_fault_s", &mut sup.max_fault_s)?;
         scalar(
             f.max_outside_s,
             "safety.max_outside_s",
