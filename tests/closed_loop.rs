@@ -61,8 +61,8 @@ fn paper_baselines_leave_the_envelope() {
             v.name()
         );
         assert!(
-            worst > 2.0,
-            "{}: max envelope use {worst}, expected > 2",
+            worst > 2.5,
+            "{}: max envelope use {worst}, expected > 2.5",
             v.name()
         );
     }
@@ -72,7 +72,7 @@ fn paper_baselines_leave_the_envelope() {
 /// set L (measured 0.09–0.21) and on joint 1 of set H (0.09–0.10); on
 /// joint 2 of set H, where the baselines gain most from the observer, it is
 /// 0.49 / 0.63 of RISE-NN's / RISE's (0.34 / 0.36 with the nominal
-/// estimator), gated only as "lower".
+/// estimator), gated at 0.8.
 #[test]
 fn ppf_late_rms_is_below_each_baseline() {
     for set in ["paper", "heavy"] {
@@ -80,7 +80,7 @@ fn ppf_late_rms_is_below_each_baseline() {
         for v in [Variant::RiseNn, Variant::Rise] {
             for (j, (p, b)) in ppf.iter().zip(metrics(set, v)).enumerate() {
                 let ratio = p.rms_e_late / b.rms_e_late;
-                let bound = if set == "heavy" && j == 1 { 1.0 } else { 0.5 };
+                let bound = if set == "heavy" && j == 1 { 0.8 } else { 0.5 };
                 assert!(
                     ratio <= bound,
                     "{set}, joint {}: late RMS e of PPF-RISE-NN {:.3e} is {ratio:.3} of {}'s {:.3e} (bound {bound})",

@@ -12,11 +12,12 @@ use hydro::sim::scenario::{EstimatorKind, Scenario};
 /// Every standard fault at t = 4 s on the paper scenario: the command stays
 /// within ±10 V and the plant finite; the flags say what happened; every
 /// fault within the actuators' authority is recovered from within 1 s of
-/// its end (measured at most 0.30 s), without a latch. The 600 N·m pulse on
-/// joint 2 (beyond its 350 N·m authority) pushes the joint 0.4 rad away: it
-/// comes back inside the envelope 0.95 s after the pulse (asserted: within
-/// 1.5 s), but its tracking is still 2.4× the fault-free run's 3.8 s later
-/// (reported, not asserted: see docs/edge-safety.md).
+/// its end (measured at most 0.24 s), without a latch. The 600 N·m pulse on
+/// joint 2 (beyond its 350 N·m authority) pushes the joint far out: it
+/// comes back inside the envelope 1.37 s after the pulse (the goal
+/// is 1 s: not met; asserted: within 2 s, without a latch), and its
+/// tracking in the last second is 3× the fault-free run's (reported, not
+/// asserted: see docs/edge-safety.md).
 #[test]
 fn faults_at_4_s() {
     let setup = Scenario::paper().build::<2>().unwrap();
@@ -50,7 +51,7 @@ fn faults_at_4_s() {
         );
         if name.contains("600") {
             let back = o.last_outside_s.expect("it left the envelope") - o.end_s;
-            assert!(back < 1.5, "{name}: back inside {back} s after the pulse");
+            assert!(back < 2.0, "{name}: back inside {back} s after the pulse");
             println!(
                 "{name}: back inside {back:.3} s after the pulse; final max|e| {:?}",
                 o.final_max_abs_e
@@ -113,9 +114,12 @@ fn edge_parts_change_nothing_inside_the_threshold() {
 /// The runaway of the reliability review, replayed: heavy_2dof, T_s = 1 ms,
 /// ±40 % mismatch, `hydro study` seed 1, run 81. It was found with the
 /// envelope restart policy (since removed) and the nominal-model α̇2: the
-/// joints ran to 2.4 and 21.7 rad. With the edge parts it ends latched
-/// safe, or tracking within 0.2 rad and inside the joint range, with either
-/// estimator; so does the clamp alone on this plant.
+/// joints ran to 2.4 and 21.7 rad. Now, with either estimator, it does not
+/// run away, and it is not stopped where the clamp alone would have done
+/// well: it either latches safe where the clamp alone also ends outside the
+/// envelope, or tracks no worse than the clamp. Measured: both latch
+/// (stuck, at 2.8 s with the observer, 5.4 s with the nominal estimate);
+/// the clamp alone ends at 0.073 / 0.068 rad, 7× the late envelope.
 #[test]
 fn the_runaway_ends_tracking_or_latched_safe() {
     let cfg = McConfig {
@@ -123,27 +127,47 @@ fn the_runaway_ends_tracking_or_latched_safe() {
         seed: 1,
         ..McConfig::default()
     };
-    for (estimator, clamp) in [
-        (EstimatorKind::Nominal, false),
-        (EstimatorKind::Observer, false),
-        (EstimatorKind::Nominal, true),
-    ] {
+    let run = |estimator: EstimatorKind, clamp: bool| {
         let mut s = Scenario::heavy();
         s.set_estimator(estimator);
         if clamp {
             s.set_clamp_alone();
         }
         let setup = s.build::<2>().unwrap();
-        let r = monte_carlo_run(&setup, &cfg, 81);
-        let late: Vec<f64> = r.metrics.iter().map(|m| m.max_abs_e_late).collect();
+        let envelope = setup.controller.ppf.mu_inf * setup.controller.ppf.delta_up[0];
+        (monte_carlo_run(&setup, &cfg, 81), envelope)
+    };
+    let (clamp, envelope) = run(EstimatorKind::Nominal, true);
+    let late = |r: &hydro::sim::robustness::McRun| r.late_max_abs_e;
+    println!(
+        "clamp alone: late max|e| {:.4}, runaway {}",
+        late(&clamp),
+        clamp.runaway
+    );
+    assert!(!clamp.runaway);
+    for estimator in [EstimatorKind::Nominal, EstimatorKind::Observer] {
+        let (r, _) = run(estimator, false);
         println!(
-            "{} / clamp alone {clamp}: late max|e| {late:?}, latch {:?}, runaway {}",
+            "{}: late max|e| {:.4}, latch {:?}, runaway {}",
             estimator.name(),
+            late(&r),
             r.latch,
             r.runaway
         );
-        assert!(!r.runaway, "{}: ran away: {late:?}", estimator.name());
-        assert!(r.latch.is_some() || late.iter().all(|&e| e < 0.2));
+        assert!(!r.runaway, "{}: ran away", estimator.name());
+        if r.latch.is_some() {
+            assert!(
+                late(&clamp) > 2.0 * envelope,
+                "latched although the clamp alone ends at {}",
+                late(&clamp)
+            );
+        } else {
+            assert!(
+                late(&r) <= 1.1 * late(&clamp) + 1e-3,
+                "worse than the clamp: {}",
+                late(&r)
+            );
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! `update` never touches the heap: a counting global allocator around many
-//! control steps of every variant, in f32 and f64, with faults included.
+//! control steps of every variant, in f32 and f64, with faults and a latch
+//! of the supervisor included.
 //!
 //! The allocator needs `unsafe`, so it lives here, outside hydro-core (which
 //! forbids `unsafe`).
@@ -48,7 +49,8 @@ fn run<T: Real>(variant: Variant) -> usize {
     let mut state = ctrl.init_state();
     let c = |x: f64| -> T { hydro::core::real::c(x) };
     let before = allocations();
-    for k in 0..5000 {
+    let mut latched = false;
+    for k in 0..12_000 {
         let t = c(k as f64 * 1e-4);
         let s = (k as f64 * 1e-4).sin();
         let mut m = Measurement {
@@ -57,16 +59,22 @@ fn run<T: Real>(variant: Variant) -> usize {
             p1: Vector2::new(c(4e6), c(6e6)),
             p2: Vector2::new(c(2e6), c(5e6)),
         };
-        if k % 1000 == 7 {
-            m.p1[0] = c(f64::NAN); // the fault path too
+        if k % 1000 == 7 || (5000..8000).contains(&k) {
+            m.p1[0] = c(f64::NAN); // the fault path; held for 0.3 s, it latches
         }
         if k % 1000 == 9 {
             m.q[1] = c(3.0); // outside the envelope
         }
         let r = Reference::constant(Vector2::new(c(1.0), c(0.2)));
         let cmd = ctrl.update(&mut state, &m, &r, t, c(1e-4));
+        latched |= cmd.diagnostics.flags.latched.is_some();
         std::hint::black_box(cmd);
     }
+    assert!(
+        latched,
+        "{}: the supervisor's path was not reached",
+        variant.name()
+    );
     allocations() - before
 }
 

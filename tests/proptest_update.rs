@@ -51,9 +51,15 @@ fn state_finite<T: Real>(s: &ControllerState<T, 2, { paper::NODES }>) -> bool {
         .chain(s.z3_0.iter())
         .chain(s.acceleration.v_hat.iter())
         .chain(s.acceleration.d_hat.iter())
-        .chain(s.supervisor.usage_avg.iter())
+        .chain(s.supervisor.outside_s.iter())
+        .chain(s.supervisor.window_s.iter())
+        .chain(s.supervisor.window_use.iter())
+        .chain(s.supervisor.outside_share.iter())
         .chain(s.supervisor.saturated_share.iter())
+        .chain([s.supervisor.fault_s, s.supervisor.last_dt].iter())
         .all(|x| x.is_finite())
+        // Exit ages start at the scalar's largest value and grow by dt: never NaN.
+        && s.supervisor.exits.iter().flatten().all(|a| a.partial_cmp(a).is_some())
 }
 
 /// 18 arbitrary values: q, q̇, P1, P2, x1d, ẋ1d, ẍ1d, x⃛1d (2 each), t, dt.

@@ -96,12 +96,21 @@ fn core_ppf_delta_not_positive() {
 
 #[test]
 fn core_ppf_relax_margin_out_of_range() {
-    // m ∈ (0, 1): the threshold (1 − m) δ must lie inside the envelope.
+    // m ∈ [0.01, 0.5]: below, ρ ≤ 2/(m δ μ∞) returns to the clamp's
+    // near-singular regime (m = 5e-324 even underflows k = m δ to 0).
     let relaxed = |m: f64| hydro::core::EdgePolicy::Relaxed { margin: m };
-    assert_eq!(
-        core_err(|c| c.ppf.edge = relaxed(1.0)),
-        ConfigError::OutOfRange("ppf.relax_margin")
-    );
+    for m in [1.0, 0.6, 0.009, 1e-12, 5e-324] {
+        assert_eq!(
+            core_err(|c| c.ppf.edge = relaxed(m)),
+            ConfigError::OutOfRange("ppf.relax_margin"),
+            "m = {m}"
+        );
+    }
+    for m in [0.01, 0.5] {
+        let mut cfg = hydro::core::paper::controller_config::<f64>();
+        cfg.ppf.edge = relaxed(m);
+        assert!(cfg.validate().is_ok(), "m = {m}");
+    }
     assert_eq!(
         core_err(|c| c.ppf.edge = relaxed(0.0)),
         ConfigError::NonPositive("ppf.relax_margin")
@@ -141,6 +150,22 @@ fn core_supervisor_rules() {
     assert_eq!(
         core_err(|c| c.supervisor.q_max_rad[1] = c.supervisor.q_min_rad[1]),
         ConfigError::InvertedRange("supervisor.q_min_rad")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.exit_margin = -0.1),
+        ConfigError::Negative("supervisor.exit_margin")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.max_outside_share = 1.5),
+        ConfigError::OutOfRange("supervisor.max_outside_share")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.outside_window_s = f64::INFINITY),
+        ConfigError::NonFinite("supervisor.outside_window_s")
+    );
+    assert_eq!(
+        core_err(|c| c.supervisor.max_fault_s = 0.0),
+        ConfigError::NonPositive("supervisor.max_fault_s")
     );
     // Checked while disabled too, so that enabling it cannot fail.
     assert_eq!(
@@ -545,7 +570,7 @@ fn scenario_edge_and_safety_keys() {
     );
     assert_scen(
         scen_err(|s| s.safety.max_exits = Some(0)),
-        "supervisor.max_exits",
+        "safety.max_exits",
         "out of range",
     );
     assert_scen(

@@ -105,6 +105,8 @@ fn main() -> ! {
 
     #[cfg(feature = "report")]
     report::stack_used(painted);
+    #[cfg(feature = "report")]
+    report::latch(&ctrl, &mut state);
     exit(0)
 }
 
@@ -142,6 +144,34 @@ mod report {
             p += 4;
         }
         bottom
+    }
+
+    /// The supervisor on the target: a pressure sensor stuck at an
+    /// implausible reading gets 0 V at once and latches the safe stop after
+    /// T_f = 0.2 s; the latch holds for good readings until `reset`.
+    pub fn latch<C>(ctrl: &C, state: &mut hydro_core::ControllerState<f32, 2, { super::paper::NODES }>)
+    where
+        C: super::Controller<f32, 2, State = hydro_core::ControllerState<f32, 2, { super::paper::NODES }>>,
+    {
+        let mut steps = 0u32;
+        let mut reason = None;
+        while reason.is_none() && steps < 10_000 {
+            let (mut m, r, t) = super::sample(super::UPDATES + steps);
+            m.p1[0] = 1e30;
+            reason = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched;
+            steps += 1;
+        }
+        let (m, r, t) = super::sample(0);
+        let held = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched.is_some();
+        state.reset();
+        let cleared = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched.is_none();
+        hprintln!(
+            "supervisor: {} after {} faulty steps; held for a good reading: {}; cleared by reset: {}",
+            reason.map_or("no latch", |r| r.name()),
+            steps,
+            held,
+            cleared
+        );
     }
 
     /// Reports how much of the painted region the control loop touched.

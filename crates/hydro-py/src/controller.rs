@@ -203,6 +203,11 @@ impl<const N: usize> Stepper<N> {
         )?;
         out.set_item("supervisor_outside_s", array1(py, sup.outside_s.as_slice()))?;
         out.set_item(
+            "supervisor_outside_share",
+            array1(py, sup.outside_share.as_slice()),
+        )?;
+        out.set_item("supervisor_fault_s", sup.fault_s)?;
+        out.set_item(
             "supervisor_saturated_share",
             array1(py, sup.saturated_share.as_slice()),
         )?;
@@ -357,8 +362,9 @@ impl PyController {
     /// which the first ``count`` of each joint are used), ``z2_0``, ``z3_0``
     /// (n,), ``latched`` (bool: z2(0), z3(0) taken); the supervisor's
     /// ``latch`` (``None`` or (criterion, joint, t, q_hold)),
-    /// ``supervisor_outside_s``,
-    /// ``supervisor_saturated_share`` (n,); the acceleration observer's
+    /// ``supervisor_outside_s``, ``supervisor_outside_share``,
+    /// ``supervisor_saturated_share`` (n,), ``supervisor_fault_s`` (float);
+    /// the acceleration observer's
     /// ``observer_v_hat``, ``observer_d_hat`` (n,) and ``observer_primed``
     /// (bool).
     #[getter]

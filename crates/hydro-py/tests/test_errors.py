@@ -223,11 +223,13 @@ def test_no_input_prints_a_rust_panic() -> None:
 def test_check_gains_reports_the_theorems_conditions():
     r = hydro.check_gains(hydro.Scenario.paper())
     # The paper's gains: step-1 margin about 3 (SPEC.md 2.7a) and Λ feasible
-    # with Lyapunov weights (ϖ = ς5 ≈ 126 < k2² kr1), but β1, β2 far below
-    # (51)-(52), so the report lists failures.
+    # with Lyapunov weights for SPEC's ϖ = ς5 ≈ 126 < k2² kr1 (a lower bound
+    # of what Lemma 2 needs: with ρ in h's bound, ς5 ≈ 1.3e4 and Λ fails),
+    # but β1, β2 far below (51)-(52), so the report lists failures.
     assert abs(r["step1"]["margin_true"] - 3.0) < 0.1
     assert r["step1"]["holds"] is True
-    assert all(lam["holds"] and lam["basis"] == "certain" for lam in r["lambda"])
+    assert all(lam["holds"] and lam["basis"] == "lower-bound" for lam in r["lambda"])
+    assert not any(lam["holds_with_rho"] for lam in r["lambda"])
     assert abs(r["lemma2"][0]["varsigma5"] - 126.0) < 1.0
     assert [c["basis"] for c in r["condition_52"]] == ["estimate", "estimate"]
     assert r["estimator"] == "observer"

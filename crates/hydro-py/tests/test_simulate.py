@@ -34,7 +34,8 @@ def test_result_arrays_have_the_documented_shapes(short) -> None:
 
 def test_metrics_are_the_metrics_json_entry(short) -> None:
     r = hydro.simulate(short, "rise-nn")
-    assert set(r.metrics) == {"joints", "wall_s"}
+    assert set(r.metrics) == {"joints", "latch", "wall_s"}
+    assert r.metrics["latch"] is None  # the supervisor never stopped this run
     assert r.metrics["wall_s"] == r.wall_s
     assert len(r.metrics["joints"]) == 2
     j = r.metrics["joints"][0]
