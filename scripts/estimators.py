@@ -13,11 +13,13 @@ Usage:
     scripts/estimators.py [--runs 200] [--seed 1] [--bandwidths 100,300,1000]
                           [--scenarios paper,heavy,excavator] [--json FILE]
 
-Builds nothing: run `cargo build --release` first (target/release/hydro).
+Builds nothing: run `cargo build --release` first (target/release/hydro, or
+the binary in $HYDRO_BIN).
 """
 
 import argparse
 import json
+import os
 import pathlib
 import re
 import subprocess
@@ -25,7 +27,7 @@ import sys
 import tempfile
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-BIN = ROOT / "target" / "release" / "hydro"
+BIN = pathlib.Path(os.environ.get("HYDRO_BIN", ROOT / "target" / "release" / "hydro"))
 FILES = {
     "paper": "paper_2dof.toml",
     "heavy": "heavy_2dof.toml",
@@ -35,11 +37,16 @@ FILES = {
 
 def with_estimator(text: str, kind: str, bandwidth: float | None, joints: int) -> str:
     """The scenario text with its [acceleration] table replaced."""
-    text = re.sub(r"\n\[acceleration\][^\[]*", "\n", text)
+    kept, inside = [], False
+    for line in text.splitlines():
+        if re.match(r"\s*\[", line):  # a table header ends the one before it
+            inside = line.strip() == "[acceleration]"
+        if not inside:
+            kept.append(line)
     table = f'\n[acceleration]\nestimator = "{kind}"\n'
     if bandwidth is not None:
         table += f"bandwidth_rad_s = [{', '.join([repr(float(bandwidth))] * joints)}]\n"
-    return text.rstrip() + "\n" + table
+    return "\n".join(kept).rstrip() + "\n" + table
 
 
 def run(args: list[str]) -> None:
