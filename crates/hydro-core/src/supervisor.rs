@@ -9,6 +9,9 @@
 //!
 //! "use" is |λ_i|/δ_i (|e_i| over the envelope's half-width on its side):
 //! outside the envelope (17) means use ≥ 1, *well outside* use > 1 + h_x.
+//! The identity-transform variants (RISE-NN, RISE) have no envelope in
+//! their law: for them only the error limit, the joint range and input
+//! faults apply.
 //!
 //! | criterion | fires when | field |
 //! |---|---|---|
