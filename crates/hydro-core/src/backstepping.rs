@@ -700,7 +700,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
     fn faulty_step(
         &self,
         s: &mut ControllerState<T, N, H>,
-        mut diag: Diagnostics<T, N>,
+        mut flags: Flags<N>,
         q: &SVector<T, N>,
         t: T,
         dt: T,
@@ -712,21 +712,19 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                     t,
                     q_hold: *q,
                 });
-                diag.flags.latched = Some(reason);
+                flags.latched = Some(reason);
             }
         }
-        Self::safe_command(diag)
+        Self::safe_command(flags)
     }
 
-    fn safe_command(mut diagnostics: Diagnostics<T, N>) -> Command<T, N> {
-        let flags = diagnostics.flags;
-        diagnostics = Diagnostics {
-            flags,
-            ..Diagnostics::default()
-        };
+    fn safe_command(flags: Flags<N>) -> Command<T, N> {
         Command {
             u: SVector::zeros(),
-            diagnostics,
+            diagnostics: Diagnostics {
+                flags,
+                ..Diagnostics::default()
+            },
         }
     }
 }
@@ -789,13 +787,17 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         dt: T,
         supplied: Option<&SVector<T, N>>,
     ) -> Command<T, N> {
-        let mut diag = Diagnostics::<T, N>::default();
-        diag.flags.latched = s.supervisor.latch.map(|l| l.reason);
+        // The flags so far; the diagnostics are built once, at the end (or
+        // with the defaults on an early return).
+        let mut pre = Flags {
+            latched: s.supervisor.latch.map(|l| l.reason),
+            ..Flags::default()
+        };
         let timing_ok = t.is_finite() && dt.is_finite() && t >= T::zero() && dt >= T::zero();
         let supplied_ok = supplied.is_none_or(all_finite);
         if !(m.is_finite() && r.is_finite() && timing_ok && supplied_ok) {
-            diag.flags.nonfinite_input = true;
-            return self.faulty_step(s, diag, &m.q, t, dt);
+            pre.nonfinite_input = true;
+            return self.faulty_step(s, pre, &m.q, t, dt);
         }
         let h = &self.cfg.hydraulics;
         let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
@@ -806,15 +808,18 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let band = ps - pr;
         let plausible = |p: &SVector<T, N>| p.iter().all(|&x| x >= pr - band && x <= ps + band);
         if !(plausible(&m.p1) && plausible(&m.p2)) {
-            diag.flags.implausible_input = true;
-            return self.faulty_step(s, diag, &m.q, t, dt);
+            pre.implausible_input = true;
+            return self.faulty_step(s, pre, &m.q, t, dt);
         }
         if let Some(latch) = &s.supervisor.latch {
             // Latched: the safe mode's command, nothing of the law advances.
-            diag.e = m.q - r.q;
             return Command {
                 u: self.cfg.supervisor.safe_command(latch, &m.q, &m.dq),
-                diagnostics: diag,
+                diagnostics: Diagnostics {
+                    e: m.q - r.q,
+                    flags: pre,
+                    ..Diagnostics::default()
+                },
             };
         }
         let g = &self.cfg.gains;
@@ -827,12 +832,12 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             Some(a) => (Some(*a), SVector::zeros()),
             None => self.estimate_with(s, m, r, t, dt, &kin.ja, &x3),
         };
-        diag.flags.acceleration_missing =
+        pre.acceleration_missing =
             supplied.is_none() && self.cfg.acceleration == AccelerationEstimator::Measured;
         let ddq_hat = match estimate {
             Some(a) => a,
             None => {
-                diag.flags.model_singular = true;
+                pre.model_singular = true;
                 SVector::zeros()
             }
         };
@@ -849,7 +854,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             envelope_violated: st1.violated,
             edge_relaxed: st1.relaxed,
             remark1_violated: st1.remark1_violated,
-            ..diag.flags
+            ..pre
         };
         let (mut u_a, mut u_s, mut u_rise, mut u_unsat, mut u, mut phi1) = (
             SVector::zeros(),
@@ -884,14 +889,13 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 };
             }
         }
-        diag.flags = flags;
         // A non-finite weight rate Ŵ̇_ij reaches α̇2_i through Ŵ̇ᵀh (h ∈ [0, 1],
         // ∞·0 = NaN) and ρ_i > 0, so the check of α̇2 covers the weight rates.
         let internal_ok = all_finite(&u_unsat) && all_finite(&st1.alpha2_dot) && all_finite(&z3);
         if !internal_ok {
-            diag.flags.nonfinite_internal = true;
-            diag.flags.saturated = [false; N];
-            return self.faulty_step(s, diag, &m.q, t, dt);
+            flags.nonfinite_internal = true;
+            flags.saturated = [false; N];
+            return self.faulty_step(s, flags, &m.q, t, dt);
         }
         let e = m.q - r.q;
 
@@ -902,8 +906,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 e: &e,
                 q: &m.q,
                 usage: &st1.usage,
-                outside: &diag.flags.envelope_violated,
-                saturated: &diag.flags.saturated,
+                outside: &flags.envelope_violated,
+                saturated: &flags.saturated,
             };
             if let Some(reason) = self.cfg.supervisor.observe(&mut s.supervisor, &seen, t, dt) {
                 let latch = Latch {
@@ -912,19 +916,19 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                     q_hold: m.q,
                 };
                 s.supervisor.latch = Some(latch);
-                diag.flags.latched = Some(reason);
-                diag.e = e;
+                flags.latched = Some(reason);
                 return Command {
                     u: self.cfg.supervisor.safe_command(&latch, &m.q, &m.dq),
                     diagnostics: Diagnostics {
-                        flags: diag.flags,
-                        ..diag
+                        e,
+                        flags,
+                        ..Diagnostics::default()
                     },
                 };
             }
         }
 
-        diag = Diagnostics {
+        let mut diag = Diagnostics {
             mu: st1.mu,
             e,
             z1: st1.z1,
@@ -943,7 +947,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             u_s,
             u_rise,
             u_unsat,
-            flags: diag.flags,
+            flags,
         };
 
         // Advance the controller's own states over dt (forward Euler).
@@ -987,9 +991,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             .iter()
             .zip(flags.saturated.iter())
             .zip(flags.overflow_held.iter_mut())
-            .zip(s.rise1.iter_mut().zip(s.rise2.iter_mut()))
-            .zip(d1.iter().zip(d2.iter()))
-            .zip(excess.0.iter().zip(excess.1.iter()))
+            .zip(
+                s.rise1
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(s.rise2.as_mut_slice()),
+            )
+            .zip(d1.as_slice().iter().zip(d2.as_slice()))
+            .zip(excess.0.as_slice().iter().zip(excess.1.as_slice()))
             .enumerate();
         for (i, (((((&violated, &saturated), overflow), (r1, r2)), (&d1, &d2)), (&a1, &a2))) in
             joints
@@ -1057,18 +1066,19 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let AntiWindup::BackCalculation { time_s } = self.cfg.anti_windup else {
             return (SVector::zeros(), SVector::zeros());
         };
-        let span = time_s.max(dt);
+        let span = crate::real::max(dt, time_s);
         let cap: T = c(WINDUP_EXCESS_CAP);
         let g = &self.cfg.gains;
         let mut a1 = SVector::zeros();
         let mut a2 = SVector::zeros();
         for i in 0..N {
-            let lim = cap * self.cfg.valve_limit_v[i];
-            let du = clamp(u_unsat[i] - u[i], -lim, lim);
+            let raw = u_unsat[i] - u[i];
             // Not saturated, or not finite (NaN compares false).
-            if du.abs().partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
+            if raw.abs().partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 continue;
             }
+            let lim = cap * self.cfg.valve_limit_v[i];
+            let du = clamp(raw, -lim, lim);
             // The z3 whose feedback (k3 + kr2) z3/φ1 is as large as the cap.
             let z3_cap = lim * phi1[i] / (g.k3[i] + g.kr2[i]);
             a2[i] = phi1[i] * du / span;

@@ -22,7 +22,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, sin_cos, sqrt, Real};
+use crate::real::{c, max, sin_cos, sqrt, Real};
 use nalgebra::SVector;
 
 /// Geometry of a single-rod cylinder acting on a revolute joint (6)–(7).
@@ -413,7 +413,7 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
             self.supply.supply_pressure_pa,
             self.supply.return_pressure_pa,
         );
-        let root = |x: T| sqrt(x.max(floor_pa));
+        let root = |x: T| sqrt(max(x, floor_pa));
         let (w1, w2) = (j.area_1 / kin.v1[i], j.area_2 / kin.v2[i]);
         let (r1, r2) = if positive {
             (root(ps - p1), root(p2 - pr)) // R_i1, R_i2 for u >= 0 (13)

@@ -363,25 +363,10 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
         t: T,
     ) -> Transformed<T, N> {
         let (mu, dmu, ddmu) = self.mu(t); // (16)
-        let mut out = Transformed {
-            mu,
-            z1: SVector::zeros(),
-            dz1: SVector::zeros(),
-            ddz1: SVector::zeros(),
-            rho: SVector::zeros(),
-            drho: SVector::zeros(),
-            violated: [false; N],
-            relaxed: [false; N],
-            usage: SVector::zeros(),
-        };
-        for i in 0..N {
+        let j: [Joint<T>; N] = core::array::from_fn(|i| {
             let lambda = e[i] / mu;
             let sh = self.shape(lambda, i);
-            {
-                out.violated[i] = sh.violated;
-                out.relaxed[i] = sh.relaxed;
-            }
-            out.usage[i] = if lambda >= T::zero() {
+            let usage = if lambda >= T::zero() {
                 lambda / self.cfg.delta_up[i]
             } else {
                 -lambda / self.cfg.delta_low[i]
@@ -393,14 +378,42 @@ impl<T: Real, const N: usize> PrescribedPerformance<T, N> {
             let dv = dde[i] - (de[i] * dmu + e[i] * ddmu) / mu + e[i] * dmu * dmu / (mu * mu);
             let dlambda = v / mu;
             let drho = (dg * dlambda * mu - g * dmu) / (mu * mu);
-            out.z1[i] = sh.z1; // (20)
-            out.rho[i] = rho;
-            out.drho[i] = drho;
-            out.dz1[i] = rho * v; // (21)
-            out.ddz1[i] = drho * v + rho * dv;
+            Joint {
+                z1: sh.z1, // (20)
+                rho,
+                drho,
+                dz1: rho * v, // (21)
+                ddz1: drho * v + rho * dv,
+                usage,
+                violated: sh.violated,
+                relaxed: sh.relaxed,
+            }
+        });
+        Transformed {
+            mu,
+            z1: SVector::from_fn(|i, _| j[i].z1),
+            dz1: SVector::from_fn(|i, _| j[i].dz1),
+            ddz1: SVector::from_fn(|i, _| j[i].ddz1),
+            rho: SVector::from_fn(|i, _| j[i].rho),
+            drho: SVector::from_fn(|i, _| j[i].drho),
+            violated: core::array::from_fn(|i| j[i].violated),
+            relaxed: core::array::from_fn(|i| j[i].relaxed),
+            usage: SVector::from_fn(|i, _| j[i].usage),
         }
-        out
     }
+}
+
+/// One joint's part of [`Transformed`] (internal).
+#[derive(Debug, Clone, Copy)]
+struct Joint<T> {
+    z1: T,
+    dz1: T,
+    ddz1: T,
+    rho: T,
+    drho: T,
+    usage: T,
+    violated: bool,
+    relaxed: bool,
 }
 
 /// z1 and its derivatives in λ at one instant (internal).

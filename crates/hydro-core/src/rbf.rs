@@ -290,11 +290,14 @@ impl<T: Real> Accumulator<T> {
     }
 }
 
-/// Most distinct centre coordinates per axis for the separable evaluation.
-const AXIS_MAX: usize = 8;
+/// Most distinct centre coordinates per axis for the separable evaluation:
+/// grids of up to 4 levels per axis (64 nodes; the paper's has 3); a layout
+/// with more takes the per-node path (one exponential per node). The table
+/// is zeroed every step, so its size is paid on every update.
+const AXIS_MAX: usize = 4;
 /// Entries of the flat per-step table: 3 axes of AXIS_MAX, padded to a power
 /// of two so that masking an index with `TABLE - 1` proves it in bounds.
-const TABLE: usize = 32;
+const TABLE: usize = 16;
 
 /// A joint whose nodes lie on a grid with one width: the Gaussian then
 /// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the

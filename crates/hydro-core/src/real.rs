@@ -103,6 +103,42 @@ pub fn sqrt<T: Real>(x: T) -> T {
     x.sqrt_step()
 }
 
+/// The larger of `x` and `bound` by one comparison: `bound` unless
+/// `x > bound`, so a NaN `x` gives `bound` (as `f64::max` does). Put the
+/// operand that may be NaN first. On targets without a maxnum instruction
+/// (Cortex-M4F) `f32::max` is a library call; this is one compare.
+///
+/// ```
+/// use hydro_core::real::max;
+/// assert_eq!(max(3.0_f64, 1.0), 3.0);
+/// assert_eq!(max(f64::NAN, 1.0), 1.0);
+/// ```
+#[inline(always)]
+pub fn max<T: Real>(x: T, bound: T) -> T {
+    if x > bound {
+        x
+    } else {
+        bound
+    }
+}
+
+/// The smaller of `x` and `bound` by one comparison: `bound` unless
+/// `x < bound`, so a NaN `x` gives `bound` (as `f64::min` does).
+///
+/// ```
+/// use hydro_core::real::min;
+/// assert_eq!(min(3.0_f64, 1.0), 1.0);
+/// assert_eq!(min(f64::NAN, 1.0), 1.0);
+/// ```
+#[inline(always)]
+pub fn min<T: Real>(x: T, bound: T) -> T {
+    if x < bound {
+        x
+    } else {
+        bound
+    }
+}
+
 /// Converts an `f64` literal into the scalar `T` (the single helper for
 /// constants, so that no `as` casts appear inside formulas [A2.8]).
 ///

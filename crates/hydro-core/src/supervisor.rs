@@ -44,7 +44,7 @@
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
-use crate::real::{c, clamp, Real};
+use crate::real::{c, clamp, max, min, Real};
 use nalgebra::SVector;
 
 /// Why the supervisor latched (the joint is 0-based).
@@ -440,7 +440,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
         if dt > T::zero() {
             s.last_dt = dt;
         }
-        let gain = |w: T| (dt / w).min(T::one());
+        let gain = |w: T| min(dt / w, T::one());
         let (outside_gain, saturation_gain) =
             (gain(self.outside_window_s), gain(self.saturation_window_s));
         let half: T = c(0.5);
@@ -486,7 +486,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
                 }
                 // The first outside step counts dt too, so T_o is the time
                 // from the exit, not from the step after it.
-                s.outside_s[i] += dt.max(T::default_epsilon());
+                s.outside_s[i] += max(dt, T::default_epsilon());
                 // Progress, window by window (half of T_s each): the use must
                 // fall by PROGRESS within each, or no longer be well outside
                 // (near the edge T_o takes over); two windows in a row
@@ -541,7 +541,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
         } else {
             s.last_dt
         };
-        s.fault_s += step.max(T::default_epsilon());
+        s.fault_s += max(step, T::default_epsilon());
         (s.fault_s > self.max_fault_s).then_some(LatchReason::InputFault { joint: 0 })
     }
 
