@@ -359,7 +359,7 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
     /// φ1 (both signs of u), φ2, φ3 of (13) at the given state. The square
     /// root arguments of R_i1, R_i2 are floored at `floor_pa` (the controller
     /// uses 1 Pa, SPEC.md 2.6) so that φ1 > 0 even with pressures at or
-    /// outside [P_r, P_s].
+    /// outside [P_r, P_s]; a NaN `floor_pa` gives NaN coefficients.
     pub fn force_coefficients(
         &self,
         q: &SVector<T, N>,

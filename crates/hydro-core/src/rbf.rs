@@ -759,6 +759,49 @@ pub(crate) mod tests {
         assert!((rate.column(1) - a.h.column(1) * (25.0 * 5.0)).abs().max() < 1e-12);
     }
 
+    /// A grid of up to AXIS_MAX levels per axis takes the separable path, one
+    /// of more the per-node path; both give the closed form of (29)–(30).
+    #[test]
+    fn separable_up_to_four_levels_per_axis_per_node_beyond() {
+        for (levels, separable) in [(4_usize, true), (5, false)] {
+            let mut centres = SMatrix::<f64, 3, 8>::zeros();
+            for j in 0..levels {
+                centres[(0, j)] = -1.0 + 0.5 * j as f64; // along q only
+            }
+            let layout = RbfLayout {
+                centres,
+                widths: nalgebra::SVector::<f64, 8>::repeat(0.6),
+                count: levels,
+            };
+            let net = RbfConfig::<f64, 1, 8> {
+                layout: [layout],
+                gamma: nalgebra::Vector1::new(30.0),
+                w_min: nalgebra::Vector1::new(-300.0),
+                w_max: nalgebra::Vector1::new(300.0),
+                w_dot_max: nalgebra::Vector1::new(2e6),
+            }
+            .build()
+            .unwrap();
+            assert_eq!(net.separable[0].is_some(), separable, "{levels} levels");
+            let w = SMatrix::<f64, 8, 1>::from_fn(|r, _| 10.0 * r as f64 - 20.0);
+            let (q, dq, ddq, j) = (
+                nalgebra::Vector1::new(0.3),
+                nalgebra::Vector1::new(-0.2),
+                nalgebra::Vector1::new(0.1),
+                nalgebra::Vector1::new(0.4),
+            );
+            let e = net.evaluate(&w, &q, &dq, &ddq, &j, &nalgebra::Vector1::new(0.5));
+            let a = net.activations(&q, &dq, &ddq, &j);
+            assert!((e.delta_hat - net.output(&w, &a.h)).abs().max() < 1e-12);
+            assert!(
+                (e.w_rate - net.weight_rate(&w, &a.h, &nalgebra::Vector1::new(0.5)))
+                    .abs()
+                    .max()
+                    < 1e-12
+            );
+        }
+    }
+
     #[test]
     fn validate_rules() {
         let mut c = paper_rbf();
