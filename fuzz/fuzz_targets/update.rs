@@ -4,7 +4,8 @@
 //! a sane first sample (so that z2(0), z3(0) latch on sane values, as a
 //! firmware start-up would), fuzzed samples alternate with sane ones.
 //! Checked on every call: no panic, u finite and within ±valve_limit_v, and
-//! the controller state (integrals, weights, latched offsets) stays finite.
+//! the controller state (integrals, weights, latched offsets, the
+//! acceleration observer, the supervisor's timers and shares) stays finite.
 #![no_main]
 
 use hydro_core::na::Vector2;
@@ -47,10 +48,19 @@ fn run<T: Real>(values: &[T]) {
             for (ui, li) in u.iter().zip(limit.iter()) {
                 assert!(ui.is_finite() && ui.abs() <= *li, "u = {u:?}");
             }
+            // The same state check as tests/proptest_update.rs.
+            let sup = &s.supervisor;
             assert!(
                 s.rise1.iter().chain(s.rise2.iter()).chain(s.w_hat.iter())
                     .chain(s.z2_0.iter()).chain(s.z3_0.iter())
-                    .all(|x| x.is_finite()),
+                    .chain(s.acceleration.v_hat.iter()).chain(s.acceleration.d_hat.iter())
+                    .chain(sup.outside_s.iter()).chain(sup.window_s.iter())
+                    .chain(sup.window_use.iter()).chain(sup.outside_share.iter())
+                    .chain(sup.saturated_share.iter())
+                    .chain([sup.fault_s, sup.last_dt].iter())
+                    .all(|x| x.is_finite())
+                    // Exit ages start at the scalar's largest value: never NaN.
+                    && sup.exits.iter().flatten().all(|a| a.partial_cmp(a).is_some()),
                 "state not finite: {s:?}"
             );
         };
