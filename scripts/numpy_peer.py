@@ -10,6 +10,12 @@ time derivative of the virtual control, alpha2_dot, is computed here by
 complex-step differentiation of alpha2 along the closed-loop direction
 (exact to rounding), not by hydro's analytic chain rule.
 
+It implements the first version's law: the nominal-model acceleration
+inside alpha2_dot and SPEC.md 2.6's clamp at the envelope's edge, without
+the supervisor. hydro is therefore run with `--estimator nominal
+--clamp-alone`, the same equations (its default adds the acceleration
+observer and the edge parts of issues 10 and 11).
+
 Usage:
     python scripts/numpy_peer.py [--duration 20] [--hydro target/release/hydro]
 
@@ -309,7 +315,8 @@ def main() -> int:
             scen = pathlib.Path(tmp) / "scenario.toml"
             scen.write_text(text)
         t0 = time.perf_counter()
-        subprocess.run([args.hydro, "run", "--scenario", str(scen), "--controller", "ppf-rise-nn", "--out", tmp],
+        subprocess.run([args.hydro, "run", "--scenario", str(scen), "--controller", "ppf-rise-nn",
+                        "--estimator", "nominal", "--clamp-alone", "--out", tmp],
                        check=True, stdout=subprocess.DEVNULL)
         hydro_wall = time.perf_counter() - t0
         hm = json.loads((pathlib.Path(tmp) / "metrics.json").read_text())["controllers"]["ppf-rise-nn"]["joints"]
