@@ -38,6 +38,19 @@ struct Cli {
     command: Command,
 }
 
+/// Which law runs: the scenario's, with its α̇2 estimator overridden, or
+/// SPEC.md 2.6's policies alone (the options shared by every simulating
+/// command).
+#[derive(clap::Args, Clone, Copy)]
+struct Law {
+    /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+    #[arg(long, value_parser = parse_estimator)]
+    estimator: Option<EstimatorKind>,
+    /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
+    #[arg(long)]
+    clamp_alone: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Reproduce the paper's comparison: PPF-RISE-NN, RISE-NN and RISE on a scenario.
@@ -51,12 +64,8 @@ enum Command {
         /// Skip the figures.
         #[arg(long)]
         no_figures: bool,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
     },
     /// Run one controller on a scenario.
     Run {
@@ -72,12 +81,8 @@ enum Command {
         /// Integrate adaptively (Dormand–Prince 5(4)) with this relative tolerance instead of RK4.
         #[arg(long)]
         adaptive_rtol: Option<f64>,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
     },
     /// Check the Theorem's conditions (Λ of (58), step-1 margin, (51)–(52), Remark 1) for a scenario's gains.
     CheckGains {
@@ -111,12 +116,8 @@ enum Command {
         /// Also write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
     },
     /// The fault table: standard sensor, valve and torque faults at several fault times, with recovery.
     Faults {
@@ -132,12 +133,8 @@ enum Command {
         /// Also write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`.
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone (the clamp, integrals held while saturated, no supervisor).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
     },
     /// Adversarial cases (βe, supply, valve gain, measurement delay, payload) under which the envelope is lost for good: how each loss ends.
     Adversarial {
@@ -150,12 +147,8 @@ enum Command {
         /// Also write the report as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`.
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone (the clamp, integrals held while saturated, no supervisor).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
     },
     /// Monte-Carlo robustness study: sensor noise, Ts, ±mismatch of the true plant, in parallel.
     Study {
@@ -195,12 +188,8 @@ enum Command {
         /// Also write the report (every run) as JSON to this file.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
-        #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
-        /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
-        #[arg(long)]
-        clamp_alone: bool,
+        #[command(flatten)]
+        law: Law,
         /// Replay run K alone (the same plant and sensors as in the study) and write its time series to `--csv` (and, with `--compare-clamp`, the clamp alone's next to it as `<stem>.clamp.csv`).
         #[arg(long, value_name = "K", requires = "csv")]
         replay: Option<usize>,
@@ -254,14 +243,10 @@ fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
     })
 }
 
-/// [`load`], then the clamp alone if asked for.
-fn load_with(
-    name: &str,
-    estimator: Option<EstimatorKind>,
-    clamp_alone: bool,
-) -> Result<Scenario, String> {
-    let mut s = load(name, estimator)?;
-    if clamp_alone {
+/// [`load`] with `law`'s estimator, then the clamp alone if asked for.
+fn load_with(name: &str, law: Law) -> Result<Scenario, String> {
+    let mut s = load(name, law.estimator)?;
+    if law.clamp_alone {
         s.set_clamp_alone();
     }
     Ok(s)
@@ -369,12 +354,11 @@ fn main() -> ExitCode {
             out,
             scenario,
             no_figures,
-            estimator,
-            clamp_alone,
+            law,
         } => (|| {
             let scenario = match scenario {
-                Some(p) => load_with(&p.to_string_lossy(), estimator, clamp_alone)?,
-                None => load_with("paper", estimator, clamp_alone)?,
+                Some(p) => load_with(&p.to_string_lossy(), law)?,
+                None => load_with("paper", law)?,
             };
             warn_gains(&scenario);
             let start = Instant::now();
@@ -394,10 +378,9 @@ fn main() -> ExitCode {
             controller,
             out,
             adaptive_rtol,
-            estimator,
-            clamp_alone,
+            law,
         } => (|| {
-            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            let scenario = load_with(&scenario, law)?;
             warn_gains(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
@@ -445,10 +428,9 @@ fn main() -> ExitCode {
             hours,
             window_s,
             json,
-            estimator,
-            clamp_alone,
+            law,
         } => (|| {
-            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            let scenario = load_with(&scenario, law)?;
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
             let mut progress = |f: f64| {
@@ -478,10 +460,9 @@ fn main() -> ExitCode {
             scenario,
             threads,
             json,
-            estimator,
-            clamp_alone,
+            law,
         } => (|| {
-            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            let scenario = load_with(&scenario, law)?;
             if let Some(path) = &json {
                 check_writable(path)?;
             }
@@ -498,10 +479,9 @@ fn main() -> ExitCode {
             times,
             threads,
             json,
-            estimator,
-            clamp_alone,
+            law,
         } => (|| {
-            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            let scenario = load_with(&scenario, law)?;
             if let Some(path) = &json {
                 check_writable(path)?;
             }
@@ -526,13 +506,12 @@ fn main() -> ExitCode {
             threads,
             compare_clamp,
             json,
-            estimator,
-            clamp_alone,
+            law,
             replay,
             csv,
             record_every,
         } => (|| {
-            let scenario = load_with(&scenario, estimator, clamp_alone)?;
+            let scenario = load_with(&scenario, law)?;
             let cfg = McConfig {
                 runs,
                 seed,
