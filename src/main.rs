@@ -288,6 +288,20 @@ macro_rules! to_json {
     };
 }
 
+/// Prints a report's text table and, when asked for, writes its JSON
+/// (`json_text` is called only then).
+fn publish(
+    text: &str,
+    json: Option<&Path>,
+    json_text: impl FnOnce() -> Result<String, String>,
+) -> Result<(), String> {
+    print!("{text}");
+    if let Some(path) = json {
+        write(path, &json_text()?)?;
+    }
+    Ok(())
+}
+
 fn print_table(runs: &[ControllerRun]) {
     println!(
         "{:<12} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
@@ -446,10 +460,7 @@ fn main() -> ExitCode {
             if tty {
                 eprintln!();
             }
-            print!("{}", report.to_text());
-            if let Some(path) = json {
-                write(&path, &to_json!(&report)?)?;
-            }
+            publish(&report.to_text(), json.as_deref(), || to_json!(&report))?;
             if report.finite {
                 Ok(())
             } else {
@@ -468,10 +479,7 @@ fn main() -> ExitCode {
             }
             let report = hydro::sim::adversarial::adversarial(&scenario, threads)
                 .map_err(|e| e.to_string())?;
-            print!("{}", report.to_text());
-            if let Some(path) = json {
-                write(&path, &to_json!(&report)?)?;
-            }
+            publish(&report.to_text(), json.as_deref(), || to_json!(&report))?;
             Ok(())
         })(),
         Command::Faults {
@@ -487,10 +495,7 @@ fn main() -> ExitCode {
             }
             let report = hydro::sim::faults::fault_table(&scenario, times, threads)
                 .map_err(|e| e.to_string())?;
-            print!("{}", report.to_text());
-            if let Some(path) = json {
-                write(&path, &to_json!(&report)?)?;
-            }
+            publish(&report.to_text(), json.as_deref(), || to_json!(&report))?;
             Ok(())
         })(),
         Command::Study {
@@ -551,10 +556,7 @@ fn main() -> ExitCode {
             if tty {
                 eprintln!();
             }
-            print!("{}", report.to_text());
-            if let Some(path) = json {
-                write(&path, &to_json!(&report)?)?;
-            }
+            publish(&report.to_text(), json.as_deref(), || to_json!(&report))?;
             Ok(())
         })(),
     };
