@@ -12,9 +12,11 @@ complex-step differentiation of alpha2 along the closed-loop direction
 
 It implements the first version's law: the nominal-model acceleration
 inside alpha2_dot and SPEC.md 2.6's clamp at the envelope's edge, without
-the supervisor. hydro is therefore run with `--estimator nominal
---clamp-alone`, the same equations (its default adds the acceleration
-observer and the edge parts of issues 10 and 11).
+the supervisor, on the paper's plant (8) (constant bulk modulus, no
+relief valves or end stops). hydro is therefore run with `--estimator
+nominal --clamp-alone --plant ideal`, the same equations (its default adds
+the acceleration observer, the edge parts of issues 10 and 11 and the
+physical plant of issue 12).
 
 Usage:
     python scripts/numpy_peer.py [--duration 20] [--hydro target/release/hydro]
@@ -316,7 +318,7 @@ def main() -> int:
             scen.write_text(text)
         t0 = time.perf_counter()
         subprocess.run([args.hydro, "run", "--scenario", str(scen), "--controller", "ppf-rise-nn",
-                        "--estimator", "nominal", "--clamp-alone", "--out", tmp],
+                        "--estimator", "nominal", "--clamp-alone", "--plant", "ideal", "--out", tmp],
                        check=True, stdout=subprocess.DEVNULL)
         hydro_wall = time.perf_counter() - t0
         hm = json.loads((pathlib.Path(tmp) / "metrics.json").read_text())["controllers"]["ppf-rise-nn"]["joints"]

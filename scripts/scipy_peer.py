@@ -178,9 +178,9 @@ def run_hydro(binary: str, scenario: pathlib.Path, duration: float | None,
             scen = pathlib.Path(tmp) / "scenario.toml"
             scen.write_text(text.replace("duration_s = 20.0", f"duration_s = {duration}"))
         t0 = time.perf_counter()
-        # The peer's law (numpy_peer.py): the nominal-model α̇2 and the clamp.
+        # The peer's law and plant (numpy_peer.py): the nominal-model α̇2, the clamp, the ideal plant.
         subprocess.run([binary, "run", "--scenario", str(scen), "--controller", "ppf-rise-nn",
-                        "--estimator", "nominal", "--clamp-alone", "--out", tmp, *extra],
+                        "--estimator", "nominal", "--clamp-alone", "--plant", "ideal", "--out", tmp, *extra],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
         out = pathlib.Path(tmp)

@@ -20,7 +20,7 @@ use hydro::core::Variant;
 use hydro::sim::gains::{check_scenario, CheckOptions};
 use hydro::sim::robustness::{self, McConfig};
 use hydro::sim::run::Method;
-use hydro::sim::scenario::{EstimatorKind, Scenario};
+use hydro::sim::scenario::{EstimatorKind, PlantModelKind, Scenario};
 use hydro::sim::study::{self, ControllerRun};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -38,9 +38,9 @@ struct Cli {
     command: Command,
 }
 
-/// Which law runs: the scenario's, with its α̇2 estimator overridden, or
-/// SPEC.md 2.6's policies alone (the options shared by every simulating
-/// command).
+/// Which law runs, and on which plant: the scenario's, with its α̇2
+/// estimator overridden, SPEC.md 2.6's policies alone, or the paper's ideal
+/// plant (the options shared by every simulating command).
 #[derive(clap::Args, Clone, Copy)]
 struct Law {
     /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
@@ -49,6 +49,17 @@ struct Law {
     /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
     #[arg(long)]
     clamp_alone: bool,
+    /// The plant model, overriding the scenario's `[physics] model`: physical (entrained-air bulk modulus, relief valves, end stops) or ideal (the paper's plant (8); the limits are still detected and reported).
+    #[arg(long, value_parser = parse_plant)]
+    plant: Option<PlantModelKind>,
+}
+
+fn parse_plant(s: &str) -> Result<PlantModelKind, String> {
+    match s {
+        "physical" => Ok(PlantModelKind::Physical),
+        "ideal" => Ok(PlantModelKind::Ideal),
+        _ => Err(format!("unknown plant `{s}`: expected physical or ideal")),
+    }
 }
 
 #[derive(Subcommand)]
@@ -249,6 +260,9 @@ fn load_with(name: &str, law: Law) -> Result<Scenario, String> {
     if law.clamp_alone {
         s.set_clamp_alone();
     }
+    if let Some(model) = law.plant {
+        s.physics.model = model;
+    }
     Ok(s)
 }
 
@@ -332,6 +346,23 @@ fn print_table(runs: &[ControllerRun]) {
                 m.max_abs_u,
                 m.saturated_s
             );
+        }
+    }
+    // A run at a physical limit is never shown as simply fine.
+    for r in runs {
+        for (j, m) in r.output.metrics.iter().enumerate() {
+            if m.at_limits() {
+                println!(
+                    "{} joint {}: at a physical limit: {:.4} s at the cavitation floor, {:.4} s at relief, {:.4} s on an end stop (deepest {:.3e}), {:.4} s outside the joint range",
+                    r.variant.name(),
+                    j + 1,
+                    m.cavitation_s,
+                    m.relief_s,
+                    m.end_stop_s,
+                    m.max_penetration,
+                    m.outside_range_s
+                );
+            }
         }
     }
 }

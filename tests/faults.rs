@@ -12,12 +12,13 @@ use hydro::sim::scenario::{EstimatorKind, Scenario};
 /// Every standard fault at t = 4 s on the paper scenario: the command stays
 /// within ±10 V and the plant finite; the flags say what happened; every
 /// fault within the actuators' authority is recovered from within 1 s of
-/// its end (measured at most 0.24 s), without a latch. The 600 N·m pulse on
-/// joint 2 (beyond its 350 N·m authority) pushes the joint far out: it
-/// comes back inside the envelope 1.37 s after the pulse (the goal
-/// is 1 s: not met; asserted: within 2 s, without a latch), and its
-/// tracking in the last second is 3× the fault-free run's (reported, not
-/// asserted: see docs/edge-safety.md).
+/// its end (measured at most 0.68 s on the physical plant, 0.24 s on the
+/// ideal one), without a latch. The 600 N·m pulse on joint 2 (beyond its
+/// 350 N·m authority) pushes the joint out of its range: on the physical
+/// plant, whose chambers cavitate instead of pulling back with negative
+/// pressure, the supervisor latches `joint-range` (on the ideal plant the
+/// joint came back inside 1.37 s after the pulse); asserted: that latch
+/// (the stop it ends on: `tests/physics.rs`).
 #[test]
 fn faults_at_4_s() {
     let setup = Scenario::paper().build::<2>().unwrap();
@@ -29,7 +30,6 @@ fn faults_at_4_s() {
         let name = row.case.name;
         assert!(o.failure.is_none(), "{name}: {:?}", o.failure);
         assert!(o.max_abs_u <= 10.0, "{name}: max|u| {}", o.max_abs_u);
-        assert!(o.latch.is_none(), "{name}: latched {:?}", o.latch);
         let flagged = |f: &str| o.flags_during.iter().any(|x| x == f);
         let expected = if name.contains("NaN") || name.contains("inf") {
             "nonfinite_input"
@@ -50,18 +50,19 @@ fn faults_at_4_s() {
             o.flags_during
         );
         if name.contains("600") {
-            let back = o.last_outside_s.expect("it left the envelope") - o.end_s;
-            assert!(back < 2.0, "{name}: back inside {back} s after the pulse");
-            println!(
-                "{name}: back inside {back:.3} s after the pulse; final max|e| {:?}",
-                o.final_max_abs_e
+            let latch = o.latch.as_ref().expect("the 600 N·m pulse latches");
+            assert_eq!(
+                (latch.reason.as_str(), latch.joint),
+                ("joint-range", 2),
+                "{name}"
             );
-        } else {
-            let rec = o
-                .recovery_s
-                .unwrap_or_else(|| panic!("{name}: not recovered: {o:?}"));
-            assert!(rec < 1.0, "{name}: recovered after {rec} s");
+            continue;
         }
+        assert!(o.latch.is_none(), "{name}: latched {:?}", o.latch);
+        let rec = o
+            .recovery_s
+            .unwrap_or_else(|| panic!("{name}: not recovered: {o:?}"));
+        assert!(rec < 1.0, "{name}: recovered after {rec} s");
     }
 }
 

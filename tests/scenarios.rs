@@ -176,7 +176,7 @@ fn heavy_arm_with_the_paper_gains_diverges() {
     let mut s = Scenario::heavy();
     s.gains = light.gains.clone();
     s.rbf.gamma = light.rbf.gamma.clone();
-    s.sim.duration_s = 4.0;
+    s.sim.duration_s = 8.0;
     for v in Variant::ALL {
         match run_scenario(&s, v, Method::Rk4, None) {
             Err(StudyError::Simulation(f)) => println!("{}: diverged: {}", v.name(), f.error),
@@ -185,7 +185,7 @@ fn heavy_arm_with_the_paper_gains_diverges() {
                 let worst = m.iter().map(|m| m.max_abs_e).fold(0.0, f64::max);
                 let saturated = m.iter().map(|m| m.saturated_s).fold(0.0, f64::max);
                 println!(
-                    "{}: max|e| {worst:.3} rad, saturated {saturated:.2} s of 4 s",
+                    "{}: max|e| {worst:.3} rad, saturated {saturated:.2} s of 8 s",
                     v.name()
                 );
                 if v == Variant::PpfRiseNn {
@@ -196,13 +196,14 @@ fn heavy_arm_with_the_paper_gains_diverges() {
                         m.iter().any(|j| j.envelope_violations > 0),
                         "PPF-RISE-NN kept the envelope"
                     );
-                    // Measured: the saturation criterion latches joint 2 at
-                    // 2.09 s, after max|e| 0.68 rad (the error grows while it
-                    // keeps coming back inside between exits).
+                    // Measured on the physical plant: the repeated-exits
+                    // criterion latches joint 1 at 4.64 s (on the ideal
+                    // plant, whose negative pressures lent it authority,
+                    // the saturation criterion latched joint 2 at 2.28 s).
                     let latch = r.output.latch.as_ref().expect("PPF-RISE-NN latched safe");
                     let at_s = latch.step as f64 * s.sim.ts_s;
                     println!("latched at {at_s:.3} s");
-                    assert!(at_s < 3.0, "latched only at {at_s} s");
+                    assert!(at_s < 7.0, "latched only at {at_s} s");
                 } else {
                     assert!(worst > 0.5, "{}: max|e| only {worst} rad", v.name());
                 }

@@ -950,3 +950,140 @@ fn toml_non_finite_literal() {
     let e = s.validate().unwrap_err();
     assert_scen(e, "ppf.mu0", "finite");
 }
+
+// ---- hydro-sim: [physics] (issue 12) ----
+
+#[test]
+fn scenario_physics_fluid_rules() {
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    assert_scen(
+        f(|p| p.entrained_air = Some(0.0)),
+        "physics.entrained_air",
+        "positive",
+    );
+    assert_scen(
+        f(|p| p.entrained_air = Some(-0.0)),
+        "physics.entrained_air",
+        "positive",
+    );
+    assert_scen(
+        f(|p| p.entrained_air = Some(0.5)),
+        "physics.entrained_air",
+        "foam",
+    );
+    assert_scen(
+        f(|p| p.entrained_air = Some(f64::NAN)),
+        "physics.entrained_air",
+        "finite",
+    );
+    assert_scen(
+        f(|p| p.polytropic_index = Some(2.0)),
+        "physics.polytropic_index",
+        "[1, 1.4]",
+    );
+    assert_scen(
+        f(|p| p.polytropic_index = Some(f64::NAN)),
+        "physics.polytropic_index",
+        "[1, 1.4]",
+    );
+    assert_scen(
+        f(|p| p.vapour_pressure_pa = Some(0.0)),
+        "physics.vapour_pressure_pa",
+        "positive",
+    );
+    assert_scen(
+        f(|p| p.vapour_pressure_pa = Some(2e5)),
+        "physics.vapour_pressure_pa",
+        "below",
+    );
+    assert_scen(
+        f(|p| p.atmospheric_pa = Some(f64::INFINITY)),
+        "physics.atmospheric_pa",
+        "finite",
+    );
+}
+
+#[test]
+fn scenario_physics_relief_and_stop_rules() {
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    assert_scen(
+        f(|p| p.relief_pa = Some(vec![10e6, 12e6])),
+        "physics.relief_pa[0]",
+        "above the supply",
+    );
+    assert_scen(
+        f(|p| p.relief_pa = Some(vec![12e6])),
+        "physics.relief_pa",
+        "expected 2 values",
+    );
+    assert_scen(
+        f(|p| p.relief_override = Some(0.0)),
+        "physics.relief_override",
+        "positive",
+    );
+    assert_scen(
+        f(|p| p.relief_override = Some(2.0)),
+        "physics.relief_override",
+        "at most 1",
+    );
+    // The stops must enclose the joint range's travel (paper joint 1:
+    // x_a in [0.0165, 0.190] m) and leave both chambers a volume.
+    assert_scen(
+        f(|p| p.stop_lower = Some(vec![0.02, -0.8])),
+        "physics.stop_lower[0]",
+        "below the joint range",
+    );
+    assert_scen(
+        f(|p| p.stop_upper = Some(vec![0.22, 0.9])),
+        "physics.stop_upper[1]",
+        "above the joint range",
+    );
+    assert_scen(
+        f(|p| p.stop_upper = Some(vec![0.30, 1.2])),
+        "physics.stop_upper[0]",
+        "no volume",
+    );
+    assert_scen(
+        f(|p| p.stop_lower = Some(vec![0.01, -2.5])),
+        "physics.stop_lower[1]",
+        "no volume",
+    );
+    assert_scen(
+        f(|p| p.stop_stiffness = Some(vec![0.0, 1e6])),
+        "physics.stop_stiffness[0]",
+        "positive",
+    );
+    assert_scen(
+        f(|p| p.stop_damping = Some(vec![1e5, -1.0])),
+        "physics.stop_damping[1]",
+        "non-negative",
+    );
+    assert_scen(
+        f(|p| p.stop_damping = Some(vec![1e5, f64::NAN])),
+        "physics.stop_damping[1]",
+        "finite",
+    );
+}
+
+#[test]
+fn scenario_physics_table_is_optional_and_typed() {
+    // Without the table: the physical defaults.
+    let text = Scenario::paper().to_toml();
+    let i = text
+        .find("[physics]")
+        .expect("the paper declares its physics");
+    let bare = Scenario::from_toml_str(&text[..i]).unwrap();
+    let setup = bare.build::<2>().unwrap();
+    assert_eq!(
+        setup.plant.physics.model,
+        hydro::sim::physics::PlantModel::Physical
+    );
+    assert_eq!(setup.plant.physics.joints[0].relief.setting_pa, 12e6); // 1.2 P_s
+    let e = toml_err(&text.replace("model = \"physical\"", "model = \"rigid\""));
+    assert!(
+        e.to_string().contains("expected `physical` or `ideal`"),
+        "{e}"
+    );
+    let e = toml_err(&text.replace("[physics]", "[physics]\nbulk = 1.0"));
+    assert!(e.to_string().contains("unknown field"), "{e}");
+}

@@ -47,7 +47,12 @@ use crate::scenario::PyScenario;
 ///     z1: transformed error z1.
 ///     z2: filtered error z2.
 ///     z3: force error z3 (N, or N·m for rotary actuators).
-///     metrics: the run's entry of ``metrics.json``: ``{"joints": [...], "wall_s": ...}``.
+///     metrics: the run's entry of ``metrics.json``: ``{"joints": [...], "latch": ..., "at_limits": ..., "wall_s": ...}``;
+///         each joint's entry has the physical limits: ``cavitation_s``, ``relief_s``,
+///         ``end_stop_s``, ``outside_range_s`` (s) and ``max_penetration`` (m, or rad rotary).
+///     at_limits: True if some joint reached a physical limit (time at the cavitation
+///         floor, at relief, on an end stop or outside its range): such a run left the
+///         physical envelope, whatever its tracking metrics say.
 ///     controller: the controller's name.
 ///     scenario: the scenario's name.
 ///     n_joints: n.
@@ -122,6 +127,9 @@ pub struct SimulationResult {
     /// (accepted, rejected) adaptive steps.
     #[pyo3(get)]
     adaptive_steps: (usize, usize),
+    /// Some joint reached a physical limit.
+    #[pyo3(get)]
+    at_limits: bool,
 }
 
 impl SimulationResult {
@@ -145,6 +153,10 @@ impl SimulationResult {
             .map_err(|e| PyErr::from(Error::Internal(format!("metrics: {e}"))))?;
         let metrics = py.import("json")?.call_method1("loads", (text,))?.unbind();
         let ControllerRun { output, .. } = run;
+        let at_limits = output
+            .metrics
+            .iter()
+            .any(hydro_sim::metrics::JointMetrics::at_limits);
         let adaptive_steps = (output.adaptive.accepted, output.adaptive.rejected);
         let final_state = convert::array1(py, &output.final_state).unbind();
         // Exhaustive on purpose: a signal added to `Recording` fails to
@@ -193,6 +205,7 @@ impl SimulationResult {
             wall_s,
             final_state,
             adaptive_steps,
+            at_limits,
         })
     }
 

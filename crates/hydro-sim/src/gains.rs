@@ -1347,6 +1347,19 @@ mod tests {
             scale(&mut d.offset, c);
         }
         scale(&mut s.initial.p2_pa, c);
+        let p = &mut s.physics;
+        for v in [&mut p.atmospheric_pa, &mut p.vapour_pressure_pa]
+            .into_iter()
+            .flatten()
+        {
+            *v *= c; // N/m²
+        }
+        for v in [&mut p.relief_pa, &mut p.stop_stiffness, &mut p.stop_damping]
+            .into_iter()
+            .flatten()
+        {
+            scale(v, c); // N/m², N/m, N·s/m
+        }
         s
     }
 

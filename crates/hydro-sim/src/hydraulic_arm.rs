@@ -13,9 +13,17 @@
 //! differentially so that ẋ3 receives exactly +τ2 (SPEC.md 1.7). The
 //! equations of the arm and of the hydraulics are hydro-core's, the same
 //! ones the controller's nominal model uses.
+//!
+//! With [`PlantModel::Physical`] the pressures follow (P2) instead, with the
+//! entrained-air bulk modulus (P1) and the relief flows (P3), and the end
+//! stops' contact torques Ja F (P4) join the joint torque of (1)
+//! ([`crate::physics`]). [`PlantModel::Ideal`] is the paper's plant above,
+//! bit for bit.
 
+use crate::physics::{Physics, PlantModel};
 use crate::plant::{OdeState, Plant};
 use crate::reference::Sinusoid;
+use hydro_core::hydraulics::Kinematics;
 use hydro_core::na::SVector;
 use hydro_core::{ArmDynamics, Hydraulics, Measurement, Reference};
 
@@ -120,6 +128,9 @@ pub struct HydraulicArm<A, const N: usize> {
     pub hydraulics: Hydraulics<f64, N>,
     /// τ1, τ2.
     pub disturbance: Disturbance<N>,
+    /// The physical limits: which model acts, and what the detection
+    /// measures against (the relief settings, the stops, the joint range).
+    pub physics: Physics<N>,
 }
 
 impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
@@ -148,18 +159,82 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     }
 
     /// The joint acceleration q̈ of (1) at time t and state x (it does not
-    /// depend on the valve command: the valve acts on the pressure rates).
+    /// depend on the valve command: the valve acts on the pressure rates),
+    /// with the end stops' torques under the physical model.
     pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
-        self.acceleration_with(&self.hydraulics.kinematics(&x.q).ja, t, x)
+        let kin = self.hydraulics.kinematics(&x.q);
+        self.acceleration_with(&kin, t, x)
     }
 
-    fn acceleration_with(&self, ja: &SVector<f64, N>, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
+    /// The end stops' joint torques Ja F of (P4) (zero under the ideal model).
+    pub fn stop_torque(&self, kin: &Kinematics<f64, N>, x: &ArmState<N>) -> SVector<f64, N> {
+        let mut tau = SVector::zeros();
+        if self.physics.model == PlantModel::Ideal {
+            return tau;
+        }
+        for (i, (j, l)) in self
+            .hydraulics
+            .joints
+            .iter()
+            .zip(&self.physics.joints)
+            .enumerate()
+        {
+            // x_a from V1 = V01 + A1 x_a (8): the kinematics already hold it.
+            let xa = (kin.v1[i] - j.dead_volume_1_m3) / j.area_1;
+            let dxa = kin.ja[i] * x.dq[i];
+            tau[i] = kin.ja[i] * l.stop.force(xa, dxa); // (P4)
+        }
+        tau
+    }
+
+    fn acceleration_with(
+        &self,
+        kin: &Kinematics<f64, N>,
+        t: f64,
+        x: &ArmState<N>,
+    ) -> SVector<f64, N> {
         // (1), (11). A non-positive-definite M (impossible for a valid arm)
         // gives NaN, which the runner reports as a non-finite state.
-        let torque = ja.component_mul(&self.load_force(x)) - self.disturbance.tau1.value(t);
+        let torque = kin.ja.component_mul(&self.load_force(x)) - self.disturbance.tau1.value(t)
+            + self.stop_torque(kin, x);
         self.arm
             .forward_dynamics(&x.q, &x.dq, &torque)
             .unwrap_or(SVector::repeat(f64::NAN))
+    }
+
+    /// The chamber pressure rates (Ṗ1, Ṗ2): (8) under the ideal model,
+    /// (P2) under the physical one.
+    pub fn pressure_rates(
+        &self,
+        kin: &Kinematics<f64, N>,
+        t: f64,
+        x: &ArmState<N>,
+        u: &SVector<f64, N>,
+    ) -> (SVector<f64, N>, SVector<f64, N>) {
+        let h = &self.hydraulics;
+        let tau2 = self.disturbance.tau2.value(t);
+        if self.physics.model == PlantModel::Ideal {
+            return h.pressure_rates_with(kin, &x.dq, &x.p1, &x.p2, u, &tau2); // (8)–(10)
+        }
+        let (q1, q2) = h.valve_flows(u, &x.p1, &x.p2); // (9)–(10)
+        let beta_l = h.supply.bulk_modulus_pa;
+        let fluid = &self.physics.fluid;
+        let mut dp1 = SVector::zeros();
+        let mut dp2 = SVector::zeros();
+        for (i, (j, l)) in h.joints.iter().zip(&self.physics.joints).enumerate() {
+            let (b1, b2) = (
+                fluid.bulk_modulus(beta_l, x.p1[i]),
+                fluid.bulk_modulus(beta_l, x.p2[i]),
+            ); // (P1)
+            let dxa = kin.ja[i] * x.dq[i];
+            let leak = j.leakage * (x.p1[i] - x.p2[i]);
+            let d = tau2[i] / (j.area_1 + j.area_2) / beta_l;
+            let (r1, r2) = (l.relief.flow(x.p1[i]), l.relief.flow(x.p2[i])); // (P3)
+            dp1[i] = b1 * ((q1[i] - j.area_1 * dxa - leak - r1) / kin.v1[i] + d); // (P2)
+            dp2[i] = b2 * ((-q2[i] + j.area_2 * dxa + leak - r2) / kin.v2[i] - d);
+            // (P2)
+        }
+        (dp1, dp2)
     }
 
     /// The true lumped uncertainty Δd of (28) against a nominal model:
@@ -183,18 +258,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     type Output = Measurement<f64, N>;
 
     fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
-        let h = &self.hydraulics;
         // Ja and the chamber volumes from one evaluation of the actuators.
-        let kin = h.kinematics(&x.q);
-        let ddq = self.acceleration_with(&kin.ja, t, x);
-        let (dp1, dp2) = h.pressure_rates_with(
-            &kin,
-            &x.dq,
-            &x.p1,
-            &x.p2,
-            u,
-            &self.disturbance.tau2.value(t),
-        ); // (8)–(10)
+        let kin = self.hydraulics.kinematics(&x.q);
+        let ddq = self.acceleration_with(&kin, t, x);
+        let (dp1, dp2) = self.pressure_rates(&kin, t, x, u); // (8) or (P2)
         ArmState {
             q: x.dq,
             dq: ddq,

@@ -23,6 +23,7 @@ pub mod gains;
 pub mod hydraulic_arm;
 pub mod integrate;
 pub mod metrics;
+pub mod physics;
 pub mod plant;
 pub mod plot;
 pub mod record;

@@ -6,6 +6,13 @@
 //! not use it, but the comparison measures them against it). Its use at a
 //! sample is e/(δ̄ μ) for e ≥ 0 and −e/(δ μ) for e < 0; a sample with use ≥ 1
 //! is a violation.
+//!
+//! The physical limits ([`crate::physics::Physics::limits`]) are counted on
+//! every sample too: the time (samples × T_s) a joint spends with a chamber
+//! at the cavitation floor, a chamber above its relief setting, its
+//! actuator on an end stop, or outside its joint range, and the deepest
+//! penetration past a stop. A run with any of them non-zero left the
+//! physical envelope ([`JointMetrics::at_limits`]).
 
 use serde::Serialize;
 
@@ -63,6 +70,43 @@ pub struct JointMetrics {
     pub p_min_pa: f64,
     /// Largest chamber pressure of either chamber (Pa).
     pub p_max_pa: f64,
+    /// Time with either chamber at the cavitation floor (s).
+    pub cavitation_s: f64,
+    /// Time with either chamber above its relief setting (s).
+    pub relief_s: f64,
+    /// Time with the actuator past an end stop (s).
+    pub end_stop_s: f64,
+    /// Time with the joint outside its range (s).
+    pub outside_range_s: f64,
+    /// Deepest penetration past an end stop (m, or rad for a rotary actuator).
+    pub max_penetration: f64,
+}
+
+impl JointMetrics {
+    /// Whether the joint reached a physical limit: any time at the
+    /// cavitation floor, at relief, on a stop or outside its range.
+    pub fn at_limits(&self) -> bool {
+        self.cavitation_s > 0.0
+            || self.relief_s > 0.0
+            || self.end_stop_s > 0.0
+            || self.outside_range_s > 0.0
+    }
+}
+
+/// Which physical limits one joint is at in one sample
+/// ([`crate::physics::LimitState`] for one joint).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LimitSample {
+    /// A chamber at the cavitation floor.
+    pub cavitating: bool,
+    /// A chamber above its relief setting.
+    pub relieving: bool,
+    /// The actuator past a stop.
+    pub on_stop: bool,
+    /// The joint outside its range.
+    pub outside_range: bool,
+    /// Penetration past the nearer stop (0 inside).
+    pub penetration: f64,
 }
 
 /// Running accumulators for one joint.
@@ -93,6 +137,11 @@ struct Acc {
     sum_z3_2_late: f64,
     q_min: f64,
     q_max: f64,
+    cavitating: u64,
+    relieving: u64,
+    on_stop: u64,
+    outside_range: u64,
+    max_penetration: f64,
 }
 
 impl Default for Acc {
@@ -123,6 +172,11 @@ impl Default for Acc {
             sum_z3_2_late: 0.0,
             q_min: f64::INFINITY,
             q_max: f64::NEG_INFINITY,
+            cavitating: 0,
+            relieving: 0,
+            on_stop: 0,
+            outside_range: 0,
+            max_penetration: 0.0,
         }
     }
 }
@@ -158,6 +212,8 @@ pub struct Sample {
     pub z3: f64,
     /// The true joint angle (rad).
     pub q: f64,
+    /// The physical limits the plant is at.
+    pub limits: LimitSample,
 }
 
 /// Accumulates [`JointMetrics`] for n joints over a run.
@@ -225,6 +281,11 @@ impl MetricsAccumulator {
             a.q_min = a.q_min.min(s.q);
             a.q_max = a.q_max.max(s.q);
             a.p_max = a.p_max.max(s.p.0).max(s.p.1);
+            a.cavitating += u64::from(s.limits.cavitating);
+            a.relieving += u64::from(s.limits.relieving);
+            a.on_stop += u64::from(s.limits.on_stop);
+            a.outside_range += u64::from(s.limits.outside_range);
+            a.max_penetration = a.max_penetration.max(s.limits.penetration);
             if late {
                 a.max_abs_e_late = a.max_abs_e_late.max(abs_e);
                 a.sum_e2_late += s.e * s.e;
@@ -275,6 +336,11 @@ impl MetricsAccumulator {
                 q_max_rad: a.q_max,
                 p_min_pa: a.p_min,
                 p_max_pa: a.p_max,
+                cavitation_s: a.cavitating as f64 * self.ts_s,
+                relief_s: a.relieving as f64 * self.ts_s,
+                end_stop_s: a.on_stop as f64 * self.ts_s,
+                outside_range_s: a.outside_range as f64 * self.ts_s,
+                max_penetration: a.max_penetration,
             })
             .collect()
     }
@@ -302,6 +368,13 @@ mod tests {
             alpha2_dot_err: -e,
             z3: 2.0 * e,
             q: 1.0 + e,
+            limits: LimitSample {
+                cavitating: e < 0.0,
+                relieving: false,
+                on_stop: e > 0.25,
+                outside_range: e > 0.2,
+                penetration: (e - 0.25).max(0.0),
+            },
         };
         for (t, e) in [(0.0, 0.1), (0.5, -0.15), (1.0, 0.3), (1.5, 0.0)] {
             m.push(&[s(t, e)]);
@@ -326,5 +399,12 @@ mod tests {
         assert!((j.alpha2_dot_err_max - 0.3).abs() < 1e-12);
         assert!((j.z3_rms - (0.36f64 / 2.0).sqrt()).abs() < 1e-12);
         assert_eq!((j.q_min_rad, j.q_max_rad), (1.0 - 0.15, 1.0 + 0.3));
+        // One sample each at the floor (e = −0.15), on a stop and outside
+        // the range (e = 0.3): 0.5 s each; none at relief.
+        assert_eq!(
+            (j.cavitation_s, j.relief_s, j.end_stop_s, j.outside_range_s),
+            (0.5, 0.0, 0.5, 0.5)
+        );
+        assert!((j.max_penetration - 0.05).abs() < 1e-12 && j.at_limits());
     }
 }

@@ -623,6 +623,10 @@ pub struct McRun {
     pub runaway: bool,
     /// The supervisor's latch, if it latched.
     pub latch: Option<crate::run::LatchInfo>,
+    /// Some joint reached a physical limit: time at the cavitation floor,
+    /// at relief, on an end stop or outside its range
+    /// ([`JointMetrics::at_limits`]).
+    pub at_limits: bool,
     /// max over the joints of the late max|e| (rad).
     pub late_max_abs_e: f64,
     /// Per-joint metrics (true error).
@@ -645,6 +649,8 @@ pub struct ClampRun {
     pub kept_envelope: bool,
     /// It ran away (the same criterion).
     pub runaway: bool,
+    /// It reached a physical limit on some joint.
+    pub at_limits: bool,
     /// It ended inside the envelope: the late max|e| of every joint within
     /// the late half-width μ∞ min(δ_i, δ̄_i).
     pub ended_inside: bool,
@@ -704,6 +710,20 @@ pub struct McJointSummary {
     pub median_alpha2_dot_err_rms: f64,
     /// Median over the runs of the late RMS z3.
     pub median_z3_rms: f64,
+    /// Runs with a chamber of this joint at the cavitation floor.
+    pub runs_cavitating: usize,
+    /// Runs with a chamber above its relief setting.
+    pub runs_relief: usize,
+    /// Runs with the actuator on an end stop.
+    pub runs_end_stop: usize,
+    /// Runs with the joint outside its range.
+    pub runs_outside_range: usize,
+    /// Lowest chamber pressure over every run (Pa, gauge).
+    pub min_p_pa: f64,
+    /// Highest chamber pressure over every run (Pa, gauge).
+    pub max_p_pa: f64,
+    /// Deepest end-stop penetration over every run (m, or rad rotary).
+    pub worst_penetration: f64,
 }
 
 /// The Monte-Carlo study's result.
@@ -719,6 +739,12 @@ pub struct McReport {
     pub failed: usize,
     /// Runaways (see [`McRun::runaway`]).
     pub runaways: usize,
+    /// Runs that reached a physical limit on some joint (see
+    /// [`McRun::at_limits`]).
+    pub at_limits: usize,
+    /// Share of runs that kept the envelope on every joint, not latched,
+    /// and never reached a physical limit.
+    pub kept_within_limits_share: f64,
     /// Share of runs the supervisor latched.
     pub latched_share: f64,
     /// Latched runs per criterion (name → count).
@@ -776,6 +802,7 @@ fn perturbed<const N: usize>(
         arm: PlanarArm::new_unchecked(arm_cfg),
         hydraulics,
         disturbance: setup.plant.disturbance,
+        physics: setup.plant.physics,
     };
     // The true plant starts at its own static balance.
     let x0 = ArmState {
@@ -895,6 +922,7 @@ fn one_run_recorded<const N: usize>(
                     m.max_abs_e_late <= ppf.mu_inf * ppf.delta_low[i].min(ppf.delta_up[i])
                 }),
             runaway: runaway(c, &co),
+            at_limits: co.metrics.iter().any(JointMetrics::at_limits),
             failure: co.failure,
         }
     });
@@ -904,6 +932,7 @@ fn one_run_recorded<const N: usize>(
         perturbation,
         kept_envelope,
         runaway: runaway(setup, &o),
+        at_limits: o.metrics.iter().any(JointMetrics::at_limits),
         latch: o.latch,
         late_max_abs_e: late(&o.metrics),
         metrics: o.metrics,
@@ -980,6 +1009,11 @@ pub fn monte_carlo_setup<const N: usize>(
             };
             let worst = |f: &dyn Fn(&JointMetrics) -> f64| col(f).into_iter().fold(0.0, f64::max);
             let uses = col(&|m| m.max_envelope_use);
+            let count = |f: &dyn Fn(&JointMetrics) -> bool| {
+                runs.iter()
+                    .filter(|r| r.metrics.get(i).is_some_and(f))
+                    .count()
+            };
             McJointSummary {
                 joint: i + 1,
                 kept_share: runs
@@ -1003,6 +1037,17 @@ pub fn monte_carlo_setup<const N: usize>(
                     .count(),
                 median_alpha2_dot_err_rms: percentile(col(&|m| m.alpha2_dot_err_rms), 0.5),
                 median_z3_rms: percentile(col(&|m| m.z3_rms), 0.5),
+                runs_cavitating: count(&|m| m.cavitation_s > 0.0),
+                runs_relief: count(&|m| m.relief_s > 0.0),
+                runs_end_stop: count(&|m| m.end_stop_s > 0.0),
+                runs_outside_range: count(&|m| m.outside_range_s > 0.0),
+                min_p_pa: col(&|m| m.p_min_pa)
+                    .into_iter()
+                    .fold(f64::INFINITY, f64::min),
+                max_p_pa: col(&|m| m.p_max_pa)
+                    .into_iter()
+                    .fold(f64::NEG_INFINITY, f64::max),
+                worst_penetration: worst(&|m| m.max_penetration),
             }
         })
         .collect();
@@ -1052,6 +1097,12 @@ pub fn monte_carlo_setup<const N: usize>(
         kept_share: runs.iter().filter(|r| r.kept_envelope).count() as f64 / n,
         failed: runs.iter().filter(|r| r.failure.is_some()).count(),
         runaways: runs.iter().filter(|r| r.runaway).count(),
+        at_limits: runs.iter().filter(|r| r.at_limits).count(),
+        kept_within_limits_share: runs
+            .iter()
+            .filter(|r| r.kept_envelope && !r.at_limits)
+            .count() as f64
+            / n,
         latched_share: runs.iter().filter(|r| r.latch.is_some()).count() as f64 / n,
         latched_by,
         clamp_comparison,
@@ -1157,6 +1208,11 @@ impl McReport {
             100.0 * self.latched_share,
             self.latched_by
         );
+        s += &format!(
+            "at a physical limit (cavitation floor, relief, end stop or outside the joint range) on some joint: {} runs; kept the envelope within the limits: {:.1} % of runs\n",
+            self.at_limits,
+            100.0 * self.kept_within_limits_share
+        );
         if let Some(c) = &self.clamp_comparison {
             s += &format!(
                 "against the clamp alone (same plants): worse by more than 10 % of late max|e| in {} of {} runs not latched ({:.2} %); clamp runaways {}; latched where the clamp kept the envelope {}, where it ended inside it {}, where it ran away {}; worse or latched where the clamp ended inside: {:.2} % of all runs\n",
@@ -1185,6 +1241,17 @@ impl McReport {
             "α̇2 err p50",
             "z3 RMS p50"
         );
+        let mut limits = format!(
+            "{:>5} {:>10} {:>8} {:>9} {:>10} {:>12} {:>12} {:>12}\n",
+            "joint",
+            "cavitating",
+            "relief",
+            "end stop",
+            "off range",
+            "min p [MPa]",
+            "max p [MPa]",
+            "penetration"
+        );
         for j in &self.joints {
             s += &format!(
                 "{:>5} {:>6.1}% {:>9.3} {:>9.3} {:>9.3} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>6} {:>11.3e} {:>11.3e}\n",
@@ -1201,8 +1268,20 @@ impl McReport {
                 j.median_alpha2_dot_err_rms,
                 j.median_z3_rms
             );
+            limits += &format!(
+                "{:>5} {:>10} {:>8} {:>9} {:>10} {:>12.4} {:>12.4} {:>12.3e}\n",
+                j.joint,
+                j.runs_cavitating,
+                j.runs_relief,
+                j.runs_end_stop,
+                j.runs_outside_range,
+                j.min_p_pa / 1e6,
+                j.max_p_pa / 1e6,
+                j.worst_penetration
+            );
         }
-        s
+        s += "runs at each physical limit, and the extremes over every run:\n";
+        s + &limits
     }
 }
 
@@ -1233,6 +1312,17 @@ impl LongRunReport {
                 self.max_weight_use[i],
                 self.rise1_drift_per_hour[i],
                 self.rise2_drift_per_hour[i]
+            );
+            s += &format!(
+                "joint {}: physical limits: {:.4} s at the cavitation floor, {:.4} s at relief, {:.4} s on an end stop (deepest {:.3e}), {:.4} s outside the joint range; pressures {:.4} to {:.4} MPa\n",
+                i + 1,
+                m.cavitation_s,
+                m.relief_s,
+                m.end_stop_s,
+                m.max_penetration,
+                m.outside_range_s,
+                m.p_min_pa / 1e6,
+                m.p_max_pa / 1e6
             );
         }
         s += &format!(

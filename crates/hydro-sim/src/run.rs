@@ -7,8 +7,9 @@
 //!    first three derivatives;
 //! 2. u_k = controller.update(state, y_k, r_k, t_k, T_s) — the controller
 //!    computes u_k, then advances its own states over T_s;
-//! 3. metrics take sample k (every sample), the record takes it when
-//!    k is a multiple of `record_every`;
+//! 3. metrics take sample k (every sample), including the physical limits
+//!    the plant state is at ([`crate::physics::Physics::limits`]); the
+//!    record takes it when k is a multiple of `record_every`;
 //! 4. for k < K the plant is integrated over [t_k, t_{k+1}) with u_k held
 //!    (zero-order hold): `substeps` fixed RK4 steps, or adaptively with
 //!    Dormand–Prince 5(4) for reference solutions.
@@ -39,7 +40,7 @@
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
 use crate::integrate::{AdaptiveStats, DormandPrince, Integrator, Rk4};
-use crate::metrics::{JointMetrics, MetricsAccumulator, Sample};
+use crate::metrics::{JointMetrics, LimitSample, MetricsAccumulator, Sample};
 use crate::plant::Plant;
 use crate::record::Recording;
 use crate::reference::Sinusoid;
@@ -344,6 +345,7 @@ where
         alpha2_dot_err: 0.0,
         z3: 0.0,
         q: 0.0,
+        limits: LimitSample::default(),
     }; N];
 
     for k in 0..=k_end {
@@ -377,6 +379,10 @@ where
         let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
         let (lo, hi) = l.envelope.bounds(t);
         let e = x.q - r.q;
+        let lim = l
+            .plant
+            .physics
+            .limits(&l.plant.hydraulics, &x.q, &x.p1, &x.p2);
         // α̇2 is affine in q̈: its error is the slope times the estimate's.
         let alpha2_dot_err = d.alpha2_dot_slope.component_mul(&(d.ddq_hat - ddq));
         for (i, s) in samples.iter_mut().enumerate() {
@@ -395,6 +401,13 @@ where
                 p: (x.p1[i], x.p2[i]),
                 rho: d.rho[i],
                 z1: d.z1[i],
+                limits: LimitSample {
+                    cavitating: lim.cavitating[i],
+                    relieving: lim.relieving[i],
+                    on_stop: lim.on_stop[i],
+                    outside_range: lim.outside_range[i],
+                    penetration: lim.penetration[i],
+                },
             };
         }
         metrics.push(&samples);

@@ -12,6 +12,9 @@
 //! of `arm.link_length_m`.
 
 use crate::hydraulic_arm::{ArmState, Disturbance, HydraulicArm};
+use crate::physics::{
+    default_relief_gain, EndStop, Fluid, JointLimits, Physics, PlantModel, Relief,
+};
 use crate::reference::Sinusoid;
 use crate::run::{Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
@@ -541,6 +544,71 @@ impl Default for AccelerationSpec {
     }
 }
 
+/// `[physics]` `model`: which plant is integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantModelKind {
+    /// The entrained-air bulk modulus, relief valves and end stops (the default).
+    #[default]
+    Physical,
+    /// The paper's plant (8): constant βe, no limits (they are still detected).
+    Ideal,
+}
+
+/// `[physics]`: the plant's physical limits ([`crate::physics`]). Every key
+/// is optional; per-joint keys are arrays with one entry per joint, in the
+/// actuator's coordinate (m for a cylinder, rad for a rotary actuator).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsSpec {
+    /// `"physical"` (the default) or `"ideal"`.
+    #[serde(default)]
+    pub model: PlantModelKind,
+    /// p_atm, the absolute pressure of gauge zero (Pa); default 101 325.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub atmospheric_pa: Option<f64>,
+    /// p_v, the absolute vapour pressure (Pa); default [`DEFAULT_VAPOUR_PA`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vapour_pressure_pa: Option<f64>,
+    /// α, free air per volume of liquid at p_atm; default [`DEFAULT_ENTRAINED_AIR`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub entrained_air: Option<f64>,
+    /// n, the air's polytropic index in [1, 1.4]; default 1.4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polytropic_index: Option<f64>,
+    /// p_cr, the relief setting of both chambers (Pa, gauge); default
+    /// [`DEFAULT_RELIEF_FACTOR`] × P_s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relief_pa: Option<Vec<f64>>,
+    /// The relief's pressure override at the servo valve's rated flow, as a
+    /// fraction of the setting (sets Gr); default 0.1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relief_override: Option<f64>,
+    /// x_lo, the lower end stops; default: the joint range's lower end
+    /// widened by [`DEFAULT_STOP_MARGIN`] of its span.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_lower: Option<Vec<f64>>,
+    /// x_hi, the upper end stops; default as `stop_lower`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_upper: Option<Vec<f64>>,
+    /// k, the stops' stiffness (N/m, N·m/rad); default 1e8 N/m, 1e6 N·m/rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_stiffness: Option<Vec<f64>>,
+    /// c, the stops' damping (N·s/m, N·m·s/rad); default 1e5 N·s/m, 1e3 N·m·s/rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_damping: Option<Vec<f64>>,
+}
+
+/// Default absolute vapour pressure (Pa).
+pub const DEFAULT_VAPOUR_PA: f64 = 1e3;
+/// Default entrained air at atmospheric pressure (0.1 %; see `docs/physical-plant.md`).
+pub const DEFAULT_ENTRAINED_AIR: f64 = 0.001;
+/// Default relief setting as a multiple of the supply pressure.
+pub const DEFAULT_RELIEF_FACTOR: f64 = 1.2;
+/// Default end-stop position beyond the joint range, as a fraction of the
+/// actuator's travel over that range.
+pub const DEFAULT_STOP_MARGIN: f64 = 0.1;
+
 /// A whole scenario (the TOML file's schema).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -578,6 +646,9 @@ pub struct Scenario {
     /// Anti-windup and the supervisor (optional table).
     #[serde(default)]
     pub safety: SafetySpec,
+    /// The plant's physical limits (optional table).
+    #[serde(default)]
+    pub physics: PhysicsSpec,
 }
 
 /// A scenario converted to typed, validated parts for `N` joints.
@@ -995,10 +1066,12 @@ impl Scenario {
             record_every: s.record_every,
         };
 
+        let physics = self.physics_for::<N>(&hydraulics, &valve_limit, &q_min, &q_max)?;
         let plant = HydraulicArm {
             arm,
             hydraulics,
             disturbance,
+            physics,
         };
         let q0: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
         let dq0: SVector<f64, N> = vector(&self.initial.dq_rad_s, "initial.dq_rad_s")?;
@@ -1202,6 +1275,168 @@ impl Scenario {
                     .map_err(|e| ScenarioError::from_config(e, None))?;
                 est
             }
+        })
+    }
+
+    /// The `[physics]` table for `N` joints, every value checked by name.
+    fn physics_for<const N: usize>(
+        &self,
+        h: &Hydraulics<f64, N>,
+        valve_limit: &SVector<f64, N>,
+        q_min: &SVector<f64, N>,
+        q_max: &SVector<f64, N>,
+    ) -> Result<Physics<N>, ScenarioError> {
+        let p = &self.physics;
+        let fluid = Fluid {
+            atmospheric_pa: p.atmospheric_pa.unwrap_or(101_325.0),
+            vapour_pa: p.vapour_pressure_pa.unwrap_or(DEFAULT_VAPOUR_PA),
+            entrained_air: p.entrained_air.unwrap_or(DEFAULT_ENTRAINED_AIR),
+            polytropic_index: p.polytropic_index.unwrap_or(1.4),
+        };
+        positive(fluid.atmospheric_pa, "physics.atmospheric_pa")?;
+        positive(fluid.vapour_pa, "physics.vapour_pressure_pa")?;
+        if fluid.vapour_pa >= fluid.atmospheric_pa {
+            return Err(ScenarioError::new(
+                "physics.vapour_pressure_pa",
+                "must be below physics.atmospheric_pa (both absolute)",
+            ));
+        }
+        positive(fluid.entrained_air, "physics.entrained_air")?;
+        if fluid.entrained_air > 0.2 {
+            return Err(ScenarioError::new(
+                "physics.entrained_air",
+                "above 0.2 the fluid is a foam, not a liquid with bubbles: (P1) does not hold",
+            ));
+        }
+        let n = fluid.polytropic_index;
+        if !(n.is_finite() && (1.0..=1.4).contains(&n)) {
+            return Err(ScenarioError::new(
+                "physics.polytropic_index",
+                "must lie in [1, 1.4] (isothermal to adiabatic air)",
+            ));
+        }
+        let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
+        let relief: SVector<f64, N> = match &p.relief_pa {
+            Some(v) => vector(v, "physics.relief_pa")?,
+            None => SVector::repeat(DEFAULT_RELIEF_FACTOR * ps),
+        };
+        if let Some(i) = (0..N).find(|&i| relief[i] <= ps) {
+            return Err(ScenarioError::new(
+                format!("physics.relief_pa[{i}]"),
+                format!("must lie above the supply pressure {ps:e} Pa (a relief at or below it opens in normal operation)"),
+            ));
+        }
+        let over = p.relief_override.unwrap_or(0.1);
+        positive(over, "physics.relief_override")?;
+        if over > 1.0 {
+            return Err(ScenarioError::new(
+                "physics.relief_override",
+                "must be at most 1 (100 % of the setting)",
+            ));
+        }
+        let per_joint = |v: &Option<Vec<f64>>,
+                         key: &str,
+                         cyl: f64,
+                         rot: f64|
+         -> Result<SVector<f64, N>, ScenarioError> {
+            match v {
+                Some(v) => vector(v, &format!("physics.{key}")),
+                None => Ok(SVector::from_fn(|i, _| match h.joints[i].actuator {
+                    Actuator::Cylinder(_) => cyl,
+                    Actuator::Rotary => rot,
+                })),
+            }
+        };
+        let k = per_joint(&p.stop_stiffness, "stop_stiffness", 1e8, 1e6)?;
+        let c = per_joint(&p.stop_damping, "stop_damping", 1e5, 1e3)?;
+        let mut joints = [JointLimits {
+            relief: Relief {
+                setting_pa: 0.0,
+                gain: 0.0,
+            },
+            stop: EndStop {
+                lower: 0.0,
+                upper: 0.0,
+                stiffness: 0.0,
+                damping: 0.0,
+            },
+            q_range: (0.0, 0.0),
+        }; N];
+        for (i, (l, j)) in joints.iter_mut().zip(&h.joints).enumerate() {
+            positive(k[i], &format!("physics.stop_stiffness[{i}]"))?;
+            if c[i] < 0.0 {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_damping[{i}]"),
+                    "must be non-negative",
+                ));
+            }
+            // The actuator's travel over the joint range (x_a is monotone there).
+            let (xa, xb) = (
+                j.actuator.displacement(q_min[i]),
+                j.actuator.displacement(q_max[i]),
+            );
+            let (x_lo, x_hi) = (xa.min(xb), xa.max(xb));
+            let margin = DEFAULT_STOP_MARGIN * (x_hi - x_lo);
+            let lower = match &p.stop_lower {
+                Some(v) => vector::<N>(v, "physics.stop_lower")?[i],
+                None => x_lo - margin,
+            };
+            let upper = match &p.stop_upper {
+                Some(v) => vector::<N>(v, "physics.stop_upper")?[i],
+                None => x_hi + margin,
+            };
+            if lower >= x_lo {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_lower[{i}]"),
+                    format!("{lower} must lie below the joint range's travel [{x_lo:.6}, {x_hi:.6}] (the stops bound the range, not the reverse)"),
+                ));
+            }
+            if upper <= x_hi {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_upper[{i}]"),
+                    format!(
+                        "{upper} must lie above the joint range's travel [{x_lo:.6}, {x_hi:.6}]"
+                    ),
+                ));
+            }
+            let (v1, v2) = (
+                j.dead_volume_1_m3 + j.area_1 * lower,
+                j.dead_volume_2_m3 - j.area_2 * upper,
+            );
+            if v1 <= 0.0 {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_lower[{i}]"),
+                    format!("chamber 1 has no volume at the stop (V1 = {v1:.3e} m³)"),
+                ));
+            }
+            if v2 <= 0.0 {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_upper[{i}]"),
+                    format!("chamber 2 has no volume at the stop (V2 = {v2:.3e} m³)"),
+                ));
+            }
+            let gain = default_relief_gain(j.valve_gain, valve_limit[i], ps - pr, relief[i], over);
+            *l = JointLimits {
+                relief: Relief {
+                    setting_pa: relief[i],
+                    gain,
+                },
+                stop: EndStop {
+                    lower,
+                    upper,
+                    stiffness: k[i],
+                    damping: c[i],
+                },
+                q_range: (q_min[i], q_max[i]),
+            };
+        }
+        Ok(Physics {
+            model: match p.model {
+                PlantModelKind::Physical => PlantModel::Physical,
+                PlantModelKind::Ideal => PlantModel::Ideal,
+            },
+            fluid,
+            joints,
         })
     }
 

@@ -111,11 +111,20 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
         .map(|r| {
             (
                 r.variant.name().to_string(),
-                json!({ "joints": r.output.metrics, "latch": r.output.latch, "wall_s": r.wall_s }),
+                json!({
+                    "joints": r.output.metrics,
+                    "latch": r.output.latch,
+                    "at_limits": r.output.metrics.iter().any(crate::metrics::JointMetrics::at_limits),
+                    "wall_s": r.wall_s,
+                }),
             )
         })
         .collect();
-    let mut doc = json!({ "scenario": scenario.name, "controllers": controllers });
+    let plant = match scenario.physics.model {
+        crate::scenario::PlantModelKind::Physical => "physical",
+        crate::scenario::PlantModelKind::Ideal => "ideal",
+    };
+    let mut doc = json!({ "scenario": scenario.name, "plant": plant, "controllers": controllers });
     let claims = claims_json(runs);
     if !claims.is_null() {
         doc["claims"] = claims;

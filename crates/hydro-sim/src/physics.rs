@@ -1,0 +1,483 @@
+//! The plant's physical limits: a pressure-dependent bulk modulus with
+//! entrained air (the cavitation floor), a pressure-relief valve on each
+//! chamber, and end stops at the actuators' stroke limits. None of them is
+//! in the paper, whose plant (8) has a constant βe, unbounded pressures and
+//! an unbounded stroke; [`PlantModel::Ideal`] keeps that plant.
+//!
+//! Pressures are gauge (the paper's P_r = 0 is the tank at atmospheric
+//! pressure); the fluid model works on the absolute pressure p + p_atm.
+//!
+//! # Bulk modulus with entrained air
+//! The fluid is liquid (bulk modulus βl, the scenario's `bulk_modulus_pa`)
+//! with a volume fraction α of free air per volume of liquid at
+//! atmospheric pressure. The bubbles hold air at the partial pressure
+//! p_g = p + p_atm − p_v and vapour at p_v, and the air is compressed
+//! polytropically (index n), so its volume per volume of liquid is
+//! x(p) = α (p_g0 / p_g)^(1/n), p_g0 = p_atm − p_v. The mixture's modulus
+//! β = −V dp/dV is
+//!
+//! ```text
+//! β(p) = βl (1 + x) / (1 + x βl / (n p_g))        p_g > 0,   β = 0 otherwise   (P1)
+//! ```
+//!
+//! the model of Simscape's hydraulic chambers and MapleSim's hydraulic
+//! library, after Merritt (*Hydraulic Control Systems*, 1967, §2.3) and
+//! Gholizadeh, Burton & Schoenau (*Fluid bulk modulus: a literature
+//! survey*, Int. J. Fluid Power 12(3), 2011), with the vapour partial
+//! pressure of the bubbles taken out of the air's (p_v = 0 gives the
+//! Simscape formula). As p → p_v − p_atm, β → n p_g → 0: a draining
+//! chamber approaches the vapour pressure and cannot pass it (the gauge
+//! floor is [`Fluid::floor_pa`]). At the supply pressure β is within a few
+//! per cent of βl; at 1 MPa gauge and α = 0.5 % it is about half of it.
+//!
+//! The chamber pressure then follows (8) with β(p) in place of βe:
+//!
+//! ```text
+//! Ṗ1 = β(P1)/V1 ( Q1 − A1 Ja q̇ − Ct (P1 − P2) − Qr(P1)) + β(P1)/βl · τ2/(A1 + A2)   (P2)
+//! Ṗ2 = β(P2)/V2 (−Q2 + A2 Ja q̇ + Ct (P1 − P2) − Qr(P2)) − β(P2)/βl · τ2/(A1 + A2)
+//! ```
+//!
+//! (the disturbance τ2 of (14) enters as the flow that gives it at βl, so
+//! it too vanishes at the floor).
+//!
+//! # Relief valves
+//! Each chamber has a direct-acting relief valve to tank with the linear
+//! pressure–flow characteristic of a spring-loaded poppet above its
+//! setting p_cr (Merritt §5; Hopsan's `HydraulicPressureReliefValve` at
+//! steady state):
+//!
+//! ```text
+//! Qr(p) = Gr (p − p_cr)   for p > p_cr,   0 otherwise                              (P3)
+//! ```
+//!
+//! The gain Gr defaults to the servo valve's rated flow k_t u_max √(P_s − P_r)
+//! at a pressure override of 10 % of the setting.
+//!
+//! # End stops
+//! A stop is a stiff, damped contact (Kelvin–Voigt, the penalty model of
+//! Simscape's Translational/Rotational Hard Stop; Gilardi & Sharf, *Mech.
+//! Mach. Theory* 37, 2002) on the actuator coordinate x_a (piston
+//! displacement (6), m; the joint angle for a rotary actuator, rad) at the
+//! stroke limits [x_lo, x_hi]. With penetration δ = x_lo − x_a > 0 below
+//! the lower stop or δ = x_a − x_hi > 0 above the upper one, the contact
+//! pushes back along x_a with
+//!
+//! ```text
+//! F = max(0, k δ + c δ̇)   (never pulls: the pistons separate freely)            (P4)
+//! ```
+//!
+//! (N, or N·m for a rotary actuator), which adds Ja F (sign towards the
+//! stroke) to the joint torque of (1). The stiffness bounds the
+//! penetration: a static push F_max leaves δ = F_max / k, and an impact at
+//! speed v on an undamped stop δ = v √(m_a / k) (m_a the arm's inertia seen
+//! at the actuator).
+//!
+//! # Detection
+//! [`Physics::limits`] classifies a state whichever model integrates it, so
+//! a run of the ideal plant that goes unphysical is flagged too: a chamber
+//! at the cavitation floor (absolute pressure within [`Fluid::cavitation_band_pa`]
+//! of p_v, or below it), a chamber above its relief setting, an actuator
+//! past a stop, a joint outside the scenario's joint range.
+
+use hydro_core::na::SVector;
+use hydro_core::Hydraulics;
+
+/// A chamber whose air partial pressure p_g = p + p_atm − p_v is below
+/// this fraction of its atmospheric value p_g0 = p_atm − p_v counts as at
+/// the cavitation floor (about 10 kPa above the vapour pressure): there the
+/// free air occupies 10^(1/n) (5 to 10) times its atmospheric volume.
+pub const CAVITATION_BAND: f64 = 0.1;
+
+/// Which plant the simulator integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantModel {
+    /// (8) with a constant βe and no limits: the paper's plant, exactly.
+    Ideal,
+    /// (P1)–(P4): the entrained-air bulk modulus, relief valves and end stops.
+    Physical,
+}
+
+/// The fluid: liquid bulk modulus from the hydraulics, free air, vapour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fluid {
+    /// p_atm: absolute pressure of gauge zero (Pa).
+    pub atmospheric_pa: f64,
+    /// p_v: absolute vapour pressure (Pa), below p_atm.
+    pub vapour_pa: f64,
+    /// α: free-air volume per volume of liquid at atmospheric pressure (> 0).
+    pub entrained_air: f64,
+    /// n: polytropic index of the air (1 isothermal, 1.4 adiabatic).
+    pub polytropic_index: f64,
+}
+
+impl Fluid {
+    /// The gauge pressure of the cavitation floor, p_v − p_atm (Pa).
+    pub fn floor_pa(&self) -> f64 {
+        self.vapour_pa - self.atmospheric_pa
+    }
+
+    /// The band above the floor that counts as cavitating,
+    /// [`CAVITATION_BAND`] (p_atm − p_v) (Pa).
+    pub fn cavitation_band_pa(&self) -> f64 {
+        CAVITATION_BAND * (self.atmospheric_pa - self.vapour_pa)
+    }
+
+    /// The mixture bulk modulus β(p) of (P1) at gauge pressure `p` for the
+    /// liquid modulus `beta_l` (Pa); 0 at and below the floor.
+    ///
+    /// ```
+    /// use hydro_sim::physics::Fluid;
+    /// let f = Fluid { atmospheric_pa: 101_325.0, vapour_pa: 1e3, entrained_air: 0.005, polytropic_index: 1.4 };
+    /// // At high pressure the air is squeezed out: β → βl.
+    /// assert!((f.bulk_modulus(7e8, 1e9) / 7e8 - 1.0).abs() < 2e-3);
+    /// // At the floor the mixture has no stiffness.
+    /// assert_eq!(f.bulk_modulus(7e8, f.floor_pa()), 0.0);
+    /// ```
+    pub fn bulk_modulus(&self, beta_l: f64, p: f64) -> f64 {
+        let pg = p - self.floor_pa(); // p_g = p + p_atm − p_v
+        if pg.is_nan() {
+            return f64::NAN; // the runner reports the non-finite state
+        }
+        if pg <= 0.0 {
+            return 0.0; // at or below the floor
+        }
+        let pg0 = self.atmospheric_pa - self.vapour_pa;
+        let x = self.entrained_air * (pg0 / pg).powf(1.0 / self.polytropic_index);
+        beta_l * (1.0 + x) / (1.0 + x * beta_l / (self.polytropic_index * pg)) // (P1)
+    }
+}
+
+/// A chamber's pressure-relief valve (P3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Relief {
+    /// p_cr: cracking pressure, gauge (Pa).
+    pub setting_pa: f64,
+    /// Gr: flow per pascal above the setting (m³/(s·Pa)).
+    pub gain: f64,
+}
+
+impl Relief {
+    /// The relief flow Qr(p) of (P3) to tank at gauge pressure `p` (m³/s).
+    ///
+    /// ```
+    /// use hydro_sim::physics::Relief;
+    /// let r = Relief { setting_pa: 12e6, gain: 1e-10 };
+    /// assert_eq!(r.flow(11e6), 0.0);
+    /// assert!((r.flow(13e6) - 1e-4).abs() < 1e-18);
+    /// ```
+    pub fn flow(&self, p: f64) -> f64 {
+        if p > self.setting_pa {
+            self.gain * (p - self.setting_pa) // (P3)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The end stops of one actuator (P4), in its coordinate x_a (m, or rad
+/// for a rotary actuator).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EndStop {
+    /// x_lo: the lower stop.
+    pub lower: f64,
+    /// x_hi: the upper stop.
+    pub upper: f64,
+    /// k: contact stiffness (N/m, or N·m/rad).
+    pub stiffness: f64,
+    /// c: contact damping (N·s/m, or N·m·s/rad).
+    pub damping: f64,
+}
+
+impl EndStop {
+    /// The penetration δ past the nearer stop at `x` (0 between the stops).
+    pub fn penetration(&self, x: f64) -> f64 {
+        (self.lower - x).max(x - self.upper).max(0.0)
+    }
+
+    /// The contact force (P4) along +x_a at position `x` and rate `dx`:
+    /// positive at the lower stop, negative at the upper one, 0 between.
+    ///
+    /// ```
+    /// use hydro_sim::physics::EndStop;
+    /// let s = EndStop { lower: 0.0, upper: 0.2, stiffness: 1e8, damping: 1e5 };
+    /// assert_eq!(s.force(0.1, 1.0), 0.0);
+    /// // 1 mm past the upper stop, still moving in at 0.01 m/s: k δ + c δ̇.
+    /// assert!((s.force(0.201, 0.01) + (1e8 * 1e-3 + 1e5 * 0.01)).abs() < 1e-6);
+    /// // Moving out fast enough, the damper would pull: no force.
+    /// assert_eq!(s.force(0.201, -2.0), 0.0);
+    /// ```
+    pub fn force(&self, x: f64, dx: f64) -> f64 {
+        if x < self.lower {
+            (self.stiffness * (self.lower - x) - self.damping * dx).max(0.0) // (P4), δ̇ = −ẋ
+        } else if x > self.upper {
+            -(self.stiffness * (x - self.upper) + self.damping * dx).max(0.0) // (P4), δ̇ = ẋ
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The limits of one joint's actuator and chambers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    /// The relief valve of both chambers.
+    pub relief: Relief,
+    /// The end stops.
+    pub stop: EndStop,
+    /// The joint range of the scenario ([arm] q_min_rad, q_max_rad), for
+    /// detection only.
+    pub q_range: (f64, f64),
+}
+
+/// The plant's physics (the module docs): which model, the fluid, and
+/// each joint's limits (used for detection under either model).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Physics<const N: usize> {
+    /// The model integrated.
+    pub model: PlantModel,
+    /// The fluid.
+    pub fluid: Fluid,
+    /// One entry per joint.
+    pub joints: [JointLimits; N],
+}
+
+/// Which limits a state is at, per joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitState<const N: usize> {
+    /// Either chamber at the cavitation floor (within [`Fluid::cavitation_band_pa`]).
+    pub cavitating: [bool; N],
+    /// Either chamber above its relief setting.
+    pub relieving: [bool; N],
+    /// The actuator past a stop.
+    pub on_stop: [bool; N],
+    /// The joint outside its range.
+    pub outside_range: [bool; N],
+    /// The penetration past the nearer stop (m, or rad rotary; 0 inside).
+    pub penetration: [f64; N],
+}
+
+impl<const N: usize> Physics<N> {
+    /// The limits the state (q, P1, P2) is at; `hydraulics` gives the
+    /// actuator displacements.
+    pub fn limits(
+        &self,
+        hydraulics: &Hydraulics<f64, N>,
+        q: &SVector<f64, N>,
+        p1: &SVector<f64, N>,
+        p2: &SVector<f64, N>,
+    ) -> LimitState<N> {
+        let band = self.fluid.floor_pa() + self.fluid.cavitation_band_pa();
+        let mut s = LimitState {
+            cavitating: [false; N],
+            relieving: [false; N],
+            on_stop: [false; N],
+            outside_range: [false; N],
+            penetration: [0.0; N],
+        };
+        for (i, (l, j)) in self.joints.iter().zip(&hydraulics.joints).enumerate() {
+            s.cavitating[i] = p1[i].min(p2[i]) < band;
+            s.relieving[i] = p1[i].max(p2[i]) > l.relief.setting_pa;
+            let delta = l.stop.penetration(j.actuator.displacement(q[i]));
+            s.penetration[i] = delta;
+            s.on_stop[i] = delta > 0.0;
+            s.outside_range[i] = !(q[i] >= l.q_range.0 && q[i] <= l.q_range.1);
+        }
+        s
+    }
+}
+
+/// The default relief gain Gr: the servo valve's rated flow
+/// k_t u_max √(P_s − P_r) at an override of `override_fraction` of `setting_pa`.
+pub fn default_relief_gain(
+    valve_gain: f64,
+    limit_v: f64,
+    supply_drop_pa: f64,
+    setting_pa: f64,
+    override_fraction: f64,
+) -> f64 {
+    valve_gain * limit_v * supply_drop_pa.sqrt() / (override_fraction * setting_pa)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fluid(vapour_pa: f64) -> Fluid {
+        Fluid {
+            atmospheric_pa: 101_325.0,
+            vapour_pa,
+            entrained_air: 0.005,
+            polytropic_index: 1.4,
+        }
+    }
+
+    /// (P1) with p_v = 0 is Simscape's published mixture modulus, written
+    /// in its own form: E = El (1 + α (pa/(pa+p))^(1/n)) /
+    /// (1 + α pa^(1/n) El / (n (pa+p)^((n+1)/n))).
+    #[test]
+    fn bulk_modulus_is_the_simscape_mixture_formula() {
+        let f = fluid(0.0);
+        let (pa, n, a, el) = (101_325.0_f64, 1.4_f64, 0.005_f64, 7e8_f64);
+        for p in [-9e4, -5e4, 0.0, 1e5, 5e5, 1e6, 3e6, 1e7, 3e7] {
+            let abs = pa + p;
+            let simscape = el * (1.0 + a * (pa / abs).powf(1.0 / n))
+                / (1.0 + a * pa.powf(1.0 / n) / (n * abs.powf((n + 1.0) / n)) * el);
+            let ours = f.bulk_modulus(el, p);
+            assert!(
+                (ours / simscape - 1.0).abs() < 1e-12,
+                "p = {p}: {ours} vs {simscape}"
+            );
+        }
+    }
+
+    /// β = −V dp/dV of the mixture: the liquid (modulus βl, volume taken as
+    /// constant in the ratio, as (P1) does) plus the polytropic air at the
+    /// partial pressure p_g; checked by a central difference of the volume.
+    #[test]
+    fn bulk_modulus_is_minus_v_dp_dv_of_the_mixture() {
+        let f = fluid(2e3);
+        let el = 7e8;
+        let pg0 = f.atmospheric_pa - f.vapour_pa;
+        // Volume per unit liquid volume: liquid compressed linearly, air polytropic.
+        let volume = |p: f64| {
+            let pg = p - f.floor_pa();
+            1.0 - p / el + f.entrained_air * (pg0 / pg).powf(1.0 / f.polytropic_index)
+        };
+        for p in [-9e4, -5e4, 0.0, 2e5, 1e6, 5e6, 1e7] {
+            let h = 1e-4 * (p - f.floor_pa());
+            let dv = (volume(p + h) - volume(p - h)) / (2.0 * h);
+            // −V dp/dV with V = 1 + x (the liquid's own compression is
+            // second order in p/βl and not part of (P1)).
+            let pg = p - f.floor_pa();
+            let x = f.entrained_air * (pg0 / pg).powf(1.0 / f.polytropic_index);
+            let beta = -(1.0 + x) / dv;
+            let ours = f.bulk_modulus(el, p);
+            assert!(
+                (ours / beta - 1.0).abs() < 1e-6,
+                "p = {p}: {ours} vs {beta}"
+            );
+        }
+        // Near the floor β = n p_g (1 + x)/x (1 + O(n p_g/(x βl))) → n p_g:
+        // at p_g = 10 Pa, x = 0.005 (p_g0/10)^(1/1.4) ≈ 3.6.
+        for pg in [10.0, 1e-3] {
+            let x = f.entrained_air * (pg0 / pg).powf(1.0 / f.polytropic_index);
+            let near = f.bulk_modulus(el, f.floor_pa() + pg);
+            let asymptote = 1.4 * pg * (1.0 + x) / x;
+            assert!(
+                (near / asymptote - 1.0).abs() < 1e-6,
+                "p_g = {pg}: {near} vs {asymptote}"
+            );
+        }
+        let tiny = f.bulk_modulus(el, f.floor_pa() + 1e-3);
+        assert!((tiny / 1.4e-3 - 1.0).abs() < 1e-3, "{tiny}");
+        assert_eq!(f.bulk_modulus(el, f.floor_pa() - 1.0), 0.0);
+        assert!(f.bulk_modulus(el, f64::NAN).is_nan());
+        // Monotone in p: stiffer as the air is compressed.
+        let mut last = 0.0;
+        for k in 0..400 {
+            let p = f.floor_pa() + 1.0 + f64::from(k) * 1e5;
+            let b = f.bulk_modulus(el, p);
+            assert!(b > last && b < el, "p = {p}: {b}");
+            last = b;
+        }
+    }
+
+    #[test]
+    fn relief_flow_is_linear_above_the_setting() {
+        let r = Relief {
+            setting_pa: 12e6,
+            gain: default_relief_gain(5e-9, 10.0, 10e6, 12e6, 0.1),
+        };
+        // The rated flow k u √ΔP passes at 10 % override.
+        let rated = 5e-9 * 10.0 * 10e6_f64.sqrt();
+        assert!((r.flow(13.2e6) / rated - 1.0).abs() < 1e-12);
+        for p in [-1e5, 0.0, 6e6, 12e6] {
+            assert_eq!(r.flow(p), 0.0, "p = {p}");
+        }
+        for dp in [1.0, 1e3, 1e5, 1e6, 5e6] {
+            assert!((r.flow(12e6 + dp) - r.gain * dp).abs() <= 1e-15 * r.gain * dp);
+        }
+    }
+
+    #[test]
+    fn contact_force_is_k_delta_plus_c_delta_dot_and_never_pulls() {
+        let s = EndStop {
+            lower: -0.5,
+            upper: 1.2,
+            stiffness: 1e6,
+            damping: 1e3,
+        };
+        for delta in [1e-6, 1e-4, 1e-2] {
+            // At rest: k δ, pushing back into the stroke.
+            assert!((s.force(-0.5 - delta, 0.0) - 1e6 * delta).abs() < 1e-9);
+            assert!((s.force(1.2 + delta, 0.0) + 1e6 * delta).abs() < 1e-9);
+            assert!((s.penetration(1.2 + delta) - delta).abs() < 1e-15);
+            // Moving in at 0.1: + c δ̇.
+            assert!((s.force(-0.5 - delta, -0.1) - (1e6 * delta + 100.0)).abs() < 1e-9);
+            assert!((s.force(1.2 + delta, 0.1) + (1e6 * delta + 100.0)).abs() < 1e-9);
+        }
+        // Between the stops, and separating fast: nothing.
+        assert_eq!(s.force(0.3, 50.0), 0.0);
+        assert_eq!(s.force(1.2 + 1e-4, -10.0), 0.0);
+        assert_eq!(s.penetration(0.0), 0.0);
+    }
+
+    /// A mass hits a stop at speed v0 (RK4, 1 µs steps): the work the
+    /// contact does equals the change of kinetic energy and, undamped, the
+    /// rebound keeps the energy, both to 1e-7 of it (the force's kinks at
+    /// contact and at separation cost RK4 its order for one step each;
+    /// measured 1.3e-8 and 2.8e-8); the deepest penetration is v0 √(m/k);
+    /// damped, the contact only takes energy.
+    #[test]
+    fn a_stop_hit_conserves_or_dissipates_energy() {
+        let (m, k, v0) = (2.0, 1e6, 0.5);
+        for c in [0.0, 200.0, 2000.0] {
+            let s = EndStop {
+                lower: -1.0,
+                upper: 0.0,
+                stiffness: k,
+                damping: c,
+            };
+            // State (x, v, W): W = ∫ F v dt, the contact's work.
+            let f = |y: [f64; 3]| {
+                let force = s.force(y[0], y[1]);
+                [y[1], force / m, force * y[1]]
+            };
+            let mut y = [-1e-3, v0, 0.0];
+            let h = 1e-6;
+            let mut deepest = 0.0f64;
+            for _ in 0..20_000 {
+                let add = |a: [f64; 3], b: [f64; 3], t: f64| {
+                    [a[0] + t * b[0], a[1] + t * b[1], a[2] + t * b[2]]
+                };
+                let k1 = f(y);
+                let k2 = f(add(y, k1, h / 2.0));
+                let k3 = f(add(y, k2, h / 2.0));
+                let k4 = f(add(y, k3, h));
+                for i in 0..3 {
+                    y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
+                deepest = deepest.max(s.penetration(y[0]));
+            }
+            assert!(y[0] < 0.0 && y[1] < 0.0, "c = {c}: did not rebound: {y:?}");
+            let (ke0, ke1) = (0.5 * m * v0 * v0, 0.5 * m * y[1] * y[1]);
+            assert!(
+                (ke1 - ke0 - y[2]).abs() < 1e-7 * ke0,
+                "c = {c}: ΔKE {} vs work {}",
+                ke1 - ke0,
+                y[2]
+            );
+            if c == 0.0 {
+                assert!((ke1 / ke0 - 1.0).abs() < 1e-7, "elastic: {ke1} vs {ke0}");
+                let theory = v0 * (m / k).sqrt();
+                assert!(
+                    (deepest / theory - 1.0).abs() < 1e-3,
+                    "{deepest} vs {theory}"
+                );
+            } else {
+                assert!(y[2] < 0.0 && ke1 < ke0, "c = {c}: gained energy");
+                assert!(deepest < v0 * (m / k).sqrt());
+            }
+        }
+    }
+}
