@@ -1,10 +1,12 @@
 //! Cost of the plant: `plant/derivative` and `plant/rk4_step` on the paper
-//! scenario (f64), seeded states around the initial one.
+//! scenario (f64, its physical plant), seeded states around the initial
+//! one, and the same on the ideal plant (8) (`*_ideal`), side by side.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hydro::core::na::Vector2;
 use hydro::sim::hydraulic_arm::ArmState;
 use hydro::sim::integrate::{Integrator, Rk4};
+use hydro::sim::physics::PlantModel;
 use hydro::sim::plant::Plant;
 use hydro::sim::scenario::Scenario;
 use rand::rngs::StdRng;
@@ -41,6 +43,22 @@ fn benches(c: &mut Criterion) {
             let (x, u) = &states[k & 255];
             k += 1;
             black_box(Rk4.step(&plant, black_box(1.0), black_box(x), black_box(u), 1e-4))
+        })
+    });
+    let mut ideal = plant;
+    ideal.physics.model = PlantModel::Ideal;
+    g.bench_function("derivative_ideal", |b| {
+        b.iter(|| {
+            let (x, u) = &states[k & 255];
+            k += 1;
+            black_box(ideal.derivative(black_box(1.0), black_box(x), black_box(u)))
+        })
+    });
+    g.bench_function("rk4_step_ideal", |b| {
+        b.iter(|| {
+            let (x, u) = &states[k & 255];
+            k += 1;
+            black_box(Rk4.step(&ideal, black_box(1.0), black_box(x), black_box(u), 1e-4))
         })
     });
     g.finish();

@@ -11,10 +11,14 @@ max|e| exceeds the clamp's by more than 10 %, and by how much at most), the
 clamp's own runaways, the latched runs where the clamp alone ended inside the
 envelope (and kept it throughout),
 and the late max|e| of the runs not latched (median / 99th percentile /
-worst).
+worst). A second table gives the physical limits per study (issue 12): runs
+that reached one on some joint (at the cavitation floor / at relief / on an
+end stop / outside the joint range), and the extreme chamber pressures over
+every run. `--plant ideal` runs the paper's plant (8) instead of the
+scenarios' physical one (the limits are then detected, not enforced).
 
 Usage:
-    scripts/reliability.py [--runs 1000] [--seed 5001] [--out DIR]
+    scripts/reliability.py [--runs 1000] [--seed 5001] [--out DIR] [--plant ideal] [--only 1ms]
     scripts/reliability.py --from DIR      # tabulate existing JSON reports
 
 Builds nothing: run `cargo build --release` first (target/release/hydro, or
@@ -59,12 +63,27 @@ def row(name: str, ts: str, report: dict) -> str:
     )
 
 
+def limits_row(name: str, ts: str, report: dict) -> str:
+    runs = report["runs"]
+    at = lambda key: sum(1 for r in runs if any(j[key] > 0 for j in r["metrics"]))
+    p_min = min(j["p_min_pa"] for r in runs for j in r["metrics"])
+    p_max = max(j["p_max_pa"] for r in runs for j in r["metrics"])
+    pen = max(j["max_penetration"] for r in runs for j in r["metrics"])
+    return (
+        f"| {name} | {LABEL[ts]} | {report['at_limits']} of {len(runs)} | {at('cavitation_s')} / {at('relief_s')} / "
+        f"{at('end_stop_s')} / {at('outside_range_s')} | {p_min / 1e6:.3f} / {p_max / 1e6:.2f} | {pen:.2e} | "
+        f"{100 * report['kept_within_limits_share']:.1f} % |"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=5001)
     ap.add_argument("--out", default="reliability", help="where the JSON reports go")
     ap.add_argument("--from", dest="source", help="tabulate the reports already in this directory")
+    ap.add_argument("--plant", choices=["physical", "ideal"], default="physical")
+    ap.add_argument("--only", choices=list(SAMPLING), help="run one sampling only")
     a = ap.parse_args()
     out = pathlib.Path(a.source or a.out)
     if a.source is None:
@@ -72,10 +91,13 @@ def main() -> int:
             sys.exit(f"{BIN} is missing: run `cargo build --release` first")
         out.mkdir(parents=True, exist_ok=True)
         for ts, flags in SAMPLING.items():
+            if a.only and ts != a.only:
+                continue
             for name in SCENARIOS:
                 path = out / f"{name}_{ts}.json"
                 subprocess.run([str(BIN), "study", "--scenario", name, "--runs", str(a.runs),
-                                "--seed", str(a.seed), "--compare-clamp", *flags, "--json", str(path)],
+                                "--seed", str(a.seed), "--compare-clamp", "--plant", a.plant, *flags,
+                                "--json", str(path)],
                                check=True, stdout=subprocess.DEVNULL)
     print("| scenario | T_s | runs | kept | runaways | latched (by criterion) | worse than the clamp by > 10 % | clamp runaways | latched where the clamp ended inside (kept it throughout) | late max\\|e\\| not latched: p50 / p99 / max [rad] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -84,6 +106,14 @@ def main() -> int:
             path = out / f"{name}_{ts}.json"
             if path.exists():
                 print(row(name, ts, json.loads(path.read_text())))
+    print()
+    print("| scenario | T_s | runs at a physical limit | cavitation floor / relief / end stop / outside the range | chamber pressure min / max [MPa] | deepest penetration | kept the envelope within the limits |")
+    print("|---|---|---|---|---|---|---|")
+    for ts in SAMPLING:
+        for name in SCENARIOS:
+            path = out / f"{name}_{ts}.json"
+            if path.exists():
+                print(limits_row(name, ts, json.loads(path.read_text())))
     return 0
 
 

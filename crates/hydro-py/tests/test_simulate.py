@@ -34,7 +34,8 @@ def test_result_arrays_have_the_documented_shapes(short) -> None:
 
 def test_metrics_are_the_metrics_json_entry(short) -> None:
     r = hydro.simulate(short, "rise-nn")
-    assert set(r.metrics) == {"joints", "latch", "wall_s"}
+    assert set(r.metrics) == {"joints", "latch", "at_limits", "wall_s"}
+    assert r.metrics["at_limits"] is False and r.at_limits is False
     assert r.metrics["latch"] is None  # the supervisor never stopped this run
     assert r.metrics["wall_s"] == r.wall_s
     assert len(r.metrics["joints"]) == 2
@@ -43,6 +44,24 @@ def test_metrics_are_the_metrics_json_entry(short) -> None:
     assert j["max_abs_u"] >= np.abs(r.u[:, 0]).max()
     assert j["envelope_violations"] == 0 and j["first_violation_s"] is None
     assert hydro.simulate(short, "rise").metrics["joints"][0]["nn_rms_err"] is None
+
+
+def test_a_run_at_a_physical_limit_says_so() -> None:
+    # Started at 4 rad/s on joint 1, the arm outruns its valve: a chamber of
+    # joint 1 drains to the cavitation floor (measured 67 ms there on the
+    # physical plant; the ideal plant goes down to -4.2 MPa).
+    s = hydro.Scenario.paper()
+    s.sim.duration_s = 1.0
+    s.initial.dq_rad_s = [4.0, -3.0]
+    floor = 1000.0 - 101325.0  # vapour - atmospheric pressure, gauge
+    r = hydro.simulate(s, "ppf-rise-nn")
+    j = r.metrics["joints"][0]
+    assert r.at_limits and r.metrics["at_limits"]
+    assert j["cavitation_s"] > 0.01 and j["p_min_pa"] >= floor
+    assert {"relief_s", "end_stop_s", "outside_range_s", "max_penetration"} <= set(j)
+    s.physics.model = "ideal"
+    ideal = hydro.simulate(s, "ppf-rise-nn")
+    assert ideal.at_limits and ideal.metrics["joints"][0]["p_min_pa"] < -1e6
 
 
 @pytest.mark.parametrize("kind", hydro.CONTROLLERS)

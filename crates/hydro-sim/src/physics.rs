@@ -224,7 +224,7 @@ pub struct JointLimits {
     pub relief: Relief,
     /// The end stops.
     pub stop: EndStop,
-    /// The joint range of the scenario ([arm] q_min_rad, q_max_rad), for
+    /// The joint range of the scenario (`[arm]` `q_min_rad`, `q_max_rad`), for
     /// detection only.
     pub q_range: (f64, f64),
 }
