@@ -316,6 +316,16 @@ fn publish(
     Ok(())
 }
 
+/// Says on stderr which plant runs (a scenario without `[physics]` gets
+/// the physical one).
+fn note_plant(scenario: &Scenario) {
+    let plant = match scenario.physics.model {
+        PlantModelKind::Physical => "physical (cavitation floor, relief valves, end stops; --plant ideal for the paper's (8))",
+        PlantModelKind::Ideal => "ideal (the paper's (8); the physical limits are detected, not enforced)",
+    };
+    eprintln!("hydro: plant: {plant}");
+}
+
 fn print_table(runs: &[ControllerRun]) {
     println!(
         "{:<12} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
@@ -406,6 +416,7 @@ fn main() -> ExitCode {
                 None => load_with("paper", law)?,
             };
             warn_gains(&scenario);
+            note_plant(&scenario);
             let start = Instant::now();
             let runs =
                 study::compare(&scenario, &Variant::ALL, Method::Rk4).map_err(|e| e.to_string())?;
@@ -427,6 +438,7 @@ fn main() -> ExitCode {
         } => (|| {
             let scenario = load_with(&scenario, law)?;
             warn_gains(&scenario);
+            note_plant(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;

@@ -7,7 +7,7 @@ use hydro::core::Variant;
 use hydro::sim::faults::{fault_table_setup, standard_faults};
 use hydro::sim::robustness::{monte_carlo_run, McConfig};
 use hydro::sim::run::{simulate, Method};
-use hydro::sim::scenario::{EstimatorKind, Scenario};
+use hydro::sim::scenario::{EstimatorKind, PlantModelKind, Scenario};
 
 /// Every standard fault at t = 4 s on the paper scenario: the command stays
 /// within ±10 V and the plant finite; the flags say what happened; every
@@ -16,12 +16,21 @@ use hydro::sim::scenario::{EstimatorKind, Scenario};
 /// ideal one), without a latch. The 600 N·m pulse on joint 2 (beyond its
 /// 350 N·m authority) pushes the joint out of its range: on the physical
 /// plant, whose chambers cavitate instead of pulling back with negative
-/// pressure, the supervisor latches `joint-range` (on the ideal plant the
-/// joint came back inside 1.37 s after the pulse); asserted: that latch
-/// (the stop it ends on: `tests/physics.rs`).
+/// pressure, the supervisor latches `joint-range` (the stop it ends on:
+/// `tests/physics.rs`); on the ideal plant (8) the joint comes back inside
+/// 1.37 s after the pulse without a latch (asserted: within 2 s), as
+/// before the physical plant.
 #[test]
 fn faults_at_4_s() {
-    let setup = Scenario::paper().build::<2>().unwrap();
+    for model in [PlantModelKind::Physical, PlantModelKind::Ideal] {
+        let mut s = Scenario::paper();
+        s.physics.model = model;
+        faults_at_4_s_on(&s, model == PlantModelKind::Ideal);
+    }
+}
+
+fn faults_at_4_s_on(scenario: &Scenario, ideal: bool) {
+    let setup = scenario.build::<2>().unwrap();
     let cases = standard_faults();
     let report = fault_table_setup("paper", &setup, &cases, &[4.0], 5.0, 2);
     println!("{}", hydro::sim::faults::FaultReport::to_text(&report));
@@ -49,6 +58,12 @@ fn faults_at_4_s() {
             "{name}: flags {:?}",
             o.flags_during
         );
+        if name.contains("600") && ideal {
+            assert!(o.latch.is_none(), "{name}: latched {:?}", o.latch);
+            let back = o.last_outside_s.expect("it left the envelope") - o.end_s;
+            assert!(back < 2.0, "{name}: back inside {back} s after the pulse");
+            continue;
+        }
         if name.contains("600") {
             let latch = o.latch.as_ref().expect("the 600 N·m pulse latches");
             assert_eq!(

@@ -211,4 +211,13 @@ fn heavy_arm_with_the_paper_gains_diverges() {
             Err(e) => panic!("{e}"),
         }
     }
+    // On the ideal plant (8), as before the physical plant: the saturation
+    // criterion latches joint 2 at 2.28 s.
+    s.physics.model = hydro::sim::scenario::PlantModelKind::Ideal;
+    s.sim.duration_s = 4.0;
+    let r = run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
+    let latch = r.output.latch.expect("latched on the ideal plant");
+    let at_s = latch.step as f64 * s.sim.ts_s;
+    println!("ideal plant: latched at {at_s:.3} s ({})", latch.reason);
+    assert!(at_s < 3.0, "ideal plant: latched only at {at_s} s");
 }

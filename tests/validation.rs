@@ -1066,6 +1066,38 @@ fn scenario_physics_relief_and_stop_rules() {
 }
 
 #[test]
+fn scenario_physics_review_rules() {
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    // A floor sharper than RK4 resolves.
+    assert_scen(
+        f(|p| p.entrained_air = Some(1e-9)),
+        "physics.entrained_air",
+        "sharper",
+    );
+    // Atmospheric pressure in another unit than the scenario's pressures.
+    assert_scen(
+        f(|p| p.atmospheric_pa = Some(0.101325)),
+        "physics.atmospheric_pa",
+        "pressure unit",
+    );
+    // The paper's cylinder toggles at x_a = 0 and 0.30 m (ℓ from 0.35 to 0.65 m).
+    assert_scen(
+        f(|p| p.stop_lower = Some(vec![-0.0005, -0.8])),
+        "physics.stop_lower[0]",
+        "toggle",
+    );
+    assert_scen(
+        f(|p| p.stop_upper = Some(vec![0.31, 1.2])),
+        "physics.stop_upper[0]",
+        "toggle",
+    );
+    // A contact RK4 cannot resolve at the plant step (0.1 ms).
+    let e = f(|p| p.stop_stiffness = Some(vec![1e9, 1e11]));
+    assert_scen(e.clone(), "physics.stop_stiffness[1]", "ω·h");
+    assert!(e.reason.contains("sim.substeps"), "{e}");
+}
+
+#[test]
 fn scenario_physics_table_is_optional_and_typed() {
     // Without the table: the physical defaults.
     let text = Scenario::paper().to_toml();

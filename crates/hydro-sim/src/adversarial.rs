@@ -19,6 +19,7 @@
 //! table.
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
+use crate::metrics::LimitTimes;
 use crate::run::{simulate_with, Hooks, LatchInfo, Loop, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
@@ -91,6 +92,8 @@ pub struct CaseOutcome {
     pub late_max_abs_e: Vec<f64>,
     /// Why the run stopped early, if it did.
     pub failure: Option<String>,
+    /// The physical limits the run reached (worst over the joints).
+    pub limits: LimitTimes,
 }
 
 /// The adversarial table of a scenario.
@@ -272,6 +275,7 @@ pub fn run_case<const N: usize>(setup: &Setup<N>, case: Case) -> CaseOutcome {
         saturated_share: w.saturated as f64 / w.samples.max(1) as f64,
         late_max_abs_e: out.metrics.iter().map(|m| m.max_abs_e_late).collect(),
         failure,
+        limits: LimitTimes::worst(&out.metrics),
     }
 }
 
@@ -332,7 +336,7 @@ impl AdversarialReport {
     pub fn to_text(&self) -> String {
         let mut s = format!("adversarial cases on `{}`\n", self.scenario);
         s += &format!(
-            "{:<20} {:>8} {:>14} {:>28} {:>10} {:>8} {:>22} {:>22}\n",
+            "{:<20} {:>8} {:>14} {:>28} {:>10} {:>8} {:>22} {:>22}  {}\n",
             "case",
             "episodes",
             "longest out",
@@ -340,7 +344,8 @@ impl AdversarialReport {
             "sat.",
             "inside",
             "late max|e| [rad]",
-            "drift after latch"
+            "drift after latch",
+            "physical limits"
         );
         for c in &self.cases {
             let latch = c.latch.as_ref().map_or_else(
@@ -348,7 +353,7 @@ impl AdversarialReport {
                 |l| format!("{} (joint {})", l.reason, l.joint),
             );
             s += &format!(
-                "{:<20} {:>8} {:>12.3} s {:>28} {:>9.1}% {:>8} {:>22} {:>22}{}{}\n",
+                "{:<20} {:>8} {:>12.3} s {:>28} {:>9.1}% {:>8} {:>22} {:>22}  {}{}{}\n",
                 c.case,
                 c.episodes,
                 c.longest_unresolved_s,
@@ -368,6 +373,7 @@ impl AdversarialReport {
                         .collect::<Vec<_>>()
                         .join(" ")
                 ),
+                c.limits.short(),
                 if c.out_of_range_unlatched {
                     "  OUT OF RANGE"
                 } else {

@@ -11,6 +11,7 @@
 //! run's. The run lasts until `after_s` past the fault's start.
 //! `hydro faults` prints the table.
 
+use crate::metrics::LimitTimes;
 use crate::robustness::{Channel, Fault, Faults, TimedFault};
 use crate::run::{simulate_with, Hooks, LatchInfo, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
@@ -133,6 +134,8 @@ pub struct FaultOutcome {
     pub recovery_s: Option<f64>,
     /// Why the run stopped early, if it did.
     pub failure: Option<String>,
+    /// The physical limits the run reached (worst over the joints).
+    pub limits: LimitTimes,
 }
 
 /// One fault over all fault times.
@@ -296,6 +299,7 @@ fn run_one<const N: usize>(
         recovered,
         recovery_s: recovered.then(|| last_outside_s.map_or(0.0, |t| (t - end_s).max(0.0))),
         failure,
+        limits: LimitTimes::worst(&out.metrics),
     }
 }
 
@@ -421,13 +425,24 @@ impl FaultReport {
             self.starts_s.last().copied().unwrap_or(0.0)
         );
         s += &format!(
-            "{:<52} {:>9} {:>12} {:>8} {:>8} {:>9}\n",
-            "fault", "recovered", "worst rec.", "latched", "exits", "at 4 s"
+            "{:<52} {:>9} {:>12} {:>8} {:>8} {:>9}  {}\n",
+            "fault",
+            "recovered",
+            "worst rec.",
+            "latched",
+            "exits",
+            "at 4 s",
+            "physical limits (runs; worst)"
         );
         for r in &self.rows {
             let first = r.runs.first();
+            let at = r.runs.iter().filter(|o| o.limits.any()).count();
+            let worst = r
+                .runs
+                .iter()
+                .fold(LimitTimes::default(), |a, o| a.max(o.limits));
             s += &format!(
-                "{:<52} {:>5}/{:<3} {:>12} {:>8} {:>8} {:>9}\n",
+                "{:<52} {:>5}/{:<3} {:>12} {:>8} {:>8} {:>9}  {}\n",
                 r.case.name,
                 r.runs.iter().filter(|o| o.recovered).count(),
                 r.runs.len(),
@@ -438,6 +453,11 @@ impl FaultReport {
                 first
                     .and_then(|o| o.recovery_s)
                     .map_or_else(|| "no".to_string(), |t| format!("{t:.3} s")),
+                if at == 0 {
+                    "-".to_string()
+                } else {
+                    format!("{at}; {}", worst.short())
+                },
             );
         }
         for r in self.rows.iter().filter(|r| !r.recovered_all) {

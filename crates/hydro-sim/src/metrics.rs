@@ -93,6 +93,80 @@ impl JointMetrics {
     }
 }
 
+/// A run's time at the physical limits, the worst over its joints.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LimitTimes {
+    /// Time at the cavitation floor (s).
+    pub cavitation_s: f64,
+    /// Time at relief (s).
+    pub relief_s: f64,
+    /// Time on an end stop (s).
+    pub end_stop_s: f64,
+    /// Time outside the joint range (s).
+    pub outside_range_s: f64,
+    /// Deepest penetration past a stop (m or rad, the joint's unit).
+    pub max_penetration: f64,
+}
+
+impl LimitTimes {
+    /// One joint's.
+    pub fn of(m: &JointMetrics) -> Self {
+        Self {
+            cavitation_s: m.cavitation_s,
+            relief_s: m.relief_s,
+            end_stop_s: m.end_stop_s,
+            outside_range_s: m.outside_range_s,
+            max_penetration: m.max_penetration,
+        }
+    }
+
+    /// The larger of each of `self` and `other`.
+    pub fn max(self, other: Self) -> Self {
+        Self {
+            cavitation_s: self.cavitation_s.max(other.cavitation_s),
+            relief_s: self.relief_s.max(other.relief_s),
+            end_stop_s: self.end_stop_s.max(other.end_stop_s),
+            outside_range_s: self.outside_range_s.max(other.outside_range_s),
+            max_penetration: self.max_penetration.max(other.max_penetration),
+        }
+    }
+
+    /// The largest of each over `joints`.
+    pub fn worst(joints: &[JointMetrics]) -> Self {
+        joints
+            .iter()
+            .fold(Self::default(), |a, m| a.max(Self::of(m)))
+    }
+
+    /// Whether any limit was reached.
+    pub fn any(&self) -> bool {
+        self.cavitation_s > 0.0
+            || self.relief_s > 0.0
+            || self.end_stop_s > 0.0
+            || self.outside_range_s > 0.0
+    }
+
+    /// A short text: `-` when no limit was reached, else e.g.
+    /// `cav 0.120 s, stop 0.950 s`.
+    pub fn short(&self) -> String {
+        let parts: Vec<String> = [
+            ("cav", self.cavitation_s),
+            ("relief", self.relief_s),
+            ("stop", self.end_stop_s),
+            ("off range", self.outside_range_s),
+        ]
+        .iter()
+        .filter(|(_, t)| *t > 0.0)
+        .map(|(n, t)| format!("{n} {t:.3} s"))
+        .collect();
+        if parts.is_empty() {
+            "-".to_string()
+        } else {
+            parts.join(", ")
+        }
+    }
+}
+
 /// Which physical limits one joint is at in one sample
 /// ([`crate::physics::LimitState`] for one joint).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

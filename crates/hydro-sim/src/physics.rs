@@ -26,9 +26,13 @@
 //! survey*, Int. J. Fluid Power 12(3), 2011), with the vapour partial
 //! pressure of the bubbles taken out of the air's (p_v = 0 gives the
 //! Simscape formula). As p → p_v − p_atm, β → n p_g → 0: a draining
-//! chamber approaches the vapour pressure and cannot pass it (the gauge
-//! floor is [`Fluid::floor_pa`]). At the supply pressure β is within a few
-//! per cent of βl; at 1 MPa gauge and α = 0.5 % it is about half of it.
+//! chamber approaches the vapour pressure and, in continuous time, cannot
+//! pass it (the gauge floor is [`Fluid::floor_pa`]). Below
+//! p_g = [`FLOOR_EPSILON`] p_g0 (about 100 Pa above the floor) β is held at
+//! its value there, so that a chamber an integrator step takes past the
+//! floor moves with the flows and refills, instead of freezing. At the
+//! supply pressure β is within 1 % of βl at α = 0.1 %; at 1 MPa gauge it is
+//! 0.92 βl at α = 0.1 % and 0.71 βl at α = 0.5 % (βl = 0.7 GPa, n = 1.4).
 //!
 //! The chamber pressure then follows (8) with β(p) in place of βe:
 //!
@@ -88,6 +92,10 @@ use hydro_core::Hydraulics;
 /// free air occupies 10^(1/n) (5 to 10) times its atmospheric volume.
 pub const CAVITATION_BAND: f64 = 0.1;
 
+/// Below p_g = this fraction of p_g0 = p_atm − p_v the bulk modulus (P1)
+/// is held constant (see the module docs).
+pub const FLOOR_EPSILON: f64 = 1e-3;
+
 /// Which plant the simulator integrates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlantModel {
@@ -123,25 +131,27 @@ impl Fluid {
     }
 
     /// The mixture bulk modulus β(p) of (P1) at gauge pressure `p` for the
-    /// liquid modulus `beta_l` (Pa); 0 at and below the floor.
+    /// liquid modulus `beta_l` (Pa), held at its value at p_g =
+    /// [`FLOOR_EPSILON`] p_g0 below that (NaN for a NaN pressure).
     ///
     /// ```
     /// use hydro_sim::physics::Fluid;
     /// let f = Fluid { atmospheric_pa: 101_325.0, vapour_pa: 1e3, entrained_air: 0.005, polytropic_index: 1.4 };
     /// // At high pressure the air is squeezed out: β → βl.
     /// assert!((f.bulk_modulus(7e8, 1e9) / 7e8 - 1.0).abs() < 2e-3);
-    /// // At the floor the mixture has no stiffness.
-    /// assert_eq!(f.bulk_modulus(7e8, f.floor_pa()), 0.0);
+    /// // Near the floor the mixture has almost no stiffness (≈ n p_g), and
+    /// // below it β keeps that value: a chamber past the floor still refills.
+    /// let at = f.bulk_modulus(7e8, f.floor_pa());
+    /// assert!(at > 0.0 && at < 1e3);
+    /// assert_eq!(f.bulk_modulus(7e8, f.floor_pa() - 1e4), at);
     /// ```
     pub fn bulk_modulus(&self, beta_l: f64, p: f64) -> f64 {
+        let pg0 = self.atmospheric_pa - self.vapour_pa;
         let pg = p - self.floor_pa(); // p_g = p + p_atm − p_v
         if pg.is_nan() {
             return f64::NAN; // the runner reports the non-finite state
         }
-        if pg <= 0.0 {
-            return 0.0; // at or below the floor
-        }
-        let pg0 = self.atmospheric_pa - self.vapour_pa;
+        let pg = pg.max(FLOOR_EPSILON * pg0);
         let x = self.entrained_air * (pg0 / pg).powf(1.0 / self.polytropic_index);
         beta_l * (1.0 + x) / (1.0 + x * beta_l / (self.polytropic_index * pg)) // (P1)
     }
@@ -358,19 +368,27 @@ mod tests {
             );
         }
         // Near the floor β = n p_g (1 + x)/x (1 + O(n p_g/(x βl))) → n p_g:
-        // at p_g = 10 Pa, x = 0.005 (p_g0/10)^(1/1.4) ≈ 3.6.
-        for pg in [10.0, 1e-3] {
+        // at p_g = 200 Pa, x = 0.005 (p_g0/200)^(1/1.4) ≈ 0.42; the O(·) term is 1.5e-5 at 1 kPa.
+        for pg in [200.0, 1e3] {
             let x = f.entrained_air * (pg0 / pg).powf(1.0 / f.polytropic_index);
             let near = f.bulk_modulus(el, f.floor_pa() + pg);
             let asymptote = 1.4 * pg * (1.0 + x) / x;
             assert!(
-                (near / asymptote - 1.0).abs() < 1e-6,
+                (near / asymptote - 1.0).abs() < 1e-4,
                 "p_g = {pg}: {near} vs {asymptote}"
             );
         }
-        let tiny = f.bulk_modulus(el, f.floor_pa() + 1e-3);
-        assert!((tiny / 1.4e-3 - 1.0).abs() < 1e-3, "{tiny}");
-        assert_eq!(f.bulk_modulus(el, f.floor_pa() - 1.0), 0.0);
+        // Below ε p_g0 above the floor β is held at its value there.
+        let held = f.bulk_modulus(el, f.floor_pa() + FLOOR_EPSILON * pg0);
+        for below in [0.0, -1.0, -1e4] {
+            assert_eq!(f.bulk_modulus(el, f.floor_pa() + below), held);
+        }
+        let pg = FLOOR_EPSILON * pg0;
+        let x = f.entrained_air * (1.0 / FLOOR_EPSILON).powf(1.0 / 1.4);
+        assert!(
+            (held / (1.4 * pg * (1.0 + x) / x) - 1.0).abs() < 1e-5,
+            "{held}"
+        );
         assert!(f.bulk_modulus(el, f64::NAN).is_nan());
         // Monotone in p: stiffer as the air is compressed.
         let mut last = 0.0;
@@ -477,6 +495,55 @@ mod tests {
             } else {
                 assert!(y[2] < 0.0 && ke1 < ke0, "c = {c}: gained energy");
                 assert!(deepest < v0 * (m / k).sqrt());
+            }
+        }
+    }
+
+    /// The same hit at the simulator's 0.1 ms step with the paper's joint 2
+    /// (1.2 kg·m² on the shipped 1e7 N·m/rad stop at 2.5 rad/s, the rotary
+    /// actuator's full speed: the contact lasts 11 steps). Measured: undamped,
+    /// RK4 returns 1.0018 of the kinetic energy (gated at 1 %); the contact's
+    /// work equals the change of kinetic energy to 4e-5 undamped and 4.0e-3
+    /// damped (the damped force's clip at separation is a kink inside a
+    /// step; gated at 2e-2).
+    #[test]
+    fn a_stop_hit_at_the_simulator_step() {
+        let (m, k, v0, h) = (1.2, 1e7, 2.5, 1e-4);
+        for c in [0.0, 3e3] {
+            let s = EndStop {
+                lower: -1.0,
+                upper: 0.0,
+                stiffness: k,
+                damping: c,
+            };
+            let f = |y: [f64; 3]| {
+                let force = s.force(y[0], y[1]);
+                [y[1], force / m, force * y[1]]
+            };
+            let mut y = [-1e-3, v0, 0.0];
+            for _ in 0..100 {
+                let add = |a: [f64; 3], b: [f64; 3], t: f64| {
+                    [a[0] + t * b[0], a[1] + t * b[1], a[2] + t * b[2]]
+                };
+                let k1 = f(y);
+                let k2 = f(add(y, k1, h / 2.0));
+                let k3 = f(add(y, k2, h / 2.0));
+                let k4 = f(add(y, k3, h));
+                for i in 0..3 {
+                    y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
+            }
+            let (ke0, ke1) = (0.5 * m * v0 * v0, 0.5 * m * y[1] * y[1]);
+            let balance = (ke1 - ke0 - y[2]).abs() / ke0;
+            println!(
+                "c = {c}: KE out/in {:.6}, |ΔKE − work|/KE {balance:.2e}",
+                ke1 / ke0
+            );
+            assert!(y[1] < 0.0 && balance < 2e-2, "c = {c}: {balance:e}");
+            if c == 0.0 {
+                assert!((ke1 / ke0 - 1.0).abs() < 1e-2, "elastic: {}", ke1 / ke0);
+            } else {
+                assert!(ke1 < ke0);
             }
         }
     }

@@ -1250,7 +1250,7 @@ impl McReport {
             "off range",
             "min p [MPa]",
             "max p [MPa]",
-            "penetration"
+            "pen. [m|rad]"
         );
         for j in &self.joints {
             s += &format!(

@@ -585,16 +585,17 @@ pub struct PhysicsSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relief_override: Option<f64>,
     /// x_lo, the lower end stops; default: the joint range's lower end
-    /// widened by [`DEFAULT_STOP_MARGIN`] of its span.
+    /// widened by [`DEFAULT_STOP_MARGIN`] of its travel (for a cylinder at
+    /// most halfway to its toggle point).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_lower: Option<Vec<f64>>,
     /// x_hi, the upper end stops; default as `stop_lower`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_upper: Option<Vec<f64>>,
-    /// k, the stops' stiffness (N/m, N·m/rad); default 1e8 N/m, 1e6 N·m/rad.
+    /// k, the stops' stiffness (N/m, N·m/rad); default 1e9 N/m, 1e7 N·m/rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_stiffness: Option<Vec<f64>>,
-    /// c, the stops' damping (N·s/m, N·m·s/rad); default 1e5 N·s/m, 1e3 N·m·s/rad.
+    /// c, the stops' damping (N·s/m, N·m·s/rad); default 3e5 N·s/m, 3e3 N·m·s/rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop_damping: Option<Vec<f64>>,
 }
@@ -605,6 +606,12 @@ pub const DEFAULT_VAPOUR_PA: f64 = 1e3;
 pub const DEFAULT_ENTRAINED_AIR: f64 = 0.001;
 /// Default relief setting as a multiple of the supply pressure.
 pub const DEFAULT_RELIEF_FACTOR: f64 = 1.2;
+/// The smallest entrained air accepted (see `physics.entrained_air`).
+pub const MIN_ENTRAINED_AIR: f64 = 1e-4;
+/// The largest ω·h of the end stops' contact oscillation accepted (RK4 is
+/// stable up to 2.8 on the imaginary axis; the margin covers a Monte-Carlo
+/// that lowers the masses by 40 %).
+pub const MAX_STOP_OMEGA_H: f64 = 1.5;
 /// Default end-stop position beyond the joint range, as a fraction of the
 /// actuator's travel over that range.
 pub const DEFAULT_STOP_MARGIN: f64 = 0.1;
@@ -1066,7 +1073,13 @@ impl Scenario {
             record_every: s.record_every,
         };
 
-        let physics = self.physics_for::<N>(&hydraulics, &valve_limit, &q_min, &q_max)?;
+        // The arm's inertia at q(0) sets the end stops' contact frequency.
+        let q_start: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
+        let inertia =
+            SVector::from_fn(|i, _| hydro_core::ArmDynamics::mass_matrix(&arm, &q_start)[(i, i)]);
+        let h = s.ts_s / f64::from(s.substeps);
+        let physics =
+            self.physics_for::<N>(&hydraulics, &valve_limit, (&q_min, &q_max), (&inertia, h))?;
         let plant = HydraulicArm {
             arm,
             hydraulics,
@@ -1279,13 +1292,19 @@ impl Scenario {
     }
 
     /// The `[physics]` table for `N` joints, every value checked by name.
+    ///
+    /// `range` is the joint range; `contact` the diagonal of the arm's mass
+    /// matrix at q(0) and the plant's RK4 step, which bound the end stops'
+    /// stiffness (RK4 must resolve the contact oscillation).
     fn physics_for<const N: usize>(
         &self,
         h: &Hydraulics<f64, N>,
         valve_limit: &SVector<f64, N>,
-        q_min: &SVector<f64, N>,
-        q_max: &SVector<f64, N>,
+        range: (&SVector<f64, N>, &SVector<f64, N>),
+        contact: (&SVector<f64, N>, f64),
     ) -> Result<Physics<N>, ScenarioError> {
+        let (q_min, q_max) = range;
+        let (inertia, step) = contact;
         let p = &self.physics;
         let fluid = Fluid {
             atmospheric_pa: p.atmospheric_pa.unwrap_or(101_325.0),
@@ -1294,6 +1313,13 @@ impl Scenario {
             polytropic_index: p.polytropic_index.unwrap_or(1.4),
         };
         positive(fluid.atmospheric_pa, "physics.atmospheric_pa")?;
+        let ratio = fluid.atmospheric_pa / h.supply.supply_pressure_pa;
+        if !(5e-4..=0.2).contains(&ratio) {
+            return Err(ScenarioError::new(
+                "physics.atmospheric_pa",
+                format!("{:e} is {ratio:.2e} of the supply pressure, outside [5e-4, 0.2]: give it (and physics.vapour_pressure_pa) in the scenario's pressure unit (101 325 Pa)", fluid.atmospheric_pa),
+            ));
+        }
         positive(fluid.vapour_pa, "physics.vapour_pressure_pa")?;
         if fluid.vapour_pa >= fluid.atmospheric_pa {
             return Err(ScenarioError::new(
@@ -1302,6 +1328,12 @@ impl Scenario {
             ));
         }
         positive(fluid.entrained_air, "physics.entrained_air")?;
+        if fluid.entrained_air < MIN_ENTRAINED_AIR {
+            return Err(ScenarioError::new(
+                "physics.entrained_air",
+                format!("below {MIN_ENTRAINED_AIR:e} the cavitation floor is sharper than a 0.1 ms RK4 step resolves (pressures overshoot past it); use model = \"ideal\" for the constant-βe plant"),
+            ));
+        }
         if fluid.entrained_air > 0.2 {
             return Err(ScenarioError::new(
                 "physics.entrained_air",
@@ -1347,8 +1379,8 @@ impl Scenario {
                 })),
             }
         };
-        let k = per_joint(&p.stop_stiffness, "stop_stiffness", 1e8, 1e6)?;
-        let c = per_joint(&p.stop_damping, "stop_damping", 1e5, 1e3)?;
+        let k = per_joint(&p.stop_stiffness, "stop_stiffness", 1e9, 1e7)?;
+        let c = per_joint(&p.stop_damping, "stop_damping", 3e5, 3e3)?;
         let mut joints = [JointLimits {
             relief: Relief {
                 setting_pa: 0.0,
@@ -1370,20 +1402,29 @@ impl Scenario {
                     "must be non-negative",
                 ));
             }
-            // The actuator's travel over the joint range (x_a is monotone there).
+            // The actuator's travel over the joint range (x_a is monotone
+            // there), and the geometric travel of a cylinder: ℓ runs from
+            // |d2 − d1| (the toggle at q + θ0 = 0, J_a = 0) to d1 + d2.
             let (xa, xb) = (
                 j.actuator.displacement(q_min[i]),
                 j.actuator.displacement(q_max[i]),
             );
             let (x_lo, x_hi) = (xa.min(xb), xa.max(xb));
+            let (g_lo, g_hi) = match j.actuator {
+                Actuator::Cylinder(cyl) => (
+                    (cyl.d2_m - cyl.d1_m).abs() - cyl.d0_m,
+                    cyl.d1_m + cyl.d2_m - cyl.d0_m,
+                ),
+                Actuator::Rotary => (f64::NEG_INFINITY, f64::INFINITY),
+            };
             let margin = DEFAULT_STOP_MARGIN * (x_hi - x_lo);
             let lower = match &p.stop_lower {
                 Some(v) => vector::<N>(v, "physics.stop_lower")?[i],
-                None => x_lo - margin,
+                None => (x_lo - margin).max(0.5 * (x_lo + g_lo)),
             };
             let upper = match &p.stop_upper {
                 Some(v) => vector::<N>(v, "physics.stop_upper")?[i],
-                None => x_hi + margin,
+                None => (x_hi + margin).min(0.5 * (x_hi + g_hi)),
             };
             if lower >= x_lo {
                 return Err(ScenarioError::new(
@@ -1397,6 +1438,17 @@ impl Scenario {
                     format!(
                         "{upper} must lie above the joint range's travel [{x_lo:.6}, {x_hi:.6}]"
                     ),
+                ));
+            }
+            if lower <= g_lo || upper >= g_hi {
+                let key = if lower <= g_lo {
+                    "stop_lower"
+                } else {
+                    "stop_upper"
+                };
+                return Err(ScenarioError::new(
+                    format!("physics.{key}[{i}]"),
+                    format!("beyond the cylinder's toggle points: its travel is ({g_lo:.6}, {g_hi:.6}) m, where J_a = 0 at both ends (a stop there is never reached or cannot hold the joint)"),
                 ));
             }
             let (v1, v2) = (
@@ -1413,6 +1465,21 @@ impl Scenario {
                 return Err(ScenarioError::new(
                     format!("physics.stop_upper[{i}]"),
                     format!("chamber 2 has no volume at the stop (V2 = {v2:.3e} m³)"),
+                ));
+            }
+            // The contact's frequency ω = √(k J_a² / M_ii) (J_a its largest
+            // over the joint range, M_ii at q(0)) must be resolved by RK4.
+            let ja = (0..=64)
+                .map(|s| {
+                    let q = q_min[i] + (q_max[i] - q_min[i]) * f64::from(s) / 64.0;
+                    j.actuator.jacobian(q).abs()
+                })
+                .fold(0.0, f64::max);
+            let omega_h = (k[i] * ja * ja / inertia[i]).sqrt() * step;
+            if omega_h > MAX_STOP_OMEGA_H {
+                return Err(ScenarioError::new(
+                    format!("physics.stop_stiffness[{i}]"),
+                    format!("the contact oscillates at ω = {:.3e} rad/s, ω·h = {omega_h:.2} at the plant step h = {step:e} s (at most {MAX_STOP_OMEGA_H}): lower the stiffness or raise sim.substeps to at least {}", omega_h / step, (f64::from(self.sim.substeps) * omega_h / MAX_STOP_OMEGA_H).ceil()),
                 ));
             }
             let gain = default_relief_gain(j.valve_gain, valve_limit[i], ps - pr, relief[i], over);
