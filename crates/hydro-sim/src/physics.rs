@@ -76,9 +76,16 @@
 //! speed v on an undamped stop δ = v √(m_a / k) (m_a the arm's inertia seen
 //! at the actuator).
 //!
+//! The scenario rejects a stop stiffness whose contact frequency
+//! √(k J_a²/M_ii) times the plant's RK4 step exceeds 1.5, and stops beyond a
+//! cylinder's toggle points (J_a = 0), where a stop is never reached or
+//! cannot hold the joint.
+//!
 //! # Detection
 //! [`Physics::limits`] classifies a state whichever model integrates it, so
-//! a run of the ideal plant that goes unphysical is flagged too: a chamber
+//! a run of the ideal plant that goes unphysical is flagged too. The runner
+//! applies it at every control sample (not at the integrator's sub-steps:
+//! a limit touched only between two samples is not counted): a chamber
 //! at the cavitation floor (absolute pressure within [`Fluid::cavitation_band_pa`]
 //! of p_v, or below it), a chamber above its relief setting, an actuator
 //! past a stop, a joint outside the scenario's joint range.
