@@ -4,6 +4,8 @@
 #     (taskset -c 0), the whole process: scenario, gain check, the 20 s
 #     closed loop at the default Ts = dt = 1e-4 s, the CSV at the default
 #     decimation and metrics.json; median of 7;
+#   - the same with `--plant ideal` (the paper's plant (8)) right after it,
+#     in the same session: the cost of the physical plant;
 #   - `hydro paper` (three controllers, CSVs, metrics, SVG figures), all
 #     cores, median of 5.
 # Usage: scripts/bench_cli.sh   (builds the release binary first)
@@ -21,6 +23,8 @@ wall() { # command... -> seconds
 }
 "$bin" run --scenario paper --out "$out/warm" >/dev/null 2>&1 # page cache
 run=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --out "$out/run"; done | median)
+ideal=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --plant ideal --out "$out/run"; done | median)
 paper=$(for _ in 1 2 3 4 5; do wall "$bin" paper --out "$out/paper"; done | median)
 printf 'hydro run (paper, ppf-rise-nn, one core), median of 7: %.3f s (%.0fx real time)\n' "$run" "$(echo "20 / $run" | bc -l)"
+printf 'hydro run --plant ideal (the paper plant (8), same otherwise), median of 7: %.3f s (physical / ideal %.2f)\n' "$ideal" "$(echo "$run / $ideal" | bc -l)"
 printf 'hydro paper (3 controllers, CSVs, figures), median of 5: %.3f s\n' "$paper"

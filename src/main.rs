@@ -488,6 +488,7 @@ fn main() -> ExitCode {
             law,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            note_plant(&scenario);
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
             let mut progress = |f: f64| {
@@ -517,6 +518,7 @@ fn main() -> ExitCode {
             law,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            note_plant(&scenario);
             if let Some(path) = &json {
                 check_writable(path)?;
             }
@@ -533,6 +535,7 @@ fn main() -> ExitCode {
             law,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            note_plant(&scenario);
             if let Some(path) = &json {
                 check_writable(path)?;
             }
@@ -560,6 +563,7 @@ fn main() -> ExitCode {
             record_every,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            note_plant(&scenario);
             let cfg = McConfig {
                 runs,
                 seed,

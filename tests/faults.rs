@@ -194,8 +194,8 @@ fn the_runaway_ends_tracking_or_latched_safe() {
 /// reaches 1.001 of the initial bound δ μ0 from 99 % and 1.011 from 99.9 %.
 /// "No excursion beyond the initial bound" is therefore physically
 /// impossible there. Measured (joint 1 below its reference, the worst): at
-/// most 0.659 of the bound from 50 %, 0.9994 from 90 % (inside, but
-/// barely), 1.084 from 99 % and 1.092 from 99.9 % (the clamp alone: 1.003,
+/// most 0.659 of the bound from 50 %, 1.0000 from 90 % (at the bound to four digits;
+/// 0.9994 on the ideal plant), 1.084 from 99 % and 1.093 from 99.9 % (the clamp alone: 1.003,
 /// 1.010; joint 2: 1.019, 1.028 where the valve could keep 0.994, 1.003).
 /// Asserted: within the bound from 50 %, within 1.05 of it from 90 %, 1.15
 /// from 99 % and 99.9 %, never a latch. The first version swung to 0.73 rad

@@ -302,13 +302,26 @@ fn monte_carlo_stays_inside_the_physical_limits() {
 /// penetration bound, the undamped spring's δ ≤ F/k + √((F/k)² + m_a v²/k)
 /// for the push F (the relief force A p_cr (1 + override) plus gravity and
 /// τ1 over J_a), the approach speed v and the inertia at the actuator m_a =
-/// M_ii/J_a², all taken at the contact (measured against it below); no
-/// chamber goes more than 1 kPa below the floor.
+/// M_ii/J_a² (the other joints locked: a conservative choice), all taken at
+/// the contact (measured against it below); no
+/// chamber goes more than [`FLOOR_TOLERANCE_PA`] below the floor, also
+/// with the least entrained air a scenario may declare (the floor is
+/// sharpest there: measured 0.35 kPa past it on heavy at −10 V).
 #[test]
 fn the_stops_hold_within_the_contact_models_penetration() {
     use hydro::core::ArmDynamics;
+    use hydro::sim::scenario::MIN_ENTRAINED_AIR;
     let down = |_t: f64| SVector::from([-10.0, -10.0]);
-    for s in [Scenario::paper(), Scenario::heavy()] {
+    let least_air = |mut s: Scenario| {
+        s.physics.entrained_air = Some(MIN_ENTRAINED_AIR);
+        s
+    };
+    for s in [
+        Scenario::paper(),
+        Scenario::heavy(),
+        least_air(Scenario::paper()),
+        least_air(Scenario::heavy()),
+    ] {
         let setup = s.build::<2>().unwrap();
         let plant = setup.plant;
         let ph = plant.physics;
@@ -338,6 +351,11 @@ fn the_stops_hold_within_the_contact_models_penetration() {
                     let relief = ph.joints[i].relief.setting_pa * 1.1;
                     let push = j.area_1.max(j.area_2) * relief
                         + (g[i].abs() + plant.disturbance.tau1.amplitude[i].abs()) / ja;
+                    // The inertia with the other joints locked, M_ii: at
+                    // least the free-joint 1/(M⁻¹)_ii (Schur complement),
+                    // and with the latter the bound fails when both joints
+                    // sit on their stops (paper at −10 V, joint 1: 2.07e-4 m
+                    // against 1.71e-4).
                     let ma = m[(i, i)] / (ja * ja);
                     let fk = push / stop.stiffness;
                     let bound =
@@ -370,4 +388,25 @@ fn the_stops_hold_within_the_contact_models_penetration() {
             );
         }
     }
+}
+
+/// A study integrates at its own step: the stops and relief valves are
+/// validated there too (at 1 ms the paper's cylinder stop has |s| h = 3.4).
+#[test]
+fn a_study_at_a_coarse_plant_step_is_refused() {
+    use hydro::sim::robustness::{monte_carlo, McConfig};
+    let cfg = McConfig {
+        runs: 1,
+        ts_s: 1e-3,
+        substeps: 1,
+        ..McConfig::default()
+    };
+    let e = monte_carlo(&Scenario::paper(), &cfg, None).expect_err("1 ms plant step accepted");
+    assert_eq!(e.field, "physics.stop_stiffness[0]", "{e}");
+    assert!(e.reason.contains("--substeps 1"), "{e}");
+    let fine = McConfig {
+        substeps: 10,
+        ..cfg
+    };
+    assert!(monte_carlo(&Scenario::paper(), &fine, None).is_ok());
 }

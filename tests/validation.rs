@@ -1065,22 +1065,37 @@ fn scenario_physics_relief_and_stop_rules() {
     );
 }
 
+/// The rules added after the outside reviews, each tested at its boundary.
 #[test]
 fn scenario_physics_review_rules() {
+    let ok = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| {
+        let mut s = Scenario::paper();
+        edit(&mut s.physics);
+        s.validate().expect("just inside the rule");
+    };
     let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
-    // A floor sharper than RK4 resolves.
+    // A floor sharper than RK4 resolves: α ≥ 3e-4.
     assert_scen(
-        f(|p| p.entrained_air = Some(1e-9)),
+        f(|p| p.entrained_air = Some(2.9e-4)),
         "physics.entrained_air",
         "sharper",
     );
+    ok(|p| p.entrained_air = Some(3e-4));
+    // The vapour pressure at most 0.1 p_atm.
+    assert_scen(
+        f(|p| p.vapour_pressure_pa = Some(10_200.0)),
+        "physics.vapour_pressure_pa",
+        "0.1",
+    );
+    ok(|p| p.vapour_pressure_pa = Some(10_100.0));
     // Atmospheric pressure in another unit than the scenario's pressures.
     assert_scen(
         f(|p| p.atmospheric_pa = Some(0.101325)),
         "physics.atmospheric_pa",
         "pressure unit",
     );
-    // The paper's cylinder toggles at x_a = 0 and 0.30 m (ℓ from 0.35 to 0.65 m).
+    // The paper's cylinder toggles at x_a = 0 and 0.30 m (ℓ from 0.35 to 0.65 m);
+    // chamber 2 runs out of volume at 0.2923 m.
     assert_scen(
         f(|p| p.stop_lower = Some(vec![-0.0005, -0.8])),
         "physics.stop_lower[0]",
@@ -1091,10 +1106,32 @@ fn scenario_physics_review_rules() {
         "physics.stop_upper[0]",
         "toggle",
     );
-    // A contact RK4 cannot resolve at the plant step (0.1 ms).
-    let e = f(|p| p.stop_stiffness = Some(vec![1e9, 1e11]));
-    assert_scen(e.clone(), "physics.stop_stiffness[1]", "ω·h");
+    assert_scen(
+        f(|p| p.stop_upper = Some(vec![0.295, 1.2])),
+        "physics.stop_upper[0]",
+        "no volume",
+    );
+    // A contact RK4 cannot resolve at the plant step (0.1 ms): on joint 2
+    // (1/(M⁻¹)_22 at q(0)) |s| h = 1.43 at k = 5e7, 1.56 at 6e7.
+    ok(|p| p.stop_stiffness = Some(vec![1e9, 5e7]));
+    let e = f(|p| p.stop_stiffness = Some(vec![1e9, 6e7]));
+    assert_scen(e.clone(), "physics.stop_stiffness[1]", "plant step");
     assert!(e.reason.contains("sim.substeps"), "{e}");
+    // ... and an overdamped one: the fast root (c = 4e3: below 1.5; 5e3: 1.81).
+    ok(|p| p.stop_damping = Some(vec![3e5, 4e3]));
+    assert_scen(
+        f(|p| p.stop_damping = Some(vec![3e5, 5e3])),
+        "physics.stop_damping[1]",
+        "plant step",
+    );
+    // A relief loop β G_r / V too fast for the step (joint 1: ·h = 1.23 at a
+    // 2.5 % override, 2.05 at 1.5 %).
+    ok(|p| p.relief_override = Some(0.025));
+    assert_scen(
+        f(|p| p.relief_override = Some(0.015)),
+        "physics.relief_override",
+        "plant step",
+    );
 }
 
 #[test]

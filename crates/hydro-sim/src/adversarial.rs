@@ -101,6 +101,8 @@ pub struct CaseOutcome {
 pub struct AdversarialReport {
     /// Scenario name.
     pub scenario: String,
+    /// The plant model (`physical` or `ideal`).
+    pub plant: &'static str,
     /// One row per case.
     pub cases: Vec<CaseOutcome>,
 }
@@ -327,6 +329,7 @@ fn run_all<const N: usize>(name: &str, setup: &Setup<N>, threads: usize) -> Adve
     r.sort_by_key(|(k, _)| *k);
     AdversarialReport {
         scenario: name.to_string(),
+        plant: setup.plant.physics.model.name(),
         cases: r.into_iter().map(|(_, o)| o).collect(),
     }
 }
@@ -334,7 +337,10 @@ fn run_all<const N: usize>(name: &str, setup: &Setup<N>, threads: usize) -> Adve
 impl AdversarialReport {
     /// The table as text.
     pub fn to_text(&self) -> String {
-        let mut s = format!("adversarial cases on `{}`\n", self.scenario);
+        let mut s = format!(
+            "adversarial cases on `{}` ({} plant)\n",
+            self.scenario, self.plant
+        );
         s += &format!(
             "{:<20} {:>8} {:>14} {:>28} {:>10} {:>8} {:>22} {:>22}  {}\n",
             "case",

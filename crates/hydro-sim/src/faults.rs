@@ -158,6 +158,8 @@ pub struct FaultRow {
 pub struct FaultReport {
     /// Scenario name.
     pub scenario: String,
+    /// The plant model (`physical` or `ideal`).
+    pub plant: &'static str,
     /// The fault times (s).
     pub starts_s: Vec<f64>,
     /// The fault-free run's max|e| over its last second, per joint, per
@@ -365,6 +367,7 @@ pub fn fault_table_setup<const N: usize>(
         })
         .collect();
     FaultReport {
+        plant: setup.plant.physics.model.name(),
         scenario: name.to_string(),
         starts_s: starts_s.to_vec(),
         fault_free_final_max_abs_e: fault_free,
@@ -418,8 +421,9 @@ impl FaultReport {
     /// The table as text: one line per fault, then the worst run's details.
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "fault table of `{}`: {} fault time(s) from {:.1} s to {:.1} s, each run 5 s past its fault\n",
+            "fault table of `{}` ({} plant): {} fault time(s) from {:.1} s to {:.1} s, each run 5 s past its fault\n",
             self.scenario,
+            self.plant,
             self.starts_s.len(),
             self.starts_s.first().copied().unwrap_or(0.0),
             self.starts_s.last().copied().unwrap_or(0.0)

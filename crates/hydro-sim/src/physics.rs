@@ -17,7 +17,7 @@
 //! β = −V dp/dV is
 //!
 //! ```text
-//! β(p) = βl (1 + x) / (1 + x βl / (n p_g))        p_g > 0,   β = 0 otherwise   (P1)
+//! β(p) = βl (1 + x) / (1 + x βl / (n p_g))        p_g ≥ ε p_g0 (held below)   (P1)
 //! ```
 //!
 //! the model of Simscape's hydraulic chambers and MapleSim's hydraulic
@@ -76,10 +76,12 @@
 //! speed v on an undamped stop δ = v √(m_a / k) (m_a the arm's inertia seen
 //! at the actuator).
 //!
-//! The scenario rejects a stop stiffness whose contact frequency
-//! √(k J_a²/M_ii) times the plant's RK4 step exceeds 1.5, and stops beyond a
-//! cylinder's toggle points (J_a = 0), where a stop is never reached or
-//! cannot hold the joint.
+//! The scenario rejects a contact whose faster root of m s² + c s + k (m
+//! the inertia at the actuator with the other joints free, 1/(J_a² (M⁻¹)_ii)
+//! at q(0)) times the plant's RK4 step exceeds 1.5, a relief loop β_l G_r/V
+//! as fast, and stops beyond a cylinder's toggle points (J_a = 0), where a
+//! stop is never reached or cannot hold the joint. With damping, the
+//! contact's onset is a jump of c·v in the force.
 //!
 //! # Detection
 //! [`Physics::limits`] classifies a state whichever model integrates it, so
@@ -110,6 +112,16 @@ pub enum PlantModel {
     Ideal,
     /// (P1)–(P4): the entrained-air bulk modulus, relief valves and end stops.
     Physical,
+}
+
+impl PlantModel {
+    /// `"physical"` or `"ideal"` (the scenario's `[physics] model`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantModel::Physical => "physical",
+            PlantModel::Ideal => "ideal",
+        }
+    }
 }
 
 /// The fluid: liquid bulk modulus from the hydraulics, free air, vapour.

@@ -308,6 +308,8 @@ pub struct Window {
 pub struct LongRunReport {
     /// Scenario name.
     pub scenario: String,
+    /// The plant model (`physical` or `ideal`).
+    pub plant: &'static str,
     /// Simulated time (s).
     pub duration_s: f64,
     /// Control samples.
@@ -497,6 +499,7 @@ pub fn long_run_setup<const N: usize>(
         .collect();
     LongRunReport {
         scenario: name.to_string(),
+        plant: setup.plant.physics.model.name(),
         duration_s,
         samples: sim.intervals() + 1,
         wall_s,
@@ -731,6 +734,8 @@ pub struct McJointSummary {
 pub struct McReport {
     /// Scenario name.
     pub scenario: String,
+    /// The plant model (`physical` or `ideal`).
+    pub plant: &'static str,
     /// Settings.
     pub config: McConfig,
     /// Share of runs that kept the envelope on every joint (not latched).
@@ -1093,6 +1098,7 @@ pub fn monte_carlo_setup<const N: usize>(
     });
     McReport {
         scenario: name.to_string(),
+        plant: setup.plant.physics.model.name(),
         config: *cfg,
         kept_share: runs.iter().filter(|r| r.kept_envelope).count() as f64 / n,
         failed: runs.iter().filter(|r| r.failure.is_some()).count(),
@@ -1122,6 +1128,7 @@ pub fn monte_carlo(
     progress: Option<&(dyn Fn(usize, usize) + Sync)>,
 ) -> Result<McReport, ScenarioError> {
     check_config(cfg)?;
+    let scenario = &at_study_step(scenario, cfg)?;
     let bad = |field: &str, reason: &str| ScenarioError {
         file: None,
         field: format!("study.{field}"),
@@ -1136,6 +1143,25 @@ pub fn monte_carlo(
         };
     }
     dispatch!(1, 2, 3, 6)
+}
+
+/// The scenario validated at the study's own sampling (its plant step
+/// decides whether the end stops and relief valves are resolved): the
+/// scenario with `sim.ts_s` and `sim.substeps` of the study; an error
+/// names the study's setting.
+fn at_study_step(scenario: &Scenario, cfg: &McConfig) -> Result<Scenario, ScenarioError> {
+    let mut s = scenario.clone();
+    s.sim.ts_s = cfg.ts_s;
+    s.sim.substeps = cfg.substeps.max(1);
+    s.sim.duration_s = s.sim.duration_s.max(cfg.ts_s);
+    s.validate().map_err(|e| ScenarioError {
+        reason: format!(
+            "{} (at the study's --ts-s {} and --substeps {})",
+            e.reason, cfg.ts_s, cfg.substeps
+        ),
+        ..e
+    })?;
+    Ok(scenario.clone())
 }
 
 fn check_config(cfg: &McConfig) -> Result<(), ScenarioError> {
@@ -1168,6 +1194,7 @@ pub fn monte_carlo_replay_scenario(
     record_every: u32,
 ) -> Result<(McRun, Recording, Option<Recording>), ScenarioError> {
     check_config(cfg)?;
+    let scenario = &at_study_step(scenario, cfg)?;
     macro_rules! dispatch {
         ($($n:literal),*) => {
             match scenario.joints() {
@@ -1188,8 +1215,9 @@ impl McReport {
     pub fn to_text(&self) -> String {
         let c = &self.config;
         let mut s = format!(
-            "Monte-Carlo on `{}`: {} runs (seed {}), Ts = {} s (plant RK4 at {} s), ±{:.0} % mismatch in masses, payload, βe, valve gains; q quantised to {:.3e} rad, pressure noise {:.3} MPa RMS; {} s each; {:.1} s wall\n",
+            "Monte-Carlo on `{}` ({} plant): {} runs (seed {}), Ts = {} s (plant RK4 at {} s), ±{:.0} % mismatch in masses, payload, βe, valve gains; q quantised to {:.3e} rad, pressure noise {:.3} MPa RMS; {} s each; {:.1} s wall\n",
             self.scenario,
+            self.plant,
             self.runs.len(),
             c.seed,
             c.ts_s,
@@ -1289,8 +1317,9 @@ impl LongRunReport {
     /// The report as text: whole-run figures and one line per window.
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "long run of PPF-RISE-NN on `{}`: {:.0} s simulated ({} samples) in {:.1} s wall; plant state finite: {}{}\n",
+            "long run of PPF-RISE-NN on `{}` ({} plant): {:.0} s simulated ({} samples) in {:.1} s wall; plant state finite: {}{}\n",
             self.scenario,
+            self.plant,
             self.duration_s,
             self.samples,
             self.wall_s,

@@ -606,11 +606,16 @@ pub const DEFAULT_VAPOUR_PA: f64 = 1e3;
 pub const DEFAULT_ENTRAINED_AIR: f64 = 0.001;
 /// Default relief setting as a multiple of the supply pressure.
 pub const DEFAULT_RELIEF_FACTOR: f64 = 1.2;
-/// The smallest entrained air accepted (see `physics.entrained_air`).
-pub const MIN_ENTRAINED_AIR: f64 = 1e-4;
-/// The largest ω·h of the end stops' contact oscillation accepted (RK4 is
-/// stable up to 2.8 on the imaginary axis; the margin covers a Monte-Carlo
-/// that lowers the masses by 40 %).
+/// The smallest entrained air accepted (see `physics.entrained_air`): with
+/// less, the floor is so sharp that an RK4 step of 0.1 ms overshoots it by
+/// more than 1 kPa when a valve drains a chamber at full opening (1.5 kPa
+/// at 1e-4, 0.35 kPa at 3e-4 on the heavy arm).
+pub const MIN_ENTRAINED_AIR: f64 = 3e-4;
+/// The largest |s|·h accepted for the end stops' contact (s the faster root
+/// of m s² + c s + k, m the arm's inertia at the actuator with the other
+/// joints free) and for the relief valve's pressure loop β_l G_r/V (RK4 is
+/// stable to 2.8 on both axes; the margin covers a Monte-Carlo that lowers
+/// the masses by 40 %).
 pub const MAX_STOP_OMEGA_H: f64 = 1.5;
 /// Default end-stop position beyond the joint range, as a fraction of the
 /// actuator's travel over that range.
@@ -1073,10 +1078,15 @@ impl Scenario {
             record_every: s.record_every,
         };
 
-        // The arm's inertia at q(0) sets the end stops' contact frequency.
+        // The arm's inertia at q(0) as a stop sees it (the other joints
+        // free: 1/(M⁻¹)_ii) sets the end stops' contact frequency.
         let q_start: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
-        let inertia =
-            SVector::from_fn(|i, _| hydro_core::ArmDynamics::mass_matrix(&arm, &q_start)[(i, i)]);
+        let mass = hydro_core::ArmDynamics::mass_matrix(&arm, &q_start);
+        // A valid arm's M is positive definite; the diagonal is the fallback.
+        let inertia = match mass.try_inverse() {
+            Some(m_inv) => SVector::from_fn(|i, _| 1.0 / m_inv[(i, i)]),
+            None => SVector::from_fn(|i, _| mass[(i, i)]),
+        };
         let h = s.ts_s / f64::from(s.substeps);
         let physics =
             self.physics_for::<N>(&hydraulics, &valve_limit, (&q_min, &q_max), (&inertia, h))?;
@@ -1321,10 +1331,10 @@ impl Scenario {
             ));
         }
         positive(fluid.vapour_pa, "physics.vapour_pressure_pa")?;
-        if fluid.vapour_pa >= fluid.atmospheric_pa {
+        if fluid.vapour_pa > 0.1 * fluid.atmospheric_pa {
             return Err(ScenarioError::new(
                 "physics.vapour_pressure_pa",
-                "must be below physics.atmospheric_pa (both absolute)",
+                "must be at most 0.1 × physics.atmospheric_pa (both absolute): hydraulic oils' vapour pressure is far below that, and a floor close to gauge zero is sharper than RK4 resolves",
             ));
         }
         positive(fluid.entrained_air, "physics.entrained_air")?;
@@ -1467,22 +1477,47 @@ impl Scenario {
                     format!("chamber 2 has no volume at the stop (V2 = {v2:.3e} m³)"),
                 ));
             }
-            // The contact's frequency ω = √(k J_a² / M_ii) (J_a its largest
-            // over the joint range, M_ii at q(0)) must be resolved by RK4.
+            // J_a at its largest over the joint range.
             let ja = (0..=64)
                 .map(|s| {
                     let q = q_min[i] + (q_max[i] - q_min[i]) * f64::from(s) / 64.0;
                     j.actuator.jacobian(q).abs()
                 })
                 .fold(0.0, f64::max);
-            let omega_h = (k[i] * ja * ja / inertia[i]).sqrt() * step;
+            // Both roots of m s² + c s + k (m = M_eff/J_a²) must lie well
+            // inside RK4's stability region at the plant step.
+            let a = ja * ja / inertia[i];
+            let (ka, ca) = (k[i] * a, c[i] * a);
+            let disc = ca * ca - 4.0 * ka;
+            let root = if disc < 0.0 {
+                ka.sqrt()
+            } else {
+                0.5 * (ca + disc.sqrt())
+            };
+            let omega_h = root * step;
             if omega_h > MAX_STOP_OMEGA_H {
+                let key = if disc < 0.0 {
+                    "stop_stiffness"
+                } else {
+                    "stop_damping"
+                };
                 return Err(ScenarioError::new(
-                    format!("physics.stop_stiffness[{i}]"),
-                    format!("the contact oscillates at ω = {:.3e} rad/s, ω·h = {omega_h:.2} at the plant step h = {step:e} s (at most {MAX_STOP_OMEGA_H}): lower the stiffness or raise sim.substeps to at least {}", omega_h / step, (f64::from(self.sim.substeps) * omega_h / MAX_STOP_OMEGA_H).ceil()),
+                    format!("physics.{key}[{i}]"),
+                    format!("the contact's fastest mode is {root:.3e} 1/s, ·h = {omega_h:.2} at the plant step h = {step:e} s (at most {MAX_STOP_OMEGA_H}): lower the stiffness or damping, or raise sim.substeps to at least {}", (f64::from(self.sim.substeps) * omega_h / MAX_STOP_OMEGA_H).ceil()),
                 ));
             }
+            // The relief's pressure loop β_l G_r / V at the smallest chamber
+            // volume (at the stops) must be resolved too.
+            let v_min =
+                (j.dead_volume_1_m3 + j.area_1 * lower).min(j.dead_volume_2_m3 - j.area_2 * upper);
             let gain = default_relief_gain(j.valve_gain, valve_limit[i], ps - pr, relief[i], over);
+            let relief_h = h.supply.bulk_modulus_pa * gain / v_min * step;
+            if relief_h > MAX_STOP_OMEGA_H {
+                return Err(ScenarioError::new(
+                    "physics.relief_override",
+                    format!("the relief valve of joint {i} closes its pressure loop at β G_r/V = {:.3e} 1/s, ·h = {relief_h:.2} at the plant step h = {step:e} s (at most {MAX_STOP_OMEGA_H}): a larger override, or more sim.substeps", relief_h / step),
+                ));
+            }
             *l = JointLimits {
                 relief: Relief {
                     setting_pa: relief[i],
