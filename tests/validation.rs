@@ -1117,6 +1117,11 @@ fn scenario_physics_review_rules() {
     let e = f(|p| p.stop_stiffness = Some(vec![1e9, 6e7]));
     assert_scen(e.clone(), "physics.stop_stiffness[1]", "plant step");
     assert!(e.reason.contains("sim.substeps"), "{e}");
+    // The ideal plant only detects the stops: nothing for RK4 to resolve.
+    ok(|p| {
+        p.model = hydro::sim::scenario::PlantModelKind::Ideal;
+        p.stop_stiffness = Some(vec![1e9, 1e11]);
+    });
     // ... and an overdamped one: the fast root (c = 4e3: below 1.5; 5e3: 1.81).
     ok(|p| p.stop_damping = Some(vec![3e5, 4e3]));
     assert_scen(

@@ -168,8 +168,16 @@ def test_plant_shape_errors(paper) -> None:
         p.friction(["x", "y"])
 
 
+def test_a_plant_step_too_coarse_for_the_stops_is_refused(paper) -> None:
+    paper.sim.ts_s = 0.01
+    with pytest.raises(hydro.ConfigError, match=r"physics\.stop_stiffness\[0\].*sim\.substeps"):
+        hydro.simulate(paper, "rise")
+
+
 def test_simulation_error_carries_time_and_partial_run(paper) -> None:
-    # RK4 at 100 Hz is unstable on the stiff pressure dynamics: the state blows up.
+    # RK4 at 100 Hz is unstable on the stiff pressure dynamics: the state blows
+    # up (on the ideal plant: the physical one refuses a step that coarse).
+    paper.physics.model = "ideal"
     paper.sim.ts_s = 0.01
     paper.sim.duration_s = 2.0
     paper.sim.record_every = 1

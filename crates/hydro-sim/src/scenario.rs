@@ -1495,7 +1495,9 @@ impl Scenario {
                 0.5 * (ca + disc.sqrt())
             };
             let omega_h = root * step;
-            if omega_h > MAX_STOP_OMEGA_H {
+            // (The ideal plant only detects the limits: nothing to resolve.)
+            let integrated = p.model == PlantModelKind::Physical;
+            if integrated && omega_h > MAX_STOP_OMEGA_H {
                 let key = if disc < 0.0 {
                     "stop_stiffness"
                 } else {
@@ -1512,7 +1514,7 @@ impl Scenario {
                 (j.dead_volume_1_m3 + j.area_1 * lower).min(j.dead_volume_2_m3 - j.area_2 * upper);
             let gain = default_relief_gain(j.valve_gain, valve_limit[i], ps - pr, relief[i], over);
             let relief_h = h.supply.bulk_modulus_pa * gain / v_min * step;
-            if relief_h > MAX_STOP_OMEGA_H {
+            if integrated && relief_h > MAX_STOP_OMEGA_H {
                 return Err(ScenarioError::new(
                     "physics.relief_override",
                     format!("the relief valve of joint {i} closes its pressure loop at β G_r/V = {:.3e} 1/s, ·h = {relief_h:.2} at the plant step h = {step:e} s (at most {MAX_STOP_OMEGA_H}): a larger override, or more sim.substeps", relief_h / step),
