@@ -459,6 +459,31 @@ mod tests {
         assert_eq!(s.penetration(0.0), 0.0);
     }
 
+    /// A mass `m` starting 1 mm before the stop `s` at speed `v0`,
+    /// integrated by RK4 over `steps` steps of `h`: the final (x, v, W),
+    /// W = ∫ F v dt the contact's work, and the deepest penetration.
+    fn hit(s: &EndStop, m: f64, v0: f64, h: f64, steps: usize) -> ([f64; 3], f64) {
+        let f = |y: [f64; 3]| {
+            let force = s.force(y[0], y[1]);
+            [y[1], force / m, force * y[1]]
+        };
+        let add =
+            |a: [f64; 3], b: [f64; 3], t: f64| [a[0] + t * b[0], a[1] + t * b[1], a[2] + t * b[2]];
+        let mut y = [-1e-3, v0, 0.0];
+        let mut deepest = 0.0f64;
+        for _ in 0..steps {
+            let k1 = f(y);
+            let k2 = f(add(y, k1, h / 2.0));
+            let k3 = f(add(y, k2, h / 2.0));
+            let k4 = f(add(y, k3, h));
+            for i in 0..3 {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            deepest = deepest.max(s.penetration(y[0]));
+        }
+        (y, deepest)
+    }
+
     /// A mass hits a stop at speed v0 (RK4, 1 µs steps): the work the
     /// contact does equals the change of kinetic energy and, undamped, the
     /// rebound keeps the energy, both to 1e-7 of it (the force's kinks at
@@ -475,27 +500,7 @@ mod tests {
                 stiffness: k,
                 damping: c,
             };
-            // State (x, v, W): W = ∫ F v dt, the contact's work.
-            let f = |y: [f64; 3]| {
-                let force = s.force(y[0], y[1]);
-                [y[1], force / m, force * y[1]]
-            };
-            let mut y = [-1e-3, v0, 0.0];
-            let h = 1e-6;
-            let mut deepest = 0.0f64;
-            for _ in 0..20_000 {
-                let add = |a: [f64; 3], b: [f64; 3], t: f64| {
-                    [a[0] + t * b[0], a[1] + t * b[1], a[2] + t * b[2]]
-                };
-                let k1 = f(y);
-                let k2 = f(add(y, k1, h / 2.0));
-                let k3 = f(add(y, k2, h / 2.0));
-                let k4 = f(add(y, k3, h));
-                for i in 0..3 {
-                    y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-                }
-                deepest = deepest.max(s.penetration(y[0]));
-            }
+            let (y, deepest) = hit(&s, m, v0, 1e-6, 20_000);
             assert!(y[0] < 0.0 && y[1] < 0.0, "c = {c}: did not rebound: {y:?}");
             let (ke0, ke1) = (0.5 * m * v0 * v0, 0.5 * m * y[1] * y[1]);
             assert!(
@@ -535,23 +540,7 @@ mod tests {
                 stiffness: k,
                 damping: c,
             };
-            let f = |y: [f64; 3]| {
-                let force = s.force(y[0], y[1]);
-                [y[1], force / m, force * y[1]]
-            };
-            let mut y = [-1e-3, v0, 0.0];
-            for _ in 0..100 {
-                let add = |a: [f64; 3], b: [f64; 3], t: f64| {
-                    [a[0] + t * b[0], a[1] + t * b[1], a[2] + t * b[2]]
-                };
-                let k1 = f(y);
-                let k2 = f(add(y, k1, h / 2.0));
-                let k3 = f(add(y, k2, h / 2.0));
-                let k4 = f(add(y, k3, h));
-                for i in 0..3 {
-                    y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-                }
-            }
+            let (y, _) = hit(&s, m, v0, h, 100);
             let (ke0, ke1) = (0.5 * m * v0 * v0, 0.5 * m * y[1] * y[1]);
             let balance = (ke1 - ke0 - y[2]).abs() / ke0;
             println!(
