@@ -99,21 +99,18 @@ def main() -> int:
                                 "--seed", str(a.seed), "--compare-clamp", "--plant", a.plant, *flags,
                                 "--json", str(path)],
                                check=True, stdout=subprocess.DEVNULL)
+    reports = [(name, ts, json.loads(path.read_text()))
+               for ts in SAMPLING for name in SCENARIOS
+               if (path := out / f"{name}_{ts}.json").exists()]
     print("| scenario | T_s | runs | kept | runaways | latched (by criterion) | worse than the clamp by > 10 % | clamp runaways | latched where the clamp ended inside (kept it throughout) | late max\\|e\\| not latched: p50 / p99 / max [rad] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for ts in SAMPLING:
-        for name in SCENARIOS:
-            path = out / f"{name}_{ts}.json"
-            if path.exists():
-                print(row(name, ts, json.loads(path.read_text())))
+    for r in reports:
+        print(row(*r))
     print()
     print("| scenario | T_s | runs at a physical limit | cavitation floor / relief / end stop / outside the range | chamber pressure min / max [MPa] | deepest penetration | kept the envelope within the limits |")
     print("|---|---|---|---|---|---|---|")
-    for ts in SAMPLING:
-        for name in SCENARIOS:
-            path = out / f"{name}_{ts}.json"
-            if path.exists():
-                print(limits_row(name, ts, json.loads(path.read_text())))
+    for r in reports:
+        print(limits_row(*r))
     return 0
 
 
