@@ -137,6 +137,7 @@ impl<T: Real, const N: usize> AccelerationEstimator<T, N> {
 /// assert!(!s.primed && s.d_hat.iter().all(|&d| d == 0.0));
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AccelerationState<T: Real, const N: usize> {
     /// Observer: v̂, the prediction of q̇ at time `t_next` (rad/s).
     pub v_hat: SVector<T, N>,

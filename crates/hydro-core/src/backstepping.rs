@@ -390,6 +390,7 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
 
 /// The controller's mutable state, owned by the caller.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     /// ∫₀ᵗ ((ks + kr1) k2 z2 + β1 sign z2) dτ, so α2s2 = −rise1 (33).
     pub rise1: SVector<T, N>,

@@ -84,30 +84,37 @@ impl<T: Real, const N: usize> Reference<T, N> {
 /// What went wrong (or was limited) during one control step. Every flag is
 /// `false` in normal operation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Flags<const N: usize> {
     /// Per joint: the error lay at or outside the envelope (17). With the
     /// clamp edge policy λ was clamped by ε (SPEC.md 2.6) and the joint's
     /// integrals and weights were held for the step; with the relaxed
     /// barrier (the default) the law acted as usual. Always `false` for the
     /// identity transform (the baselines).
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub envelope_violated: [bool; N],
     /// Per joint: |λ| lay beyond the relaxed barrier's threshold (1 − m) δ,
     /// where (20) is continued (see [`crate::ppc`]).
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub edge_relaxed: [bool; N],
     /// Per joint: the valve command was clipped to the configured limit.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub saturated: [bool; N],
     /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
     /// controller still runs; φ1's square roots are floored at 1 Pa).
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub pressure_out_of_range: [bool; N],
     /// Per joint: for the sign of u the law chose, a square-root argument of
     /// R_i1 or R_i2 (13) was below the 1 Pa floor (a chamber at P_s or P_r in
     /// the direction the command pushes): the valve has lost (part of) its
     /// authority, φ1 is small and u likely saturates.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub phi1_floored: [bool; N],
     /// Per joint: advancing the RISE integrals over `dt` would have
     /// overflowed (an absurd `dt` or error): they and the joint's weights were
     /// held, so that the
     /// state stays finite and normal control resumes with sane inputs.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub overflow_held: [bool; N],
     /// A measurement, reference, `t` or `dt` was not finite (or `t`, `dt` was
     /// negative): the command is 0 V on every joint and no state advanced.
@@ -189,6 +196,7 @@ impl<const N: usize> Flags<N> {
 /// Everything the controller computed on one step, for plots and firmware
 /// telemetry. After a safe-command step the signal fields hold zeros.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Diagnostics<T: Real, const N: usize> {
     /// Performance function μ(t) (16); 1 for the identity transform.
     pub mu: T,

@@ -347,6 +347,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
 
 /// The latch: why, when and where.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Latch<T: Real, const N: usize> {
     /// The criterion that fired.
     pub reason: LatchReason,
@@ -363,6 +364,7 @@ pub struct Latch<T: Real, const N: usize> {
 /// assert!(s.latch.is_none());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SupervisorState<T: Real, const N: usize> {
     /// `Some` once latched (cleared only by a reset).
     pub latch: Option<Latch<T, N>>,
@@ -373,13 +375,17 @@ pub struct SupervisorState<T: Real, const N: usize> {
     /// The use at the start of the current progress window.
     pub window_use: SVector<T, N>,
     /// Consecutive progress windows without progress.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub stalled: [u8; N],
     /// Whether the next rise of the use above 1 + h_x counts as an exit (the
     /// use has been below 1 since the last one).
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub armed: [bool; N],
     /// Per joint, the ages of the last exits (s; a ring, +∞: none).
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub exits: [[T; EXIT_CAPACITY]; N],
     /// Per joint, the ring's next slot.
+    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub next_exit: [usize; N],
     /// The share of time well outside per joint (first-order average over W_o).
     pub outside_share: SVector<T, N>,

@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::scenario::PyScenario;
 
 /// One controller of N joints with its state and the last step's diagnostics.
+#[derive(Clone)]
 pub(crate) struct Stepper<const N: usize> {
     ctrl: BacksteppingController<f64, PlanarArm<f64, N>, N, NODES>,
     state: ControllerState<f64, N, NODES>,
@@ -179,6 +180,38 @@ impl<const N: usize> Stepper<N> {
         Ok(Some(out))
     }
 
+    /// The state and the last diagnostics, serialised by serde.
+    fn checkpoint<'py>(&self, py: Python<'py>, out: &Bound<'py, PyDict>) -> Result<()> {
+        let ser = |e: pythonize::PythonizeError| Error::Internal(format!("checkpoint: {e}"));
+        out.set_item("state", pythonize::pythonize(py, &self.state).map_err(ser)?)?;
+        out.set_item(
+            "diagnostics",
+            pythonize::pythonize(py, &self.last).map_err(ser)?,
+        )?;
+        Ok(())
+    }
+
+    /// Replaces the state and the last diagnostics by a checkpoint's.
+    fn restore(&mut self, checkpoint: &Bound<'_, PyDict>) -> Result<()> {
+        let de = |what: &str, e: pythonize::PythonizeError| {
+            Error::Value(format!(
+                "checkpoint: `{what}` is not a {N}-joint controller's: {e}"
+            ))
+        };
+        let get = |key: &str| -> Result<Bound<'_, PyAny>> {
+            checkpoint
+                .get_item(key)?
+                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))
+        };
+        let state: ControllerState<f64, N, NODES> =
+            pythonize::depythonize(&get("state")?).map_err(|e| de("state", e))?;
+        let last: Option<Diagnostics<f64, N>> =
+            pythonize::depythonize(&get("diagnostics")?).map_err(|e| de("diagnostics", e))?;
+        self.state = state;
+        self.last = last;
+        Ok(())
+    }
+
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.state;
         let out = PyDict::new(py);
@@ -221,8 +254,20 @@ impl<const N: usize> Stepper<N> {
 
 crate::any_dof!(
     /// A [`Stepper`] of any supported joint count.
+    #[derive(Clone)]
     AnyController(Stepper)
 );
+
+/// What [`PyController::__reduce__`] returns: the class, its arguments and
+/// the checkpoint for `__setstate__`.
+type Reduced<'py> = (
+    Bound<'py, PyAny>,
+    (Py<PyScenario>, &'static str),
+    Bound<'py, PyDict>,
+);
+
+/// The format tag of [`PyController::checkpoint`]'s dict.
+const CHECKPOINT_FORMAT: &str = "hydro.Controller/1";
 
 /// The paper's backstepping controller (PPF-RISE-NN, or a baseline), stepped
 /// by the caller.
@@ -252,6 +297,8 @@ crate::any_dof!(
 pub struct PyController {
     inner: AnyController,
     kind: Variant,
+    /// The scenario it was built from (for pickling).
+    scenario: hydro_sim::scenario::Scenario,
 }
 
 #[pymethods]
@@ -277,6 +324,7 @@ impl PyController {
         Ok(Self {
             inner: inner?,
             kind: variant,
+            scenario: s,
         })
     }
 
@@ -370,6 +418,97 @@ impl PyController {
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::dispatch!(AnyController: &self.inner, s => s.state(py))
+    }
+
+    /// A checkpoint of the controller: everything :meth:`update` changes
+    /// (the RISE integrals, the network weights, z2(0) and z3(0), the
+    /// supervisor and its latch, the acceleration observer) and the last
+    /// diagnostics, as plain Python data (dicts, lists, floats, bools)
+    /// written by serde from the Rust types. :meth:`restore` on a controller
+    /// of the same scenario and kind continues bit for bit; the dict pickles,
+    /// and is what ``pickle`` and ``copy.deepcopy`` of a Controller carry.
+    ///
+    /// Returns:
+    ///     dict: ``{"format", "controller", "n_joints", "state", "diagnostics"}``.
+    fn checkpoint<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        out.set_item("format", CHECKPOINT_FORMAT)?;
+        out.set_item("controller", self.kind.name())?;
+        out.set_item("n_joints", self.inner.n_joints())?;
+        crate::dispatch!(AnyController: &self.inner, s => s.checkpoint(py, &out))?;
+        Ok(out)
+    }
+
+    /// Restores a :meth:`checkpoint` (state and last diagnostics).
+    ///
+    /// The gains are this controller's: restoring the checkpoint of a
+    /// controller built from another scenario is allowed (a gain study from
+    /// a common state), but it must be of the same kind and joint count.
+    ///
+    /// Args:
+    ///     checkpoint (dict): what :meth:`checkpoint` returned.
+    ///
+    /// Raises:
+    ///     ValueError: not a checkpoint, of another kind or joint count, or
+    ///         a state of the wrong shape; the controller is then unchanged.
+    fn restore(&mut self, checkpoint: &Bound<'_, PyAny>) -> Result<()> {
+        let d = checkpoint.cast::<PyDict>().map_err(|_| {
+            Error::Type("checkpoint: expected a dict from Controller.checkpoint()".into())
+        })?;
+        let field = |key: &str| -> Result<Bound<'_, PyAny>> {
+            d.get_item(key)?
+                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))
+        };
+        let format: String = field("format")?.extract()?;
+        if format != CHECKPOINT_FORMAT {
+            return Err(Error::Value(format!(
+                "checkpoint: format `{format}`, expected `{CHECKPOINT_FORMAT}`"
+            )));
+        }
+        let kind: String = field("controller")?.extract()?;
+        if kind != self.kind.name() {
+            return Err(Error::Value(format!(
+                "checkpoint: of a `{kind}` controller, this one is `{}`",
+                self.kind.name()
+            )));
+        }
+        let n: usize = field("n_joints")?.extract()?;
+        if n != self.inner.n_joints() {
+            return Err(Error::Value(format!(
+                "checkpoint: of {n} joints, this controller has {}",
+                self.inner.n_joints()
+            )));
+        }
+        crate::dispatch!(AnyController: &mut self.inner, s => s.restore(d))
+    }
+
+    /// Pickle support: rebuilt from the scenario and kind, then the
+    /// :meth:`checkpoint` restored (``__setstate__``).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py>> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let scenario = Py::new(py, PyScenario::new(me.scenario.clone()))?;
+        Ok((
+            slf.get_type().into_any(),
+            (scenario, me.kind.name()),
+            me.checkpoint(py)?,
+        ))
+    }
+
+    fn __setstate__(&mut self, state: &Bound<'_, PyAny>) -> Result<()> {
+        self.restore(state)
+    }
+
+    fn __copy__(&self) -> Self {
+        Self {
+            inner: self.inner.clone(),
+            kind: self.kind,
+            scenario: self.scenario.clone(),
+        }
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.__copy__()
     }
 
     /// The number of joints n.

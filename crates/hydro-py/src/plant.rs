@@ -136,6 +136,8 @@ crate::any_dof!(
 #[pyclass(name = "Plant", module = "hydro._hydro", frozen)]
 pub struct PyPlant {
     inner: AnyPlant,
+    /// The scenario it was built from (for pickling).
+    scenario: hydro_sim::scenario::Scenario,
 }
 
 #[pymethods]
@@ -145,7 +147,14 @@ impl PyPlant {
         let s = scenario.snapshot();
         let inner = py
             .detach(|| crate::by_dof!(s, AnyPlant, N => PlantOf::<N> { setup: s.build::<N>()? }))?;
-        Ok(Self { inner })
+        Ok(Self { inner, scenario: s })
+    }
+
+    /// Pickle support (and ``copy.deepcopy``): the plant holds no state of
+    /// its own, so it is rebuilt from its scenario.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Py<PyScenario>,))> {
+        let scenario = Py::new(slf.py(), PyScenario::new(slf.get().scenario.clone()))?;
+        Ok((slf.get_type().into_any(), (scenario,)))
     }
 
     /// The state at t = 0: ``initial.q_rad``, ``initial.dq_rad_s``, the

@@ -17,24 +17,34 @@ use hydro_sim::scenario::Scenario;
 use hydro_sim::study::{metrics_json, run_scenario, ControllerRun, StudyError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyDict, PyList};
 
 use crate::convert::{self, rows};
 use crate::error::{Error, Result};
 use crate::scenario::PyScenario;
 
-/// The recorded signals of one run, with its metrics.
+/// The recorded signals of one run, with its metrics and its scenario.
 ///
-/// Every signal is a float64 C-order array with time as the first axis:
-/// ``t`` of shape (K,), and ``q``, ``qd``, ``e``, ``env_lo``, ``env_hi``,
-/// ``u``, ``p1``, ``p2``, ``delta_hat``, ``delta``, ``rho``, ``z1``, ``z2``,
-/// ``z3`` of shape (K, n), sampled every ``sim.record_every``-th control
-/// sample (see :data:`SIGNALS` for the meaning and unit of each).
+/// Every signal is a read-only float64 C-order array with time as the first
+/// axis: ``t`` of shape (K,), and ``q``, ``dq``, ``qd``, ``dqd``, ``ddqd``,
+/// ``e``, ``env_lo``, ``env_hi``, ``u``, ``p1``, ``p2``, ``delta_hat``,
+/// ``delta``, ``rho``, ``z1``, ``z2``, ``z3`` of shape (K, n), sampled every
+/// ``sim.record_every``-th control sample (see :data:`SIGNALS`, and
+/// :attr:`units` for the unit of each column). ``[q, dq, p1, p2]`` at a
+/// sample is the plant's whole state there, so a state trajectory can be
+/// rebuilt (:attr:`states`).
+///
+/// A result pickles and copies (``pickle``, ``copy.deepcopy``,
+/// ``concurrent.futures.ProcessPoolExecutor``, ``dask.distributed``): its
+/// arrays travel as NumPy arrays, its scenario as the scenario's TOML.
 ///
 /// Attributes:
 ///     t: sample times (s), shape (K,).
 ///     q: joint angles (rad), shape (K, n).
+///     dq: joint rates (rad/s).
 ///     qd: desired angles (rad).
+///     dqd: desired rates (rad/s).
+///     ddqd: desired accelerations (rad/s²).
 ///     e: tracking errors q − qd (rad).
 ///     env_lo: lower envelope bound −δ μ(t) (rad).
 ///     env_hi: upper envelope bound δ̄ μ(t) (rad).
@@ -45,7 +55,7 @@ use crate::scenario::PyScenario;
 ///     delta: true lumped uncertainty Δd (N·m).
 ///     rho: ρ (1/rad), 1 for the baselines.
 ///     z1: transformed error z1.
-///     z2: filtered error z2.
+///     z2: filtered error z2 (1/s).
 ///     z3: force error z3 (N, or N·m for rotary actuators).
 ///     metrics: the run's entry of ``metrics.json``: ``{"joints": [...], "latch": ..., "at_limits": ..., "wall_s": ...}``;
 ///         each joint's entry has the physical limits: ``cavitation_s``, ``relief_s``,
@@ -54,7 +64,8 @@ use crate::scenario::PyScenario;
 ///         floor, at relief, on an end stop or outside its range): such a run left the
 ///         physical envelope, whatever its tracking metrics say.
 ///     controller: the controller's name.
-///     scenario: the scenario's name.
+///     scenario: the scenario that ran (a copy: changing it changes nothing here).
+///     scenario_name: the scenario's name.
 ///     n_joints: n.
 ///     wall_s: wall-clock time of the simulation (s); NaN for a partial run.
 ///     final_state: the plant state at the end, ``[q, dq, P1, P2]``, shape (4n,).
@@ -67,9 +78,18 @@ pub struct SimulationResult {
     /// Joint angles (rad), shape (K, n).
     #[pyo3(get)]
     q: Py<PyArray2<f64>>,
+    /// Joint rates (rad/s), shape (K, n).
+    #[pyo3(get)]
+    dq: Py<PyArray2<f64>>,
     /// Desired angles (rad), shape (K, n).
     #[pyo3(get)]
     qd: Py<PyArray2<f64>>,
+    /// Desired rates (rad/s), shape (K, n).
+    #[pyo3(get)]
+    dqd: Py<PyArray2<f64>>,
+    /// Desired accelerations (rad/s²), shape (K, n).
+    #[pyo3(get)]
+    ddqd: Py<PyArray2<f64>>,
     /// Tracking errors q − qd (rad), shape (K, n).
     #[pyo3(get)]
     e: Py<PyArray2<f64>>,
@@ -112,9 +132,8 @@ pub struct SimulationResult {
     /// The controller's name.
     #[pyo3(get)]
     controller: String,
-    /// The scenario's name.
-    #[pyo3(get)]
-    scenario: String,
+    /// The scenario that ran.
+    scenario: Scenario,
     /// The number of joints n.
     #[pyo3(get)]
     n_joints: usize,
@@ -130,6 +149,28 @@ pub struct SimulationResult {
     /// Some joint reached a physical limit.
     #[pyo3(get)]
     at_limits: bool,
+}
+
+/// The per-joint signals of a result, in [`SIGNALS`] order, for the pickled
+/// state and the exhaustive constructors below.
+macro_rules! signal_fields {
+    ($m:ident) => {
+        $m!(q, dq, qd, dqd, ddqd, e, env_lo, env_hi, u, p1, p2, delta_hat, delta, rho, z1, z2, z3)
+    };
+}
+
+/// A read-only (K,) array owning `v`.
+fn frozen1(py: Python<'_>, v: Vec<f64>) -> PyResult<Py<PyArray1<f64>>> {
+    let a = PyArray1::from_vec(py, v);
+    convert::read_only(a.clone().into_any())?;
+    Ok(a.unbind())
+}
+
+/// A read-only (K, n) array owning the row-major `v`.
+fn frozen2(py: Python<'_>, v: Vec<f64>, n: usize) -> PyResult<Py<PyArray2<f64>>> {
+    let a = rows(py, v, n)?;
+    convert::read_only(a.clone().into_any())?;
+    Ok(a.unbind())
 }
 
 impl SimulationResult {
@@ -158,55 +199,29 @@ impl SimulationResult {
             .iter()
             .any(hydro_sim::metrics::JointMetrics::at_limits);
         let adaptive_steps = (output.adaptive.accepted, output.adaptive.rejected);
-        let final_state = convert::array1(py, &output.final_state).unbind();
+        let final_state = frozen1(py, output.final_state.clone())?;
+        let n_joints = scenario.joints();
         // Exhaustive on purpose: a signal added to `Recording` fails to
         // compile here until it is exposed.
-        let Recording {
-            n,
-            t,
-            q,
-            qd,
-            e,
-            env_lo,
-            env_hi,
-            u,
-            p1,
-            p2,
-            delta_hat,
-            delta,
-            rho,
-            z1,
-            z2,
-            z3,
-        } = output.recording;
-        let n_joints = scenario.joints();
-        let n = if n == 0 { n_joints.max(1) } else { n };
-        let m = |v: Vec<f64>| -> PyResult<Py<PyArray2<f64>>> { Ok(rows(py, v, n)?.unbind()) };
-        Ok(Self {
-            t: PyArray1::from_vec(py, t).unbind(),
-            q: m(q)?,
-            qd: m(qd)?,
-            e: m(e)?,
-            env_lo: m(env_lo)?,
-            env_hi: m(env_hi)?,
-            u: m(u)?,
-            p1: m(p1)?,
-            p2: m(p2)?,
-            delta_hat: m(delta_hat)?,
-            delta: m(delta)?,
-            rho: m(rho)?,
-            z1: m(z1)?,
-            z2: m(z2)?,
-            z3: m(z3)?,
-            metrics,
-            controller: variant.name().to_string(),
-            scenario: scenario.name.clone(),
-            n_joints,
-            wall_s,
-            final_state,
-            adaptive_steps,
-            at_limits,
-        })
+        macro_rules! build {
+            ($($name:ident),*) => {{
+                let Recording { n, t, $($name),* } = output.recording;
+                let n = if n == 0 { n_joints.max(1) } else { n };
+                Self {
+                    t: frozen1(py, t)?,
+                    $($name: frozen2(py, $name, n)?,)*
+                    metrics,
+                    controller: variant.name().to_string(),
+                    scenario: scenario.clone(),
+                    n_joints,
+                    wall_s,
+                    final_state,
+                    adaptive_steps,
+                    at_limits,
+                }
+            }};
+        }
+        Ok(signal_fields!(build))
     }
 
     fn from_run(py: Python<'_>, scenario: &Scenario, run: ControllerRun) -> PyResult<Self> {
@@ -214,8 +229,198 @@ impl SimulationResult {
     }
 }
 
+/// Reads `key` of a pickled result's state.
+fn item<'py>(state: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+    state
+        .get_item(key)?
+        .ok_or_else(|| Error::Value(format!("SimulationResult state: missing `{key}`")).into())
+}
+
+/// A pickled array of `want` shape (`None`: any length), copied into a new
+/// read-only C-order float64 array.
+fn restored<'py>(
+    state: &Bound<'py, PyDict>,
+    key: &str,
+    want: &[Option<usize>],
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = state.py();
+    let a = py
+        .import("numpy")?
+        .call_method1("array", (item(state, key)?, "float64"))?;
+    let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+    let fits = shape.len() == want.len()
+        && shape
+            .iter()
+            .zip(want)
+            .all(|(s, w)| w.is_none_or(|w| w == *s));
+    if !fits {
+        return Err(Error::Value(format!(
+            "SimulationResult state: `{key}` has shape {}, expected {}",
+            crate::error::shape_str(&shape),
+            want.iter()
+                .map(|w| w.map_or("K".to_string(), |w| w.to_string()))
+                .collect::<Vec<_>>()
+                .join(" × ")
+        ))
+        .into());
+    }
+    convert::read_only(a)
+}
+
 #[pymethods]
 impl SimulationResult {
+    /// Rebuilds a result from the state :meth:`__reduce__` wrote (pickle's
+    /// constructor; the arrays are copied and checked for shape).
+    ///
+    /// Raises:
+    ///     ValueError: a key is missing or an array has the wrong shape.
+    #[staticmethod]
+    fn _from_state(py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let scenario = item(state, "scenario")?
+            .cast::<PyScenario>()
+            .map_err(|_| {
+                Error::Type("SimulationResult state: `scenario` is not a Scenario".into())
+            })?
+            .get()
+            .snapshot();
+        let n: usize = item(state, "n_joints")?.extract()?;
+        if n != scenario.joints() {
+            return Err(Error::Value(format!(
+                "SimulationResult state: n_joints {n} but the scenario has {} joints",
+                scenario.joints()
+            ))
+            .into());
+        }
+        let t = restored(state, "t", &[None])?;
+        let k = t.len()?;
+        macro_rules! build {
+            ($($name:ident),*) => {
+                Self {
+                    t: t.cast_into::<PyArray1<f64>>()?.unbind(),
+                    $($name: restored(state, stringify!($name), &[Some(k), Some(n)])?
+                        .cast_into::<PyArray2<f64>>()?
+                        .unbind(),)*
+                    metrics: item(state, "metrics")?.unbind(),
+                    controller: convert::variant(&item(state, "controller")?.extract::<String>()?)?
+                        .name()
+                        .to_string(),
+                    scenario,
+                    n_joints: n,
+                    wall_s: item(state, "wall_s")?.extract()?,
+                    final_state: restored(state, "final_state", &[Some(4 * n)])?
+                        .cast_into::<PyArray1<f64>>()?
+                        .unbind(),
+                    adaptive_steps: item(state, "adaptive_steps")?.extract()?,
+                    at_limits: item(state, "at_limits")?.extract()?,
+                }
+            };
+        }
+        let _ = py;
+        Ok(signal_fields!(build))
+    }
+
+    /// Pickle support: ``(SimulationResult._from_state, (state,))`` with the
+    /// arrays, the metrics and the scenario in ``state``.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let py = slf.py();
+        let me = slf.get();
+        let state = PyDict::new(py);
+        state.set_item("t", me.t.bind(py))?;
+        macro_rules! put {
+            ($($name:ident),*) => {
+                $(state.set_item(stringify!($name), me.$name.bind(py))?;)*
+            };
+        }
+        signal_fields!(put);
+        state.set_item("metrics", me.metrics.bind(py))?;
+        state.set_item("controller", &me.controller)?;
+        state.set_item(
+            "scenario",
+            Py::new(py, PyScenario::new(me.scenario.clone()))?,
+        )?;
+        state.set_item("n_joints", me.n_joints)?;
+        state.set_item("wall_s", me.wall_s)?;
+        state.set_item("final_state", me.final_state.bind(py))?;
+        state.set_item("adaptive_steps", me.adaptive_steps)?;
+        state.set_item("at_limits", me.at_limits)?;
+        Ok((slf.get_type().getattr("_from_state")?, (state,)))
+    }
+
+    fn __copy__(slf: &Bound<'_, Self>) -> Py<Self> {
+        // Immutable (frozen, read-only arrays): a copy is the object itself.
+        slf.clone().unbind()
+    }
+
+    fn __deepcopy__(slf: &Bound<'_, Self>, _memo: &Bound<'_, PyAny>) -> Py<Self> {
+        slf.clone().unbind()
+    }
+
+    /// The scenario that ran (a new copy on each access).
+    #[getter]
+    fn scenario(&self) -> PyScenario {
+        PyScenario::new(self.scenario.clone())
+    }
+
+    /// The scenario's name.
+    #[getter]
+    fn scenario_name(&self) -> &str {
+        &self.scenario.name
+    }
+
+    /// The unit of every column of :meth:`to_pandas` (and of ``hydro run``'s
+    /// CSV): ``{"t": "s", "q_1": "rad", ..., "z3_n": "N"}``; ``z3_i`` is in
+    /// N·m for a rotary actuator.
+    #[getter]
+    fn units<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        out.set_item("t", "s")?;
+        for name in SIGNALS {
+            for (j, joint) in self.scenario.hydraulics.joint.iter().enumerate() {
+                let rotary = joint.actuator == "rotary";
+                let unit = hydro_sim::record::unit(name, rotary)
+                    .ok_or_else(|| Error::Internal(format!("no unit for `{name}`")))?;
+                out.set_item(format!("{name}_{}", j + 1), unit)?;
+            }
+        }
+        Ok(out)
+    }
+
+    /// The sample times (s), shape (K,): ``t`` under python-control's name.
+    #[getter]
+    fn time(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        self.t.clone_ref(py)
+    }
+
+    /// The output y = q (rad), the paper's (8), in python-control's layout:
+    /// shape (n, K), signal first (a view of ``q.T``).
+    #[getter]
+    fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.q.bind(py).getattr("T")
+    }
+
+    /// The input u (V) in python-control's layout: shape (n, K), a view of ``u.T``.
+    #[getter]
+    fn inputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.u.bind(py).getattr("T")
+    }
+
+    /// The plant state x = [q, dq, p1, p2] (rad, rad/s, Pa, Pa) in
+    /// python-control's layout: shape (4n, K), row i·n + j = component i of
+    /// joint j, the layout of :attr:`final_state` (a new read-only array).
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let parts = (
+            self.q.bind(py).getattr("T")?,
+            self.dq.bind(py).getattr("T")?,
+            self.p1.bind(py).getattr("T")?,
+            self.p2.bind(py).getattr("T")?,
+        );
+        let a = py.import("numpy")?.call_method1("concatenate", (parts,))?;
+        convert::read_only(a)
+    }
+
     /// A recorded signal by name (one of :data:`SIGNALS`, or ``"t"``).
     ///
     /// Args:
@@ -239,7 +444,8 @@ impl SimulationResult {
     }
 
     /// The recording as a ``pandas.DataFrame`` indexed by ``t``, with the
-    /// columns of ``hydro run``'s CSV (``q_1``, ..., ``z3_n``).
+    /// columns of ``hydro run``'s CSV (``q_1``, ..., ``z3_n``) and their
+    /// units in ``DataFrame.attrs["units"]`` (:attr:`units`).
     ///
     /// Returns:
     ///     pandas.DataFrame: the table (needs the ``pandas`` extra).
@@ -281,7 +487,7 @@ impl SimulationResult {
         format!(
             "<hydro.SimulationResult {} on '{}': {} samples, {} joints>",
             self.controller,
-            self.scenario,
+            self.scenario.name,
             self.__len__(py),
             self.n_joints
         )

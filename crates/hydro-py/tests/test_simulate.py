@@ -16,8 +16,8 @@ def test_result_arrays_have_the_documented_shapes(short) -> None:
     k = round(0.5 / short.sim.ts_s) // short.sim.record_every + 1
     assert len(r) == k and r.t.shape == (k,) and r.t.dtype == np.float64
     np.testing.assert_allclose(r.t, np.arange(k) * short.sim.ts_s * short.sim.record_every, rtol=1e-12)
-    assert hydro.SIGNALS == ("q", "qd", "e", "env_lo", "env_hi", "u", "p1", "p2", "delta_hat",
-                             "delta", "rho", "z1", "z2", "z3")
+    assert hydro.SIGNALS == ("q", "dq", "qd", "dqd", "ddqd", "e", "env_lo", "env_hi", "u", "p1",
+                             "p2", "delta_hat", "delta", "rho", "z1", "z2", "z3")
     for name in hydro.SIGNALS:
         a = getattr(r, name)
         assert a is r.signal(name)
@@ -25,7 +25,8 @@ def test_result_arrays_have_the_documented_shapes(short) -> None:
         assert np.all(np.isfinite(a)), name
     np.testing.assert_array_equal(r.e, r.q - r.qd)
     assert r.final_state.shape == (8,)
-    assert (r.controller, r.scenario, r.n_joints) == ("ppf-rise-nn", "paper_2dof", 2)
+    assert (r.controller, r.scenario_name, r.n_joints) == ("ppf-rise-nn", "paper_2dof", 2)
+    assert r.scenario == short
     assert r.adaptive_steps == (0, 0) and r.wall_s > 0
     assert repr(r) == f"<hydro.SimulationResult ppf-rise-nn on 'paper_2dof': {k} samples, 2 joints>"
     with pytest.raises(KeyError):
@@ -104,7 +105,8 @@ def test_simulate_many_equals_simulate_one_by_one(short) -> None:
         batch.append(s)
     many = hydro.simulate_many(batch, controller="rise-nn", threads=2)
     one = hydro.simulate_many(batch, controller="rise-nn", threads=1)
-    assert [r.scenario for r in many] == [s.name for s in batch]
+    assert [r.scenario_name for r in many] == [s.name for s in batch]
+    assert [r.scenario for r in many] == batch
     for s, a, b in zip(batch, many, one):
         single = hydro.simulate(s, "rise-nn")
         for name in ("t",) + hydro.SIGNALS:
@@ -132,6 +134,7 @@ def test_to_pandas_has_the_csv_columns(short) -> None:
     assert list(df.columns) == [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
     np.testing.assert_array_equal(df["e_2"].to_numpy(), r.e[:, 1])
     np.testing.assert_array_equal(df.index.to_numpy(), r.t)
+    assert df.attrs["units"] == r.units
 
 
 def test_plot_draws_the_paper_figures(short, tmp_path) -> None:

@@ -5,9 +5,12 @@
 use std::fmt::Write as _;
 
 /// Names of the recorded per-joint signals, in CSV column order.
-pub const SIGNALS: [&str; 14] = [
+pub const SIGNALS: [&str; 17] = [
     "q",
+    "dq",
     "qd",
+    "dqd",
+    "ddqd",
     "e",
     "env_lo",
     "env_hi",
@@ -22,12 +25,41 @@ pub const SIGNALS: [&str; 14] = [
     "z3",
 ];
 
+/// The unit of a recorded signal (one of [`SIGNALS`], or `"t"`), for a joint
+/// with a cylinder (`rotary = false`) or a rotary actuator: only `z3`, a
+/// force error, differs (N against N·m). `None` for an unknown name.
+///
+/// ```
+/// use hydro_sim::record::{unit, SIGNALS};
+/// assert!(SIGNALS.iter().all(|s| unit(s, false).is_some()));
+/// assert_eq!(unit("z3", true), Some("N·m"));
+/// ```
+pub fn unit(signal: &str, rotary: bool) -> Option<&'static str> {
+    Some(match signal {
+        "t" => "s",
+        "q" | "qd" | "e" | "env_lo" | "env_hi" => "rad",
+        "dq" | "dqd" => "rad/s",
+        "ddqd" => "rad/s²",
+        "u" => "V",
+        "p1" | "p2" => "Pa",
+        "delta_hat" | "delta" => "N·m",
+        "rho" => "1/rad",
+        "z1" => "1",
+        "z2" => "1/s",
+        "z3" if rotary => "N·m",
+        "z3" => "N",
+        _ => return None,
+    })
+}
+
 /// One run's recorded signals (every `record_every`-th control sample).
 ///
 /// | signal | meaning | unit |
 /// |---|---|---|
 /// | `t` | time | s |
 /// | `q`, `qd` | joint angle, desired angle (71) | rad |
+/// | `dq`, `dqd` | joint rate, desired rate | rad/s |
+/// | `ddqd` | desired acceleration | rad/s² |
 /// | `e` | tracking error q − q_d (15) | rad |
 /// | `env_lo`, `env_hi` | envelope bounds −δ μ(t), δ̄ μ(t) (17) | rad |
 /// | `u` | valve command | V |
@@ -44,8 +76,14 @@ pub struct Recording {
     pub t: Vec<f64>,
     /// Joint angles, K × n row-major.
     pub q: Vec<f64>,
+    /// Joint rates q̇ (the plant state's x2).
+    pub dq: Vec<f64>,
     /// Desired angles.
     pub qd: Vec<f64>,
+    /// Desired rates q̇d.
+    pub dqd: Vec<f64>,
+    /// Desired accelerations q̈d.
+    pub ddqd: Vec<f64>,
     /// Tracking errors.
     pub e: Vec<f64>,
     /// Lower envelope bound −δ μ(t).
@@ -80,7 +118,10 @@ impl Recording {
             n,
             t: Vec::with_capacity(rows),
             q: v(),
+            dq: v(),
             qd: v(),
+            dqd: v(),
+            ddqd: v(),
             e: v(),
             env_lo: v(),
             env_hi: v(),
@@ -110,7 +151,10 @@ impl Recording {
     pub fn signal(&self, name: &str) -> Option<&[f64]> {
         Some(match name {
             "q" => &self.q,
+            "dq" => &self.dq,
             "qd" => &self.qd,
+            "dqd" => &self.dqd,
+            "ddqd" => &self.ddqd,
             "e" => &self.e,
             "env_lo" => &self.env_lo,
             "env_hi" => &self.env_hi,
@@ -204,7 +248,10 @@ impl Recording {
     pub(crate) fn signal_mut(&mut self, name: &str) -> &mut Vec<f64> {
         match name {
             "q" => &mut self.q,
+            "dq" => &mut self.dq,
             "qd" => &mut self.qd,
+            "dqd" => &mut self.dqd,
+            "ddqd" => &mut self.ddqd,
             "e" => &mut self.e,
             "env_lo" => &mut self.env_lo,
             "env_hi" => &mut self.env_hi,

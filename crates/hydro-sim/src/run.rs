@@ -414,7 +414,10 @@ where
         if k % every == 0 {
             rec.t.push(t);
             rec.q.extend_from_slice(x.q.as_slice());
+            rec.dq.extend_from_slice(x.dq.as_slice());
             rec.qd.extend_from_slice(r.q.as_slice());
+            rec.dqd.extend_from_slice(r.dq.as_slice());
+            rec.ddqd.extend_from_slice(r.ddq.as_slice());
             rec.e.extend_from_slice(e.as_slice());
             rec.env_lo.extend_from_slice(lo.as_slice());
             rec.env_hi.extend_from_slice(hi.as_slice());

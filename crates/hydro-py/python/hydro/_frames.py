@@ -16,7 +16,10 @@ def to_pandas(result: SimulationResult) -> Any:
 
     Returns:
         pandas.DataFrame: indexed by ``t`` (s), one column per signal and
-        joint (``q_1``, ``q_2``, ..., ``z3_n``), float64.
+        joint (``q_1``, ``q_2``, ..., ``z3_n``), float64 (copies: the frame
+        is writable, the result's arrays are not); the unit of each column
+        and of the index in ``df.attrs["units"]`` (``{"t": "s", "q_1":
+        "rad", ...}``, :attr:`SimulationResult.units`).
 
     Raises:
         ImportError: pandas is not installed (``pip install hydro[pandas]``).
@@ -33,5 +36,7 @@ def to_pandas(result: SimulationResult) -> Any:
     for name in SIGNALS:
         values = getattr(result, name)
         for j in range(result.n_joints):
-            columns[f"{name}_{j + 1}"] = values[:, j]
-    return pd.DataFrame(columns, index=pd.Index(result.t, name="t"))
+            columns[f"{name}_{j + 1}"] = values[:, j].copy()
+    frame = pd.DataFrame(columns, index=pd.Index(result.t.copy(), name="t"))
+    frame.attrs["units"] = dict(result.units)
+    return frame

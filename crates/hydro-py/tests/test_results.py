@@ -1,0 +1,87 @@
+"""Complete results (issue 13, item 4): the whole state and reference
+recorded, the scenario carried, read-only arrays, python-control's names,
+units."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hydro
+
+
+def test_joint_and_desired_rates_are_recorded_so_the_state_trajectory_rebuilds(short) -> None:
+    short.sim.record_every = 1
+    short.sim.duration_s = 0.01
+    r = hydro.simulate(short)
+    p = hydro.Plant(short)
+    ts = short.sim.ts_s
+    # The recorded [q, dq, p1, p2] is the plant's state at each sample: one
+    # plant step from sample k under the recorded u lands on sample k + 1
+    # (the controller's u is held over the sample, substeps = 1).
+    assert short.sim.substeps == 1
+    x = r.states
+    for k in range(0, r.t.size - 1, 17):
+        np.testing.assert_array_equal(p.step(r.t[k], x[:, k], r.u[k], ts), x[:, k + 1])
+    np.testing.assert_array_equal(x[:, -1], r.final_state)
+    # The recorded reference is the scenario's trajectory and its derivatives.
+    for k in (0, 33, r.t.size - 1):
+        qd, dqd, ddqd, _ = p.reference(r.t[k])
+        np.testing.assert_array_equal(r.qd[k], qd)
+        np.testing.assert_array_equal(r.dqd[k], dqd)
+        np.testing.assert_array_equal(r.ddqd[k], ddqd)
+
+
+def test_result_carries_its_scenario_as_a_copy(short) -> None:
+    short.gains.k1 = [11.0, 12.0]
+    r = hydro.simulate(short)
+    assert r.scenario == short and list(r.scenario.gains.k1) == [11.0, 12.0]
+    short.gains.k1 = [1.0, 1.0]  # changing the caller's scenario changes nothing
+    assert list(r.scenario.gains.k1) == [11.0, 12.0]
+    s = r.scenario
+    s.gains.k1 = [3.0, 3.0]  # nor does changing the copy the result hands out
+    assert list(r.scenario.gains.k1) == [11.0, 12.0]
+    np.testing.assert_array_equal(hydro.simulate(r.scenario).q, hydro.simulate(r.scenario).q)
+
+
+def test_result_arrays_are_read_only(short) -> None:
+    r = hydro.simulate(short)
+    for name in ("t", "final_state") + hydro.SIGNALS:
+        a = getattr(r, name)
+        assert not a.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
+    for alias in ("outputs", "inputs", "states"):
+        assert not getattr(r, alias).flags.writeable, alias
+    with pytest.raises(ValueError):
+        r.q.flags.writeable = True  # it does not own its buffer's permission back
+
+
+def test_python_control_aliases(short) -> None:
+    r = hydro.simulate(short)
+    k, n = r.t.size, 2
+    assert r.time is r.t
+    assert r.outputs.shape == (n, k) and np.shares_memory(r.outputs, r.q)
+    np.testing.assert_array_equal(r.outputs, r.q.T)
+    assert r.inputs.shape == (n, k)
+    np.testing.assert_array_equal(r.inputs, r.u.T)
+    assert r.states.shape == (4 * n, k)
+    np.testing.assert_array_equal(r.states, np.vstack([r.q.T, r.dq.T, r.p1.T, r.p2.T]))
+
+
+def test_units_name_every_column(short) -> None:
+    r = hydro.simulate(short)
+    units = r.units
+    assert list(units) == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    assert (units["t"], units["q_1"], units["dq_2"], units["ddqd_1"], units["p1_1"]) == (
+        "s", "rad", "rad/s", "rad/s²", "Pa")
+    assert units["z3_1"] == "N"  # cylinders on the paper arm
+
+
+def test_to_pandas_carries_units_and_is_a_writable_copy(short) -> None:
+    pytest.importorskip("pandas")
+    r = hydro.simulate(short)
+    df = r.to_pandas()
+    assert df.attrs["units"]["dq_1"] == "rad/s"
+    df.iloc[0, 0] = 123.0
+    assert r.q[0, 0] != 123.0
