@@ -192,3 +192,18 @@ def test_dask_local_cluster_maps_simulate_and_reraises_simulation_error() -> Non
     for s, r in zip(batch, results):
         _same_result(r, hydro.simulate(s), rerun=True)
     assert info.value.partial.t.size > 0
+
+
+def test_gym_env_deepcopies_and_pickles_mid_episode() -> None:
+    gym = pytest.importorskip("hydro.gym")
+    env = gym.HydraulicArmEnv(residual=True, init_noise_rad=1e-3)
+    env.reset(seed=3)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(5):
+        env.step(zero)
+    copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    want = [env.step(zero)[0] for _ in range(3)]
+    want_reset = env.reset()[0]  # the generator's state travels with the copy
+    for other in copies:
+        assert all(np.array_equal(other.step(zero)[0], w) for w in want)
+        assert np.array_equal(other.reset()[0], want_reset)
