@@ -138,6 +138,7 @@ impl<T: Real, const N: usize> AccelerationEstimator<T, N> {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct AccelerationState<T: Real, const N: usize> {
     /// Observer: v̂, the prediction of q̇ at time `t_next` (rad/s).
     pub v_hat: SVector<T, N>,

@@ -112,7 +112,7 @@ use crate::rbf::{RbfConfig, RbfNetwork};
 use crate::real::{c, clamp, Real};
 use crate::rise::Rise;
 use crate::signals::{all_finite, Command, Diagnostics, Flags, Measurement, Reference};
-use crate::supervisor::{Latch, Observation, SupervisorConfig, SupervisorState};
+use crate::supervisor::{Latch, Observation, SupervisorConfig, SupervisorState, EXIT_CAPACITY};
 use nalgebra::{SMatrix, SVector};
 
 /// Floor of the square-root arguments of φ1 (SPEC.md 2.6), Pa.
@@ -391,6 +391,7 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
 /// The controller's mutable state, owned by the caller.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     /// ∫₀ᵗ ((ks + kr1) k2 z2 + β1 sign z2) dτ, so α2s2 = −rise1 (33).
     pub rise1: SVector<T, N>,
@@ -430,6 +431,76 @@ impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
     /// cleared, the supervisor's latch cleared (the only way to clear it).
     pub fn reset(&mut self) {
         *self = Self::default();
+    }
+
+    /// The first field of a state that no run of [`update`](Controller::update)
+    /// can produce from finite inputs, or `None` if there is none: for a
+    /// state that comes from outside (a checkpoint, flash), checked before
+    /// it is used.
+    ///
+    /// Refused: a non-finite integral, weight, z2(0), z3(0), observer value
+    /// or time; a negative duration (`outside_s`, `window_s`, `fault_s`,
+    /// `last_dt`, an exit's age); a share outside [0, 1]; a ring slot
+    /// outside the ring; a latch on a joint the arm does not have, or with
+    /// a non-finite time or hold position.
+    ///
+    /// ```
+    /// use hydro_core::ControllerState;
+    /// let mut s = ControllerState::<f64, 2, 4>::default();
+    /// assert_eq!(s.invalid_field(), None);
+    /// s.rise1[1] = f64::NAN;
+    /// assert_eq!(s.invalid_field(), Some("rise1"));
+    /// ```
+    pub fn invalid_field(&self) -> Option<&'static str> {
+        fn finite<T: Real>(v: &[T]) -> bool {
+            v.iter().all(|x| x.is_finite())
+        }
+        fn duration<T: Real>(v: &[T]) -> bool {
+            v.iter().all(|x| x.is_finite() && *x >= T::zero())
+        }
+        fn share<T: Real>(v: &[T]) -> bool {
+            v.iter().all(|x| *x >= T::zero() && *x <= T::one())
+        }
+        let sup = &self.supervisor;
+        let acc = &self.acceleration;
+        let checks: [(&'static str, bool); 18] = [
+            ("rise1", finite(self.rise1.as_slice())),
+            ("rise2", finite(self.rise2.as_slice())),
+            ("w_hat", finite(self.w_hat.as_slice())),
+            ("z2_0", finite(self.z2_0.as_slice())),
+            ("z3_0", finite(self.z3_0.as_slice())),
+            (
+                "supervisor.latch",
+                sup.latch.is_none_or(|l| {
+                    l.reason.joint() < N && l.t.is_finite() && finite(l.q_hold.as_slice())
+                }),
+            ),
+            ("supervisor.outside_s", duration(sup.outside_s.as_slice())),
+            ("supervisor.window_s", duration(sup.window_s.as_slice())),
+            ("supervisor.window_use", finite(sup.window_use.as_slice())),
+            (
+                "supervisor.exits",
+                sup.exits.iter().all(|ring| duration(ring.as_slice())),
+            ),
+            (
+                "supervisor.next_exit",
+                sup.next_exit.iter().all(|&k| k < EXIT_CAPACITY),
+            ),
+            (
+                "supervisor.outside_share",
+                share(sup.outside_share.as_slice()),
+            ),
+            (
+                "supervisor.saturated_share",
+                share(sup.saturated_share.as_slice()),
+            ),
+            ("supervisor.fault_s", duration(&[sup.fault_s])),
+            ("supervisor.last_dt", duration(&[sup.last_dt])),
+            ("acceleration.v_hat", finite(acc.v_hat.as_slice())),
+            ("acceleration.d_hat", finite(acc.d_hat.as_slice())),
+            ("acceleration.t_next", acc.t_next.is_finite()),
+        ];
+        checks.iter().find(|(_, ok)| !ok).map(|(name, _)| *name)
     }
 }
 

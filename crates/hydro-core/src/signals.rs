@@ -85,6 +85,7 @@ impl<T: Real, const N: usize> Reference<T, N> {
 /// `false` in normal operation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Flags<const N: usize> {
     /// Per joint: the error lay at or outside the envelope (17). With the
     /// clamp edge policy λ was clamped by ε (SPEC.md 2.6) and the joint's
@@ -197,6 +198,7 @@ impl<const N: usize> Flags<N> {
 /// telemetry. After a safe-command step the signal fields hold zeros.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Diagnostics<T: Real, const N: usize> {
     /// Performance function μ(t) (16); 1 for the identity transform.
     pub mu: T,

@@ -348,6 +348,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
 /// The latch: why, when and where.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Latch<T: Real, const N: usize> {
     /// The criterion that fired.
     pub reason: LatchReason,
@@ -365,6 +366,7 @@ pub struct Latch<T: Real, const N: usize> {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SupervisorState<T: Real, const N: usize> {
     /// `Some` once latched (cleared only by a reset).
     pub latch: Option<Latch<T, N>>,
@@ -381,7 +383,8 @@ pub struct SupervisorState<T: Real, const N: usize> {
     /// use has been below 1 since the last one).
     #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub armed: [bool; N],
-    /// Per joint, the ages of the last exits (s; a ring, +∞: none).
+    /// Per joint, the ages of the last exits (s; a ring; an empty slot holds
+    /// the largest finite `T`, or +∞ for a type without one).
     #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
     pub exits: [[T; EXIT_CAPACITY]; N],
     /// Per joint, the ring's next slot.

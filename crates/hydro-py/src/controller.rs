@@ -191,7 +191,9 @@ impl<const N: usize> Stepper<N> {
         Ok(())
     }
 
-    /// Replaces the state and the last diagnostics by a checkpoint's.
+    /// Replaces the state and the last diagnostics by a checkpoint's, after
+    /// checking that the state is one a run can reach
+    /// ([`ControllerState::invalid_field`]); on error nothing changes.
     fn restore(&mut self, checkpoint: &Bound<'_, PyDict>) -> Result<()> {
         let de = |what: &str, e: pythonize::PythonizeError| {
             Error::Value(format!(
@@ -199,14 +201,29 @@ impl<const N: usize> Stepper<N> {
             ))
         };
         let get = |key: &str| -> Result<Bound<'_, PyAny>> {
-            checkpoint
+            let v = checkpoint
                 .get_item(key)?
-                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))
+                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))?;
+            plain(&v, 0)
         };
         let state: ControllerState<f64, N, NODES> =
             pythonize::depythonize(&get("state")?).map_err(|e| de("state", e))?;
+        if let Some(field) = state.invalid_field() {
+            return Err(Error::Value(format!(
+                "checkpoint: `state.{field}` holds a value no run reaches \
+                 (non-finite, negative, or outside its range)"
+            )));
+        }
         let last: Option<Diagnostics<f64, N>> =
             pythonize::depythonize(&get("diagnostics")?).map_err(|e| de("diagnostics", e))?;
+        if last
+            .and_then(|d| d.flags.latched)
+            .is_some_and(|r| r.joint() >= N)
+        {
+            return Err(Error::Value(format!(
+                "checkpoint: `diagnostics.flags.latched` names a joint beyond the {N} joints"
+            )));
+        }
         self.state = state;
         self.last = last;
         Ok(())
@@ -252,6 +269,36 @@ impl<const N: usize> Stepper<N> {
     }
 }
 
+/// `obj` with every NumPy array (and NumPy scalar) turned into Python lists
+/// and floats, the data serde reads; nesting deeper than a state's is
+/// refused.
+fn plain<'py>(obj: &Bound<'py, PyAny>, depth: usize) -> Result<Bound<'py, PyAny>> {
+    let py = obj.py();
+    if depth > 8 {
+        return Err(Error::Value(
+            "checkpoint: nested deeper than a controller state".into(),
+        ));
+    }
+    if let Ok(d) = obj.cast::<PyDict>() {
+        let out = PyDict::new(py);
+        for (k, v) in d.iter() {
+            out.set_item(k, plain(&v, depth + 1)?)?;
+        }
+        return Ok(out.into_any());
+    }
+    if obj.is_instance_of::<pyo3::types::PyList>() || obj.is_instance_of::<pyo3::types::PyTuple>() {
+        let items: Vec<Bound<'py, PyAny>> = obj
+            .try_iter()?
+            .map(|v| plain(&v?, depth + 1))
+            .collect::<Result<_>>()?;
+        return Ok(pyo3::types::PyList::new(py, items)?.into_any());
+    }
+    if obj.hasattr("tolist")? {
+        return Ok(obj.call_method0("tolist")?);
+    }
+    Ok(obj.clone())
+}
+
 crate::any_dof!(
     /// A [`Stepper`] of any supported joint count.
     #[derive(Clone)]
@@ -268,6 +315,9 @@ type Reduced<'py> = (
 
 /// The format tag of [`PyController::checkpoint`]'s dict.
 const CHECKPOINT_FORMAT: &str = "hydro.Controller/1";
+
+/// The keys of a checkpoint.
+const CHECKPOINT_KEYS: [&str; 5] = ["format", "controller", "n_joints", "state", "diagnostics"];
 
 /// The paper's backstepping controller (PPF-RISE-NN, or a baseline), stepped
 /// by the caller.
@@ -428,6 +478,13 @@ impl PyController {
     /// of the same scenario and kind continues bit for bit; the dict pickles,
     /// and is what ``pickle`` and ``copy.deepcopy`` of a Controller carry.
     ///
+    /// The layout is serde's of the Rust types (``ControllerState``,
+    /// ``Diagnostics``): field names as in Rust, vectors as flat lists, the
+    /// weight matrix ``w_hat`` (H × n) as a flat list in column-major order
+    /// (joint 0's H weights first), the supervisor's empty exit slots as the
+    /// largest float. :attr:`state` is a friendlier, partial view (NumPy
+    /// arrays, ``w_hat`` as (H, n)) that cannot be restored.
+    ///
     /// Returns:
     ///     dict: ``{"format", "controller", "n_joints", "state", "diagnostics"}``.
     fn checkpoint<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
@@ -448,31 +505,58 @@ impl PyController {
     /// Args:
     ///     checkpoint (dict): what :meth:`checkpoint` returned.
     ///
+    /// Lists and NumPy arrays are both accepted where the checkpoint has lists.
+    ///
     /// Raises:
-    ///     ValueError: not a checkpoint, of another kind or joint count, or
-    ///         a state of the wrong shape; the controller is then unchanged.
+    ///     TypeError: not a dict, or a key of the wrong type.
+    ///     ValueError: an unknown or missing key, another format, kind or
+    ///         joint count, a state of the wrong shape or with an unknown
+    ///         field, or one no run reaches (non-finite, a negative
+    ///         duration, a share outside [0, 1], a latch on a joint the arm
+    ///         does not have). On any error the controller is unchanged.
     fn restore(&mut self, checkpoint: &Bound<'_, PyAny>) -> Result<()> {
         let d = checkpoint.cast::<PyDict>().map_err(|_| {
             Error::Type("checkpoint: expected a dict from Controller.checkpoint()".into())
         })?;
-        let field = |key: &str| -> Result<Bound<'_, PyAny>> {
-            d.get_item(key)?
-                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))
+        for key in d.keys() {
+            let key: String = key.extract().unwrap_or_default();
+            if !CHECKPOINT_KEYS.contains(&key.as_str()) {
+                return Err(Error::Value(format!(
+                    "checkpoint: unknown key `{key}` (keys: {})",
+                    CHECKPOINT_KEYS.join(", ")
+                )));
+            }
+        }
+        let field = |key: &str, what: &str| -> Result<Bound<'_, PyAny>> {
+            let v = d
+                .get_item(key)?
+                .ok_or_else(|| Error::Value(format!("checkpoint: missing `{key}`")))?;
+            let ok = match what {
+                "a str" => v.is_instance_of::<pyo3::types::PyString>(),
+                _ => v.is_instance_of::<pyo3::types::PyInt>(),
+            };
+            if ok {
+                Ok(v)
+            } else {
+                Err(Error::Type(format!("checkpoint: `{key}` must be {what}")))
+            }
         };
-        let format: String = field("format")?.extract()?;
+        let format: String = field("format", "a str")?.extract()?;
         if format != CHECKPOINT_FORMAT {
             return Err(Error::Value(format!(
                 "checkpoint: format `{format}`, expected `{CHECKPOINT_FORMAT}`"
             )));
         }
-        let kind: String = field("controller")?.extract()?;
+        let kind: String = field("controller", "a str")?.extract()?;
         if kind != self.kind.name() {
             return Err(Error::Value(format!(
                 "checkpoint: of a `{kind}` controller, this one is `{}`",
                 self.kind.name()
             )));
         }
-        let n: usize = field("n_joints")?.extract()?;
+        let n: usize = field("n_joints", "an int")?
+            .extract()
+            .map_err(|_| Error::Value("checkpoint: `n_joints` must be a joint count".into()))?;
         if n != self.inner.n_joints() {
             return Err(Error::Value(format!(
                 "checkpoint: of {n} joints, this controller has {}",

@@ -580,6 +580,16 @@ const TABLE_METHODS: [&str; 3] = ["keys", "path", "to_dict"];
 
 #[pymethods]
 impl PyScenarioTable {
+    /// A live view cannot be pickled or copied on its own: it raises
+    /// ``TypeError`` naming what to pickle instead.
+    fn __reduce__(&self) -> Result<()> {
+        Err(Error::Type(format!(
+            "cannot pickle a ScenarioTable (`{}`): it is a live view of a Scenario; \
+             pickle or copy the Scenario, or the view's to_dict()",
+            path_str(&self.path)
+        )))
+    }
+
     /// The table's path in the scenario, e.g. ``"hydraulics.joint[0]"``.
     #[getter]
     fn path(&self) -> String {
@@ -691,6 +701,16 @@ impl PyScenarioTableList {
 
 #[pymethods]
 impl PyScenarioTableList {
+    /// A live view cannot be pickled or copied on its own: it raises
+    /// ``TypeError`` naming what to pickle instead.
+    fn __reduce__(&self) -> Result<()> {
+        Err(Error::Type(format!(
+            "cannot pickle a ScenarioTableList (`{}`): it is a live view of a Scenario; \
+             pickle or copy the Scenario, or the view's to_dict()",
+            path_str(&self.path)
+        )))
+    }
+
     /// The array's path in the scenario, e.g. ``"hydraulics.joint"``.
     #[getter]
     fn path(&self) -> String {

@@ -34,6 +34,12 @@ use crate::scenario::PyScenario;
 /// sample is the plant's whole state there, so a state trajectory can be
 /// rebuilt (:attr:`states`).
 ///
+/// ``time``, ``outputs``, ``inputs`` and ``states`` carry python-control's
+/// names and its signal-first layout (n, K) for code written against its
+/// ``TimeResponseData``; only those names are shared: the signals
+/// themselves (``u`` included) stay time-first (K, n), and nothing is
+/// squeezed for one joint.
+///
 /// A result pickles and copies (``pickle``, ``copy.deepcopy``,
 /// ``concurrent.futures.ProcessPoolExecutor``, ``dask.distributed``): its
 /// arrays travel as NumPy arrays, its scenario as the scenario's TOML.
@@ -126,8 +132,7 @@ pub struct SimulationResult {
     /// Force error z3, shape (K, n).
     #[pyo3(get)]
     z3: Py<PyArray2<f64>>,
-    /// The run's entry of ``metrics.json``.
-    #[pyo3(get)]
+    /// The run's entry of ``metrics.json`` (handed out as a deep copy).
     metrics: Py<PyAny>,
     /// The controller's name.
     #[pyo3(get)]
@@ -236,17 +241,26 @@ fn item<'py>(state: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyAny
         .ok_or_else(|| Error::Value(format!("SimulationResult state: missing `{key}`")).into())
 }
 
-/// A pickled array of `want` shape (`None`: any length), copied into a new
-/// read-only C-order float64 array.
-fn restored<'py>(
-    state: &Bound<'py, PyDict>,
+/// A pickled array of `want` shape (`None`: any length) with a numeric
+/// dtype, read into a row-major buffer; errors name the key.
+fn restored(
+    state: &Bound<'_, PyDict>,
     key: &str,
     want: &[Option<usize>],
-) -> PyResult<Bound<'py, PyAny>> {
+) -> PyResult<(Vec<f64>, Vec<usize>)> {
     let py = state.py();
+    let bad = |what: String| -> PyErr {
+        Error::Value(format!("SimulationResult state: `{key}` {what}")).into()
+    };
     let a = py
         .import("numpy")?
-        .call_method1("array", (item(state, key)?, "float64"))?;
+        .call_method1("asarray", (item(state, key)?,))
+        .map_err(|e| bad(format!("is not an array: {e}")))?;
+    let kind: String = a.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "b" | "i" | "u" | "f") {
+        let dtype = a.getattr("dtype")?.str()?.to_string();
+        return Err(bad(format!("has dtype {dtype}, expected float64")));
+    }
     let shape: Vec<usize> = a.getattr("shape")?.extract()?;
     let fits = shape.len() == want.len()
         && shape
@@ -254,17 +268,41 @@ fn restored<'py>(
             .zip(want)
             .all(|(s, w)| w.is_none_or(|w| w == *s));
     if !fits {
-        return Err(Error::Value(format!(
-            "SimulationResult state: `{key}` has shape {}, expected {}",
+        return Err(bad(format!(
+            "has shape {}, expected {}",
             crate::error::shape_str(&shape),
             want.iter()
                 .map(|w| w.map_or("K".to_string(), |w| w.to_string()))
                 .collect::<Vec<_>>()
                 .join(" × ")
-        ))
-        .into());
+        )));
     }
-    convert::read_only(a)
+    let flat = a
+        .call_method1("astype", ("float64",))?
+        .call_method0("ravel")?
+        .call_method0("tolist")?;
+    Ok((flat.extract()?, shape))
+}
+
+/// A scalar of a pickled result's state, of the type `what` names; errors
+/// name the key.
+fn scalar<'py, T: FromPyObjectOwned<'py>>(
+    state: &Bound<'py, PyDict>,
+    key: &str,
+    what: &str,
+) -> PyResult<T> {
+    let v = item(state, key)?;
+    v.extract::<T>().map_err(|_| {
+        let got = v
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default();
+        Error::Value(format!(
+            "SimulationResult state: `{key}` must be {what}, got {got}"
+        ))
+        .into()
+    })
 }
 
 #[pymethods]
@@ -283,7 +321,7 @@ impl SimulationResult {
             })?
             .get()
             .snapshot();
-        let n: usize = item(state, "n_joints")?.extract()?;
+        let n: usize = scalar(state, "n_joints", "an int")?;
         if n != scenario.joints() {
             return Err(Error::Value(format!(
                 "SimulationResult state: n_joints {n} but the scenario has {} joints",
@@ -291,31 +329,35 @@ impl SimulationResult {
             ))
             .into());
         }
-        let t = restored(state, "t", &[None])?;
-        let k = t.len()?;
+        let metrics = item(state, "metrics")?;
+        if !metrics.is_instance_of::<PyDict>() {
+            return Err(
+                Error::Type("SimulationResult state: `metrics` is not a dict".into()).into(),
+            );
+        }
+        let (t, _) = restored(state, "t", &[None])?;
+        let k = t.len();
+        let two = |key: &str| -> PyResult<Py<PyArray2<f64>>> {
+            frozen2(py, restored(state, key, &[Some(k), Some(n)])?.0, n)
+        };
         macro_rules! build {
             ($($name:ident),*) => {
                 Self {
-                    t: t.cast_into::<PyArray1<f64>>()?.unbind(),
-                    $($name: restored(state, stringify!($name), &[Some(k), Some(n)])?
-                        .cast_into::<PyArray2<f64>>()?
-                        .unbind(),)*
-                    metrics: item(state, "metrics")?.unbind(),
-                    controller: convert::variant(&item(state, "controller")?.extract::<String>()?)?
+                    t: frozen1(py, t)?,
+                    $($name: two(stringify!($name))?,)*
+                    metrics: py.import("copy")?.call_method1("deepcopy", (metrics,))?.unbind(),
+                    controller: convert::variant(&scalar::<String>(state, "controller", "a str")?)?
                         .name()
                         .to_string(),
                     scenario,
                     n_joints: n,
-                    wall_s: item(state, "wall_s")?.extract()?,
-                    final_state: restored(state, "final_state", &[Some(4 * n)])?
-                        .cast_into::<PyArray1<f64>>()?
-                        .unbind(),
-                    adaptive_steps: item(state, "adaptive_steps")?.extract()?,
-                    at_limits: item(state, "at_limits")?.extract()?,
+                    wall_s: scalar(state, "wall_s", "a float")?,
+                    final_state: frozen1(py, restored(state, "final_state", &[Some(4 * n)])?.0)?,
+                    adaptive_steps: scalar(state, "adaptive_steps", "a pair of ints")?,
+                    at_limits: scalar(state, "at_limits", "a bool")?,
                 }
             };
         }
-        let _ = py;
         Ok(signal_fields!(build))
     }
 
@@ -357,7 +399,16 @@ impl SimulationResult {
         slf.clone().unbind()
     }
 
-    /// The scenario that ran (a new copy on each access).
+    /// The run's entry of ``metrics.json``, a new deep copy on each access
+    /// (changing it changes nothing here).
+    #[getter]
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("copy")?
+            .call_method1("deepcopy", (self.metrics.bind(py),))
+    }
+
+    /// The scenario that ran (a new copy on each access: assign it to a
+    /// variable before changing it, ``s = r.scenario; s.sim.duration_s = 1``).
     #[getter]
     fn scenario(&self) -> PyScenario {
         PyScenario::new(self.scenario.clone())
@@ -371,15 +422,17 @@ impl SimulationResult {
 
     /// The unit of every column of :meth:`to_pandas` (and of ``hydro run``'s
     /// CSV): ``{"t": "s", "q_1": "rad", ..., "z3_n": "N"}``; ``z3_i`` is in
-    /// N·m for a rotary actuator.
+    /// N·m for a rotary actuator, and the baselines (no PPF: z1 = e, ρ = 1)
+    /// have ``z1`` in rad, ``z2`` in rad/s and ``rho`` in 1.
     #[getter]
-    fn units<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn units<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
         out.set_item("t", "s")?;
+        let transform = convert::variant(&self.controller)?.switches().0;
         for name in SIGNALS {
             for (j, joint) in self.scenario.hydraulics.joint.iter().enumerate() {
                 let rotary = joint.actuator == "rotary";
-                let unit = hydro_sim::record::unit(name, rotary)
+                let unit = hydro_sim::record::unit(name, rotary, transform)
                     .ok_or_else(|| Error::Internal(format!("no unit for `{name}`")))?;
                 out.set_item(format!("{name}_{}", j + 1), unit)?;
             }

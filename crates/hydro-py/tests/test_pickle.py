@@ -207,3 +207,86 @@ def test_gym_env_deepcopies_and_pickles_mid_episode() -> None:
     for other in copies:
         assert all(np.array_equal(other.step(zero)[0], w) for w in want)
         assert np.array_equal(other.reset()[0], want_reset)
+
+
+def test_unpickled_result_arrays_cannot_be_made_writable() -> None:
+    back = pickle.loads(pickle.dumps(hydro.simulate(_short())))
+    for name in ("t", "q", "final_state"):
+        a = getattr(back, name)
+        with pytest.raises(ValueError):
+            a.setflags(write=True)
+
+
+def test_result_metrics_are_a_copy_so_copies_stay_independent() -> None:
+    r = hydro.simulate(_short())
+    d = copy.deepcopy(r)
+    d.metrics["wall_s"] = "changed"
+    m = r.metrics
+    m["joints"][0]["max_abs_e"] = -1.0
+    assert r.metrics["wall_s"] == r.wall_s and r.metrics["joints"][0]["max_abs_e"] > 0
+
+
+def test_simulation_result_state_of_strings_or_bad_types_is_refused_by_key() -> None:
+    r = hydro.simulate(_short())
+    _, (state,) = r.__reduce__()
+    for key, value, match in (
+        ("q", np.full(r.q.shape, "1.0"), "`q` has dtype"),
+        ("wall_s", "1", "`wall_s` must be a float"),
+        ("metrics", "garbage", "`metrics` is not a dict"),
+        ("controller", "pid", "unknown controller"),
+    ):
+        bad = dict(state)
+        bad[key] = value
+        with pytest.raises((ValueError, TypeError), match=match):
+            hydro.SimulationResult._from_state(bad)
+
+
+def test_controller_restore_refuses_a_non_finite_state() -> None:
+    s = _short()
+    c, p = hydro.Controller(s), hydro.Plant(s)
+    _loop(c, p, p.initial_state(), 0, 50)
+    before = c.checkpoint()
+    for path, value, field in (
+        (("rise1",), [float("nan"), 0.0], "state.rise1"),
+        (("w_hat",), [float("inf")] + [0.0] * 53, "state.w_hat"),
+        (("supervisor", "last_dt"), -1.0, "state.supervisor.last_dt"),
+        (("supervisor", "next_exit"), [99, 0], "state.supervisor.next_exit"),
+        (("supervisor", "outside_share"), [2.0, 0.0], "state.supervisor.outside_share"),
+        (("supervisor", "latch"), {"reason": {"Saturation": {"joint": 99}}, "t": 0.0,
+                                   "q_hold": [0.0, 0.0]}, "state.supervisor.latch"),
+    ):
+        bad = copy.deepcopy(before)
+        node = bad["state"]
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+        with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+            c.restore(bad)
+        assert c.checkpoint() == before
+
+
+def test_controller_restore_refuses_unknown_keys_and_accepts_numpy_arrays() -> None:
+    s = _short()
+    c = hydro.Controller(s)
+    ck = c.checkpoint()
+    typo = copy.deepcopy(ck)
+    typo["state"]["rise_1"] = typo["state"].pop("rise1")
+    with pytest.raises(ValueError, match="rise_1"):
+        c.restore(typo)
+    with pytest.raises(ValueError, match="unknown key `extra`"):
+        c.restore({**ck, "extra": 1})
+    with pytest.raises(TypeError, match="`n_joints` must be an int"):
+        c.restore({**ck, "n_joints": "2"})
+    arrays = copy.deepcopy(ck)
+    arrays["state"]["rise1"] = np.array([0.25, -0.5])
+    c.restore(arrays)
+    assert list(c.state["rise1"]) == [0.25, -0.5]
+
+
+def test_scenario_table_views_refuse_pickling_with_a_pointer_to_the_scenario() -> None:
+    s = hydro.Scenario.paper()
+    for view in (s.gains, s.hydraulics.joint, s.hydraulics.joint[0]):
+        with pytest.raises(TypeError, match="live view of a Scenario"):
+            pickle.dumps(view)
+        with pytest.raises(TypeError, match="live view of a Scenario"):
+            copy.deepcopy(view)

@@ -85,3 +85,24 @@ def test_to_pandas_carries_units_and_is_a_writable_copy(short) -> None:
     assert df.attrs["units"]["dq_1"] == "rad/s"
     df.iloc[0, 0] = 123.0
     assert r.q[0, 0] != 123.0
+
+
+@pytest.mark.parametrize("controller", ["ppf-rise-nn", "rise-nn", "rise"])
+def test_units_follow_the_controllers_error_transform(short, controller) -> None:
+    r = hydro.simulate(short, controller)
+    ppf = controller == "ppf-rise-nn"
+    assert (r.units["z1_1"], r.units["z2_1"], r.units["rho_1"]) == (
+        ("1", "1/s", "1/rad") if ppf else ("rad", "rad/s", "1"))
+    if not ppf:  # the identity transform: z1 is the error itself, ρ = 1
+        np.testing.assert_array_equal(r.z1, r.e)
+        assert np.all(r.rho == 1.0)
+
+
+def test_units_of_a_rotary_joint() -> None:
+    s = hydro.Scenario.paper()
+    s.sim.duration_s = 0.01
+    rotary = [j.actuator == "rotary" for j in s.hydraulics.joint]
+    r = hydro.simulate(s)
+    for j, rot in enumerate(rotary):
+        assert r.units[f"z3_{j + 1}"] == ("N·m" if rot else "N")
+    assert any(rotary), "the paper arm's second joint is rotary"

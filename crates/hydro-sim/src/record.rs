@@ -4,6 +4,8 @@
 
 use std::fmt::Write as _;
 
+use hydro_core::ErrorTransform;
+
 /// Names of the recorded per-joint signals, in CSV column order.
 pub const SIGNALS: [&str; 17] = [
     "q",
@@ -25,16 +27,22 @@ pub const SIGNALS: [&str; 17] = [
     "z3",
 ];
 
-/// The unit of a recorded signal (one of [`SIGNALS`], or `"t"`), for a joint
-/// with a cylinder (`rotary = false`) or a rotary actuator: only `z3`, a
-/// force error, differs (N against N·m). `None` for an unknown name.
+/// The unit of a recorded signal (one of [`SIGNALS`], or `"t"`) for a joint
+/// with a cylinder (`rotary = false`) or a rotary actuator, under the
+/// controller's error transform. `z3`, a force error, is in N or N·m; with
+/// the PPF (20) z1 is dimensionless, z2 in 1/s and ρ in 1/rad, while the
+/// baselines' identity transform has z1 = e (rad), z2 in rad/s and ρ = 1.
+/// `None` for an unknown name.
 ///
 /// ```
+/// use hydro_sim::hydro_core::ErrorTransform::{Identity, Ppf};
 /// use hydro_sim::record::{unit, SIGNALS};
-/// assert!(SIGNALS.iter().all(|s| unit(s, false).is_some()));
-/// assert_eq!(unit("z3", true), Some("N·m"));
+/// assert!(SIGNALS.iter().all(|s| unit(s, false, Ppf).is_some()));
+/// assert_eq!(unit("z3", true, Ppf), Some("N·m"));
+/// assert_eq!(unit("z1", false, Identity), Some("rad"));
 /// ```
-pub fn unit(signal: &str, rotary: bool) -> Option<&'static str> {
+pub fn unit(signal: &str, rotary: bool, transform: ErrorTransform) -> Option<&'static str> {
+    let ppf = transform == ErrorTransform::Ppf;
     Some(match signal {
         "t" => "s",
         "q" | "qd" | "e" | "env_lo" | "env_hi" => "rad",
@@ -43,9 +51,12 @@ pub fn unit(signal: &str, rotary: bool) -> Option<&'static str> {
         "u" => "V",
         "p1" | "p2" => "Pa",
         "delta_hat" | "delta" => "N·m",
-        "rho" => "1/rad",
-        "z1" => "1",
-        "z2" => "1/s",
+        "rho" if ppf => "1/rad",
+        "z1" if ppf => "1",
+        "z2" if ppf => "1/s",
+        "rho" => "1",
+        "z1" => "rad",
+        "z2" => "rad/s",
         "z3" if rotary => "N·m",
         "z3" => "N",
         _ => return None,
@@ -66,8 +77,8 @@ pub fn unit(signal: &str, rotary: bool) -> Option<&'static str> {
 /// | `p1`, `p2` | chamber pressures | Pa |
 /// | `delta_hat` | network output Δ̂d (29) (0 without a network) | N·m |
 /// | `delta` | true lumped uncertainty Δd (28) | N·m |
-/// | `rho` | ρ (21) (1 for the baselines) | 1/rad |
-/// | `z1`, `z2`, `z3` | transformed and filtered errors (20), (24) | 1, 1/s, N |
+/// | `rho` | ρ (21) (1 for the baselines) | 1/rad (baselines: 1) |
+/// | `z1`, `z2`, `z3` | transformed and filtered errors (20), (24) | 1, 1/s, N (baselines: rad, rad/s; rotary z3: N·m) |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Recording {
     /// Number of joints n.
@@ -215,7 +226,24 @@ impl Recording {
         let header: Vec<&str> = lines.next().ok_or("empty CSV")?.split(',').collect();
         let n = (header.len() - 1) / SIGNALS.len();
         if header.first() != Some(&"t") || n * SIGNALS.len() + 1 != header.len() {
-            return Err(format!("unexpected header with {} columns", header.len()));
+            return Err(format!(
+                "unexpected header with {} columns: expected t and {} signals × n joints \
+                 ({}; a CSV of another version of hydro has other signals)",
+                header.len(),
+                SIGNALS.len(),
+                SIGNALS.join(", ")
+            ));
+        }
+        let expected = SIGNALS
+            .iter()
+            .flat_map(|name| (1..=n).map(move |j| format!("{name}_{j}")));
+        for (c, (got, want)) in header.iter().skip(1).zip(expected).enumerate() {
+            if *got != want {
+                return Err(format!(
+                    "header column {}: `{got}`, expected `{want}`",
+                    c + 2
+                ));
+            }
         }
         let mut rec = Recording::with_capacity(n, 0);
         for (row, line) in lines.enumerate() {
@@ -286,5 +314,21 @@ mod tests {
         let back = Recording::from_csv(&r.to_csv()).unwrap();
         assert_eq!(back, r);
         assert_eq!(r.column("e", 1).unwrap().len(), 3);
+    }
+
+    #[test]
+    fn csv_with_renamed_or_reordered_columns_is_refused_by_name() {
+        let mut r = Recording::with_capacity(2, 1);
+        r.t.push(0.0);
+        for name in SIGNALS {
+            r.signal_mut(name).extend_from_slice(&[1.0, 2.0]);
+        }
+        let csv = r.to_csv();
+        let swapped = csv.replacen("dq_1,dq_2", "dq_2,dq_1", 1);
+        let err = Recording::from_csv(&swapped).unwrap_err();
+        assert!(err.contains("column 4: `dq_2`, expected `dq_1`"), "{err}");
+        let old = csv.replacen(",dqd_1,dqd_2", "", 1);
+        let err = Recording::from_csv(&old).unwrap_err();
+        assert!(err.contains("unexpected header with 33 columns"), "{err}");
     }
 }
