@@ -17,11 +17,11 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test (workspace, default features)"
 cargo test --workspace
 
-step "cargo test -p hydro-core --no-default-features (no std)"
-cargo test -p hydro-core --no-default-features --lib
+step "cargo test -p hydro-rise-core --no-default-features (no std)"
+cargo test -p hydro-rise-core --no-default-features --lib
 
 step "no_std cross-build for thumbv7em-none-eabihf"
-cargo build -p hydro-core --no-default-features --target thumbv7em-none-eabihf
+cargo build -p hydro-rise-core --no-default-features --target thumbv7em-none-eabihf
 
 step "firmware example (embedded/, thumbv7em-none-eabihf, release)"
 (cd embedded && cargo build --release --quiet)

@@ -3,7 +3,7 @@
 //!
 //! With the feature on, `#[no_panic]` makes the linker fail if the optimised
 //! body of this function can still reach a panic; build it with
-//! `cargo build -p hydro-core --release --features prove-no-panic --example prove_no_panic`.
+//! `cargo build -p hydro-rise-core --release --features prove-no-panic --example prove_no_panic`.
 //! Without the feature the function exists too (same code, no proof).
 //!
 //! # Where the proof stands

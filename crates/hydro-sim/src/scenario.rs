@@ -3,9 +3,11 @@
 //! state, sampling), parsed and validated with errors that name the file,
 //! the field and the rule.
 //!
-//! The shipped scenarios live in the repository's `scenarios/` folder and are
-//! embedded in the crate ([`Scenario::paper`], [`Scenario::heavy`],
-//! [`Scenario::excavator`]) so that they work from any directory.
+//! The shipped scenarios live in this crate's `scenarios/` folder (the
+//! repository's top-level `scenarios/` is a symbolic link to it, so the
+//! published crate is self-contained) and are embedded in the crate
+//! ([`Scenario::paper`], [`Scenario::heavy`], [`Scenario::excavator`]) so
+//! that they work from any directory.
 //!
 //! The schema mirrors hydro-core's configuration types; per-joint values are
 //! arrays with one entry per joint, and the number of joints n is the length
@@ -31,11 +33,11 @@ use std::path::Path;
 pub const NODES: usize = 27;
 
 /// The shipped paper scenario (set L, the paper's gains verbatim).
-pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper_2dof.toml");
+pub const PAPER_TOML: &str = include_str!("../scenarios/paper_2dof.toml");
 /// The shipped heavy-arm scenario (set H, gains scaled at torque level).
-pub const HEAVY_TOML: &str = include_str!("../../../scenarios/heavy_2dof.toml");
+pub const HEAVY_TOML: &str = include_str!("../scenarios/heavy_2dof.toml");
 /// The shipped 3-DOF excavator scenario (boom, arm, bucket on cylinders).
-pub const EXCAVATOR_TOML: &str = include_str!("../../../scenarios/excavator_3dof.toml");
+pub const EXCAVATOR_TOML: &str = include_str!("../scenarios/excavator_3dof.toml");
 
 /// A scenario that failed to load or validate.
 #[derive(Debug, Clone, PartialEq)]
