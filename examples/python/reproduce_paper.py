@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
         matplotlib.use("Agg")
     except ImportError:
-        print("reproduce_paper.py needs matplotlib: pip install 'hydro[plot]'", file=sys.stderr)
+        print("reproduce_paper.py needs matplotlib: pip install 'hydro-rise[plot]'", file=sys.stderr)
         return 2
     from hydro.plot import paper_figures
 

@@ -25,7 +25,7 @@ def to_pandas(result: SimulationResult) -> Any:
         import pandas as pd  # type: ignore[import-untyped, unused-ignore]
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "SimulationResult.to_pandas needs pandas: pip install 'hydro[pandas]'"
+            "SimulationResult.to_pandas needs pandas: pip install 'hydro-rise[pandas]'"
         ) from e
     from hydro._hydro import SIGNALS
 

@@ -44,7 +44,7 @@ try:
     import gymnasium
     from gymnasium import spaces
 except ImportError as e:  # pragma: no cover - depends on the environment
-    raise ImportError("hydro.gym needs gymnasium: pip install 'hydro[gym]'") from e
+    raise ImportError("hydro.gym needs gymnasium: pip install 'hydro-rise[gym]'") from e
 
 from hydro._hydro import Controller, Plant, Scenario
 

@@ -40,7 +40,7 @@ def _pyplot() -> Any:
     try:
         import matplotlib.pyplot as plt
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("hydro.plot needs matplotlib: pip install 'hydro[plot]'") from e
+        raise ImportError("hydro.plot needs matplotlib: pip install 'hydro-rise[plot]'") from e
     return plt
 
 
