@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every check of the project: formatting, clippy, all Rust tests (the
 # closed-loop tests are optimised by [profile.test]), the examples and docs,
-# the no_std cross-build, and, once the bindings exist, the Python tests.
+# the no_std cross-build, and, once the bindings exist, the Python tests and
+# the install check of the wheel and sdist (scripts/check_install.sh).
 # Usage: ./test.sh            (from the repository root)
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -42,6 +43,16 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
     "$PY" -m pip install --quiet --no-build-isolation "./crates/hydro-py[test]"
   "$PY" -m mypy.stubtest hydro._hydro --allowlist crates/hydro-py/stubtest-allowlist.txt
   "$PY" -m pytest -q crates/hydro-py/tests
+
+  # The published artefacts as a user gets them: the manylinux2014 wheel into
+  # a fresh venv without Rust, the sdist built by pip in another, the README
+  # example in each (about 3 min on a warm target/, README "Packaging").
+  if [ "${HYDRO_SKIP_INSTALL_CHECK:-0}" = 1 ]; then
+    step "install check skipped (HYDRO_SKIP_INSTALL_CHECK=1)"
+  else
+    step "install check: wheel without Rust, sdist with Rust (scripts/check_install.sh)"
+    HYDRO_PYTHON="$PY" scripts/check_install.sh
+  fi
 fi
 
 step "all checks passed"
