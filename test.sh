@@ -46,7 +46,7 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
 
   # The published artefacts as a user gets them: the manylinux2014 wheel into
   # a fresh venv without Rust, the sdist built by pip in another, the README
-  # example in each (about 3 min on a warm target/, README "Packaging").
+  # example in each (3-4 min on a warm target/, README "Packaging").
   if [ "${HYDRO_SKIP_INSTALL_CHECK:-0}" = 1 ]; then
     step "install check skipped (HYDRO_SKIP_INSTALL_CHECK=1)"
   else
