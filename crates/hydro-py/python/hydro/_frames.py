@@ -22,7 +22,7 @@ def to_pandas(result: SimulationResult) -> Any:
         "rad", ...}``, :attr:`SimulationResult.units`).
 
     Raises:
-        ImportError: pandas is not installed (``pip install hydro[pandas]``).
+        ImportError: pandas is not installed (``pip install 'hydro-rise[pandas]'``).
     """
     try:
         import pandas as pd  # type: ignore[import-untyped, unused-ignore]
