@@ -109,11 +109,11 @@ fn toml_errors_name_file_field_and_line() {
         .to_toml()
         .replace("[gains]", "[gains]\nk9 = [1.0, 2.0]");
     let e = Scenario::from_toml_str(&text).unwrap_err();
-    assert_eq!(e.field, "k9", "{e}");
+    assert_eq!(e.field, "gains.k9", "{e}");
     assert!(e.reason.contains("line"), "{e}");
     let missing = Scenario::paper().to_toml().replace("mu0 = 0.8\n", "");
     let e = Scenario::from_toml_str(&missing).unwrap_err();
-    assert_eq!(e.field, "mu0", "{e}");
+    assert_eq!(e.field, "ppf.mu0", "{e}");
 
     let dir = std::env::temp_dir().join(format!("hydro-scenario-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -869,7 +869,7 @@ fn toml_unknown_field() {
         .to_toml()
         .replace("[ppf]", "[ppf]\nmu_zero = 0.8");
     let e = toml_err(&text);
-    assert_eq!(e.field, "mu_zero", "{e}");
+    assert_eq!(e.field, "ppf.mu_zero", "{e}");
     assert!(
         e.reason.contains("unknown field") && e.reason.contains("line"),
         "{e}"
@@ -880,7 +880,7 @@ fn toml_unknown_field() {
 fn toml_missing_field() {
     let text = Scenario::paper().to_toml().replace("kappa = 2.0\n", "");
     let e = toml_err(&text);
-    assert_eq!(e.field, "kappa", "{e}");
+    assert_eq!(e.field, "ppf.kappa", "{e}");
     assert!(e.reason.contains("missing"), "{e}");
 }
 

@@ -110,6 +110,47 @@ impl fmt::Display for ScenarioError {
 
 impl std::error::Error for ScenarioError {}
 
+/// The full TOML path of a schema error from the path serde was at: the
+/// key itself for an unknown or ill-typed one (`gains.foo`), the table's
+/// path and the key for a missing one (`gains.k2`); an element of a
+/// per-joint array is reported as the array (`gains.k1`, as validation
+/// names it), a table of an array of tables by its index
+/// (`hydraulics.joint[1].valve_gain`).
+fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
+    use serde_path_to_error::Segment;
+    let mut field = String::new();
+    let mut trailing_index = 0;
+    for seg in path.iter() {
+        match seg {
+            Segment::Map { key } => {
+                if !field.is_empty() {
+                    field.push('.');
+                }
+                field.push_str(key);
+                trailing_index = field.len();
+            }
+            Segment::Seq { index } => field.push_str(&format!("[{index}]")),
+            Segment::Enum { .. } | Segment::Unknown => {}
+        }
+    }
+    if let Some(missing) = message
+        .strip_prefix("missing field `")
+        .and_then(|m| m.split('`').next())
+    {
+        if !field.is_empty() {
+            field.push('.');
+        }
+        field.push_str(missing);
+    } else {
+        field.truncate(trailing_index);
+    }
+    if field.is_empty() {
+        "(toml)".to_string()
+    } else {
+        field
+    }
+}
+
 /// `[arm]`: the rigid arm (true parameters).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -779,23 +820,38 @@ impl Scenario {
     /// Parses TOML text (no validation beyond the schema: see [`validate`](Self::validate)).
     ///
     /// # Errors
-    /// A [`ScenarioError`] naming the field that is missing, unknown or malformed.
+    /// A [`ScenarioError`] naming the field that is missing, unknown or
+    /// malformed by its full TOML path (`gains.foo`, not `foo`;
+    /// `hydraulics.joint[1].valve_gain`), or `(toml)` for a syntax error;
+    /// the reason ends with the line.
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| {
-            let msg = e.message().to_string();
-            let field = msg
-                .split('`')
-                .nth(1)
-                .map(str::to_string)
-                .unwrap_or_else(|| "(toml)".to_string());
-            let at = e
-                .span()
+        let line = |e: &toml::de::Error| {
+            e.span()
                 .map(|s| {
                     let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
                     format!(" (line {line})")
                 })
-                .unwrap_or_default();
-            ScenarioError::new(field, format!("{msg}{at}"))
+                .unwrap_or_default()
+        };
+        let doc = toml::de::Deserializer::parse(text).map_err(|e| {
+            ScenarioError::new("(toml)", format!("{}{}", e.message().trim(), line(&e)))
+        })?;
+        serde_path_to_error::deserialize(doc).map_err(|e| {
+            let field = schema_field(e.path(), e.inner().message());
+            let reason = format!("{}{}", e.inner().message().trim(), line(e.inner()));
+            ScenarioError::new(field, reason)
+        })
+    }
+
+    /// Deserialises a scenario from a TOML value (no validation beyond the
+    /// schema), e.g. a parsed file changed in place.
+    ///
+    /// # Errors
+    /// As [`from_toml_str`](Self::from_toml_str), without the line.
+    pub fn from_toml_value(value: toml::Value) -> Result<Self, ScenarioError> {
+        serde_path_to_error::deserialize(value).map_err(|e| {
+            let field = schema_field(e.path(), e.inner().message());
+            ScenarioError::new(field, e.inner().message().trim())
         })
     }
 
@@ -1644,5 +1700,56 @@ impl Scenario {
             .validate()
             .map_err(|e| ScenarioError::from_config(e, None))?;
         Ok(hydraulics)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Scenario;
+
+    /// Issue 13: a schema error names the key by its full TOML path, table
+    /// prefix included (it used to be `foo`, not `gains.foo`), from text, from
+    /// a file and from a TOML value.
+    #[test]
+    fn toml_error_fields_carry_their_table_prefix() {
+        let paper = Scenario::paper().to_toml();
+        let cases = [
+            (paper.replace("[gains]", "[gains]\nfoo = 1.0"), "gains.foo"),
+            (
+                paper.replace("[ppf]", "[ppf]\nmu_zero = 1.0"),
+                "ppf.mu_zero",
+            ),
+            (format!("top = 1\n{paper}"), "top"),
+            (paper.replace("k1 = [", "k1 = [\"a\", "), "gains.k1"),
+            (paper.replace("mu_inf = 0.05\n", ""), "ppf.mu_inf"),
+            (
+                paper.replace("substeps = 1\n", "substeps = 1.5\n"),
+                "sim.substeps",
+            ),
+        ];
+        for (text, field) in &cases {
+            assert_ne!(text, &paper, "{field}: the edit did not apply");
+            let e = Scenario::from_toml_str(text).unwrap_err();
+            assert_eq!(e.field, *field, "{e}");
+            assert!(e.reason.contains("line"), "{e}");
+        }
+        // A key of the second table of an array of tables: its index too.
+        let mut v: toml::Value = toml::from_str(&paper).unwrap();
+        v["hydraulics"]["joint"][1]
+            .as_table_mut()
+            .unwrap()
+            .insert("bogus".into(), toml::Value::Float(1.0));
+        let e = Scenario::from_toml_value(v.clone()).unwrap_err();
+        assert_eq!(e.field, "hydraulics.joint[1].bogus", "{e}");
+        let text = toml::to_string(&v).unwrap();
+        assert_eq!(
+            Scenario::from_toml_str(&text).unwrap_err().field,
+            "hydraulics.joint[1].bogus"
+        );
+        // A syntax error has no field.
+        assert_eq!(
+            Scenario::from_toml_str("[gains\n").unwrap_err().field,
+            "(toml)"
+        );
     }
 }
