@@ -56,7 +56,8 @@ fn validation_errors_name_the_field() {
         (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
         (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2"),
         (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
-        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu0"),
+        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu_inf"),
+        (err(|s| s.ppf.mu_inf = 0.9), "ppf.mu_inf"),
         (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up"),
         (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
         (
@@ -101,6 +102,15 @@ fn validation_errors_name_the_field() {
         assert_eq!(e.field, field, "error `{e}` names the wrong field");
         assert!(!e.reason.is_empty());
     }
+}
+
+/// Issue 13: μ∞ above μ0 blamed `ppf.mu0`; it names `ppf.mu_inf` and says
+/// what it must stay below.
+#[test]
+fn mu_inf_above_mu0_names_mu_inf() {
+    let e = err(|s| s.ppf.mu_inf = 0.9);
+    assert_eq!(e.field, "ppf.mu_inf", "{e}");
+    assert!(e.reason.contains("ppf.mu0"), "{e}");
 }
 
 #[test]

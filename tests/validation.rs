@@ -62,7 +62,7 @@ fn core_gain_not_positive() {
 fn core_ppf_mu0_not_above_mu_inf() {
     assert_eq!(
         core_err(|c| c.ppf.mu0 = c.ppf.mu_inf),
-        ConfigError::InvertedRange("ppf.mu0")
+        ConfigError::InvertedRange("ppf.mu_inf")
     );
 }
 
@@ -522,8 +522,8 @@ fn scenario_gain_not_positive() {
 fn scenario_mu0_not_above_mu_inf() {
     assert_scen(
         scen_err(|s| s.ppf.mu0 = 0.04),
-        "ppf.mu0",
-        "lower bound must be below upper bound",
+        "ppf.mu_inf",
+        "must be below `ppf.mu0`",
     );
 }
 

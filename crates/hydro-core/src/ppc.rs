@@ -138,7 +138,9 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
     /// ρ ≤ 2/(m δ μ∞) grows without bound as m → 0).
     ///
     /// # Errors
-    /// `NonFinite`, `NonPositive` or `InvertedRange("ppf.mu0")` when μ0 ≤ μ∞;
+    /// `NonFinite`, `NonPositive` or `InvertedRange("ppf.mu_inf")` when
+    /// μ∞ ≥ μ0 (the final width, the lower bound, names the error: raising
+    /// `mu_inf` to or above `mu0` is the usual way to get there);
     /// `OutOfRange("ppf.relax_margin")` when m is outside its range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.mu_inf, "ppf.mu_inf")?;
@@ -147,7 +149,7 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
         check::all_positive(&self.delta_low, "ppf.delta_low")?;
         check::all_positive(&self.delta_up, "ppf.delta_up")?;
         if self.mu0 <= self.mu_inf {
-            return Err(ConfigError::InvertedRange("ppf.mu0"));
+            return Err(ConfigError::InvertedRange("ppf.mu_inf"));
         }
         if let EdgePolicy::Relaxed { margin } = self.edge {
             check::positive(margin, "ppf.relax_margin")?;
@@ -633,7 +635,11 @@ mod tests {
     fn validate_rules() {
         let mut c = PpfConfig::<f64, 2>::paper();
         c.mu0 = 0.05;
-        assert_eq!(c.validate(), Err(ConfigError::InvertedRange("ppf.mu0")));
+        assert_eq!(c.validate(), Err(ConfigError::InvertedRange("ppf.mu_inf")));
+        // Issue 13: μ∞ raised above μ0 blamed `ppf.mu0`.
+        let mut c = PpfConfig::<f64, 2>::paper();
+        c.mu_inf = 0.9;
+        assert_eq!(c.validate(), Err(ConfigError::InvertedRange("ppf.mu_inf")));
         let mut c = PpfConfig::<f64, 2>::paper();
         c.delta_up[1] = 0.0;
         assert_eq!(c.validate(), Err(ConfigError::NonPositive("ppf.delta_up")));

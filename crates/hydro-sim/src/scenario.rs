@@ -95,6 +95,11 @@ impl ScenarioError {
             },
             (f, _) => f.to_string(),
         };
+        // The rule alone ("lower bound must be below upper bound") does not
+        // say what the other bound is.
+        if matches!(e, ConfigError::InvertedRange("ppf.mu_inf")) {
+            return Self::new(field, "must be below `ppf.mu0` (μ∞ < μ0)");
+        }
         Self::new(field, e.rule())
     }
 }
