@@ -142,11 +142,17 @@ fn set_value(root: &Shared, path: &[Key], key: Key, value: Option<Value>) -> Res
             )))
         }
     }
-    let new: Scenario = v.try_into().map_err(|e: toml::de::Error| {
+    let new = Scenario::from_toml_value(v).map_err(|e| {
+        // The key at fault inside what was assigned (`gains.foo` when the
+        // whole `gains` table was), else the assigned key itself.
+        let inside = e
+            .field
+            .strip_prefix(full.as_str())
+            .is_some_and(|rest| rest.is_empty() || rest.starts_with('.') || rest.starts_with('['));
         Error::Scenario(ScenarioError {
             file: None,
-            field: full,
-            reason: e.message().trim().to_string(),
+            field: if inside { e.field } else { full },
+            reason: e.reason,
         })
     })?;
     *guard = new;
@@ -387,8 +393,9 @@ impl PyScenario {
     }
 }
 
-const SCENARIO_METHODS: [&str; 10] = [
+const SCENARIO_METHODS: [&str; 11] = [
     "copy",
+    "excavator",
     "from_toml",
     "from_toml_str",
     "heavy",
@@ -420,6 +427,16 @@ impl PyScenario {
     #[staticmethod]
     fn heavy() -> Self {
         Self::new(Scenario::heavy())
+    }
+
+    /// The 3-DOF excavator scenario (boom, arm and bucket on cylinders),
+    /// embedded in the package.
+    ///
+    /// Returns:
+    ///     Scenario: a new scenario.
+    #[staticmethod]
+    fn excavator() -> Self {
+        Self::new(Scenario::excavator())
     }
 
     /// Reads, parses and validates a scenario file.
