@@ -27,7 +27,7 @@ def median_time(fn, repeat: int) -> float:
 
 def main() -> None:
     s = hydro.Scenario.paper()
-    c = hydro.Controller(s, kind="ppf-rise-nn")
+    c = hydro.Controller(s, controller="ppf-rise-nn")
     plant = hydro.Plant(s)
     x = plant.initial_state()
     n = 2

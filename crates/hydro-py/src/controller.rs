@@ -20,7 +20,6 @@ use pyo3::types::PyDict;
 
 use crate::convert::{self, array1, to_vector};
 use crate::error::{Error, Result};
-use crate::scenario::PyScenario;
 
 /// One controller of N joints with its state and the last step's diagnostics.
 pub(crate) struct Stepper<const N: usize> {
@@ -229,25 +228,32 @@ crate::any_dof!(
 ///
 /// Built from a scenario exactly as :func:`simulate` builds it: the
 /// scenario's gains, PPF, network, nominal model and valve limit, with the
-/// switches of ``kind``. Each :meth:`update` computes the command from the
+/// switches of ``controller``. Each :meth:`update` computes the command from the
 /// measurement and the reference, then advances the controller's own states
 /// (the two RISE integrals and the network weights) over ``dt``.
 ///
 /// Args:
 ///     scenario (Scenario | str | os.PathLike): the experiment, or the path
 ///         of a scenario TOML file holding the configuration (validated here).
-///     kind (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
+///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or
+///         ``"rise"``, the keyword of :func:`simulate`.
+///     kind (str): the former name of ``controller``; deprecated
+///         (``DeprecationWarning``), give one or the other.
 ///
 /// Raises:
 ///     ConfigError: the scenario or file is invalid.
-///     ValueError: ``kind`` names no controller.
-///     TypeError: ``scenario`` is neither a Scenario nor a path.
+///     FileNotFoundError: the file does not exist (another ``OSError`` if
+///         it cannot be opened).
+///     ValueError: ``controller`` names no controller.
+///     TypeError: ``scenario`` is neither a Scenario nor a path, or both
+///         ``controller`` and ``kind`` are given.
 ///
 /// Example:
 ///     >>> s = hydro.Scenario.paper()
-///     >>> c, p = hydro.Controller(s), hydro.Plant(s)
-///     >>> x = p.initial_state()
-///     >>> u = c.update(*x.reshape(4, 2), *p.reference(0.0), t=0.0, dt=s.sim.ts_s)
+///     >>> c, p = hydro.Controller(s, controller="ppf-rise-nn"), hydro.Plant(s)
+///     >>> q, dq, p1, p2 = p.initial_state().reshape(4, 2)
+///     >>> qd, dqd, ddqd, dddqd = p.reference(0.0)
+///     >>> u = c.update(q, dq, p1, p2, qd, dqd, ddqd, dddqd, t=0.0, dt=s.sim.ts_s)
 #[pyclass(name = "Controller", module = "hydro._hydro")]
 pub struct PyController {
     inner: AnyController,
@@ -257,20 +263,35 @@ pub struct PyController {
 #[pymethods]
 impl PyController {
     #[new]
-    #[pyo3(signature = (scenario, kind = "ppf-rise-nn"))]
-    fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>, kind: &str) -> PyResult<Self> {
-        let variant = convert::variant(kind)?;
-        let s = if let Ok(sc) = scenario.cast::<PyScenario>() {
-            sc.borrow().snapshot()
-        } else if let Ok(path) = scenario.extract::<std::path::PathBuf>() {
-            py.detach(|| hydro_sim::scenario::Scenario::from_file(&path))
-                .map_err(Error::from)?
-        } else {
-            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
-                "expected a Scenario or the path of a scenario file, got {}",
-                scenario.get_type().name()?
-            )));
+    #[pyo3(
+        signature = (scenario, controller = None, *, kind = None),
+        text_signature = "(scenario, controller='ppf-rise-nn', *, kind=None)"
+    )]
+    fn new(
+        py: Python<'_>,
+        scenario: &Bound<'_, PyAny>,
+        controller: Option<&str>,
+        kind: Option<&str>,
+    ) -> Result<Self> {
+        let name = match (controller, kind) {
+            (Some(_), Some(_)) => {
+                return Err(Error::Type(
+                    "Controller: give `controller=` alone (`kind=` is its deprecated name)".into(),
+                ))
+            }
+            (None, Some(k)) => {
+                PyErr::warn(
+                    py,
+                    py.get_type::<pyo3::exceptions::PyDeprecationWarning>().as_any(),
+                    c"Controller(kind=...) is deprecated: use controller=... (as in hydro.simulate)",
+                    1,
+                )?;
+                k
+            }
+            (c, None) => c.unwrap_or("ppf-rise-nn"),
         };
+        let variant = convert::variant(name)?;
+        let s = crate::scenario::scenario_arg(py, scenario, "scenario")?;
         let inner = py.detach(
             || crate::by_dof!(s, AnyController, N => Stepper::<N>::new(&s.build::<N>()?, variant)?),
         );
@@ -378,7 +399,14 @@ impl PyController {
         self.inner.n_joints()
     }
 
-    /// The controller's name: ``"ppf-rise-nn"``, ``"rise-nn"`` or ``"rise"``.
+    /// The controller's name: ``"ppf-rise-nn"``, ``"rise-nn"`` or ``"rise"``
+    /// (as :attr:`SimulationResult.controller`).
+    #[getter]
+    fn controller(&self) -> &'static str {
+        self.kind.name()
+    }
+
+    /// The former name of :attr:`controller`, kept for existing code.
     #[getter]
     fn kind(&self) -> &'static str {
         self.kind.name()

@@ -6,6 +6,7 @@
 //! | Rust | Python |
 //! |---|---|
 //! | [`ScenarioError`] (load or validation) | `hydro.ConfigError` (a `ValueError`) with `.field`, `.reason`, `.file` |
+//! | a scenario path that cannot be opened | the OS's `OSError` subclass (`FileNotFoundError`, …) with `errno`, `strerror`, `filename` |
 //! | [`SimFailure`] (a run stopped early) | `hydro.SimulationError` (a `RuntimeError`) with `.t`, `.step`, `.partial` |
 //! | unknown controller name, bad argument value | `ValueError` |
 //! | array of the wrong shape | `ValueError("q: expected shape (2,), got (3,)")` |
@@ -19,7 +20,8 @@ use hydro_sim::run::{SimError, SimFailure};
 use hydro_sim::scenario::{Scenario, ScenarioError};
 use hydro_sim::study::StudyError;
 use pyo3::exceptions::{
-    PyAttributeError, PyIndexError, PyKeyError, PyRuntimeError, PyTypeError, PyValueError,
+    PyAttributeError, PyIndexError, PyKeyError, PyOSError, PyRuntimeError, PyTypeError,
+    PyValueError,
 };
 use pyo3::prelude::*;
 use pyo3::IntoPyObjectExt;
@@ -81,6 +83,8 @@ pub(crate) enum Error {
     Attribute(String),
     /// An index out of range (`IndexError`).
     Index(String),
+    /// A file that cannot be opened (`OSError` with errno and filename).
+    Os { error: std::io::Error, path: String },
     /// A Python error raised while converting (passed through).
     Python(PyErr),
 }
@@ -98,6 +102,14 @@ impl From<PyErr> for Error {
 }
 
 impl Error {
+    /// The OS error `error` of opening `path`.
+    pub(crate) fn os(error: std::io::Error, path: &std::path::Path) -> Self {
+        Error::Os {
+            error,
+            path: path.display().to_string(),
+        }
+    }
+
     /// The error of a study run (`run_scenario`).
     pub(crate) fn from_study(e: StudyError, scenario: &Scenario, controller: Variant) -> Self {
         match e {
@@ -193,8 +205,33 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
         Error::Internal(msg) => PyRuntimeError::new_err(format!("internal error: {msg}")),
         Error::Attribute(msg) => PyAttributeError::new_err(msg),
         Error::Index(msg) => PyIndexError::new_err(msg),
+        Error::Os { error, path } => os_error(py, &error, path),
         Error::Python(e) => e,
     }
+}
+
+/// `OSError(errno, strerror, filename)`, which Python turns into the
+/// errno's subclass (`FileNotFoundError` for ENOENT, ...), as `open()` does.
+fn os_error(py: Python<'_>, error: &std::io::Error, path: String) -> PyErr {
+    let errno = error.raw_os_error().or_else(|| {
+        // `IsADirectory` is built without an OS code (see `scenario::load`).
+        let name = match error.kind() {
+            std::io::ErrorKind::IsADirectory => "EISDIR",
+            _ => return None,
+        };
+        py.import("errno").ok()?.getattr(name).ok()?.extract().ok()
+    });
+    let strerror = errno
+        .and_then(|code| {
+            py.import("os")
+                .ok()?
+                .call_method1("strerror", (code,))
+                .ok()?
+                .extract::<String>()
+                .ok()
+        })
+        .unwrap_or_else(|| error.to_string());
+    PyOSError::new_err((errno, strerror, path))
 }
 
 impl From<Error> for PyErr {

@@ -5,7 +5,6 @@ use hydro_sim::gains::{check_scenario, CheckOptions};
 use pyo3::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::scenario::PyScenario;
 
 /// Checks a scenario's gains against the Theorem's conditions (SPEC.md 2.7):
 /// Λ (58) positive definite for some Lyapunov weights over the range of
@@ -18,7 +17,8 @@ use crate::scenario::PyScenario;
 /// with a run of them (can the valve deliver them).
 ///
 /// Args:
-///     scenario (Scenario): the experiment (validated here).
+///     scenario (Scenario | str | os.PathLike): the experiment, or the path
+///         of a scenario TOML file (validated here).
 ///     envelope_margin (float): m in (0, 1): ρ is taken over λ within m of
 ///         the envelope's bounds (default 0.05).
 ///     samples (int): time samples over the run (default 4001).
@@ -32,6 +32,8 @@ use crate::scenario::PyScenario;
 ///
 /// Raises:
 ///     ConfigError: the scenario or an option is invalid.
+///     FileNotFoundError: the file does not exist (another ``OSError`` if
+///         it cannot be opened).
 ///
 /// Example:
 ///     >>> r = hydro.check_gains(hydro.Scenario.paper())
@@ -41,13 +43,12 @@ use crate::scenario::PyScenario;
 #[pyo3(signature = (scenario, envelope_margin = 0.05, samples = 4001, simulate = true))]
 pub(crate) fn check_gains(
     py: Python<'_>,
-    scenario: PyRef<'_, PyScenario>,
+    scenario: &Bound<'_, PyAny>,
     envelope_margin: f64,
     samples: usize,
     simulate: bool,
 ) -> Result<Py<PyAny>> {
-    let s = scenario.snapshot();
-    drop(scenario);
+    let s = crate::scenario::scenario_arg(py, scenario, "scenario")?;
     let opts = CheckOptions {
         envelope_margin,
         samples,

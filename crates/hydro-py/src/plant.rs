@@ -16,7 +16,6 @@ use pyo3::prelude::*;
 
 use crate::convert::{array1, array2, finite, to_vec, to_vector};
 use crate::error::{Error, Result};
-use crate::scenario::PyScenario;
 
 /// A validated scenario's plant and trajectory for N joints.
 pub(crate) struct PlantOf<const N: usize> {
@@ -129,10 +128,14 @@ crate::any_dof!(
 /// over a step (zero-order hold).
 ///
 /// Args:
-///     scenario (Scenario): the experiment (validated here).
+///     scenario (Scenario | str | os.PathLike): the experiment, or the path
+///         of a scenario TOML file (validated here).
 ///
 /// Raises:
-///     ConfigError: the scenario is invalid.
+///     ConfigError: the scenario or file is invalid.
+///     FileNotFoundError: the file does not exist (another ``OSError`` if
+///         it cannot be opened).
+///     TypeError: ``scenario`` is neither a Scenario nor a path.
 #[pyclass(name = "Plant", module = "hydro._hydro", frozen)]
 pub struct PyPlant {
     inner: AnyPlant,
@@ -141,8 +144,8 @@ pub struct PyPlant {
 #[pymethods]
 impl PyPlant {
     #[new]
-    fn new(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> Result<Self> {
-        let s = scenario.snapshot();
+    fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> Result<Self> {
+        let s = crate::scenario::scenario_arg(py, scenario, "scenario")?;
         let inner = py
             .detach(|| crate::by_dof!(s, AnyPlant, N => PlantOf::<N> { setup: s.build::<N>()? }))?;
         Ok(Self { inner })

@@ -30,7 +30,7 @@
 //! (`simulate`, `Controller`, `Plant`) or by `Scenario.validate()`, so that a
 //! change spanning several fields (the joint count) can be made step by step.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use hydro_sim::scenario::{Scenario, ScenarioError};
@@ -354,6 +354,49 @@ fn dir_of(root: &Shared, path: &[Key], methods: &[&str]) -> Result<Vec<String>> 
     Ok(k)
 }
 
+/// Reads, parses and validates the scenario file at `path`, with the GIL
+/// released. A path that cannot be opened (missing, unreadable) or is a
+/// directory is the OS's error (`FileNotFoundError`, `PermissionError`,
+/// `IsADirectoryError`: an `OSError` with `errno` and `filename`); a file
+/// that does not parse or validate is a `ConfigError`.
+pub(crate) fn load(py: Python<'_>, path: &Path) -> Result<Scenario> {
+    py.detach(|| {
+        match std::fs::File::open(path).and_then(|f| f.metadata()) {
+            Err(error) => return Err(Error::os(error, path)),
+            Ok(m) if m.is_dir() => {
+                let error = std::io::Error::from(std::io::ErrorKind::IsADirectory);
+                return Err(Error::os(error, path));
+            }
+            Ok(_) => {}
+        }
+        Ok(Scenario::from_file(path)?)
+    })
+}
+
+/// The scenario argument `arg` of a binding: a [`PyScenario`] (as it is
+/// now) or the path of a scenario TOML file (`str` or `os.PathLike`,
+/// loaded by [`load`]). The one conversion of every function that takes a
+/// scenario (`Controller`, `Plant`, `simulate`, `simulate_many`,
+/// `check_gains`).
+///
+/// # Errors
+/// `TypeError` for anything else; [`load`]'s errors for a path.
+pub(crate) fn scenario_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, arg: &str) -> Result<Scenario> {
+    if let Ok(s) = obj.cast::<PyScenario>() {
+        return Ok(s.get().snapshot());
+    }
+    if let Ok(path) = obj.extract::<PathBuf>() {
+        return load(py, &path);
+    }
+    Err(Error::Type(format!(
+        "{arg}: expected a Scenario or the path of a scenario file (str or os.PathLike), got {}",
+        obj.get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into())
+    )))
+}
+
 /// A closed-loop experiment: plant, nominal model, gains, PPF, network,
 /// trajectory, disturbances, initial state and sampling.
 ///
@@ -448,12 +491,14 @@ impl PyScenario {
     ///     Scenario: the scenario.
     ///
     /// Raises:
-    ///     ConfigError: the file cannot be read, parsed or validated
+    ///     FileNotFoundError: no such file (``errno`` ENOENT, ``filename``
+    ///         set); another ``OSError`` if it cannot be opened or is a
+    ///         directory.
+    ///     ConfigError: the file cannot be parsed or validated
     ///         (``.file``, ``.field`` and ``.reason`` say where and why).
     #[staticmethod]
     fn from_toml(py: Python<'_>, path: PathBuf) -> Result<Self> {
-        let s = py.detach(|| Scenario::from_file(&path))?;
-        Ok(Self::new(s))
+        Ok(Self::new(load(py, &path)?))
     }
 
     /// Parses TOML text against the schema (without the checks of

@@ -21,7 +21,7 @@ use pyo3::types::PyList;
 
 use crate::convert::{self, rows};
 use crate::error::{Error, Result};
-use crate::scenario::PyScenario;
+use crate::scenario::scenario_arg;
 
 /// The recorded signals of one run, with its metrics.
 ///
@@ -314,7 +314,8 @@ fn finish(
 /// with the GIL released.
 ///
 /// Args:
-///     scenario (Scenario): the experiment (validated here).
+///     scenario (Scenario | str | os.PathLike): the experiment, or the path
+///         of a scenario TOML file (validated here).
 ///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
 ///     adaptive_rtol (float | None): integrate adaptively (Dormand–Prince
 ///         5(4)) with this relative tolerance instead of fixed-step RK4.
@@ -324,6 +325,9 @@ fn finish(
 ///
 /// Raises:
 ///     ConfigError: the scenario is invalid.
+///     FileNotFoundError: the file does not exist (another ``OSError`` if
+///         it cannot be opened).
+///     TypeError: ``scenario`` is neither a Scenario nor a path.
 ///     SimulationError: the run stopped early (``.t``, ``.step``, ``.partial``).
 ///     ValueError: ``controller`` names no controller, or ``adaptive_rtol`` is not positive.
 ///
@@ -335,14 +339,13 @@ fn finish(
 #[pyo3(signature = (scenario, controller = "ppf-rise-nn", adaptive_rtol = None))]
 pub(crate) fn simulate(
     py: Python<'_>,
-    scenario: PyRef<'_, PyScenario>,
+    scenario: &Bound<'_, PyAny>,
     controller: &str,
     adaptive_rtol: Option<f64>,
 ) -> Result<SimulationResult> {
     let variant = convert::variant(controller)?;
     let method = method(adaptive_rtol)?;
-    let s = scenario.snapshot();
-    drop(scenario);
+    let s = scenario_arg(py, scenario, "scenario")?;
     let r = py.detach(|| run_scenario(&s, variant, method, None));
     finish(py, &s, variant, r)
 }
@@ -352,22 +355,27 @@ pub(crate) fn simulate(
 /// queue, with the GIL released.
 ///
 /// Args:
-///     scenarios (Iterable[Scenario]): the experiments.
+///     scenarios (Iterable[Scenario | str | os.PathLike]): the experiments,
+///         or paths of scenario TOML files (all read before any run starts).
 ///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
-///     threads (int | None): worker threads; default: all cores.
+///     threads (int | None): worker threads, at least 1; default: all cores.
 ///     adaptive_rtol (float | None): as for :func:`simulate`.
 ///     return_exceptions (bool): if true, a failed run's exception
-///         (:class:`ConfigError` or :class:`SimulationError`) takes its place
-///         in the list instead of being raised.
+///         (:class:`ConfigError`, :class:`SimulationError`, or the
+///         ``OSError`` of a file that cannot be opened) takes its place in
+///         the list instead of being raised.
 ///
 /// Returns:
 ///     list[SimulationResult]: one result per scenario, in order.
 ///
 /// Raises:
 ///     ConfigError: a scenario is invalid (the first one, in order).
+///     FileNotFoundError: a file does not exist (another ``OSError`` if it
+///         cannot be opened), before any run.
 ///     SimulationError: a run stopped early (the first one, in order).
-///     ValueError: bad ``controller``, ``threads`` or ``adaptive_rtol``.
-///     TypeError: an item is not a :class:`Scenario`.
+///     ValueError: bad ``controller``, ``threads`` (below 1) or ``adaptive_rtol``.
+///     TypeError: an item is neither a :class:`Scenario` nor a path, or
+///         ``threads`` is not an integer.
 #[pyfunction]
 #[pyo3(signature = (
     scenarios,
@@ -380,28 +388,30 @@ pub(crate) fn simulate_many<'py>(
     py: Python<'py>,
     scenarios: &Bound<'py, PyAny>,
     controller: &str,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
     adaptive_rtol: Option<f64>,
     return_exceptions: bool,
 ) -> Result<Bound<'py, PyList>> {
     let variant = convert::variant(controller)?;
     let method = method(adaptive_rtol)?;
-    let mut batch: Vec<Scenario> = Vec::new();
-    for item in scenarios.try_iter()? {
+    let threads = threads.map(thread_count).transpose()?;
+    // A file that cannot be read or validated fails before any run, or
+    // takes its place in the list with `return_exceptions`.
+    let mut loaded: Vec<Result<Scenario>> = Vec::new();
+    for (i, item) in scenarios.try_iter()?.enumerate() {
         let item = item?;
-        let s = item.cast::<PyScenario>().map_err(|_| {
-            Error::Type(format!(
-                "scenarios: expected Scenario items, got {}",
-                item.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
-            ))
-        })?;
-        batch.push(s.get().snapshot());
+        let s = match scenario_arg(py, &item, &format!("scenarios[{i}]")) {
+            Err(e @ (Error::Type(_) | Error::Python(_))) => return Err(e),
+            Err(e) if !return_exceptions => return Err(e),
+            r => r,
+        };
+        loaded.push(s);
     }
+    let batch: Vec<Scenario> = loaded
+        .iter()
+        .filter_map(|r| r.as_ref().ok().cloned())
+        .collect();
     let workers = match threads {
-        Some(0) => return Err(Error::Value("threads: must be at least 1".into())),
         Some(k) => k,
         None => std::thread::available_parallelism().map_or(1, |k| k.get()),
     }
@@ -428,7 +438,16 @@ pub(crate) fn simulate_many<'py>(
     });
 
     let out = PyList::empty(py);
-    for (s, slot) in batch.iter().zip(slots) {
+    let mut runs = batch.iter().zip(slots);
+    for item in loaded {
+        if let Err(e) = item {
+            // Only with `return_exceptions` (see above).
+            out.append(PyErr::from(e).into_value(py))?;
+            continue;
+        }
+        let (s, slot) = runs
+            .next()
+            .ok_or_else(|| Error::Internal("a batch run is missing".into()))?;
         let r = slot
             .into_inner()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -440,4 +459,26 @@ pub(crate) fn simulate_many<'py>(
         }
     }
     Ok(out)
+}
+
+/// `threads=`: a Python integer of at least 1 (a negative one used to be
+/// an `OverflowError` of the conversion to an unsigned integer).
+fn thread_count(threads: &Bound<'_, PyAny>) -> Result<usize> {
+    let k = threads.call_method0("__index__").map_err(|_| {
+        Error::Type(format!(
+            "threads: expected an integer, got {}",
+            threads
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ))
+    })?;
+    if k.lt(1)? {
+        return Err(Error::Value(format!(
+            "threads: must be at least 1, got {k}"
+        )));
+    }
+    // More threads than runs are never started.
+    Ok(k.extract::<usize>().unwrap_or(usize::MAX))
 }

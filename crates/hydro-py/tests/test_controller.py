@@ -17,8 +17,8 @@ def measurement(plant: hydro.Plant, t: float = 0.0) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("kind", hydro.CONTROLLERS)
 def test_update_returns_a_finite_command_within_the_limit(paper, kind) -> None:
-    c, p = hydro.Controller(paper, kind=kind), hydro.Plant(paper)
-    assert c.kind == kind and c.n_joints == 2
+    c, p = hydro.Controller(paper, controller=kind), hydro.Plant(paper)
+    assert c.controller == c.kind == kind and c.n_joints == 2
     assert repr(c) == f"<hydro.Controller {kind}: 2 joints>"
     u = c.update(*measurement(p), 0.0, paper.sim.ts_s)
     assert isinstance(u, np.ndarray) and u.dtype == np.float64 and u.shape == (2,)
@@ -192,13 +192,13 @@ def test_baselines_use_the_identity_transform(paper) -> None:
 def test_controller_from_a_configuration_file(tmp_path):
     path = tmp_path / "scenario.toml"
     path.write_text(hydro.Scenario.paper().to_toml())
-    from_file = hydro.Controller(str(path), kind="rise")
-    from_obj = hydro.Controller(hydro.Scenario.paper(), kind="rise")
+    from_file = hydro.Controller(str(path), controller="rise")
+    from_obj = hydro.Controller(hydro.Scenario.paper(), controller="rise")
     p = hydro.Plant(hydro.Scenario.paper())
     x = p.initial_state()
     args = (*x.reshape(4, 2), *p.reference(0.0))
     assert np.array_equal(from_file.update(*args, 0.0, 1e-4), from_obj.update(*args, 0.0, 1e-4))
     with pytest.raises(TypeError, match="Scenario or the path"):
         hydro.Controller(42)
-    with pytest.raises(hydro.ConfigError):
+    with pytest.raises(FileNotFoundError):
         hydro.Controller(str(tmp_path / "missing.toml"))

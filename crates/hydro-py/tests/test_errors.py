@@ -92,9 +92,9 @@ def test_unknown_attributes_and_unstorable_values(paper) -> None:
 
 
 def test_file_errors(tmp_path) -> None:
-    with pytest.raises(hydro.ConfigError) as info:
+    with pytest.raises(FileNotFoundError) as missing:
         hydro.Scenario.from_toml(tmp_path / "missing.toml")
-    assert info.value.file is not None and "missing.toml" in info.value.file
+    assert missing.value.filename == str(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text(hydro.Scenario.paper().to_toml().replace("mu0 = 0.8", "mu0 = -0.8"))
     with pytest.raises(hydro.ConfigError, match="ppf.mu0") as info:
@@ -107,7 +107,7 @@ def test_file_errors(tmp_path) -> None:
 def test_unknown_controller_kind(paper) -> None:
     for call in (
         lambda: hydro.simulate(paper, "pid"),
-        lambda: hydro.Controller(paper, kind="pid"),
+        lambda: hydro.Controller(paper, controller="pid"),
         lambda: hydro.simulate_many([paper], controller="pid"),
     ):
         with pytest.raises(ValueError, match="unknown controller `pid`") as info:
@@ -120,10 +120,10 @@ def test_bad_arguments(paper) -> None:
         hydro.simulate(paper, adaptive_rtol=-1e-6)
     with pytest.raises(ValueError, match="threads"):
         hydro.simulate_many([paper], threads=0)
-    with pytest.raises(TypeError, match="Scenario"):
-        hydro.simulate_many([paper, "paper"])
+    with pytest.raises(TypeError, match=r"scenarios\[1\]: expected a Scenario or the path"):
+        hydro.simulate_many([paper, 42])  # type: ignore[list-item]
     with pytest.raises(TypeError):
-        hydro.simulate("paper")  # type: ignore[arg-type]
+        hydro.simulate(42)  # type: ignore[arg-type]
     p = hydro.Plant(paper)
     x, u = p.initial_state(), np.zeros(2)
     with pytest.raises(ValueError, match="dt: must be finite"):

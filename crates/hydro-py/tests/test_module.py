@@ -49,7 +49,7 @@ def test_docstrings_are_google_style() -> None:
     assert "Args:" in hydro.simulate.__doc__ and "Returns:" in hydro.simulate.__doc__
     assert "Raises:" in hydro.Controller.update.__doc__
     assert str(inspect.signature(hydro.simulate)) == "(scenario, controller='ppf-rise-nn', adaptive_rtol=None)"
-    assert "kind='ppf-rise-nn'" in str(inspect.signature(hydro.Controller))
+    assert "controller='ppf-rise-nn'" in str(inspect.signature(hydro.Controller))
 
 
 def test_the_package_is_typed() -> None:

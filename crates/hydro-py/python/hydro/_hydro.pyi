@@ -2,10 +2,11 @@
 ``python -m mypy.stubtest hydro._hydro``)."""
 
 import os
-from typing import Any, Iterable, Iterator, Literal, final, overload
+from typing import Any, Iterable, Iterator, Literal, Mapping, Sequence, Union, final, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from typing_extensions import TypeAlias, deprecated
 
 __all__ = [
     "CONTROLLERS",
@@ -26,6 +27,10 @@ __all__ = [
 
 __version__: str
 SIGNALS: tuple[str, ...]
+
+#: What every function that takes a scenario accepts: a Scenario, or the
+#: path of a scenario TOML file.
+_ScenarioLike: TypeAlias = Union["Scenario", str, os.PathLike[str]]
 CONTROLLERS: tuple[str, ...]
 
 class ConfigError(ValueError):
@@ -110,9 +115,13 @@ class ScenarioTableList:
 class Controller:
     """The paper's backstepping controller, stepped by the caller."""
 
+    @overload
     def __new__(
-        cls, scenario: Scenario | str | os.PathLike[str], kind: str = "ppf-rise-nn"
+        cls, scenario: _ScenarioLike, controller: str = "ppf-rise-nn", *, kind: None = None
     ) -> Controller: ...
+    @overload
+    @deprecated("Controller(kind=...) is deprecated: use controller=...")
+    def __new__(cls, scenario: _ScenarioLike, *, kind: str) -> Controller: ...
     def update(
         self,
         q: ArrayLike,
@@ -135,13 +144,15 @@ class Controller:
     @property
     def n_joints(self) -> int: ...
     @property
+    def controller(self) -> str: ...
+    @property
     def kind(self) -> str: ...
 
 @final
 class Plant:
     """The simulator's true plant."""
 
-    def __new__(cls, scenario: Scenario) -> Plant: ...
+    def __new__(cls, scenario: _ScenarioLike) -> Plant: ...
     def initial_state(self) -> NDArray[np.float64]: ...
     def derivative(self, t: float, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]: ...
     def step(self, t: float, x: ArrayLike, u: ArrayLike, dt: float) -> NDArray[np.float64]: ...
@@ -213,14 +224,14 @@ class SimulationResult:
     def __len__(self) -> int: ...
 
 def simulate(
-    scenario: Scenario, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
+    scenario: _ScenarioLike, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
 ) -> SimulationResult: ...
 def check_gains(
-    scenario: Scenario, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
+    scenario: _ScenarioLike, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
 ) -> dict[str, Any]: ...
 @overload
 def simulate_many(
-    scenarios: Iterable[Scenario],
+    scenarios: Iterable[_ScenarioLike],
     controller: str = "ppf-rise-nn",
     threads: int | None = None,
     adaptive_rtol: float | None = None,
@@ -228,10 +239,10 @@ def simulate_many(
 ) -> list[SimulationResult]: ...
 @overload
 def simulate_many(
-    scenarios: Iterable[Scenario],
+    scenarios: Iterable[_ScenarioLike],
     controller: str = "ppf-rise-nn",
     threads: int | None = None,
     adaptive_rtol: float | None = None,
     *,
     return_exceptions: bool,
-) -> list[SimulationResult | ConfigError | SimulationError]: ...
+) -> list[SimulationResult | ConfigError | SimulationError | OSError]: ...
