@@ -4,7 +4,8 @@
 //! floating (a list, a tuple, an `ndarray` of any of those) is converted to
 //! float64; anything else (strings, objects, complex numbers) is a
 //! `TypeError`, and a shape other than the expected one a `ValueError`
-//! naming the argument. A float64 `ndarray` is read without a Python call.
+//! naming the argument. A float64 `ndarray`, and a list or tuple of Python
+//! floats and ints, are read without a Python call.
 //!
 //! Outputs: new float64 arrays, C-order; matrices are copied element by
 //! element, never handed across in nalgebra's column-major layout.
@@ -13,6 +14,7 @@ use hydro_sim::hydro_core::na::{SMatrix, SVector};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyFloat, PyInt, PyList, PyTuple};
 
 use crate::error::{Error, Result};
 
@@ -31,6 +33,38 @@ pub(crate) fn to_vec(obj: &Bound<'_, PyAny>, arg: &'static str, len: usize) -> R
             });
         }
         return Ok(a.to_owned_array().to_vec());
+    }
+    // A list or tuple of `len` Python floats and ints (bools included) is
+    // read item by item without NumPy: through `numpy.asarray` it cost
+    // ~10 µs per argument, 15× a float64 array. Anything else (another
+    // length, nested sequences, strings, NumPy scalars, ints beyond f64)
+    // takes the NumPy path below, which also words the errors.
+    fn numbers<'py>(
+        items: impl Iterator<Item = Bound<'py, PyAny>>,
+        len: usize,
+    ) -> Option<Vec<f64>> {
+        let mut v = Vec::with_capacity(len);
+        for x in items {
+            if let Ok(f) = x.cast::<PyFloat>() {
+                v.push(f.value());
+            } else if x.is_instance_of::<PyInt>() {
+                v.push(x.extract::<f64>().ok()?);
+            } else {
+                return None;
+            }
+        }
+        Some(v)
+    }
+    let fast = if let Ok(l) = obj.cast::<PyList>() {
+        (l.len() == len).then(|| numbers(l.iter(), len)).flatten()
+    } else if let Ok(t) = obj.cast::<PyTuple>() {
+        (t.len() == len).then(|| numbers(t.iter(), len)).flatten()
+    } else {
+        None
+    };
+    // (An int subclass's `__float__` may change the list: length again.)
+    if let Some(v) = fast.filter(|v| v.len() == len) {
+        return Ok(v);
     }
     let py = obj.py();
     let np = py.import("numpy")?;
