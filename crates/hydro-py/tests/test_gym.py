@@ -11,12 +11,12 @@ import hydro
 gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from hydro.gym import HydraulicArmEnv  # noqa: E402
+from hydro.gym import ENV_ID, HydraulicArmEnv  # noqa: E402
 
 
-# Advice, not failures: the action space is in volts (the valve limit), and
-# angles and rates have no physical bound.
-@pytest.mark.filterwarnings("ignore:.*symmetric and normalized space")
+# The action space is normalised (the checker's advice about a volts box
+# is an error here); angles and rates have no physical bound (advice only).
+@pytest.mark.filterwarnings("error:.*symmetric and normalized space")
 @pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is")
 @pytest.mark.parametrize("residual", [False, True])
 def test_passes_the_env_checker(residual) -> None:
@@ -28,7 +28,7 @@ def test_spaces_and_observation_layout(paper) -> None:
     env = HydraulicArmEnv(paper, max_steps=5)
     assert env.observation_space.shape == (12,) and env.observation_space.dtype == np.float32
     assert env.action_space.shape == (2,)
-    np.testing.assert_array_equal(env.action_space.high, [10.0, 10.0])
+    np.testing.assert_array_equal(env.action_space.high, [1.0, 1.0])  # × valve.limit_v
     obs, info = env.reset(seed=1)
     x = hydro.Plant(paper).initial_state()
     np.testing.assert_allclose(obs[:4], x[:4], rtol=1e-7)
@@ -79,3 +79,60 @@ def test_seeded_resets_are_reproducible() -> None:
     assert not np.array_equal(a, c)
     with pytest.raises(ValueError):
         HydraulicArmEnv(render_mode="human")
+
+
+# ---- issue 13: registered, normalised actions, documented episode length ----
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is")
+def test_gym_env_is_registered_for_gymnasium_make() -> None:
+    assert ENV_ID == "hydro/HydraulicArm-v0" and ENV_ID in gymnasium.registry
+    env = gymnasium.make(ENV_ID, max_steps=3, residual=True)
+    assert isinstance(env.unwrapped, HydraulicArmEnv) and env.unwrapped.residual
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    # The "module:id" form imports hydro.gym itself.
+    env2 = gymnasium.make("hydro.gym:" + ENV_ID, max_steps=3)
+    assert isinstance(env2.unwrapped, HydraulicArmEnv)
+    check_env(env2.unwrapped, skip_render_check=True)
+
+
+def test_gym_action_box_is_normalised_to_the_valve_limit(paper) -> None:
+    paper.valve.limit_v = [8.0, 6.0]
+    env = HydraulicArmEnv(paper, max_steps=20)
+    assert env.action_space.dtype == np.float32
+    np.testing.assert_array_equal(env.action_space.low, [-1.0, -1.0])
+    np.testing.assert_array_equal(env.action_space.high, [1.0, 1.0])
+    raw = HydraulicArmEnv(paper, max_steps=20, normalize_action=False)
+    np.testing.assert_array_equal(raw.action_space.high, [8.0, 6.0])
+    env.reset(seed=0)
+    raw.reset(seed=0)
+    for a in ([0.5, -1.0], [1.0, 0.25], [-2.0, 3.0]):  # the last one clipped to the box
+        obs, _, _, _, info = env.step(np.array(a, dtype=np.float32))
+        obs_raw, _, _, _, info_raw = raw.step(np.array(a) * [8.0, 6.0])
+        np.testing.assert_array_equal(obs, obs_raw)
+        np.testing.assert_array_equal(info["u"], info_raw["u"])
+    np.testing.assert_array_equal(info["u"], [-8.0, 6.0])
+
+
+def test_gym_episode_length_is_the_scenario_duration(paper) -> None:
+    assert HydraulicArmEnv(paper).max_steps == 20_000  # 20 s of 1 ms steps (it was 2,000: 2 s)
+    paper.sim.duration_s = 0.05
+    env = HydraulicArmEnv(paper)
+    assert env.max_steps == 50  # 500 control samples, 10 per step
+    env.reset()
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, info = env.step(np.zeros(2))
+        assert not terminated
+        steps += 1
+    assert steps == 50 and info["t"] == pytest.approx(0.05)
+    assert HydraulicArmEnv(paper, frame_skip=7).max_steps == 72  # rounded up
+    assert HydraulicArmEnv(paper, max_steps=3).max_steps == 3
+
+
+def test_gym_env_takes_a_scenario_path() -> None:
+    from conftest import REPO
+
+    env = HydraulicArmEnv(str(REPO / "scenarios" / "heavy_2dof.toml"), max_steps=2)
+    assert env.scenario == hydro.Scenario.heavy()

@@ -23,20 +23,38 @@ slice              content                                    unit
 Pressures are divided by the supply pressure P_s, so they lie in [0, 1]
 while the chambers stay between return and supply pressure.
 
-Action (float32, shape (n,)): valve voltages in ``[-limit, limit]``
-(``valve.limit_v``). With ``residual=True`` the action is added to the
-PPF-RISE-NN command computed at every control sample, and the sum is clipped
-to the limit, so a zero action reproduces the paper's controller.
+Action (float32, shape (n,)): normalised valve commands in ``[-1, 1]``,
+scaled by the valve limit (``valve.limit_v``) to volts, so ``1`` is the
+full opening of every valve whatever the scenario; ``normalize_action=False``
+makes the action the voltage itself, in ``[-limit, limit]``. With
+``residual=True`` the action (scaled) is added to the PPF-RISE-NN command
+computed at every control sample, and the sum is clipped to the limit, so a
+zero action reproduces the paper's controller.
 
 Reward: ``-‖e‖₂`` (rad), the Euclidean norm of the tracking error q − q_d at
 the end of the step. An episode terminates when the plant state stops being
 finite or ``max|e|`` exceeds ``max_error_rad``, and is truncated after
-``max_steps`` steps.
+``max_steps`` steps: by default the scenario's whole run, ``sim.duration_s``
+(20 s, 20,000 steps of 1 ms on the paper scenario: ``round(duration_s /
+ts_s)`` control samples, ``frame_skip`` per step, rounded up).
+
+Registered with Gymnasium as ``"hydro/HydraulicArm-v0"`` when this module
+is imported, so either of::
+
+    import hydro.gym
+    env = gymnasium.make("hydro/HydraulicArm-v0", residual=True)
+
+    env = gymnasium.make("hydro.gym:hydro/HydraulicArm-v0")  # imports hydro.gym
+
+(the keyword arguments are those of :class:`HydraulicArmEnv`).
 """
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Optional, Union
+
+import math
+import os
 
 import numpy as np
 
@@ -48,23 +66,37 @@ except ImportError as e:  # pragma: no cover - depends on the environment
 
 from hydro._hydro import Controller, Plant, Scenario
 
-__all__ = ["HydraulicArmEnv"]
+__all__ = ["ENV_ID", "HydraulicArmEnv"]
+
+#: The Gymnasium id of :class:`HydraulicArmEnv` (``gymnasium.make(ENV_ID)``).
+ENV_ID = "hydro/HydraulicArm-v0"
 
 
 class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
     """The hydraulic manipulator as a Gymnasium environment.
 
     Args:
-        scenario: the experiment; default :meth:`hydro.Scenario.paper`. It is
-            copied, so later changes to it do not affect the environment.
+        scenario: the experiment, or the path of a scenario TOML file;
+            default :meth:`hydro.Scenario.paper`. It is copied, so later
+            changes to it do not affect the environment.
         residual: add the action to the PPF-RISE-NN command (residual
             reinforcement learning) instead of using it as the command.
-        max_steps: steps per episode before truncation.
+        max_steps: steps per episode before truncation; default (``None``):
+            the scenario's duration, ``ceil(round(sim.duration_s / sim.ts_s)
+            / frame_skip)`` (20,000 on the paper scenario: 20 s).
         frame_skip: control samples (of ``sim.ts_s``) per environment step.
         max_error_rad: terminate when any ``|e|`` exceeds it.
         init_noise_rad: half-width of a uniform perturbation of q(0) drawn at
             each reset (keep it inside the prescribed envelope, Remark 1).
         render_mode: only ``None`` is supported.
+        normalize_action: the action space is ``[-1, 1]`` per joint, scaled
+            by ``valve.limit_v`` (default); ``False``: volts in
+            ``[-limit, limit]``.
+
+    Attributes:
+        max_steps: the episode length (steps) in use.
+        limit: the valve limit per joint (V).
+        action_scale: volts per unit of action (``limit``, or 1 for raw volts).
 
     Raises:
         ConfigError: the scenario is invalid.
@@ -75,25 +107,34 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
 
     def __init__(
         self,
-        scenario: Optional[Scenario] = None,
+        scenario: Union[Scenario, str, "os.PathLike[str]", None] = None,
         residual: bool = False,
-        max_steps: int = 2000,
+        max_steps: Optional[int] = None,
         frame_skip: int = 10,
         max_error_rad: float = 0.5,
         init_noise_rad: float = 0.0,
         render_mode: Optional[str] = None,
+        normalize_action: bool = True,
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode: only None is supported, got {render_mode!r}")
-        if max_steps < 1 or frame_skip < 1:
+        if (max_steps is not None and max_steps < 1) or frame_skip < 1:
             raise ValueError("max_steps and frame_skip must be at least 1")
-        self.scenario = Scenario.paper() if scenario is None else scenario.copy()
+        if scenario is None:
+            self.scenario = Scenario.paper()
+        elif isinstance(scenario, Scenario):
+            self.scenario = scenario.copy()
+        else:
+            self.scenario = Scenario.from_toml(scenario)
         self.plant = Plant(self.scenario)
         self.controller = Controller(self.scenario) if residual else None
         self._oracle = self.scenario.acceleration.estimator == "oracle"
         self.residual = residual
-        self.max_steps = int(max_steps)
         self.frame_skip = int(frame_skip)
+        if max_steps is None:
+            samples = round(float(self.scenario.sim.duration_s) / float(self.scenario.sim.ts_s))
+            max_steps = max(1, math.ceil(samples / self.frame_skip))
+        self.max_steps = int(max_steps)
         self.max_error_rad = float(max_error_rad)
         self.init_noise_rad = float(init_noise_rad)
         self.render_mode = render_mode
@@ -102,9 +143,15 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         self.substeps = int(self.scenario.sim.substeps)
         self.supply_pa = float(self.scenario.hydraulics.supply_pressure_pa)
         self.limit = np.asarray(self.scenario.valve.limit_v, dtype=np.float64)
-        self.action_space = spaces.Box(
-            low=-self.limit.astype(np.float32), high=self.limit.astype(np.float32), dtype=np.float32
-        )
+        self.normalize_action = bool(normalize_action)
+        if self.normalize_action:
+            self.action_scale = self.limit.copy()
+            self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(self.n,), dtype=np.float32)
+        else:
+            self.action_scale = np.ones(self.n)
+            self.action_space = spaces.Box(
+                low=-self.limit.astype(np.float32), high=self.limit.astype(np.float32), dtype=np.float32
+            )
         self.observation_space = spaces.Box(
             low=-np.inf, high=np.inf, shape=(6 * self.n,), dtype=np.float32
         )
@@ -154,13 +201,15 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         """Holds the action over ``frame_skip`` control samples.
 
         Args:
-            action: valve voltages, shape (n,) (clipped to the limit).
+            action: shape (n,): normalised commands in [-1, 1] (volts with
+                ``normalize_action=False``), clipped to the action space.
 
         Returns:
             ``(observation, reward, terminated, truncated, info)``; info has
             ``t``, ``u`` (the last command applied, V) and ``e`` (rad).
         """
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(self.n), -self.limit, self.limit)
+        a = np.asarray(action, dtype=np.float64).reshape(self.n) * self.action_scale
+        a = np.clip(a, -self.limit, self.limit)
         n, h = self.n, self.ts / self.substeps
         u = a
         finite = True
@@ -192,3 +241,9 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         truncated = self._steps >= self.max_steps
         info = {"t": self._t(), "u": u.copy(), "e": e}
         return self._obs(), reward, terminated, truncated, info
+
+
+# Importing this module registers the environment (once: a reload keeps the
+# first registration).
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="hydro.gym:HydraulicArmEnv")
