@@ -251,26 +251,43 @@ impl SimulationResult {
 
     /// The paper's figures of this run with matplotlib (needs the ``plot``
     /// extra): tracking (Fig. 3), errors with the envelope (Figs. 4–5),
-    /// network estimate (Fig. 6), inputs (Fig. 7), ρ (Fig. 8) and z1 (Fig. 9).
+    /// network estimate (Fig. 6), inputs (Fig. 7), ρ (Fig. 8) and z1 (Fig. 9);
+    /// see :func:`hydro.plot.paper_figures`.
     ///
     /// Args:
     ///     out_dir (str | os.PathLike[str] | None): if given, each figure is
     ///         also saved there as ``<name>.<fmt>``.
     ///     fmt (str): the file format when saving.
+    ///     titles (bool): give each figure its "Fig. N: ..." title.
+    ///     figsize (tuple[float, float] | None): the size of each figure (in).
+    ///     axes (Mapping[str, Sequence[Axes]] | None): draw these figures
+    ///         into the caller's axes instead (by file stem, one per panel).
+    ///     close (bool | None): close the figures this call made in pyplot
+    ///         (they stay usable); default: when they were saved to ``out_dir``.
     ///
     /// Returns:
     ///     dict[str, matplotlib.figure.Figure]: the figures by file stem.
-    #[pyo3(signature = (out_dir = None, fmt = "png"))]
+    #[pyo3(signature = (out_dir = None, fmt = "png", *, titles = false, figsize = None, axes = None, close = None))]
+    #[allow(clippy::too_many_arguments)]
     fn plot<'py>(
         slf: &Bound<'py, Self>,
         out_dir: Option<&Bound<'py, PyAny>>,
         fmt: &str,
+        titles: bool,
+        figsize: Option<&Bound<'py, PyAny>>,
+        axes: Option<&Bound<'py, PyAny>>,
+        close: Option<bool>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let runs = pyo3::types::PyDict::new(slf.py());
+        let py = slf.py();
+        let runs = pyo3::types::PyDict::new(py);
         runs.set_item(&slf.get().controller, slf)?;
-        slf.py()
-            .import("hydro.plot")?
-            .call_method1("paper_figures", (runs, out_dir, fmt))
+        let kwargs = pyo3::types::PyDict::new(py);
+        kwargs.set_item("titles", titles)?;
+        kwargs.set_item("figsize", figsize)?;
+        kwargs.set_item("axes", axes)?;
+        kwargs.set_item("close", close)?;
+        py.import("hydro.plot")?
+            .call_method("paper_figures", (runs, out_dir, fmt), Some(&kwargs))
     }
 
     fn __len__(&self, py: Python<'_>) -> usize {

@@ -219,7 +219,14 @@ class SimulationResult:
     def signal(self, name: str) -> NDArray[np.float64]: ...
     def to_pandas(self) -> Any: ...
     def plot(
-        self, out_dir: str | os.PathLike[str] | None = None, fmt: str = "png"
+        self,
+        out_dir: str | os.PathLike[str] | None = None,
+        fmt: str = "png",
+        *,
+        titles: bool = False,
+        figsize: tuple[float, float] | None = None,
+        axes: Mapping[str, Sequence[Any]] | None = None,
+        close: bool | None = None,
     ) -> dict[str, Any]: ...
     def __len__(self) -> int: ...
 

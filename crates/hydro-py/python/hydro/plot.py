@@ -15,6 +15,11 @@ file stem                     content
 ``fig9_z1``                   transformed error z1 of PPF-RISE-NN
 ============================  ==============================================
 
+Figures carry no "Fig. N" title unless ``titles=True``; ``figsize=`` sets
+their size, ``axes=`` draws into the caller's axes, and the figures a call
+made are closed once saved (``close=``), so repeated calls do not pile up
+open pyplot figures.
+
 Needs the ``plot`` extra (``pip install 'hydro[plot]'``).
 """
 
@@ -22,7 +27,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Optional, Union
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -48,22 +53,60 @@ def _colour(name: str) -> str:
     return COLOURS.get(name, "#6e6e6e")
 
 
-def _panels(plt: Any, n: int, title: str, rows_per_joint: int = 1) -> tuple[Any, Any]:
-    fig, axes = plt.subplots(
-        n * rows_per_joint,
-        1,
-        figsize=(10, max(7.0, 3.3 * n * rows_per_joint)),
-        squeeze=False,
-        constrained_layout=True,
-    )
-    fig.suptitle(title)
-    return fig, axes[:, 0]
+def _legend(ax: Any) -> None:
+    """The axes' legend, one entry per label (the first line drawn with it)."""
+    seen: dict[str, Any] = {}
+    for handle, label in zip(*ax.get_legend_handles_labels()):
+        seen.setdefault(label, handle)
+    if seen:
+        ax.legend(list(seen.values()), list(seen), loc="upper right")
+
+
+class _Figures:
+    """Makes (or takes from ``axes``) the figure of each stem; remembers
+    which ones this call created, to close them."""
+
+    def __init__(
+        self,
+        plt: Any,
+        titles: bool,
+        figsize: Optional[tuple[float, float]],
+        axes: Optional[Mapping[str, Sequence[Any]]],
+    ) -> None:
+        self.plt, self.titles, self.figsize = plt, titles, figsize
+        self.axes = dict(axes or {})
+        self.made: list[Any] = []
+
+    def panels(self, stem: str, rows: int, title: str) -> tuple[Any, list[Any]]:
+        if stem in self.axes:
+            given = list(np.ravel(np.asarray(self.axes[stem], dtype=object)))
+            if len(given) != rows:
+                raise ValueError(f"axes[{stem!r}]: expected {rows} axes, got {len(given)}")
+            fig = given[0].figure
+        else:
+            fig, grid = self.plt.subplots(
+                rows,
+                1,
+                figsize=self.figsize if self.figsize is not None else (10, max(7.0, 3.3 * rows)),
+                squeeze=False,
+                constrained_layout=True,
+            )
+            given = list(grid[:, 0])
+            self.made.append(fig)
+        if self.titles:
+            fig.suptitle(title)
+        return fig, given
 
 
 def paper_figures(
     runs: Mapping[str, SimulationResult],
     out_dir: Optional[Union[str, os.PathLike[str]]] = None,
     fmt: str = "png",
+    *,
+    titles: bool = False,
+    figsize: Optional[tuple[float, float]] = None,
+    axes: Optional[Mapping[str, Sequence[Any]]] = None,
+    close: Optional[bool] = None,
 ) -> dict[str, Any]:
     """Draws the paper's figures from one or more runs.
 
@@ -73,35 +116,54 @@ def paper_figures(
         out_dir: if given, each figure is also saved there as
             ``<stem>.<fmt>`` (the directory is created).
         fmt: the file format when saving (``"png"``, ``"svg"``, ``"pdf"``).
+        titles: give each figure its title (``"Fig. 3: joint tracking of
+            ..."``); by default only the panels are labelled (``joint 1``),
+            for use in a document that captions its own figures.
+        figsize: ``(width, height)`` in inches of every figure this call
+            makes; default ``(10, max(7, 3.3 × panels))``.
+        axes: draw into the caller's axes instead of new figures: a mapping
+            from file stem to the figure's axes, one per panel (per joint;
+            two, the whole run and the zoom, for ``fig4_errors_joint1``, ...),
+            any stem left out is made as usual.
+        close: close the figures this call made (``plt.close``; they stay
+            usable, e.g. ``fig.savefig``, but pyplot forgets them, so
+            repeated calls do not pile up open figures); default: close them
+            when they were saved to ``out_dir``. Figures of ``axes`` are the
+            caller's and never closed.
 
     Returns:
         The matplotlib figures by file stem (see the module docs).
 
     Raises:
-        ValueError: ``runs`` is empty.
+        ValueError: ``runs`` is empty, or ``axes`` has the wrong number of
+            axes for a figure.
     """
     if not runs:
         raise ValueError("paper_figures: no runs")
     plt = _pyplot()
+    make = _Figures(plt, titles, figsize, axes)
     present = sorted(runs.items(), key=lambda kv: (_ORDER + (kv[0],)).index(kv[0]))
     primary_name, primary = present[0]
     ppf = runs.get("ppf-rise-nn")
     n = max(r.n_joints for _, r in present)
     figs: dict[str, Any] = {}
 
-    fig, axes = _panels(plt, primary.n_joints, f"Fig. 3: joint tracking of {primary_name}, q and q_d")
-    for j, ax in enumerate(axes):
+    fig, panels = make.panels(
+        "fig3_tracking", primary.n_joints, f"Fig. 3: joint tracking of {primary_name}, q and q_d"
+    )
+    for j, ax in enumerate(panels):
         ax.plot(primary.t, primary.qd[:, j], "k--", lw=1.5, label=f"q_d{j + 1} (desired)")
         ax.plot(primary.t, primary.q[:, j], color=_colour(primary_name), lw=1.5,
                 label=f"q{j + 1} ({primary_name})")
         ax.set(title=f"joint {j + 1}", xlabel="t (s)", ylabel="angle (rad)")
-        ax.legend(loc="upper right")
+        _legend(ax)
     figs["fig3_tracking"] = fig
 
     env = ppf if ppf is not None else primary
     for j in range(n):
-        fig, (full, zoom) = _panels(
-            plt, 1, f"Fig. {4 + j}: tracking error of joint {j + 1} with the prescribed envelope", 2
+        stem = f"fig{4 + j}_errors_joint{j + 1}"
+        fig, (full, zoom) = make.panels(
+            stem, 2, f"Fig. {4 + j}: tracking error of joint {j + 1} with the prescribed envelope"
         )
         for ax in (full, zoom):
             for name, r in present:
@@ -109,10 +171,10 @@ def paper_figures(
                     ax.plot(r.t, r.e[:, j], color=_colour(name), lw=1.5 if name == primary_name else 1.0,
                             label=f"e{j + 1} {name}")
             ax.plot(env.t, env.env_hi[:, j], "k--", lw=1, label="upper bound δ̄μ(t)")
-            ax.plot(env.t, env.env_lo[:, j], "k--", lw=1, label="lower bound −δμ(t)")
+            ax.plot(env.t, env.env_lo[:, j], "k:", lw=1, label="lower bound −δμ(t)")
             ax.set(xlabel="t (s)", ylabel="e (rad)")
         full.set_title(f"joint {j + 1}, whole run")
-        full.legend(loc="upper right")
+        _legend(full)
         t0, t1 = float(env.t[0]), float(env.t[-1])
         late = env.t >= t0 + 0.5 * (t1 - t0)
         zoom.set_xlim(t0 + 0.5 * (t1 - t0), t1)
@@ -126,28 +188,33 @@ def paper_figures(
             pad = 0.08 * max(hi - lo, 1e-12)
             zoom.set_ylim(lo - pad, hi + pad)
         zoom.set_title(f"joint {j + 1}, zoom on t in [T/2, T] (other errors clipped)")
-        figs[f"fig{4 + j}_errors_joint{j + 1}"] = fig
+        figs[stem] = fig
 
     with_net = [(name, r) for name, r in present if name != "rise"]
     if with_net:
-        fig, axes = _panels(plt, n, "Fig. 6: NN estimate of Δd against the true lumped uncertainty Δd")
-        for j, ax in enumerate(axes):
+        fig, panels = make.panels(
+            "fig6_nn", n, "Fig. 6: NN estimate of Δd against the true lumped uncertainty Δd"
+        )
+        for j, ax in enumerate(panels):
             for name, r in with_net:
                 if j < r.n_joints:
-                    ax.plot(r.t, r.delta[:, j], "--", color="0.3", lw=1, label=f"Δd{j + 1} true, {name}")
+                    # Each run has its own true Δd (it depends on the state):
+                    # dashed in the run's colour, the estimate solid.
+                    ax.plot(r.t, r.delta[:, j], "--", color=_colour(name), lw=1, alpha=0.6,
+                            label=f"Δd{j + 1} true, {name}")
                     ax.plot(r.t, r.delta_hat[:, j], color=_colour(name), lw=1.5,
                             label=f"Δd{j + 1} NN estimate, {name}")
             ax.set(title=f"joint {j + 1}", xlabel="t (s)", ylabel="Δd (N·m)")
-            ax.legend(loc="upper right")
+            _legend(ax)
         figs["fig6_nn"] = fig
 
-    fig, axes = _panels(plt, n, "Fig. 7: control inputs u")
-    for j, ax in enumerate(axes):
+    fig, panels = make.panels("fig7_inputs", n, "Fig. 7: control inputs u")
+    for j, ax in enumerate(panels):
         for name, r in present:
             if j < r.n_joints:
                 ax.plot(r.t, r.u[:, j], color=_colour(name), lw=1, label=f"u{j + 1} {name}")
         ax.set(title=f"joint {j + 1}", xlabel="t (s)", ylabel="u (V)")
-        ax.legend(loc="upper right")
+        _legend(ax)
     figs["fig7_inputs"] = fig
 
     if ppf is not None:
@@ -155,14 +222,14 @@ def paper_figures(
             ("fig8_rho", "rho", "Fig. 8: rho (ρ) of ppf-rise-nn", "ρ (1/rad)", True),
             ("fig9_z1", "z1", "Fig. 9: transformed error z1 of ppf-rise-nn", "z1", False),
         ):
-            fig, axes = _panels(plt, ppf.n_joints, title)
-            for j, ax in enumerate(axes):
+            fig, panels = make.panels(stem, ppf.n_joints, title)
+            for j, ax in enumerate(panels):
                 y = getattr(ppf, signal)[:, j]
                 ax.plot(ppf.t, y, color=_colour("ppf-rise-nn"), lw=1.5, label=f"{signal} ppf-rise-nn")
                 if log and np.all(y[np.isfinite(y)] > 0) and np.nanmax(y) > 100 * np.nanmin(y):
                     ax.set_yscale("log")
                 ax.set(title=f"joint {j + 1}", xlabel="t (s)", ylabel=ylabel)
-                ax.legend(loc="upper right")
+                _legend(ax)
             figs[stem] = fig
 
     if out_dir is not None:
@@ -170,4 +237,7 @@ def paper_figures(
         out.mkdir(parents=True, exist_ok=True)
         for stem, fig in figs.items():
             fig.savefig(out / f"{stem}.{fmt}", dpi=120)
+    if close if close is not None else out_dir is not None:
+        for fig in make.made:
+            plt.close(fig)
     return figs
