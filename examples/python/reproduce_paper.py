@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     doc = {"scenario": scenario.name, "controllers": {r.controller: r.metrics for r in results}}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2))
-    figs = paper_figures({r.controller: r for r in results}, out_dir=out, fmt=args.format)
+    figs = paper_figures({r.controller: r for r in results}, out_dir=out, fmt=args.format, titles=True)
     print(f"wrote {len(figs)} figures and metrics.json to {out}", file=sys.stderr)
     return 0
 
