@@ -56,7 +56,8 @@ fn validation_errors_name_the_field() {
         (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
         (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2"),
         (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
-        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu0"),
+        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu_inf"),
+        (err(|s| s.ppf.mu_inf = 0.9), "ppf.mu_inf"),
         (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up"),
         (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
         (
@@ -103,17 +104,26 @@ fn validation_errors_name_the_field() {
     }
 }
 
+/// Issue 13: μ∞ above μ0 blamed `ppf.mu0`; it names `ppf.mu_inf` and says
+/// what it must stay below.
+#[test]
+fn mu_inf_above_mu0_names_mu_inf() {
+    let e = err(|s| s.ppf.mu_inf = 0.9);
+    assert_eq!(e.field, "ppf.mu_inf", "{e}");
+    assert!(e.reason.contains("ppf.mu0"), "{e}");
+}
+
 #[test]
 fn toml_errors_name_file_field_and_line() {
     let text = Scenario::paper()
         .to_toml()
         .replace("[gains]", "[gains]\nk9 = [1.0, 2.0]");
     let e = Scenario::from_toml_str(&text).unwrap_err();
-    assert_eq!(e.field, "k9", "{e}");
+    assert_eq!(e.field, "gains.k9", "{e}");
     assert!(e.reason.contains("line"), "{e}");
     let missing = Scenario::paper().to_toml().replace("mu0 = 0.8\n", "");
     let e = Scenario::from_toml_str(&missing).unwrap_err();
-    assert_eq!(e.field, "mu0", "{e}");
+    assert_eq!(e.field, "ppf.mu0", "{e}");
 
     let dir = std::env::temp_dir().join(format!("hydro-scenario-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

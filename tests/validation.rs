@@ -62,7 +62,7 @@ fn core_gain_not_positive() {
 fn core_ppf_mu0_not_above_mu_inf() {
     assert_eq!(
         core_err(|c| c.ppf.mu0 = c.ppf.mu_inf),
-        ConfigError::InvertedRange("ppf.mu0")
+        ConfigError::InvertedRange("ppf.mu_inf")
     );
 }
 
@@ -522,8 +522,8 @@ fn scenario_gain_not_positive() {
 fn scenario_mu0_not_above_mu_inf() {
     assert_scen(
         scen_err(|s| s.ppf.mu0 = 0.04),
-        "ppf.mu0",
-        "lower bound must be below upper bound",
+        "ppf.mu_inf",
+        "must be below `ppf.mu0`",
     );
 }
 
@@ -869,7 +869,7 @@ fn toml_unknown_field() {
         .to_toml()
         .replace("[ppf]", "[ppf]\nmu_zero = 0.8");
     let e = toml_err(&text);
-    assert_eq!(e.field, "mu_zero", "{e}");
+    assert_eq!(e.field, "ppf.mu_zero", "{e}");
     assert!(
         e.reason.contains("unknown field") && e.reason.contains("line"),
         "{e}"
@@ -880,7 +880,7 @@ fn toml_unknown_field() {
 fn toml_missing_field() {
     let text = Scenario::paper().to_toml().replace("kappa = 2.0\n", "");
     let e = toml_err(&text);
-    assert_eq!(e.field, "kappa", "{e}");
+    assert_eq!(e.field, "ppf.kappa", "{e}");
     assert!(e.reason.contains("missing"), "{e}");
 }
 

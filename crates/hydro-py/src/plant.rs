@@ -16,7 +16,6 @@ use pyo3::prelude::*;
 
 use crate::convert::{array1, array2, finite, to_vec, to_vector};
 use crate::error::{Error, Result};
-use crate::scenario::PyScenario;
 
 /// A validated scenario's plant and trajectory for N joints.
 pub(crate) struct PlantOf<const N: usize> {
@@ -129,10 +128,14 @@ crate::any_dof!(
 /// over a step (zero-order hold).
 ///
 /// Args:
-///     scenario (Scenario): the experiment (validated here).
+///     scenario (Scenario | str | os.PathLike): the experiment, or the path
+///         of a scenario TOML file (validated here).
 ///
 /// Raises:
-///     ConfigError: the scenario is invalid.
+///     ConfigError: the scenario or file is invalid.
+///     FileNotFoundError: the file does not exist (another ``OSError`` if
+///         it cannot be opened).
+///     TypeError: ``scenario`` is neither a Scenario nor a path.
 #[pyclass(name = "Plant", module = "hydro._hydro", frozen)]
 pub struct PyPlant {
     inner: AnyPlant,
@@ -143,8 +146,8 @@ pub struct PyPlant {
 #[pymethods]
 impl PyPlant {
     #[new]
-    fn new(py: Python<'_>, scenario: PyRef<'_, PyScenario>) -> Result<Self> {
-        let s = scenario.snapshot();
+    fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>) -> Result<Self> {
+        let s = crate::scenario::scenario_arg(py, scenario, "scenario")?;
         let inner = py
             .detach(|| crate::by_dof!(s, AnyPlant, N => PlantOf::<N> { setup: s.build::<N>()? }))?;
         Ok(Self { inner, scenario: s })
@@ -152,8 +155,13 @@ impl PyPlant {
 
     /// Pickle support (and ``copy.deepcopy``): the plant holds no state of
     /// its own, so it is rebuilt from its scenario.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Py<PyScenario>,))> {
-        let scenario = Py::new(slf.py(), PyScenario::new(slf.get().scenario.clone()))?;
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Py<crate::scenario::PyScenario>,))> {
+        let scenario = Py::new(
+            slf.py(),
+            crate::scenario::PyScenario::new(slf.get().scenario.clone()),
+        )?;
         Ok((slf.get_type().into_any(), (scenario,)))
     }
 

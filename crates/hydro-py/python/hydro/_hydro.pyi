@@ -2,10 +2,11 @@
 ``python -m mypy.stubtest hydro._hydro``)."""
 
 import os
-from typing import Any, Iterable, Iterator, Literal, final, overload
+from typing import Any, Iterable, Iterator, Literal, Mapping, Sequence, Union, final, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from typing_extensions import TypeAlias, deprecated
 
 __all__ = [
     "CONTROLLERS",
@@ -26,6 +27,10 @@ __all__ = [
 
 __version__: str
 SIGNALS: tuple[str, ...]
+
+#: What every function that takes a scenario accepts: a Scenario, or the
+#: path of a scenario TOML file.
+_ScenarioLike: TypeAlias = Union["Scenario", str, os.PathLike[str]]
 CONTROLLERS: tuple[str, ...]
 
 class ConfigError(ValueError):
@@ -50,6 +55,8 @@ class Scenario:
     def paper() -> Scenario: ...
     @staticmethod
     def heavy() -> Scenario: ...
+    @staticmethod
+    def excavator() -> Scenario: ...
     @staticmethod
     def from_toml(path: str | os.PathLike[str]) -> Scenario: ...
     @staticmethod
@@ -108,9 +115,13 @@ class ScenarioTableList:
 class Controller:
     """The paper's backstepping controller, stepped by the caller."""
 
+    @overload
     def __new__(
-        cls, scenario: Scenario | str | os.PathLike[str], kind: str = "ppf-rise-nn"
+        cls, scenario: _ScenarioLike, controller: str = "ppf-rise-nn", *, kind: None = None
     ) -> Controller: ...
+    @overload
+    @deprecated("Controller(kind=...) is deprecated: use controller=...")
+    def __new__(cls, scenario: _ScenarioLike, *, kind: str) -> Controller: ...
     def update(
         self,
         q: ArrayLike,
@@ -139,13 +150,15 @@ class Controller:
     @property
     def n_joints(self) -> int: ...
     @property
+    def controller(self) -> str: ...
+    @property
     def kind(self) -> str: ...
 
 @final
 class Plant:
     """The simulator's true plant."""
 
-    def __new__(cls, scenario: Scenario) -> Plant: ...
+    def __new__(cls, scenario: _ScenarioLike) -> Plant: ...
     def __reduce__(self) -> tuple[Any, tuple[Scenario]]: ...
     def initial_state(self) -> NDArray[np.float64]: ...
     def derivative(self, t: float, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]: ...
@@ -236,19 +249,26 @@ class SimulationResult:
     def signal(self, name: str) -> NDArray[np.float64]: ...
     def to_pandas(self) -> Any: ...
     def plot(
-        self, out_dir: str | os.PathLike[str] | None = None, fmt: str = "png"
+        self,
+        out_dir: str | os.PathLike[str] | None = None,
+        fmt: str = "png",
+        *,
+        titles: bool = False,
+        figsize: tuple[float, float] | None = None,
+        axes: Mapping[str, Sequence[Any]] | None = None,
+        close: bool | None = None,
     ) -> dict[str, Any]: ...
     def __len__(self) -> int: ...
 
 def simulate(
-    scenario: Scenario, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
+    scenario: _ScenarioLike, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
 ) -> SimulationResult: ...
 def check_gains(
-    scenario: Scenario, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
+    scenario: _ScenarioLike, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
 ) -> dict[str, Any]: ...
 @overload
 def simulate_many(
-    scenarios: Iterable[Scenario],
+    scenarios: Iterable[_ScenarioLike],
     controller: str = "ppf-rise-nn",
     threads: int | None = None,
     adaptive_rtol: float | None = None,
@@ -256,10 +276,10 @@ def simulate_many(
 ) -> list[SimulationResult]: ...
 @overload
 def simulate_many(
-    scenarios: Iterable[Scenario],
+    scenarios: Iterable[_ScenarioLike],
     controller: str = "ppf-rise-nn",
     threads: int | None = None,
     adaptive_rtol: float | None = None,
     *,
     return_exceptions: bool,
-) -> list[SimulationResult | ConfigError | SimulationError]: ...
+) -> list[SimulationResult | ConfigError | SimulationError | OSError]: ...
