@@ -23,7 +23,10 @@ fn bench_one<T: Real, A: ArmDynamics<T, N> + Copy, const N: usize>(
         let samples: Vec<_> = (0..256).map(|_| inputs::<T, N>(&mut r)).collect();
         let mut state = ctrl.init_state();
         let dt = hydro::core::real::c::<T>(1e-4);
+        // The samples' times are random, not increasing: each update forgets
+        // the last one, so that every update runs the law (not `bad_time`).
         for (m, rf, t) in samples.iter().take(100) {
+            state.last_t = None;
             ctrl.update(&mut state, m, rf, *t, dt);
         }
         let mut k = 0usize;
@@ -31,6 +34,7 @@ fn bench_one<T: Real, A: ArmDynamics<T, N> + Copy, const N: usize>(
             b.iter(|| {
                 let (m, rf, t) = &samples[k & 255];
                 k += 1;
+                state.last_t = None;
                 black_box(ctrl.update(&mut state, black_box(m), black_box(rf), *t, dt))
             })
         });

@@ -47,10 +47,14 @@
 //! what happens at the edge and under faults. Rationale and measurements:
 //! `docs/edge-safety.md`.
 //!
-//! - **Non-finite input** (measurement, reference, `t`, `dt`, a supplied
-//!   acceleration; or negative `t`/`dt`): u = 0 V on every joint (the valve
-//!   closes and the actuators hold their load up to leakage), no state
-//!   advances, z2(0)/z3(0) are not latched, `flags.nonfinite_input`. A
+//! - **Non-finite input** (measurement, reference, `t`, a supplied
+//!   acceleration): u = 0 V on every joint (the valve closes and the
+//!   actuators hold their load up to leakage), no state advances,
+//!   z2(0)/z3(0) are not latched, `flags.nonfinite_input`. The same for a
+//!   `dt` that is not finite, negative or above [`MAX_DT_S`]
+//!   (`flags.bad_dt`), and for a `t` that is negative or not later than the
+//!   previous update's on this state (`flags.bad_time`: two loops driving
+//!   one state, or a new run without [`ControllerState::reset`]). A
 //!   non-finite intermediate from finite inputs (overflow from absurd
 //!   magnitudes) is treated the same way (`flags.nonfinite_internal`).
 //! - **The envelope's edge** is the transform's [`EdgePolicy`]
@@ -117,6 +121,15 @@ use nalgebra::{SMatrix, SVector};
 
 /// Floor of the square-root arguments of φ1 (SPEC.md 2.6), Pa.
 pub const PRESSURE_FLOOR_PA: f64 = 1.0;
+
+/// The largest `dt` (s) an update accepts (`flags.bad_dt` above it). The
+/// paper samples at 1 ms, the shipped scenarios at 0.1 ms; a hydraulic servo
+/// loop sampled slower than once a second is no sampled-data controller of
+/// (8), and one forward-Euler advance of the RISE integrals over an absurd
+/// `dt` (1e300) would carry them to magnitudes that overflow on the next
+/// step. A limit rather than a gain-dependent bound: the scenario's own
+/// validation bounds T_s against the gains (`docs/limits.md`).
+pub const MAX_DT_S: f64 = 1.0;
 
 /// The diagonal gains of (33) and (45).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -407,6 +420,10 @@ pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     pub supervisor: SupervisorState<T, N>,
     /// The acceleration estimator's state (see [`crate::acceleration`]).
     pub acceleration: AccelerationState<T, N>,
+    /// The `t` of the last update whose measurement, reference, `t` and `dt`
+    /// were accepted (latched and implausible-pressure steps included); the
+    /// next update's `t` must be later (`flags.bad_time`).
+    pub last_t: Option<T>,
 }
 
 impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, H> {
@@ -420,6 +437,7 @@ impl<T: Real, const N: usize, const H: usize> Default for ControllerState<T, N, 
             latched: false,
             supervisor: SupervisorState::default(),
             acceleration: AccelerationState::default(),
+            last_t: None,
         }
     }
 }
@@ -793,12 +811,21 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             latched: s.supervisor.latch.map(|l| l.reason),
             ..Flags::default()
         };
-        let timing_ok = t.is_finite() && dt.is_finite() && t >= T::zero() && dt >= T::zero();
         let supplied_ok = supplied.is_none_or(all_finite);
-        if !(m.is_finite() && r.is_finite() && timing_ok && supplied_ok) {
-            pre.nonfinite_input = true;
+        pre.nonfinite_input = !(m.is_finite() && r.is_finite() && t.is_finite() && supplied_ok);
+        pre.bad_dt = !(dt.is_finite() && dt >= T::zero() && dt <= c(MAX_DT_S));
+        // NOTE: not the paper. The time must move forward on one state: a
+        // second loop on the same state (or a restart without reset) would
+        // otherwise advance its integrals twice per sample, silently.
+        let after_last = s.last_t.is_none_or(|last| t > last);
+        pre.bad_time = t.is_finite() && !(t >= T::zero() && after_last);
+        if pre.nonfinite_input || pre.bad_dt || pre.bad_time {
+            // A faulty step counts towards the supervisor's T_f only over a
+            // sane dt (its last one otherwise).
+            let dt = if pre.bad_dt { T::zero() } else { dt };
             return self.faulty_step(s, pre, &m.q, t, dt);
         }
+        s.last_t = Some(t);
         let h = &self.cfg.hydraulics;
         let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
         // NOTE: fault policy, not the paper. A pressure farther than P_s − P_r

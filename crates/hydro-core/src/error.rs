@@ -73,7 +73,7 @@ impl ConfigError {
         match *self {
             ConfigError::NonFinite(_) => "must be finite",
             ConfigError::NonPositive(_) => "must be positive",
-            ConfigError::Negative(_) => "must not be negative",
+            ConfigError::Negative(_) => "must not be negative (nor -0.0)",
             ConfigError::InvertedRange(_) => "lower bound must be below upper bound",
             ConfigError::OutOfRange(_) => "out of range",
             ConfigError::Capacity(_) => "exceeds the compile-time capacity",
@@ -138,9 +138,11 @@ pub(crate) mod check {
         }
     }
 
+    /// `x ≥ 0` with its sign bit clear: −0.0 is refused too (it compares
+    /// equal to 0 but is no deliberate value of a mass or gain).
     pub fn non_negative<T: Real>(x: T, field: &'static str) -> Result<(), ConfigError> {
         finite(x, field)?;
-        if x >= T::zero() {
+        if x >= T::zero() && x.is_sign_positive() {
             Ok(())
         } else {
             Err(ConfigError::Negative(field))

@@ -109,9 +109,20 @@ pub struct Flags<const N: usize> {
     /// held, so that the
     /// state stays finite and normal control resumes with sane inputs.
     pub overflow_held: [bool; N],
-    /// A measurement, reference, `t` or `dt` was not finite (or `t`, `dt` was
-    /// negative): the command is 0 V on every joint and no state advanced.
+    /// A measurement, the reference, `t` or a supplied acceleration was not
+    /// finite: the command is 0 V on every joint and no state advanced.
     pub nonfinite_input: bool,
+    /// `dt` was not finite, negative, or above
+    /// [`MAX_DT_S`](crate::backstepping::MAX_DT_S): the command is 0 V on
+    /// every joint and no state advanced (one forward-Euler advance over an
+    /// absurd `dt` would poison the integrals and weights).
+    pub bad_dt: bool,
+    /// `t` was negative, or not later than the `t` of the previous update on
+    /// this state: two loops driving one state, or a new run on an old state
+    /// without [`reset`](crate::ControllerState::reset). The command is 0 V
+    /// on every joint and no state advanced (the supervisor counts it as an
+    /// input fault).
+    pub bad_time: bool,
     /// The inputs were finite but an intermediate value overflowed: the
     /// command is 0 V on every joint and no state advanced.
     pub nonfinite_internal: bool,
@@ -143,6 +154,8 @@ impl<const N: usize> Default for Flags<N> {
             phi1_floored: [false; N],
             overflow_held: [false; N],
             nonfinite_input: false,
+            bad_dt: false,
+            bad_time: false,
             nonfinite_internal: false,
             implausible_input: false,
             model_singular: false,
@@ -165,6 +178,8 @@ impl<const N: usize> Flags<N> {
     /// ```
     pub fn is_nominal(&self) -> bool {
         !(self.nonfinite_input
+            || self.bad_dt
+            || self.bad_time
             || self.nonfinite_internal
             || self.implausible_input
             || self.model_singular
@@ -180,9 +195,14 @@ impl<const N: usize> Flags<N> {
     }
 
     /// `true` if the command was replaced by the safe command (0 V) of a
-    /// non-finite or implausible input or a non-finite intermediate.
+    /// non-finite or implausible input, a bad `dt` or `t`, or a non-finite
+    /// intermediate.
     pub fn is_safe_command(&self) -> bool {
-        self.nonfinite_input || self.nonfinite_internal || self.implausible_input
+        self.nonfinite_input
+            || self.bad_dt
+            || self.bad_time
+            || self.nonfinite_internal
+            || self.implausible_input
     }
 }
 

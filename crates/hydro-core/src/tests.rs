@@ -408,6 +408,7 @@ fn law<T: Real, const N: usize, const H: usize>(
 ) -> ControllerState<T, N, H> {
     let mut s = *s;
     s.supervisor.fault_s = T::zero();
+    s.last_t = None;
     s
 }
 
@@ -463,16 +464,9 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
             "the fault timer counts it"
         );
     }
-    for (t, dt) in [
-        (f64::NAN, 1e-4),
-        (0.1, f64::INFINITY),
-        (-1.0, 1e-4),
-        (0.1, -1e-4),
-    ] {
-        let cmd = ctrl.update(&mut s, &good, &r, t, dt);
-        assert!(cmd.diagnostics.flags.nonfinite_input, "t {t} dt {dt}");
-        assert_eq!(law(&s), law(&before));
-    }
+    let cmd = ctrl.update(&mut s, &good, &r, f64::NAN, 1e-4);
+    assert!(cmd.diagnostics.flags.nonfinite_input && cmd.diagnostics.flags.is_safe_command());
+    assert_eq!(law(&s), law(&before));
     let mut bad_ref = r;
     bad_ref.dddq[0] = f64::NAN;
     assert!(
@@ -482,7 +476,7 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
             .nonfinite_input
     );
     // Sane again: back to normal.
-    let cmd = ctrl.update(&mut s, &good, &r, 1e-4, 1e-4);
+    let cmd = ctrl.update(&mut s, &good, &r, 0.2, 1e-4);
     assert!(cmd.diagnostics.flags.is_nominal());
     assert!(s != before);
     s.reset();
@@ -652,7 +646,7 @@ fn saturation_clips_and_flags() {
     let mut m2 = m;
     m2.dq[1] += 50.0;
     let before = s;
-    let cmd = ctrl.update(&mut s, &m2, &r, 1.0, 1e-4);
+    let cmd = ctrl.update(&mut s, &m2, &r, 1.0 + 1e-4, 1e-4);
     assert!(
         cmd.diagnostics.u_unsat[1].abs() > 10.0,
         "{}",
@@ -676,7 +670,7 @@ fn saturation_clips_and_flags() {
     let mut s = hold.init_state();
     hold.update(&mut s, &m, &r, 1.0, 1e-4);
     let before = s;
-    let cmd = hold.update(&mut s, &m2, &r, 1.0, 1e-4);
+    let cmd = hold.update(&mut s, &m2, &r, 1.0 + 1e-4, 1e-4);
     assert!(cmd.diagnostics.flags.saturated[1]);
     assert_eq!(s.rise2[1], before.rise2[1], "Hold freezes the integral");
 }
@@ -1092,7 +1086,9 @@ mod supervisor {
             "{}",
             cmd.u
         );
-        assert_eq!(s, frozen);
+        // Nothing but the time of the last update.
+        assert_eq!(s.last_t, Some(30.0));
+        assert_eq!(ControllerState { last_t: None, ..s }, ControllerState { last_t: None, ..frozen });
         // Only reset() clears it.
         s.reset();
         assert!(s.supervisor.latch.is_none());
@@ -1196,4 +1192,79 @@ mod supervisor {
             assert_eq!(cmd.diagnostics.flags.latched, None);
         }
     }
+}
+
+#[test]
+fn negative_dt_is_flagged_bad_dt_not_nonfinite_input() {
+    // Old behaviour: a negative dt was reported as `nonfinite_input`.
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (good, r) = paper_measurement(0.0, 1.0);
+    ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
+    let before = s;
+    for (k, dt) in [-1e-4, f64::INFINITY, f64::NAN].into_iter().enumerate() {
+        let f = ctrl
+            .update(&mut s, &good, &r, 1e-4 * (k + 1) as f64, dt)
+            .diagnostics
+            .flags;
+        assert!(f.bad_dt && !f.nonfinite_input && f.is_safe_command(), "dt {dt}: {f:?}");
+        assert_eq!(law(&s), law(&before));
+    }
+}
+
+#[test]
+fn dt_1e300_is_flagged_and_leaves_the_state() {
+    // Old behaviour: dt = 1e300 advanced the integrals to ~1e300 with no
+    // flag, and the next sane step overflowed (the state was poisoned).
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let mut s = ctrl.init_state();
+    let (good, r) = paper_measurement(0.0, 1.0);
+    ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
+    let before = s;
+    let f = ctrl.update(&mut s, &good, &r, 1e-4, 1e300).diagnostics.flags;
+    assert!(f.bad_dt && f.is_safe_command(), "{f:?}");
+    assert_eq!(law(&s), law(&before));
+    let just_over = ctrl
+        .update(&mut s, &good, &r, 2e-4, crate::backstepping::MAX_DT_S * 1.000_001)
+        .diagnostics
+        .flags;
+    assert!(just_over.bad_dt);
+    let cmd = ctrl.update(&mut s, &good, &r, 3e-4, 1e-4);
+    assert!(cmd.diagnostics.flags.is_nominal(), "{:?}", cmd.diagnostics.flags);
+    assert!(s.rise1.iter().chain(s.rise2.iter()).all(|x| x.abs() < 1e6));
+}
+
+#[test]
+fn two_loops_on_one_state_are_flagged_bad_time() {
+    // Old behaviour: two loops driving one state each advanced its
+    // integrals at every sample (twice per sample in all), with no flag.
+    let ctrl = controller::<f64>(Variant::PpfRiseNn);
+    let (good, r) = paper_measurement(0.0, 1.0);
+    let mut shared = ctrl.init_state();
+    let mut alone = ctrl.init_state();
+    for k in 0..50 {
+        let t = k as f64 * 1e-4;
+        let a = ctrl.update(&mut shared, &good, &r, t, 1e-4);
+        let b = ctrl.update(&mut shared, &good, &r, t, 1e-4);
+        let solo = ctrl.update(&mut alone, &good, &r, t, 1e-4);
+        assert!(!a.diagnostics.flags.bad_time && !a.diagnostics.flags.is_safe_command());
+        assert!(b.diagnostics.flags.bad_time && b.u == Vector2::zeros(), "step {k}");
+        assert_eq!(a.u, solo.u, "the first loop is unaffected");
+    }
+    assert_eq!(law(&shared), law(&alone), "the second loop advanced nothing");
+    // Backwards and negative times too; reset() starts a new run.
+    assert!(ctrl.update(&mut shared, &good, &r, 1e-3, 1e-4).diagnostics.flags.bad_time);
+    assert!(ctrl.update(&mut shared, &good, &r, -1.0, 1e-4).diagnostics.flags.bad_time);
+    shared.reset();
+    assert!(ctrl.update(&mut shared, &good, &r, 0.0, 1e-4).diagnostics.flags.is_nominal());
+}
+
+#[test]
+fn mass_kg_negative_zero_is_refused() {
+    // Old behaviour: -0.0 passed `>= 0` and the arm validated.
+    let mut cfg = paper::arm_config::<f64>();
+    cfg.mass_kg[0] = -0.0;
+    assert_eq!(cfg.validate(), Err(crate::ConfigError::Negative("arm.mass_kg")));
+    cfg.mass_kg[0] = 0.0;
+    assert_ne!(cfg.validate(), Err(crate::ConfigError::Negative("arm.mass_kg")));
 }

@@ -147,6 +147,8 @@ impl<const N: usize> Stepper<N> {
             phi1_floored,
             overflow_held,
             nonfinite_input,
+            bad_dt,
+            bad_time,
             nonfinite_internal,
             implausible_input,
             model_singular,
@@ -166,6 +168,8 @@ impl<const N: usize> Stepper<N> {
             flags.set_item(name, PyArray1::from_slice(py, v.as_slice()))?;
         }
         flags.set_item("nonfinite_input", *nonfinite_input)?;
+        flags.set_item("bad_dt", *bad_dt)?;
+        flags.set_item("bad_time", *bad_time)?;
         flags.set_item("nonfinite_internal", *nonfinite_internal)?;
         flags.set_item("implausible_input", *implausible_input)?;
         flags.set_item("model_singular", *model_singular)?;
@@ -282,9 +286,13 @@ impl PyController {
 
     /// One control step at time ``t`` over the sample period ``dt``.
     ///
-    /// Never raises for bad *values*: a non-finite measurement, reference,
-    /// ``t`` or ``dt`` gives the safe command (0 V) and sets
-    /// ``diagnostics["flags"]["nonfinite_input"]``; an error outside the
+    /// Never raises for bad *values*: a non-finite measurement, reference
+    /// or ``t`` gives the safe command (0 V) and sets
+    /// ``diagnostics["flags"]["nonfinite_input"]``; a ``dt`` that is not
+    /// finite, negative or above 1 s sets ``bad_dt``, a ``t`` that is
+    /// negative or not later than the previous update's (two loops on one
+    /// controller, or a new run without :meth:`reset`) sets ``bad_time``,
+    /// both with the safe command; an error outside the
     /// envelope or a saturated valve is clamped and flagged.
     ///
     /// Args:
@@ -347,7 +355,7 @@ impl PyController {
     /// ``alpha2_dot_slope`` (∂α̇2/∂q̈), ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
     /// ``u_unsat``; and ``flags``, a dict of boolean arrays of shape (n,)
     /// ``envelope_violated``, ``edge_relaxed``, ``saturated``, ``pressure_out_of_range``,
-    /// ``phi1_floored``, ``overflow_held``; booleans ``nonfinite_input``, ``nonfinite_internal``,
+    /// ``phi1_floored``, ``overflow_held``; booleans ``nonfinite_input``, ``bad_dt``, ``bad_time``, ``nonfinite_internal``,
     /// ``implausible_input``, ``model_singular``, ``acceleration_missing``, ``remark1_violated``,
     /// ``nominal`` (nothing clamped, held or replaced) and ``safe_command`` (u was
     /// replaced by 0 V); and ``latched``: ``None`` or (criterion, joint) of the

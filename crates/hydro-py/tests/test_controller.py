@@ -42,7 +42,8 @@ def test_diagnostics_follow_the_last_update(paper) -> None:
     f = d["flags"]
     assert f["nominal"] and not f["safe_command"] and not f["nonfinite_input"]
     assert set(f) == {"envelope_violated", "edge_relaxed", "saturated", "pressure_out_of_range",
-                      "phi1_floored", "overflow_held", "nonfinite_input", "nonfinite_internal",
+                      "phi1_floored", "overflow_held", "nonfinite_input", "bad_dt", "bad_time",
+                      "nonfinite_internal",
                       "implausible_input", "model_singular", "acceleration_missing",
                       "remark1_violated", "latched", "nominal", "safe_command"}
     assert f["latched"] is None

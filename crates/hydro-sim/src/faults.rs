@@ -208,6 +208,8 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for Watch<N> {
             }
         };
         add(f.nonfinite_input, "nonfinite_input");
+        add(f.bad_dt, "bad_dt");
+        add(f.bad_time, "bad_time");
         add(f.nonfinite_internal, "nonfinite_internal");
         add(f.implausible_input, "implausible_input");
         add(f.envelope_violated.iter().any(|&b| b), "envelope_violated");
