@@ -291,6 +291,16 @@ fn check_writable(path: &Path) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 
+/// Fails early (before a run) when `dir` cannot be created or written: the
+/// directory is created, and a probe file written and removed.
+fn check_out_dir(dir: &Path) -> Result<(), String> {
+    let at = |e: std::io::Error| format!("--out {}: {e}", dir.display());
+    std::fs::create_dir_all(dir).map_err(at)?;
+    let probe = dir.join(".hydro-write-check");
+    std::fs::write(&probe, b"").map_err(at)?;
+    std::fs::remove_file(&probe).map_err(at)
+}
+
 fn write(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
@@ -415,6 +425,7 @@ fn main() -> ExitCode {
                 Some(p) => load_with(&p.to_string_lossy(), law)?,
                 None => load_with("paper", law)?,
             };
+            check_out_dir(&out)?;
             warn_gains(&scenario);
             note_plant(&scenario);
             let start = Instant::now();
@@ -437,6 +448,7 @@ fn main() -> ExitCode {
             law,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            check_out_dir(&out)?;
             warn_gains(&scenario);
             note_plant(&scenario);
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
@@ -448,6 +460,7 @@ fn main() -> ExitCode {
                     last = pct;
                     eprint!("\r{} {:>3} %", controller.name(), pct);
                 }
+                std::ops::ControlFlow::Continue(())
             };
             let run = study::run_scenario(&scenario, controller, method, Some(&mut progress));
             if tty {
@@ -488,6 +501,9 @@ fn main() -> ExitCode {
             law,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            if let Some(path) = &json {
+                check_writable(path)?;
+            }
             note_plant(&scenario);
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
@@ -497,6 +513,7 @@ fn main() -> ExitCode {
                     last = pct;
                     eprint!("\rlong run {pct:>3} %");
                 }
+                std::ops::ControlFlow::Continue(())
             };
             let report =
                 robustness::long_run(&scenario, hours * 3600.0, window_s, Some(&mut progress))
@@ -563,7 +580,12 @@ fn main() -> ExitCode {
             record_every,
         } => (|| {
             let scenario = load_with(&scenario, law)?;
+            if let Some(path) = &json {
+                check_writable(path)?;
+            }
             note_plant(&scenario);
+            let q_step_rad = hydro::sim::limits::q_step_from_counts(counts_per_rev)
+                .map_err(|e| format!("--counts-per-rev {}", e.reason))?;
             let cfg = McConfig {
                 runs,
                 seed,
@@ -571,11 +593,7 @@ fn main() -> ExitCode {
                 substeps,
                 duration_s,
                 mismatch,
-                q_step_rad: if counts_per_rev > 0.0 {
-                    std::f64::consts::TAU / counts_per_rev
-                } else {
-                    0.0
-                },
+                q_step_rad,
                 p_sigma_pa: pressure_noise_mpa * 1e6,
                 threads,
                 compare_clamp,

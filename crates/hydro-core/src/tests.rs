@@ -1088,7 +1088,13 @@ mod supervisor {
         );
         // Nothing but the time of the last update.
         assert_eq!(s.last_t, Some(30.0));
-        assert_eq!(ControllerState { last_t: None, ..s }, ControllerState { last_t: None, ..frozen });
+        assert_eq!(
+            ControllerState { last_t: None, ..s },
+            ControllerState {
+                last_t: None,
+                ..frozen
+            }
+        );
         // Only reset() clears it.
         s.reset();
         assert!(s.supervisor.latch.is_none());
@@ -1207,7 +1213,10 @@ fn negative_dt_is_flagged_bad_dt_not_nonfinite_input() {
             .update(&mut s, &good, &r, 1e-4 * (k + 1) as f64, dt)
             .diagnostics
             .flags;
-        assert!(f.bad_dt && !f.nonfinite_input && f.is_safe_command(), "dt {dt}: {f:?}");
+        assert!(
+            f.bad_dt && !f.nonfinite_input && f.is_safe_command(),
+            "dt {dt}: {f:?}"
+        );
         assert_eq!(law(&s), law(&before));
     }
 }
@@ -1221,16 +1230,29 @@ fn dt_1e300_is_flagged_and_leaves_the_state() {
     let (good, r) = paper_measurement(0.0, 1.0);
     ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
     let before = s;
-    let f = ctrl.update(&mut s, &good, &r, 1e-4, 1e300).diagnostics.flags;
+    let f = ctrl
+        .update(&mut s, &good, &r, 1e-4, 1e300)
+        .diagnostics
+        .flags;
     assert!(f.bad_dt && f.is_safe_command(), "{f:?}");
     assert_eq!(law(&s), law(&before));
     let just_over = ctrl
-        .update(&mut s, &good, &r, 2e-4, crate::backstepping::MAX_DT_S * 1.000_001)
+        .update(
+            &mut s,
+            &good,
+            &r,
+            2e-4,
+            crate::backstepping::MAX_DT_S * 1.000_001,
+        )
         .diagnostics
         .flags;
     assert!(just_over.bad_dt);
     let cmd = ctrl.update(&mut s, &good, &r, 3e-4, 1e-4);
-    assert!(cmd.diagnostics.flags.is_nominal(), "{:?}", cmd.diagnostics.flags);
+    assert!(
+        cmd.diagnostics.flags.is_nominal(),
+        "{:?}",
+        cmd.diagnostics.flags
+    );
     assert!(s.rise1.iter().chain(s.rise2.iter()).all(|x| x.abs() < 1e6));
 }
 
@@ -1248,15 +1270,36 @@ fn two_loops_on_one_state_are_flagged_bad_time() {
         let b = ctrl.update(&mut shared, &good, &r, t, 1e-4);
         let solo = ctrl.update(&mut alone, &good, &r, t, 1e-4);
         assert!(!a.diagnostics.flags.bad_time && !a.diagnostics.flags.is_safe_command());
-        assert!(b.diagnostics.flags.bad_time && b.u == Vector2::zeros(), "step {k}");
+        assert!(
+            b.diagnostics.flags.bad_time && b.u == Vector2::zeros(),
+            "step {k}"
+        );
         assert_eq!(a.u, solo.u, "the first loop is unaffected");
     }
-    assert_eq!(law(&shared), law(&alone), "the second loop advanced nothing");
+    assert_eq!(
+        law(&shared),
+        law(&alone),
+        "the second loop advanced nothing"
+    );
     // Backwards and negative times too; reset() starts a new run.
-    assert!(ctrl.update(&mut shared, &good, &r, 1e-3, 1e-4).diagnostics.flags.bad_time);
-    assert!(ctrl.update(&mut shared, &good, &r, -1.0, 1e-4).diagnostics.flags.bad_time);
+    assert!(
+        ctrl.update(&mut shared, &good, &r, 1e-3, 1e-4)
+            .diagnostics
+            .flags
+            .bad_time
+    );
+    assert!(
+        ctrl.update(&mut shared, &good, &r, -1.0, 1e-4)
+            .diagnostics
+            .flags
+            .bad_time
+    );
     shared.reset();
-    assert!(ctrl.update(&mut shared, &good, &r, 0.0, 1e-4).diagnostics.flags.is_nominal());
+    assert!(ctrl
+        .update(&mut shared, &good, &r, 0.0, 1e-4)
+        .diagnostics
+        .flags
+        .is_nominal());
 }
 
 #[test]
@@ -1264,7 +1307,13 @@ fn mass_kg_negative_zero_is_refused() {
     // Old behaviour: -0.0 passed `>= 0` and the arm validated.
     let mut cfg = paper::arm_config::<f64>();
     cfg.mass_kg[0] = -0.0;
-    assert_eq!(cfg.validate(), Err(crate::ConfigError::Negative("arm.mass_kg")));
+    assert_eq!(
+        cfg.validate(),
+        Err(crate::ConfigError::Negative("arm.mass_kg"))
+    );
     cfg.mass_kg[0] = 0.0;
-    assert_ne!(cfg.validate(), Err(crate::ConfigError::Negative("arm.mass_kg")));
+    assert_ne!(
+        cfg.validate(),
+        Err(crate::ConfigError::Negative("arm.mass_kg"))
+    );
 }

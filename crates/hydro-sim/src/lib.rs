@@ -12,7 +12,8 @@
 //! - [`gains`]: the Theorem's conditions checked for a scenario's gains;
 //! - [`robustness`]: long runs, fault injection and the Monte-Carlo study;
 //! - [`faults`]: the fault table (standard faults at many fault times);
-//! - [`adversarial`]: plants and sensors under which the envelope is lost for good.
+//! - [`adversarial`]: plants and sensors under which the envelope is lost for good;
+//! - [`limits`]: the resource limits every run is checked against before it starts.
 #![forbid(unsafe_code)]
 
 pub use hydro_core;
@@ -22,6 +23,7 @@ pub mod faults;
 pub mod gains;
 pub mod hydraulic_arm;
 pub mod integrate;
+pub mod limits;
 pub mod metrics;
 pub mod physics;
 pub mod plant;

@@ -418,7 +418,7 @@ pub fn long_run_setup<const N: usize>(
     setup: &Setup<N>,
     duration_s: f64,
     window_s: f64,
-    progress: Option<&mut dyn FnMut(f64)>,
+    progress: crate::run::Progress<'_>,
 ) -> LongRunReport {
     let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
     let sim = SimConfig {
@@ -517,23 +517,79 @@ pub fn long_run_setup<const N: usize>(
     }
 }
 
+/// The limits of a long run ([`crate::limits`]): the run's plant steps,
+/// windows of at least one sample period, at most
+/// [`MAX_WINDOWS`](crate::limits::MAX_WINDOWS) of them.
+fn check_long_run(
+    scenario: &Scenario,
+    duration_s: f64,
+    window_s: f64,
+) -> Result<(), ScenarioError> {
+    let bad = |field: &str, reason: String| ScenarioError {
+        file: None,
+        field: format!("long_run.{field}"),
+        reason,
+    };
+    let sim = &scenario.sim;
+    if !(sim.ts_s > 0.0 && sim.ts_s.is_finite()) {
+        return scenario.validate();
+    }
+    if window_s < sim.ts_s {
+        return Err(bad(
+            "window_s",
+            format!(
+                "{} s is shorter than the sample period T_s = {} s: a window must hold at least one sample",
+                crate::limits::num(window_s),
+                crate::limits::num(sim.ts_s)
+            ),
+        ));
+    }
+    let windows = (duration_s / window_s).ceil();
+    let max = crate::limits::MAX_WINDOWS;
+    if windows > max as f64 {
+        return Err(bad(
+            "window_s",
+            format!(
+                "{windows:.3e} windows of {} s over {} s, more than the limit of {max}: raise the window to at least {} s",
+                crate::limits::num(window_s),
+                crate::limits::num(duration_s),
+                crate::limits::num(duration_s / max as f64)
+            ),
+        ));
+    }
+    crate::limits::check_run(
+        "long_run",
+        sim.ts_s,
+        sim.substeps,
+        duration_s,
+        u32::MAX,
+        scenario.joints(),
+    )
+    .map_err(|e| ScenarioError {
+        field: "long_run.duration_s".into(),
+        ..e
+    })
+}
+
 /// [`long_run_setup`] for a scenario (any supported joint count).
 ///
 /// # Errors
-/// The scenario's validation error.
+/// The scenario's validation error, or a duration or window outside the
+/// limits of [`crate::limits`] (checked before anything runs).
 pub fn long_run(
     scenario: &Scenario,
     duration_s: f64,
     window_s: f64,
-    progress: Option<&mut dyn FnMut(f64)>,
+    progress: crate::run::Progress<'_>,
 ) -> Result<LongRunReport, ScenarioError> {
-    if !(duration_s > 0.0 && window_s > 0.0 && duration_s.is_finite()) {
+    if !(duration_s > 0.0 && window_s > 0.0 && duration_s.is_finite() && window_s.is_finite()) {
         return Err(ScenarioError {
             file: None,
             field: "long_run.duration_s".into(),
             reason: "duration and window must be positive and finite".into(),
         });
     }
+    check_long_run(scenario, duration_s, window_s)?;
     macro_rules! dispatch {
         ($($n:literal),*) => {
             match scenario.joints() {
@@ -1152,12 +1208,14 @@ pub fn monte_carlo(
 fn at_study_step(scenario: &Scenario, cfg: &McConfig) -> Result<Scenario, ScenarioError> {
     let mut s = scenario.clone();
     s.sim.ts_s = cfg.ts_s;
-    s.sim.substeps = cfg.substeps.max(1);
+    s.sim.substeps = cfg.substeps;
     s.sim.duration_s = s.sim.duration_s.max(cfg.ts_s);
     s.validate().map_err(|e| ScenarioError {
         reason: format!(
             "{} (at the study's --ts-s {} and --substeps {})",
-            e.reason, cfg.ts_s, cfg.substeps
+            e.reason,
+            crate::limits::num(cfg.ts_s),
+            cfg.substeps
         ),
         ..e
     })?;
@@ -1172,6 +1230,27 @@ fn check_config(cfg: &McConfig) -> Result<(), ScenarioError> {
     };
     if !(cfg.ts_s > 0.0 && cfg.ts_s.is_finite() && cfg.duration_s >= cfg.ts_s) {
         return Err(bad("ts_s", "must be positive and at most the duration"));
+    }
+    if !cfg.duration_s.is_finite() {
+        return Err(bad("duration_s", "must be finite"));
+    }
+    // Run length and sub-steps (the replay's recording is checked with its
+    // record_every, in monte_carlo_replay_scenario).
+    crate::limits::check_run("study", cfg.ts_s, cfg.substeps, cfg.duration_s, u32::MAX, 1)?;
+    if !(cfg.q_step_rad.is_finite()
+        && cfg.q_step_rad <= std::f64::consts::TAU / crate::limits::MIN_COUNTS_PER_REV)
+    {
+        return Err(bad(
+            "q_step_rad",
+            &format!(
+                "{}: the quantisation step must be finite and at most 2π/{} rad",
+                cfg.q_step_rad,
+                crate::limits::MIN_COUNTS_PER_REV
+            ),
+        ));
+    }
+    if !cfg.p_sigma_pa.is_finite() {
+        return Err(bad("pressure_noise", "must be finite"));
     }
     if !(0.0..1.0).contains(&cfg.mismatch) {
         return Err(bad("mismatch", "must lie in [0, 1)"));
@@ -1194,6 +1273,14 @@ pub fn monte_carlo_replay_scenario(
     record_every: u32,
 ) -> Result<(McRun, Recording, Option<Recording>), ScenarioError> {
     check_config(cfg)?;
+    crate::limits::check_run(
+        "study",
+        cfg.ts_s,
+        cfg.substeps,
+        cfg.duration_s,
+        record_every,
+        scenario.joints(),
+    )?;
     let scenario = &at_study_step(scenario, cfg)?;
     macro_rules! dispatch {
         ($($n:literal),*) => {

@@ -47,6 +47,7 @@ use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
 use hydro_core::{ArmDynamics, Command, Controller, Measurement, PrescribedPerformance};
 use std::marker::PhantomData;
+use std::ops::ControlFlow;
 
 /// Sampling and duration of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,7 +101,37 @@ pub enum SimError {
         /// Sample index k.
         step: u64,
     },
+    /// The progress callback asked the run to stop (Ctrl-C in the Python
+    /// bindings); the partial run ends with sample `step`.
+    #[error("interrupted at t = {t} s (sample {step})")]
+    Interrupted {
+        /// Time of the last sample taken (s).
+        t: f64,
+        /// Sample index k of the last sample taken.
+        step: u64,
+    },
 }
+
+impl SimError {
+    /// The time (s) and sample index at which the run stopped.
+    pub fn at(&self) -> (f64, u64) {
+        match *self {
+            SimError::NonFiniteState { t, step }
+            | SimError::StepTooSmall { t, step }
+            | SimError::Interrupted { t, step } => (t, step),
+        }
+    }
+}
+
+/// A run's progress callback: called with the fraction done, about 100
+/// times during the run and at least every [`PROGRESS_PLANT_STEPS`] plant
+/// steps; returning [`ControlFlow::Break`] stops the run after the current
+/// sample with [`SimError::Interrupted`] and the partial run.
+pub type Progress<'a> = Option<&'a mut dyn FnMut(f64) -> ControlFlow<()>>;
+
+/// The most plant steps between two calls of a run's [`Progress`] callback
+/// (about 0.1 s of wall time), so that an interruption is seen promptly.
+pub const PROGRESS_PLANT_STEPS: u64 = 100_000;
 
 /// When and why the controller's supervisor latched its safe stop.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -268,14 +299,15 @@ impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Pushed<'_, A, H,
 }
 
 /// Runs the closed loop (see the module docs). `progress` is called with
-/// the fraction done about 100 times during the run.
+/// the fraction done (see [`Progress`]) and can stop the run.
 ///
 /// # Errors
-/// [`SimFailure`] with the partial run if the plant state becomes non-finite.
+/// [`SimFailure`] with the partial run if the plant state becomes
+/// non-finite, or if `progress` stopped the run.
 pub fn simulate<A, B, C, const N: usize>(
     l: &Loop<'_, A, B, N>,
     controller: &C,
-    progress: Option<&mut dyn FnMut(f64)>,
+    progress: Progress<'_>,
 ) -> Result<RunOutput, Box<SimFailure>>
 where
     A: ArmDynamics<f64, N>,
@@ -294,7 +326,7 @@ pub fn simulate_with<A, B, C, H, const N: usize>(
     l: &Loop<'_, A, B, N>,
     controller: &C,
     hooks: &mut H,
-    mut progress: Option<&mut dyn FnMut(f64)>,
+    mut progress: Progress<'_>,
 ) -> Result<RunOutput, Box<SimFailure>>
 where
     A: ArmDynamics<f64, N>,
@@ -328,7 +360,9 @@ where
     };
     let mut adaptive = AdaptiveStats::default();
     let mut h_adapt = ts;
-    let progress_every = (k_end / 100).max(1);
+    let progress_every = (k_end / 100)
+        .min(PROGRESS_PLANT_STEPS / u64::from(substeps))
+        .max(1);
     let mut latch: Option<LatchInfo> = None;
     let mut samples = [Sample {
         t: 0.0,
@@ -428,11 +462,10 @@ where
             rec.z2.extend_from_slice(d.z2.as_slice());
             rec.z3.extend_from_slice(d.z3.as_slice());
         }
-        if k % progress_every == 0 {
-            if let Some(p) = progress.as_mut() {
-                p(k as f64 / k_end.max(1) as f64);
-            }
-        }
+        let stop = k % progress_every == 0
+            && progress
+                .as_mut()
+                .is_some_and(|p| p(k as f64 / k_end.max(1) as f64).is_break());
         if k == k_end {
             break;
         }
@@ -453,6 +486,16 @@ where
                 },
             })
         };
+        if stop {
+            return Err(fail(
+                SimError::Interrupted { t, step: k },
+                &x,
+                rec,
+                &metrics,
+                adaptive,
+                latch,
+            ));
+        }
         let mut u_plant = cmd.u;
         hooks.actuate(k, t, &mut u_plant);
         let plant = Pushed {

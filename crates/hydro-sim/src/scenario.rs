@@ -804,9 +804,26 @@ impl Scenario {
     /// # Errors
     /// A [`ScenarioError`] naming the file, the field and the rule.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        use std::io::Read as _;
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::new("(file)", e.to_string()).in_file(&name))?;
+        let io = |e: std::io::Error| ScenarioError::new("(file)", e.to_string()).in_file(&name);
+        let limit = crate::limits::MAX_SCENARIO_FILE_BYTES;
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(limit + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > limit {
+            return Err(ScenarioError::new(
+                "(file)",
+                format!("larger than the limit of {limit} bytes for a scenario file"),
+            )
+            .in_file(&name));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            ScenarioError::new("(file)", format!("not UTF-8 text: {e}")).in_file(&name)
+        })?;
         let s = Self::from_toml_str(&text).map_err(|e| e.in_file(&name))?;
         s.validate().map_err(|e| e.in_file(&name))?;
         Ok(s)
@@ -887,6 +904,7 @@ impl Scenario {
     /// # Errors
     /// The first failing rule, naming the field.
     pub fn build<const N: usize>(&self) -> Result<Setup<N>, ScenarioError> {
+        crate::limits::check_name(&self.name)?;
         let a = &self.arm;
         let f = &a.friction;
         let arm_cfg = PlanarArmConfig {
@@ -917,6 +935,13 @@ impl Scenario {
             ));
         }
         positive(self.nominal.factor, "nominal.factor")?;
+        let (lo, hi) = crate::limits::NOMINAL_FACTOR_RANGE;
+        if !(lo..=hi).contains(&self.nominal.factor) {
+            return Err(ScenarioError::new(
+                "nominal.factor",
+                format!("{} is outside [{lo}, {hi}]: a nominal model off by more than an order of magnitude leaves the robust terms a lumped uncertainty larger than the dynamics (docs/limits.md)", self.nominal.factor),
+            ));
+        }
         let nominal = arm_cfg
             .scaled(self.nominal.factor)
             .build()
@@ -1056,20 +1081,40 @@ impl Scenario {
         let s = &self.sim;
         positive(s.ts_s, "sim.ts_s")?;
         positive(s.duration_s, "sim.duration_s")?;
-        if s.substeps == 0 {
-            return Err(ScenarioError::new("sim.substeps", "must be at least 1"));
-        }
-        if s.record_every == 0 {
-            return Err(ScenarioError::new("sim.record_every", "must be at least 1"));
-        }
         if s.ts_s > s.duration_s {
             return Err(ScenarioError::new(
                 "sim.ts_s",
                 "must not exceed sim.duration_s",
             ));
         }
-        if s.duration_s / s.ts_s > 1e10 {
-            return Err(ScenarioError::new("sim.ts_s", "more than 1e10 samples"));
+        crate::limits::check_run("sim", s.ts_s, s.substeps, s.duration_s, s.record_every, N)?;
+        // T_s against the law's fastest rate (forward Euler; docs/limits.md).
+        let rates = [
+            (&g.k1, "gains.k1"),
+            (&g.k2, "gains.k2"),
+            (&g.k3, "gains.k3"),
+            (&g.kr2, "gains.kr2"),
+        ];
+        let (fastest, which) = rates
+            .iter()
+            .flat_map(|(v, name)| v.iter().map(move |&k| (k, *name)))
+            .chain(std::iter::once((p.kappa, "ppf.kappa")))
+            .fold(
+                (0.0, "gains.k1"),
+                |(m, n), (k, name)| if k > m { (k, name) } else { (m, n) },
+            );
+        if fastest * s.ts_s > crate::limits::MAX_RATE_TS {
+            return Err(ScenarioError::new(
+                "sim.ts_s",
+                format!(
+                    "T_s = {} s times the fastest rate of the law ({which} = {} 1/s) is {:.3}, above {}: forward Euler of that rate is unstable; lower T_s to at most {} s or the rate",
+                    crate::limits::num(s.ts_s),
+                    crate::limits::num(fastest),
+                    fastest * s.ts_s,
+                    crate::limits::MAX_RATE_TS,
+                    crate::limits::num(crate::limits::MAX_RATE_TS / fastest)
+                ),
+            ));
         }
         let sim = SimConfig {
             ts_s: s.ts_s,

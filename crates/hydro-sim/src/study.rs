@@ -1,7 +1,7 @@
 //! Runs of scenarios with the paper's controllers, and the three-controller
 //! comparison of Section V with its `metrics.json`.
 
-use crate::run::{simulate, Method, RunOutput, SimFailure};
+use crate::run::{simulate, Method, Progress, RunOutput, SimFailure};
 use crate::scenario::{Scenario, ScenarioError, Setup};
 use hydro_core::Variant;
 use serde_json::json;
@@ -37,7 +37,7 @@ pub fn run_setup<const N: usize>(
     setup: &Setup<N>,
     variant: Variant,
     method: Method,
-    progress: Option<&mut dyn FnMut(f64)>,
+    progress: Progress<'_>,
 ) -> Result<ControllerRun, Box<SimFailure>> {
     let (controller, envelope) = setup.controller_and_envelope(variant);
     let l = setup.closed_loop(&envelope, variant, method);
@@ -58,7 +58,7 @@ pub fn run_scenario(
     scenario: &Scenario,
     variant: Variant,
     method: Method,
-    progress: Option<&mut dyn FnMut(f64)>,
+    progress: Progress<'_>,
 ) -> Result<ControllerRun, StudyError> {
     macro_rules! dispatch {
         ($($n:literal),*) => {
