@@ -32,6 +32,17 @@ pub(crate) fn to_vec(obj: &Bound<'_, PyAny>, arg: &'static str, len: usize) -> R
         }
         return Ok(a.to_owned_array().to_vec());
     }
+    // A sequence far longer than any argument is refused before NumPy
+    // converts it element by element.
+    if let Ok(n) = obj.len() {
+        if n > hydro_sim::limits::MAX_ARRAY_LEN {
+            return Err(Error::Shape {
+                arg,
+                want: vec![len],
+                got: vec![n],
+            });
+        }
+    }
     let py = obj.py();
     let np = py.import("numpy")?;
     let not_numeric = || Error::NotNumeric {

@@ -15,7 +15,7 @@
 //! | an unknown signal name | `KeyError` |
 
 use hydro_sim::hydro_core::Variant;
-use hydro_sim::run::{SimError, SimFailure};
+use hydro_sim::run::SimFailure;
 use hydro_sim::scenario::{Scenario, ScenarioError};
 use hydro_sim::study::StudyError;
 use pyo3::exceptions::{
@@ -154,11 +154,7 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
             scenario,
             controller,
         } => {
-            let (t, step) = match failure.error {
-                SimError::NonFiniteState { t, step } | SimError::StepTooSmall { t, step } => {
-                    (t, step)
-                }
-            };
+            let (t, step) = failure.error.at();
             let msg = format!(
                 "{} ({}, scenario {})",
                 failure.error,

@@ -221,6 +221,18 @@ fn plain(py: Python<'_>, v: &Value) -> PyResult<Py<PyAny>> {
     })
 }
 
+/// Refuses an array longer than any scenario holds before it is converted
+/// (a 1e7-element list took 26 s and 2 GB to reach validation).
+fn too_long(len: usize, what: &str) -> Result<()> {
+    let max = hydro_sim::limits::MAX_ARRAY_LEN;
+    if len > max {
+        return Err(Error::Value(format!(
+            "{what}: {len} elements, more than the limit of {max} for a scenario array"
+        )));
+    }
+    Ok(())
+}
+
 /// A Python value as TOML; `None` means "remove the key".
 fn from_python(obj: &Bound<'_, PyAny>, what: &str) -> Result<Option<Value>> {
     if obj.is_none() {
@@ -266,6 +278,9 @@ fn from_python(obj: &Bound<'_, PyAny>, what: &str) -> Result<Option<Value>> {
     }
     // NumPy arrays and scalars: through their Python equivalents.
     if obj.hasattr("tolist")? && obj.hasattr("dtype")? {
+        if let Ok(size) = obj.getattr("size").and_then(|n| n.extract::<usize>()) {
+            too_long(size, what)?;
+        }
         let kind: String = obj.getattr("dtype")?.getattr("kind")?.extract()?;
         if !matches!(kind.as_str(), "b" | "i" | "u" | "f") {
             return Err(Error::NotNumeric {
@@ -276,6 +291,7 @@ fn from_python(obj: &Bound<'_, PyAny>, what: &str) -> Result<Option<Value>> {
         return from_python(&obj.call_method0("tolist")?, what);
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        too_long(obj.len()?, what)?;
         let items = obj
             .try_iter()?
             .map(|x| {

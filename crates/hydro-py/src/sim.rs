@@ -7,12 +7,14 @@
 //! `result.metrics` is the controller's entry of the `metrics.json` that
 //! `hydro run` writes.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use hydro_sim::hydro_core::Variant;
 use hydro_sim::record::{Recording, SIGNALS};
-use hydro_sim::run::{Method, RunOutput};
+use hydro_sim::run::{Method, RunOutput, SimError};
 use hydro_sim::scenario::Scenario;
 use hydro_sim::study::{metrics_json, run_scenario, ControllerRun, StudyError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
@@ -298,6 +300,43 @@ fn method(adaptive_rtol: Option<f64>) -> Result<Method> {
     }
 }
 
+/// How often a run in Rust re-attaches to the interpreter to check for
+/// signals (Ctrl-C): about every 50 ms of wall time.
+const SIGNAL_CHECK: Duration = Duration::from_millis(50);
+
+/// The partial result of an interrupted run, attached to the exception a
+/// signal handler raised (`KeyboardInterrupt` for Ctrl-C) as ``.partial``.
+fn interrupted(py: Python<'_>, err: PyErr, partial: Bound<'_, PyAny>) -> Error {
+    // An exception instance has a __dict__; if this failed the exception
+    // is still the right one, without the attribute.
+    let _ = err.value(py).setattr("partial", partial);
+    Error::Python(err)
+}
+
+/// The result of a run as Python: a finished run, or the partial run of
+/// an interrupted one (`None` if it was never started).
+fn result_or_partial(
+    py: Python<'_>,
+    scenario: &Scenario,
+    variant: Variant,
+    r: Option<std::result::Result<ControllerRun, StudyError>>,
+) -> PyResult<Bound<'_, PyAny>> {
+    Ok(match r {
+        None => py.None().into_bound(py),
+        Some(Ok(run)) => Py::new(py, SimulationResult::from_run(py, scenario, run)?)?
+            .into_bound(py)
+            .into_any(),
+        Some(Err(StudyError::Simulation(f))) if matches!(f.error, SimError::Interrupted { .. }) => {
+            let r = SimulationResult::from_output(py, scenario, variant, f.partial, f64::NAN)?;
+            Py::new(py, r)?.into_bound(py).into_any()
+        }
+        Some(Err(e)) => PyErr::from(Error::from_study(e, scenario, variant))
+            .into_value(py)
+            .into_bound(py)
+            .into_any(),
+    })
+}
+
 fn finish(
     py: Python<'_>,
     scenario: &Scenario,
@@ -323,9 +362,14 @@ fn finish(
 ///     SimulationResult: the recording and metrics.
 ///
 /// Raises:
-///     ConfigError: the scenario is invalid.
+///     ConfigError: the scenario is invalid (also when it exceeds a resource
+///         limit, before anything runs: see ``docs/limits.md``).
 ///     SimulationError: the run stopped early (``.t``, ``.step``, ``.partial``).
 ///     ValueError: ``controller`` names no controller, or ``adaptive_rtol`` is not positive.
+///     KeyboardInterrupt: Ctrl-C during the run (checked about every 50 ms); the
+///         run stops and the exception's ``.partial`` is the
+///         :class:`SimulationResult` recorded until then (any exception a
+///         signal handler raises gets the same ``.partial``).
 ///
 /// Example:
 ///     >>> r = hydro.simulate(hydro.Scenario.paper(), "rise")
@@ -343,7 +387,28 @@ pub(crate) fn simulate(
     let method = method(adaptive_rtol)?;
     let s = scenario.snapshot();
     drop(scenario);
-    let r = py.detach(|| run_scenario(&s, variant, method, None));
+    // Ctrl-C: the run re-attaches every SIGNAL_CHECK to run the signal
+    // handlers; an exception from one stops it, with the partial result.
+    let mut signal: Option<PyErr> = None;
+    let mut last = Instant::now();
+    let mut progress = |_done: f64| {
+        if last.elapsed() < SIGNAL_CHECK {
+            return ControlFlow::Continue(());
+        }
+        last = Instant::now();
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                signal = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    };
+    let r = py.detach(|| run_scenario(&s, variant, method, Some(&mut progress)));
+    if let Some(err) = signal {
+        let partial = result_or_partial(py, &s, variant, Some(r))?;
+        return Err(interrupted(py, err, partial));
+    }
     finish(py, &s, variant, r)
 }
 
@@ -368,6 +433,11 @@ pub(crate) fn simulate(
 ///     SimulationError: a run stopped early (the first one, in order).
 ///     ValueError: bad ``controller``, ``threads`` or ``adaptive_rtol``.
 ///     TypeError: an item is not a :class:`Scenario`.
+///     KeyboardInterrupt: Ctrl-C during the batch: every run stops; the
+///         exception's ``.partial`` is a list with, per scenario, its
+///         :class:`SimulationResult` (the partial one for a run that was
+///         interrupted), its exception if it failed, or ``None`` if it
+///         never started.
 #[pyfunction]
 #[pyo3(signature = (
     scenarios,
@@ -410,22 +480,62 @@ pub(crate) fn simulate_many<'py>(
     type Slot = Mutex<Option<std::result::Result<ControllerRun, StudyError>>>;
     let slots: Vec<Slot> = batch.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
+    // Ctrl-C: this thread checks for signals while the workers run; an
+    // exception from a handler stops every run (each keeps its partial).
+    let stop = AtomicBool::new(false);
+    let running = AtomicUsize::new(workers);
+    let mut signal: Option<PyErr> = None;
     py.detach(|| {
+        let main = std::thread::current();
         std::thread::scope(|scope| {
             for _ in 0..workers {
-                scope.spawn(|| loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let (Some(s), Some(slot)) = (batch.get(i), slots.get(i)) else {
-                        break;
-                    };
-                    let r = run_scenario(s, variant, method, None);
-                    *slot
-                        .lock()
-                        .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(r);
+                scope.spawn(|| {
+                    loop {
+                        if stop.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let (Some(s), Some(slot)) = (batch.get(i), slots.get(i)) else {
+                            break;
+                        };
+                        let mut progress = |_done: f64| {
+                            if stop.load(Ordering::Relaxed) {
+                                ControlFlow::Break(())
+                            } else {
+                                ControlFlow::Continue(())
+                            }
+                        };
+                        let r = run_scenario(s, variant, method, Some(&mut progress));
+                        *slot
+                            .lock()
+                            .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(r);
+                    }
+                    running.fetch_sub(1, Ordering::Release);
+                    main.unpark();
                 });
+            }
+            while running.load(Ordering::Acquire) > 0 {
+                std::thread::park_timeout(SIGNAL_CHECK);
+                if signal.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        signal = Some(e);
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                }
             }
         });
     });
+
+    if let Some(err) = signal {
+        let partial = PyList::empty(py);
+        for (s, slot) in batch.iter().zip(slots) {
+            let r = slot
+                .into_inner()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            partial.append(result_or_partial(py, s, variant, r)?)?;
+        }
+        return Err(interrupted(py, err, partial.into_any()));
+    }
 
     let out = PyList::empty(py);
     for (s, slot) in batch.iter().zip(slots) {

@@ -157,7 +157,8 @@ pub struct FrictionSpec {
 #[serde(deny_unknown_fields)]
 pub struct NominalSpec {
     /// Masses, inertias, payload and friction levels of the nominal model
-    /// are this fraction of the true ones (Section V: 0.6).
+    /// are this fraction of the true ones (Section V: 0.6). Must lie in
+    /// [0.1, 10] ([`crate::limits::NOMINAL_FACTOR_RANGE`]).
     pub factor: f64,
 }
 
@@ -244,7 +245,7 @@ pub struct PpfSpec {
     pub mu0: f64,
     /// μ∞.
     pub mu_inf: f64,
-    /// κ (1/s).
+    /// κ (1/s); κ · T_s ≤ 1, as for the gains' rates (see [`SimSpec::ts_s`]).
     pub kappa: f64,
     /// δ per joint.
     pub delta_low: Vec<f64>,
@@ -460,13 +461,20 @@ pub struct InitialSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimSpec {
-    /// Controller sample period T_s (s).
+    /// Controller sample period T_s (s): positive, at most the duration, and
+    /// T_s · max(k1, k2, k3, kr2, κ) ≤ 1 ([`crate::limits::MAX_RATE_TS`]).
     pub ts_s: f64,
-    /// RK4 sub-steps per sample.
+    /// RK4 sub-steps per sample: 1 to 10 000
+    /// ([`crate::limits::MAX_SUBSTEPS`]); the run takes (duration / T_s) ×
+    /// substeps plant steps, at most 1e10 ([`crate::limits::MAX_PLANT_STEPS`]).
     pub substeps: u32,
     /// Duration (s).
     pub duration_s: f64,
-    /// Record every k-th sample.
+    /// Record every k-th sample (at least 1). The recording is reserved
+    /// before the run: (duration / T_s / record_every + 1) rows × (1 + n ×
+    /// [`SIGNALS`](crate::record::SIGNALS)`.len()`) values × 8 bytes, at most 256 MiB
+    /// ([`crate::limits::MAX_RECORDING_BYTES`]); the error says the smallest
+    /// record_every that fits.
     pub record_every: u32,
 }
 
@@ -625,7 +633,10 @@ pub const DEFAULT_STOP_MARGIN: f64 = 0.1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Short name (used in outputs).
+    /// Short name (used in outputs): 1 to 256 characters, no control
+    /// characters (NUL, escapes, newlines) and no bidirectional formatting
+    /// characters (U+202A–U+202E, U+2066–U+2069, U+200E/F, U+061C), which
+    /// would be printed raw ([`crate::limits::check_name`]).
     pub name: String,
     /// One-paragraph description.
     #[serde(default)]
