@@ -315,12 +315,12 @@ fn interrupted(py: Python<'_>, err: PyErr, partial: Bound<'_, PyAny>) -> Error {
 
 /// The result of a run as Python: a finished run, or the partial run of
 /// an interrupted one (`None` if it was never started).
-fn result_or_partial(
-    py: Python<'_>,
+fn result_or_partial<'py>(
+    py: Python<'py>,
     scenario: &Scenario,
     variant: Variant,
     r: Option<std::result::Result<ControllerRun, StudyError>>,
-) -> PyResult<Bound<'_, PyAny>> {
+) -> PyResult<Bound<'py, PyAny>> {
     Ok(match r {
         None => py.None().into_bound(py),
         Some(Ok(run)) => Py::new(py, SimulationResult::from_run(py, scenario, run)?)?

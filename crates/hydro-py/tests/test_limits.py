@@ -76,7 +76,9 @@ def test_ctrl_c_interrupts_simulate_with_the_partial_result(paper) -> None:
     assert 0 < len(partial) < s.sim.duration_s / s.sim.ts_s / s.sim.record_every
     assert partial.q.shape == (len(partial), 2) and np.all(np.isfinite(partial.q))
     # The interpreter is fine afterwards.
-    assert len(hydro.simulate(paper.copy(), "rise")) == 2001
+    again = paper.copy()
+    again.sim.duration_s = 0.5
+    assert len(hydro.simulate(again, "rise")) == 501
 
 
 def test_ctrl_c_interrupts_simulate_many_with_the_partial_results(paper) -> None:

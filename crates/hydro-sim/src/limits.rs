@@ -126,7 +126,7 @@ pub fn check_run(
     }
     let samples = (duration_s / ts_s).round() + 1.0;
     let steps = (duration_s / ts_s) * f64::from(substeps);
-    if !(steps <= MAX_PLANT_STEPS) {
+    if steps.is_nan() || steps > MAX_PLANT_STEPS {
         return Err(err(
             &format!("{prefix}.ts_s"),
             format!(
