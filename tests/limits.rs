@@ -179,6 +179,11 @@ fn dev_zero_as_a_scenario_file_is_refused() {
         .unwrap_err()
         .reason
         .contains("limit"));
+    // The same limit for TOML text (old: a 50 MB text with a 1e7-element
+    // array took 6 s and 2.5 GB to parse, then failed validation).
+    let e = Scenario::from_toml_str(&text).unwrap_err();
+    assert_eq!(e.field, "(toml)");
+    assert!(e.reason.contains("limit"), "{e}");
 }
 
 #[test]

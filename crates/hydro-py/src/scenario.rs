@@ -222,7 +222,8 @@ fn plain(py: Python<'_>, v: &Value) -> PyResult<Py<PyAny>> {
 }
 
 /// Refuses an array longer than any scenario holds before it is converted
-/// (a 1e7-element list took 26 s and 2 GB to reach validation).
+/// (a 1e7-element array took 1.4 s and 0.7 GB to be stored, and was
+/// re-serialised by every later access, until validation refused it).
 fn too_long(len: usize, what: &str) -> Result<()> {
     let max = hydro_sim::limits::MAX_ARRAY_LEN;
     if len > max {

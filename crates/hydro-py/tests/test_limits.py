@@ -49,6 +49,17 @@ def test_1e7_element_array_is_refused_at_once(paper) -> None:
     assert time.perf_counter() - start < 1.0
 
 
+def test_1e7_element_array_in_toml_text_is_refused_at_once(paper) -> None:
+    """Old: a 50 MB text with a 1e7-element array took 6 s and 2.5 GB to parse."""
+    text = paper.to_toml()
+    i = text.index("k1 = [")
+    big = text[:i] + "k1 = [" + ", ".join(["0.0"] * 10_000_000) + text[text.index("]", i) :]
+    start = time.perf_counter()
+    with pytest.raises(hydro.ConfigError, match="more than the limit of 1048576 bytes"):
+        hydro.Scenario.from_toml_str(big)
+    assert time.perf_counter() - start < 1.0
+
+
 def test_duration_1e6_with_record_every_1_is_refused(paper) -> None:
     """Old: "memory allocation of 80000000008 bytes failed", the interpreter aborted."""
     paper.sim.duration_s = 1e6

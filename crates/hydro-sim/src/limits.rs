@@ -5,7 +5,7 @@
 //!
 //! | limit | value | checked by |
 //! |---|---|---|
-//! | scenario file size | [`MAX_SCENARIO_FILE_BYTES`] (1 MiB) | [`Scenario::from_file`](crate::scenario::Scenario::from_file) |
+//! | scenario file or TOML text size | [`MAX_SCENARIO_FILE_BYTES`] (1 MiB) | [`Scenario::from_file`](crate::scenario::Scenario::from_file), [`Scenario::from_toml_str`](crate::scenario::Scenario::from_toml_str) |
 //! | length of any array | [`MAX_ARRAY_LEN`] (1024) | validation, the Python bindings before converting |
 //! | scenario name | [`MAX_NAME_CHARS`] characters, no control or bidi characters | validation |
 //! | plant steps of a run | [`MAX_PLANT_STEPS`] (1e10 = duration / T_s × substeps) | validation, `long_run`, the study |
@@ -55,7 +55,7 @@ pub const MAX_WINDOWS: usize = 100_000;
 /// paper uses 0.6; the robustness study varies the plant by ±40 %. A model
 /// off by more than an order of magnitude is no nominal model: the RISE and
 /// network terms must then absorb a lumped uncertainty Δd larger than the
-/// dynamics themselves (at 1e-6 the arm ran 0.6 rad off; at 100 it ran 0.35
+/// dynamics themselves (at 1e-6 the arm ran 0.59 rad off; at 100 it ran 0.66
 /// rad off with the valves saturated).
 pub const NOMINAL_FACTOR_RANGE: (f64, f64) = (0.1, 10.0);
 

@@ -790,8 +790,21 @@ impl Scenario {
     /// Parses TOML text (no validation beyond the schema: see [`validate`](Self::validate)).
     ///
     /// # Errors
-    /// A [`ScenarioError`] naming the field that is missing, unknown or malformed.
+    /// A [`ScenarioError`] naming the field that is missing, unknown or
+    /// malformed, or a text longer than
+    /// [`MAX_SCENARIO_FILE_BYTES`](crate::limits::MAX_SCENARIO_FILE_BYTES).
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        let limit = crate::limits::MAX_SCENARIO_FILE_BYTES;
+        if text.len() as u64 > limit {
+            // A 50 MB text (a 1e7-element array) took 6 s and 2.5 GB to parse.
+            return Err(ScenarioError::new(
+                "(toml)",
+                format!(
+                    "{} bytes, more than the limit of {limit} bytes for a scenario",
+                    text.len()
+                ),
+            ));
+        }
         toml::from_str(text).map_err(|e| {
             let msg = e.message().to_string();
             let field = msg
