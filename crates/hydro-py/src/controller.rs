@@ -147,6 +147,8 @@ impl<const N: usize> Stepper<N> {
             phi1_floored,
             overflow_held,
             nonfinite_input,
+            bad_dt,
+            bad_time,
             nonfinite_internal,
             implausible_input,
             model_singular,
@@ -166,6 +168,8 @@ impl<const N: usize> Stepper<N> {
             flags.set_item(name, PyArray1::from_slice(py, v.as_slice()))?;
         }
         flags.set_item("nonfinite_input", *nonfinite_input)?;
+        flags.set_item("bad_dt", *bad_dt)?;
+        flags.set_item("bad_time", *bad_time)?;
         flags.set_item("nonfinite_internal", *nonfinite_internal)?;
         flags.set_item("implausible_input", *implausible_input)?;
         flags.set_item("model_singular", *model_singular)?;
@@ -264,6 +268,7 @@ impl<const N: usize> Stepper<N> {
         out.set_item("observer_v_hat", array1(py, a.v_hat.as_slice()))?;
         out.set_item("observer_d_hat", array1(py, a.d_hat.as_slice()))?;
         out.set_item("observer_primed", a.primed)?;
+        out.set_item("last_t", s.last_t)?;
         Ok(out)
     }
 }
@@ -401,9 +406,13 @@ impl PyController {
 
     /// One control step at time ``t`` over the sample period ``dt``.
     ///
-    /// Never raises for bad *values*: a non-finite measurement, reference,
-    /// ``t`` or ``dt`` gives the safe command (0 V) and sets
-    /// ``diagnostics["flags"]["nonfinite_input"]``; an error outside the
+    /// Never raises for bad *values*: a non-finite measurement, reference
+    /// or ``t`` gives the safe command (0 V) and sets
+    /// ``diagnostics["flags"]["nonfinite_input"]``; a ``dt`` that is not
+    /// finite, negative or above 1 s sets ``bad_dt``, a ``t`` that is
+    /// negative or not later than the previous update's (two loops on one
+    /// controller, or a new run without :meth:`reset`) sets ``bad_time``,
+    /// both with the safe command; an error outside the
     /// envelope or a saturated valve is clamped and flagged.
     ///
     /// Args:
@@ -466,7 +475,7 @@ impl PyController {
     /// ``alpha2_dot_slope`` (∂α̇2/∂q̈), ``rise1``, ``rise2``, ``u_a``, ``u_s``, ``u_rise``,
     /// ``u_unsat``; and ``flags``, a dict of boolean arrays of shape (n,)
     /// ``envelope_violated``, ``edge_relaxed``, ``saturated``, ``pressure_out_of_range``,
-    /// ``phi1_floored``, ``overflow_held``; booleans ``nonfinite_input``, ``nonfinite_internal``,
+    /// ``phi1_floored``, ``overflow_held``; booleans ``nonfinite_input``, ``bad_dt``, ``bad_time``, ``nonfinite_internal``,
     /// ``implausible_input``, ``model_singular``, ``acceleration_missing``, ``remark1_violated``,
     /// ``nominal`` (nothing clamped, held or replaced) and ``safe_command`` (u was
     /// replaced by 0 V); and ``latched``: ``None`` or (criterion, joint) of the
@@ -485,7 +494,8 @@ impl PyController {
     /// ``supervisor_saturated_share`` (n,), ``supervisor_fault_s`` (float);
     /// the acceleration observer's
     /// ``observer_v_hat``, ``observer_d_hat`` (n,) and ``observer_primed``
-    /// (bool).
+    /// (bool); ``last_t``, the time of the last accepted update (``None``
+    /// before the first; the next one must be later, ``flags["bad_time"]``).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::dispatch!(AnyController: &self.inner, s => s.state(py))

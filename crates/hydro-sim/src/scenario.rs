@@ -205,7 +205,8 @@ pub struct FrictionSpec {
 #[serde(deny_unknown_fields)]
 pub struct NominalSpec {
     /// Masses, inertias, payload and friction levels of the nominal model
-    /// are this fraction of the true ones (Section V: 0.6).
+    /// are this fraction of the true ones (Section V: 0.6). Must lie in
+    /// [0.1, 10] ([`crate::limits::NOMINAL_FACTOR_RANGE`]).
     pub factor: f64,
 }
 
@@ -292,7 +293,7 @@ pub struct PpfSpec {
     pub mu0: f64,
     /// μ∞.
     pub mu_inf: f64,
-    /// κ (1/s).
+    /// κ (1/s); κ · T_s ≤ 1, as for the gains' rates (see [`SimSpec::ts_s`]).
     pub kappa: f64,
     /// δ per joint.
     pub delta_low: Vec<f64>,
@@ -508,13 +509,20 @@ pub struct InitialSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimSpec {
-    /// Controller sample period T_s (s).
+    /// Controller sample period T_s (s): positive, at most the duration, and
+    /// T_s · max(k1, k2, k3, kr2, κ) ≤ 1 ([`crate::limits::MAX_RATE_TS`]).
     pub ts_s: f64,
-    /// RK4 sub-steps per sample.
+    /// RK4 sub-steps per sample: 1 to 10 000
+    /// ([`crate::limits::MAX_SUBSTEPS`]); the run takes (duration / T_s) ×
+    /// substeps plant steps, at most 1e10 ([`crate::limits::MAX_PLANT_STEPS`]).
     pub substeps: u32,
     /// Duration (s).
     pub duration_s: f64,
-    /// Record every k-th sample.
+    /// Record every k-th sample (at least 1). The recording is reserved
+    /// before the run: (duration / T_s / record_every + 1) rows × (1 + n ×
+    /// [`SIGNALS`](crate::record::SIGNALS)`.len()`) values × 8 bytes, at most 256 MiB
+    /// ([`crate::limits::MAX_RECORDING_BYTES`]); the error says the smallest
+    /// record_every that fits.
     pub record_every: u32,
 }
 
@@ -673,7 +681,10 @@ pub const DEFAULT_STOP_MARGIN: f64 = 0.1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Short name (used in outputs).
+    /// Short name (used in outputs): 1 to 256 characters, no control
+    /// characters (NUL, escapes, newlines) and no bidirectional formatting
+    /// characters (U+202A–U+202E, U+2066–U+2069, U+200E/F, U+061C), which
+    /// would be printed raw ([`crate::limits::check_name`]).
     pub name: String,
     /// One-paragraph description.
     #[serde(default)]
@@ -829,9 +840,22 @@ impl Scenario {
     /// # Errors
     /// A [`ScenarioError`] naming the field that is missing, unknown or
     /// malformed by its full TOML path (`gains.foo`, not `foo`;
-    /// `hydraulics.joint[1].valve_gain`), or `(toml)` for a syntax error;
+    /// `hydraulics.joint[1].valve_gain`), or `(toml)` for a syntax error or a
+    /// text longer than
+    /// [`MAX_SCENARIO_FILE_BYTES`](crate::limits::MAX_SCENARIO_FILE_BYTES);
     /// the reason ends with the line.
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        let limit = crate::limits::MAX_SCENARIO_FILE_BYTES;
+        if text.len() as u64 > limit {
+            // A 50 MB text (a 1e7-element array) took 6 s and 2.5 GB to parse.
+            return Err(ScenarioError::new(
+                "(toml)",
+                format!(
+                    "{} bytes, more than the limit of {limit} bytes for a scenario",
+                    text.len()
+                ),
+            ));
+        }
         let line = |e: &toml::de::Error| {
             e.span()
                 .map(|s| {
@@ -867,9 +891,26 @@ impl Scenario {
     /// # Errors
     /// A [`ScenarioError`] naming the file, the field and the rule.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        use std::io::Read as _;
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::new("(file)", e.to_string()).in_file(&name))?;
+        let io = |e: std::io::Error| ScenarioError::new("(file)", e.to_string()).in_file(&name);
+        let limit = crate::limits::MAX_SCENARIO_FILE_BYTES;
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(limit + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > limit {
+            return Err(ScenarioError::new(
+                "(file)",
+                format!("larger than the limit of {limit} bytes for a scenario file"),
+            )
+            .in_file(&name));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            ScenarioError::new("(file)", format!("not UTF-8 text: {e}")).in_file(&name)
+        })?;
         let s = Self::from_toml_str(&text).map_err(|e| e.in_file(&name))?;
         s.validate().map_err(|e| e.in_file(&name))?;
         Ok(s)
@@ -950,6 +991,7 @@ impl Scenario {
     /// # Errors
     /// The first failing rule, naming the field.
     pub fn build<const N: usize>(&self) -> Result<Setup<N>, ScenarioError> {
+        crate::limits::check_name(&self.name)?;
         let a = &self.arm;
         let f = &a.friction;
         let arm_cfg = PlanarArmConfig {
@@ -980,6 +1022,13 @@ impl Scenario {
             ));
         }
         positive(self.nominal.factor, "nominal.factor")?;
+        let (lo, hi) = crate::limits::NOMINAL_FACTOR_RANGE;
+        if !(lo..=hi).contains(&self.nominal.factor) {
+            return Err(ScenarioError::new(
+                "nominal.factor",
+                format!("{} is outside [{lo}, {hi}]: a nominal model off by more than an order of magnitude leaves the robust terms a lumped uncertainty larger than the dynamics (docs/limits.md)", self.nominal.factor),
+            ));
+        }
         let nominal = arm_cfg
             .scaled(self.nominal.factor)
             .build()
@@ -1119,20 +1168,40 @@ impl Scenario {
         let s = &self.sim;
         positive(s.ts_s, "sim.ts_s")?;
         positive(s.duration_s, "sim.duration_s")?;
-        if s.substeps == 0 {
-            return Err(ScenarioError::new("sim.substeps", "must be at least 1"));
-        }
-        if s.record_every == 0 {
-            return Err(ScenarioError::new("sim.record_every", "must be at least 1"));
-        }
         if s.ts_s > s.duration_s {
             return Err(ScenarioError::new(
                 "sim.ts_s",
                 "must not exceed sim.duration_s",
             ));
         }
-        if s.duration_s / s.ts_s > 1e10 {
-            return Err(ScenarioError::new("sim.ts_s", "more than 1e10 samples"));
+        crate::limits::check_run("sim", s.ts_s, s.substeps, s.duration_s, s.record_every, N)?;
+        // T_s against the law's fastest rate (forward Euler; docs/limits.md).
+        let rates = [
+            (&g.k1, "gains.k1"),
+            (&g.k2, "gains.k2"),
+            (&g.k3, "gains.k3"),
+            (&g.kr2, "gains.kr2"),
+        ];
+        let (fastest, which) = rates
+            .iter()
+            .flat_map(|(v, name)| v.iter().map(move |&k| (k, *name)))
+            .chain(std::iter::once((p.kappa, "ppf.kappa")))
+            .fold(
+                (0.0, "gains.k1"),
+                |(m, n), (k, name)| if k > m { (k, name) } else { (m, n) },
+            );
+        if fastest * s.ts_s > crate::limits::MAX_RATE_TS {
+            return Err(ScenarioError::new(
+                "sim.ts_s",
+                format!(
+                    "T_s = {} s times the fastest rate of the law ({which} = {} 1/s) is {:.3}, above {}: forward Euler of that rate is unstable; lower T_s to at most {} s or the rate",
+                    crate::limits::num(s.ts_s),
+                    crate::limits::num(fastest),
+                    fastest * s.ts_s,
+                    crate::limits::MAX_RATE_TS,
+                    crate::limits::num(crate::limits::MAX_RATE_TS / fastest)
+                ),
+            ));
         }
         let sim = SimConfig {
             ts_s: s.ts_s,
