@@ -518,7 +518,10 @@ impl<T: Real, const N: usize, const H: usize> ControllerState<T, N, H> {
             ("acceleration.v_hat", finite(acc.v_hat.as_slice())),
             ("acceleration.d_hat", finite(acc.d_hat.as_slice())),
             ("acceleration.t_next", acc.t_next.is_finite()),
-            ("last_t", self.last_t.is_none_or(|t| t.is_finite() && t >= T::zero())),
+            (
+                "last_t",
+                self.last_t.is_none_or(|t| t.is_finite() && t >= T::zero()),
+            ),
         ];
         checks.iter().find(|(_, ok)| !ok).map(|(name, _)| *name)
     }

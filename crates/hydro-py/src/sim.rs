@@ -812,25 +812,9 @@ pub(crate) fn simulate_many<'py>(
         });
     });
 
-    if let Some(err) = signal {
-        let partial = PyList::empty(py);
-        let mut runs = batch.iter().zip(slots);
-        for item in loaded {
-            if let Err(e) = item {
-                partial.append(PyErr::from(e).into_value(py))?;
-                continue;
-            }
-            let (s, slot) = runs
-                .next()
-                .ok_or_else(|| Error::Internal("a batch run is missing".into()))?;
-            let r = slot
-                .into_inner()
-                .unwrap_or_else(std::sync::PoisonError::into_inner);
-            partial.append(result_or_partial(py, s, variant, r)?)?;
-        }
-        return Err(interrupted(py, err, partial.into_any()));
-    }
-
+    // One pass over the items; after Ctrl-C every slot is kept (its result,
+    // partial result, exception or None) and the list rides on the
+    // KeyboardInterrupt.
     let out = PyList::empty(py);
     let mut runs = batch.iter().zip(slots);
     for item in loaded {
@@ -844,13 +828,20 @@ pub(crate) fn simulate_many<'py>(
             .ok_or_else(|| Error::Internal("a batch run is missing".into()))?;
         let r = slot
             .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .ok_or_else(|| Error::Internal("a batch run did not finish".into()))?;
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if signal.is_some() {
+            out.append(result_or_partial(py, s, variant, r)?)?;
+            continue;
+        }
+        let r = r.ok_or_else(|| Error::Internal("a batch run did not finish".into()))?;
         match finish(py, s, variant, r) {
             Ok(res) => out.append(Py::new(py, res)?)?,
             Err(e) if return_exceptions => out.append(PyErr::from(e).into_value(py))?,
             Err(e) => return Err(e),
         }
+    }
+    if let Some(err) = signal {
+        return Err(interrupted(py, err, out.into_any()));
     }
     Ok(out)
 }
