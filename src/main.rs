@@ -447,6 +447,10 @@ fn main() -> ExitCode {
             adaptive_rtol,
             law,
         } => (|| {
+            if let Some(rtol) = adaptive_rtol {
+                hydro::sim::limits::check_rtol("--adaptive-rtol", rtol)
+                    .map_err(|e| format!("--adaptive-rtol: {}", e.reason))?;
+            }
             let scenario = load_with(&scenario, law)?;
             check_out_dir(&out)?;
             warn_gains(&scenario);

@@ -425,6 +425,93 @@ fn name_with_rtl_override_is_refused() {
 }
 
 #[test]
+fn name_with_zero_width_or_format_characters_is_refused() {
+    // Old (review): "pa\u{200B}per" looked exactly like "paper" in every
+    // table; soft hyphens, byte-order marks and tag characters too.
+    for c in [
+        '\u{200B}',
+        '\u{200D}',
+        '\u{00AD}',
+        '\u{FEFF}',
+        '\u{2028}',
+        '\u{FFF9}',
+        '\u{E0041}',
+    ] {
+        let e = refused(|s| s.name = format!("pa{c}per"));
+        assert_eq!(e.field, "name", "{c:?}");
+    }
+}
+
+#[test]
+fn study_runs_1e12_is_refused() {
+    // Old (review): "memory allocation of 232000000000000 bytes failed",
+    // signal 6 (the reports were reserved from the unchecked count); 0 runs
+    // printed a table of inf and -inf.
+    for runs in ["1000000000000", "0"] {
+        let (ok, out, err, _) = hydro(&["study", "--runs", runs, "--duration-s", "0.01"]);
+        assert!(
+            !ok && out.is_empty() && err.contains("study.runs"),
+            "{runs}: {err}"
+        );
+    }
+}
+
+#[test]
+fn faults_times_1e9_is_refused() {
+    // Old (review): 7.8 GB resident within 20 s building the job list.
+    let (ok, out, err, elapsed) = hydro(&["faults", "--times", "1000000000"]);
+    assert!(
+        !ok && out.is_empty() && err.contains("faults.times"),
+        "{err}"
+    );
+    assert!(elapsed < Duration::from_secs(30));
+}
+
+#[test]
+fn threads_0_or_1e7_is_refused() {
+    // Old (review): 0 silently became 1; 1e7 threads for 2 runs did not
+    // finish in 60 s (every thread was spawned).
+    for threads in ["0", "10000000"] {
+        let (ok, _, err, _) = hydro(&[
+            "study",
+            "--runs",
+            "2",
+            "--duration-s",
+            "0.01",
+            "--threads",
+            threads,
+        ]);
+        assert!(!ok && err.contains("study.threads"), "{threads}: {err}");
+        let (ok, _, err, _) = hydro(&["faults", "--threads", threads]);
+        assert!(!ok && err.contains("faults.threads"), "{threads}: {err}");
+        let (ok, _, err, _) = hydro(&["adversarial", "--threads", threads]);
+        assert!(
+            !ok && err.contains("adversarial.threads"),
+            "{threads}: {err}"
+        );
+    }
+    assert_eq!(
+        limits::workers("x", 64, 2),
+        Ok(2),
+        "never more workers than jobs"
+    );
+}
+
+#[test]
+fn adaptive_rtol_nan_or_0_is_refused() {
+    // Old (review): NaN failed at run time as "step collapsed at t = 0", 0
+    // and 1e300 ran.
+    for rtol in ["nan", "0", "1e300", "1e-300"] {
+        let (ok, out, err, _) = hydro(&["run", "--adaptive-rtol", rtol, "--out", "/nonexistent/x"]);
+        assert!(
+            !ok && out.is_empty() && err.contains("--adaptive-rtol"),
+            "{rtol}: {err}"
+        );
+    }
+    assert!(limits::check_rtol("r", 1e-8).is_ok());
+}
+
+#[test]
 fn shipped_scenarios_are_within_every_limit() {
     for s in [Scenario::paper(), Scenario::heavy(), Scenario::excavator()] {
         s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name));

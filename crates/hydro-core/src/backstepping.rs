@@ -894,7 +894,13 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         // NOTE: not the paper. The time must move forward on one state: a
         // second loop on the same state (or a restart without reset) would
         // otherwise advance its integrals twice per sample, silently.
-        let after_last = s.last_t.is_none_or(|last| t > last);
+        // A repeated t counts only while the clock can still tell samples
+        // apart: an f32 clock at 10 kHz stops advancing every sample after
+        // about 17 min (ulp(t) > T_s / 2), and that is not a second loop.
+        let resolvable = t + dt * c(0.5) != t;
+        let after_last = s
+            .last_t
+            .is_none_or(|last| t > last || (t == last && !resolvable));
         pre.bad_time = t.is_finite() && !(t >= T::zero() && after_last);
         if pre.nonfinite_input || pre.bad_dt || pre.bad_time {
             // A faulty step counts towards the supervisor's T_f only over a

@@ -125,11 +125,15 @@ pub struct Flags<const N: usize> {
     /// every joint and no state advanced (one forward-Euler advance over an
     /// absurd `dt` would poison the integrals and weights).
     pub bad_dt: bool,
-    /// `t` was negative, or not later than the `t` of the previous update on
-    /// this state: two loops driving one state, or a new run on an old state
+    /// `t` was negative, or earlier than the `t` of the previous update on
+    /// this state, or equal to it while `t + dt/2` is still distinguishable
+    /// from `t`: two loops driving one state, or a new run on an old state
     /// without [`reset`](crate::ControllerState::reset). The command is 0 V
     /// on every joint and no state advanced (the supervisor counts it as an
-    /// input fault).
+    /// input fault). A clock whose resolution is used up (an f32 `t` at
+    /// 10 kHz after about 17 min, when ulp(t) > dt/2) repeats values
+    /// legitimately and is not flagged; two loops on such a clock cannot be
+    /// told apart from one.
     pub bad_time: bool,
     /// The inputs were finite but an intermediate value overflowed: the
     /// command is 0 V on every joint and no state advanced.

@@ -1303,6 +1303,46 @@ fn two_loops_on_one_state_are_flagged_bad_time() {
 }
 
 #[test]
+fn an_f32_clock_that_stops_advancing_is_not_flagged_bad_time() {
+    // A firmware clock `t = k as f32 * Ts` at 10 kHz repeats values once
+    // ulp(t) > Ts/2 (after about 17 min): one loop, not two. The first
+    // version of the check flagged 18 % of the samples at 1024 s, 50 % at
+    // 2000 s (0 V commands), and an accumulated `t += Ts` latched the
+    // supervisor's input fault within 0.2 s.
+    let ctrl = controller::<f32>(Variant::PpfRiseNn);
+    let (mut m, r) = paper_measurement(0.0, 1.0);
+    (m.q, m.dq) = (r.q, r.dq); // on the trajectory: nothing else to latch on
+    let (m, r) = (to32(&m), ref32(&r));
+    let mut s = ctrl.init_state();
+    let mut repeats = 0;
+    let mut last = f32::NEG_INFINITY;
+    for k in 20_000_000u32..20_020_000 {
+        let t = k as f32 * 1e-4;
+        repeats += usize::from(t == last);
+        last = t;
+        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).diagnostics.flags;
+        assert!(!f.bad_time && f.latched.is_none(), "k = {k}");
+    }
+    assert!(repeats > 5_000, "the clock did repeat: {repeats}");
+    // An accumulated clock that stopped at 2048 s.
+    let mut t = 2048.0_f32;
+    for _ in 0..5_000 {
+        t += 1e-4;
+        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).diagnostics.flags;
+        assert!(!f.bad_time && f.latched.is_none());
+    }
+    // Equal times with a resolvable step still are a second loop.
+    let mut s = ctrl.init_state();
+    ctrl.update(&mut s, &m, &r, 1.0, 1e-4);
+    assert!(
+        ctrl.update(&mut s, &m, &r, 1.0, 1e-4)
+            .diagnostics
+            .flags
+            .bad_time
+    );
+}
+
+#[test]
 fn mass_kg_negative_zero_is_refused() {
     // Old behaviour: -0.0 passed `>= 0` and the arm validated.
     let mut cfg = paper::arm_config::<f64>();

@@ -197,9 +197,11 @@ impl SimulationResult {
         };
         let doc = metrics_json(scenario, std::slice::from_ref(&run));
         let entry = &doc["controllers"][variant.name()];
-        let text = serde_json::to_string(entry)
-            .map_err(|e| PyErr::from(Error::Internal(format!("metrics: {e}"))))?;
-        let metrics = py.import("json")?.call_method1("loads", (text,))?.unbind();
+        // Straight to Python objects (no Python code runs, so a Ctrl-C that
+        // arrives while a batch is converted cannot drop its results).
+        let metrics = pythonize::pythonize(py, entry)
+            .map_err(|e| PyErr::from(Error::Internal(format!("metrics: {e}"))))?
+            .unbind();
         let ControllerRun { output, .. } = run;
         let at_limits = output
             .metrics
@@ -569,10 +571,10 @@ impl SimulationResult {
 fn method(adaptive_rtol: Option<f64>) -> Result<Method> {
     match adaptive_rtol {
         None => Ok(Method::Rk4),
-        Some(rtol) if rtol.is_finite() && rtol > 0.0 => Ok(Method::DormandPrince { rtol }),
-        Some(rtol) => Err(Error::Value(format!(
-            "adaptive_rtol: must be positive and finite, got {rtol}"
-        ))),
+        Some(rtol) => match hydro_sim::limits::check_rtol("adaptive_rtol", rtol) {
+            Ok(()) => Ok(Method::DormandPrince { rtol }),
+            Err(e) => Err(Error::Value(format!("adaptive_rtol: {}", e.reason))),
+        },
     }
 }
 

@@ -301,6 +301,10 @@ def test_plots_take_figsize_and_axes(runs) -> None:
         assert plt.fignum_exists(mine.number)  # the caller's figure is not closed
         with pytest.raises(ValueError, match="expected 2 axes"):
             paper_figures(runs, axes={"fig3_tracking": axes[:1]})
+        opened = len(plt.get_fignums())
+        with pytest.raises(KeyError, match="no figure tracking.*fig3_tracking"):
+            paper_figures(runs, axes={"tracking": axes})  # a misspelt stem
+        assert len(plt.get_fignums()) == opened  # refused before drawing
     finally:
         plt.close("all")
 

@@ -183,3 +183,10 @@ def test_name_with_nul_or_rtl_override_is_refused(paper, name) -> None:
     with pytest.raises(hydro.ConfigError) as e:
         paper.validate()
     assert e.value.field == "name"
+
+
+@pytest.mark.parametrize("rtol", [float("nan"), 0.0, 1e300, 1e-300])
+def test_adaptive_rtol_nan_or_0_is_refused(rtol) -> None:
+    # Old: NaN failed at run time as a collapsed step at t = 0; 0 and 1e300 ran.
+    with pytest.raises(ValueError, match="adaptive_rtol"):
+        hydro.simulate(hydro.Scenario.paper(), adaptive_rtol=rtol)

@@ -289,6 +289,7 @@ pub fn adversarial(
     scenario: &Scenario,
     threads: usize,
 ) -> Result<AdversarialReport, ScenarioError> {
+    crate::limits::workers("adversarial.threads", threads, 1)?;
     macro_rules! dispatch {
         ($($n:literal),*) => {
             match scenario.joints() {
@@ -311,7 +312,7 @@ fn run_all<const N: usize>(name: &str, setup: &Setup<N>, threads: usize) -> Adve
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|sc| {
-        for _ in 0..threads.max(1) {
+        for _ in 0..threads.clamp(1, Case::ALL.len()) {
             sc.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&case) = Case::ALL.get(k) else { break };

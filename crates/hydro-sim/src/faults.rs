@@ -327,7 +327,7 @@ pub fn fault_table_setup<const N: usize>(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results = std::sync::Mutex::new(Vec::with_capacity(jobs.len()));
     std::thread::scope(|sc| {
-        for _ in 0..threads.max(1) {
+        for _ in 0..threads.clamp(1, jobs.len().clamp(1, crate::limits::MAX_THREADS)) {
             sc.spawn(|| loop {
                 let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&(c, k)) = jobs.get(j) else { break };
@@ -394,9 +394,8 @@ pub fn fault_table(
         field: field.into(),
         reason: reason.into(),
     };
-    if times == 0 {
-        return Err(bad("faults.times", "must be at least 1"));
-    }
+    crate::limits::count("faults.times", times, crate::limits::MAX_FAULT_TIMES)?;
+    crate::limits::workers("faults.threads", threads, times)?;
     let starts: Vec<f64> = (0..times)
         .map(|k| {
             if times == 1 {

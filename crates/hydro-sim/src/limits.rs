@@ -59,18 +59,81 @@ pub const MAX_WINDOWS: usize = 100_000;
 /// rad off with the valves saturated).
 pub const NOMINAL_FACTOR_RANGE: (f64, f64) = (0.1, 10.0);
 
-/// The bound on T_s times the fastest rate of the law, max(k1, k2, k3, kr2,
-/// κ) (1/s): a first-order rate k advanced by forward Euler keeps its pole
-/// 1 − k T_s in [0, 1) only for k T_s < 1. A necessary condition, not a
-/// sufficient one (the hydraulics can be faster still); the shipped
-/// scenarios have 55 × 0.1 ms = 0.0055, the study's default 1 ms 0.055.
-/// (The acceleration observer caps its own ℓ T_s at 1 and is not counted.)
+/// The bound on T_s times the largest of the law's rates k1, k2, k3, kr2
+/// and κ (1/s): a sanity bound, neither necessary nor sufficient for a
+/// stable loop. For the gains it is the rate a forward-Euler integral
+/// advanced over T_s keeps without overshoot (pole 1 − k T_s ≥ 0; Euler is
+/// stable up to 2, and the loop's true rates mix gains with the plant, e.g.
+/// k3 + kr2 for z3). For κ, whose envelope μ(t) is evaluated in closed form,
+/// κ T_s > 1 means the envelope shrinks by more than e within one sample,
+/// faster than the loop can follow. The shipped scenarios have
+/// 55 × 0.1 ms = 0.0055, the study's default 1 ms 0.055. (The acceleration
+/// observer caps its own ℓ T_s at 1 and is not counted.)
 pub const MAX_RATE_TS: f64 = 1.0;
 
 /// The fewest encoder counts per revolution a study quantises with (a step
 /// of 2π/64 ≈ 0.1 rad, already larger than the shipped envelopes); 0 means
 /// no quantisation.
 pub const MIN_COUNTS_PER_REV: f64 = 64.0;
+
+/// The most runs of one Monte-Carlo study (a million 20 s runs at 1 ms are
+/// days of CPU; each run's report is kept).
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// The most fault times of one fault table (each is a row per fault; the
+/// standard list spreads them over 9.7 s).
+pub const MAX_FAULT_TIMES: usize = 1000;
+
+/// The most worker threads of a study, a fault table or the adversarial
+/// cases (more than the jobs are never started).
+pub const MAX_THREADS: usize = 1024;
+
+/// Checks a worker-thread count (1 ..= [`MAX_THREADS`]) and returns the
+/// number of workers to start for `jobs` jobs: at most one per job.
+///
+/// # Errors
+/// 0, or more than [`MAX_THREADS`], naming `field`.
+pub fn workers(field: &str, threads: usize, jobs: usize) -> Result<usize, ScenarioError> {
+    if threads == 0 || threads > MAX_THREADS {
+        return Err(err(
+            field,
+            format!("must be in 1..={MAX_THREADS}, got {threads}"),
+        ));
+    }
+    Ok(threads.min(jobs.max(1)))
+}
+
+/// Checks a count of jobs: 1 ..= `max`, naming `field`.
+///
+/// # Errors
+/// 0, or more than `max`.
+pub fn count(field: &str, n: usize, max: usize) -> Result<(), ScenarioError> {
+    if n == 0 || n > max {
+        return Err(err(field, format!("must be in 1..={max}, got {n}")));
+    }
+    Ok(())
+}
+
+/// Checks the relative tolerance of the adaptive integrator: finite, in
+/// (0, 1) (1e-300 would never finish a step, NaN failed as a collapsed step).
+///
+/// # Errors
+/// Any other value, naming `field`.
+pub fn check_rtol(field: &str, rtol: f64) -> Result<(), ScenarioError> {
+    if !(rtol > 0.0 && rtol < 1.0) {
+        return Err(err(field, format!("must be in (0, 1), got {}", num(rtol))));
+    }
+    if rtol < 1e-14 {
+        return Err(err(
+            field,
+            format!(
+                "{} is below what float64 can hold over a step (at least 1e-14)",
+                num(rtol)
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// `x` as a short number in messages: plain between 1e-4 and 1e6,
 /// scientific otherwise (`1e-300`, not three hundred zeros).
@@ -163,14 +226,31 @@ pub fn check_run(
 }
 
 /// `true` for characters a name may not hold: control characters (NUL, the
-/// escape of terminal sequences, newlines) and the bidirectional formatting
+/// escape of terminal sequences, newlines), the bidirectional formatting
 /// characters that reorder what a terminal shows (U+202A–U+202E,
-/// U+2066–U+2069, U+200E, U+200F, U+061C).
+/// U+2066–U+2069, U+200E, U+200F, U+061C), and the invisible format and
+/// separator characters that make two names look alike (soft hyphen U+00AD,
+/// U+180E, zero-width U+200B–U+200D, line and paragraph separators U+2028,
+/// U+2029, U+2060–U+2065, the byte-order mark U+FEFF, the interlinear
+/// annotations U+FFF9–U+FFFB, the tag characters U+E0000–U+E007F).
 pub fn is_forbidden_in_name(c: char) -> bool {
     c.is_control()
         || matches!(
             c,
-            '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}' | '\u{200E}' | '\u{200F}' | '\u{061C}'
+            '\u{202A}'..='\u{202E}'
+                | '\u{2066}'..='\u{2069}'
+                | '\u{200E}'
+                | '\u{200F}'
+                | '\u{061C}'
+                | '\u{00AD}'
+                | '\u{180E}'
+                | '\u{200B}'..='\u{200D}'
+                | '\u{2028}'
+                | '\u{2029}'
+                | '\u{2060}'..='\u{2065}'
+                | '\u{FEFF}'
+                | '\u{FFF9}'..='\u{FFFB}'
+                | '\u{E0000}'..='\u{E007F}'
         )
 }
 

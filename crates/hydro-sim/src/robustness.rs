@@ -1036,9 +1036,13 @@ pub fn monte_carlo_setup<const N: usize>(
     let clamp = cfg.compare_clamp.then(|| setup.clamp_alone());
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<McRun>> = Mutex::new(Vec::with_capacity(cfg.runs));
+    let results: Mutex<Vec<McRun>> =
+        Mutex::new(Vec::with_capacity(cfg.runs.min(crate::limits::MAX_RUNS)));
+    let workers = cfg
+        .threads
+        .clamp(1, cfg.runs.clamp(1, crate::limits::MAX_THREADS));
     std::thread::scope(|s| {
-        for _ in 0..cfg.threads.max(1) {
+        for _ in 0..workers {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 if k >= cfg.runs {
@@ -1234,6 +1238,8 @@ fn check_config(cfg: &McConfig) -> Result<(), ScenarioError> {
     if !cfg.duration_s.is_finite() {
         return Err(bad("duration_s", "must be finite"));
     }
+    crate::limits::count("study.runs", cfg.runs, crate::limits::MAX_RUNS)?;
+    crate::limits::workers("study.threads", cfg.threads, cfg.runs)?;
     // Run length and sub-steps (the replay's recording is checked with its
     // record_every, in monte_carlo_replay_scenario).
     crate::limits::check_run("study", cfg.ts_s, cfg.substeps, cfg.duration_s, u32::MAX, 1)?;

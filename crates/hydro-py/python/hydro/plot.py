@@ -137,15 +137,21 @@ def paper_figures(
     Raises:
         ValueError: ``runs`` is empty, or ``axes`` has the wrong number of
             axes for a figure.
+        KeyError: a key of ``axes`` names no figure (the message lists the stems).
     """
     if not runs:
         raise ValueError("paper_figures: no runs")
-    plt = _pyplot()
-    make = _Figures(plt, titles, figsize, axes)
     present = sorted(runs.items(), key=lambda kv: (_ORDER + (kv[0],)).index(kv[0]))
     primary_name, primary = present[0]
     ppf = runs.get("ppf-rise-nn")
     n = max(r.n_joints for _, r in present)
+    stems = ["fig3_tracking", *(f"fig4_errors_joint{j + 1}" for j in range(n)),
+             "fig6_nn", "fig7_inputs", "fig8_rho", "fig9_z1"]
+    unknown = sorted(set(axes or {}) - set(stems))
+    if unknown:
+        raise KeyError(f"axes: no figure {', '.join(unknown)} (stems: {', '.join(stems)})")
+    plt = _pyplot()
+    make = _Figures(plt, titles, figsize, axes)
     figs: dict[str, Any] = {}
 
     fig, panels = make.panels(
