@@ -262,19 +262,24 @@ fn run_interrupted_by_its_progress_callback_keeps_the_partial_run() {
 
 // ---- silently accepted ----
 
-#[test]
-fn counts_per_rev_nan_is_refused() {
-    // Old: NaN > 0 is false, so the study ran without quantisation.
-    assert!(limits::q_step_from_counts(f64::NAN).is_err());
-    let (ok, out, err, _) = hydro(&[
+/// A one-run, 10 ms `hydro study` with `--counts-per-rev counts`.
+fn study_with_counts(counts: &str) -> (bool, String, String, Duration) {
+    hydro(&[
         "study",
         "--runs",
         "1",
         "--duration-s",
         "0.01",
         "--counts-per-rev",
-        "nan",
-    ]);
+        counts,
+    ])
+}
+
+#[test]
+fn counts_per_rev_nan_is_refused() {
+    // Old: NaN > 0 is false, so the study ran without quantisation.
+    assert!(limits::q_step_from_counts(f64::NAN).is_err());
+    let (ok, out, err, _) = study_with_counts("nan");
     assert!(
         !ok && out.is_empty() && err.contains("--counts-per-rev"),
         "{err}"
@@ -291,15 +296,7 @@ fn counts_per_rev_1e_300_is_refused() {
         limits::q_step_from_counts(65536.0),
         Ok(std::f64::consts::TAU / 65536.0)
     );
-    let (ok, _, err, _) = hydro(&[
-        "study",
-        "--runs",
-        "1",
-        "--duration-s",
-        "0.01",
-        "--counts-per-rev",
-        "1e-300",
-    ]);
+    let (ok, _, err, _) = study_with_counts("1e-300");
     assert!(!ok && err.contains("1e-300"), "{err}");
     // And a q_step_rad given directly (the library's McConfig).
     let cfg = McConfig {
