@@ -329,12 +329,24 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
         self
     }
 
-    /// The variant its switches select.
-    pub fn variant(&self) -> Variant {
+    /// The paper's variant its switches select, or `None` for the one
+    /// combination that is none of the three: the PPF without the network
+    /// (`ErrorTransform::Ppf`, `Compensator::None`), which is valid and
+    /// runs but is not PPF-RISE-NN.
+    ///
+    /// ```
+    /// use hydro_core::{paper, Compensator, Variant};
+    /// let cfg = paper::controller_config::<f64>();
+    /// assert_eq!(cfg.variant(), Some(Variant::PpfRiseNn));
+    /// let ppf_alone = hydro_core::ControllerConfig { compensator: Compensator::None, ..cfg };
+    /// assert_eq!(ppf_alone.variant(), None);
+    /// ```
+    pub fn variant(&self) -> Option<Variant> {
         match (self.transform, self.compensator) {
-            (ErrorTransform::Ppf, _) => Variant::PpfRiseNn,
-            (ErrorTransform::Identity, Compensator::Rbf) => Variant::RiseNn,
-            (ErrorTransform::Identity, Compensator::None) => Variant::Rise,
+            (ErrorTransform::Ppf, Compensator::Rbf) => Some(Variant::PpfRiseNn),
+            (ErrorTransform::Ppf, Compensator::None) => None,
+            (ErrorTransform::Identity, Compensator::Rbf) => Some(Variant::RiseNn),
+            (ErrorTransform::Identity, Compensator::None) => Some(Variant::Rise),
         }
     }
 

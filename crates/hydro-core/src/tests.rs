@@ -72,6 +72,41 @@ fn controller<T: Real>(v: Variant) -> Ctrl<T> {
         .unwrap()
 }
 
+/// `variant()` over the four (transform, compensator) combinations: the
+/// three paper variants round-trip through `with_variant`, and the PPF
+/// without the network is none of them (it was reported as PPF-RISE-NN).
+#[test]
+fn variant_of_each_switch_combination() {
+    use crate::{Compensator, ErrorTransform};
+    for v in Variant::ALL {
+        let cfg = paper::controller_config::<f64>().with_variant(v);
+        assert_eq!(cfg.variant(), Some(v));
+        assert_eq!((cfg.transform, cfg.compensator), v.switches());
+    }
+    let mut cfg = paper::controller_config::<f64>();
+    for (transform, compensator, want) in [
+        (
+            ErrorTransform::Ppf,
+            Compensator::Rbf,
+            Some(Variant::PpfRiseNn),
+        ),
+        (ErrorTransform::Ppf, Compensator::None, None),
+        (
+            ErrorTransform::Identity,
+            Compensator::Rbf,
+            Some(Variant::RiseNn),
+        ),
+        (
+            ErrorTransform::Identity,
+            Compensator::None,
+            Some(Variant::Rise),
+        ),
+    ] {
+        (cfg.transform, cfg.compensator) = (transform, compensator);
+        assert_eq!(cfg.variant(), want, "{transform:?} + {compensator:?}");
+    }
+}
+
 /// Every acceleration estimator (the observer's bandwidths differ per joint).
 fn estimators() -> [AccelerationEstimator<f64, 2>; 5] {
     [

@@ -29,7 +29,7 @@ use crate::run::{simulate_with, Hooks, Loop, Method, SimConfig};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
 use hydro_core::{
-    Command, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
+    Command, Compensator, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
 };
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -896,7 +896,25 @@ fn mc_simulate<const N: usize>(
     seed: u64,
     record_every: u32,
 ) -> (McOutcome, Recording) {
-    let (controller, envelope) = setup.controller_and_envelope(setup.controller.variant());
+    // The setup's switches as configured: for a paper variant,
+    // `controller_and_envelope` rebuilds exactly them; the PPF without the
+    // network is no paper variant (`variant()` is `None`), and must not be
+    // run as PPF-RISE-NN.
+    let variant = setup.controller.variant();
+    let (controller, envelope) = match variant {
+        Some(v) => setup.controller_and_envelope(v),
+        None => (
+            setup
+                .controller
+                .build(setup.nominal)
+                .unwrap_or_else(|e| unreachable!("validated setup: {e}")),
+            setup
+                .controller
+                .ppf
+                .build()
+                .unwrap_or_else(|e| unreachable!("validated setup: {e}")),
+        ),
+    };
     let l = Loop {
         plant,
         x0,
@@ -906,7 +924,9 @@ fn mc_simulate<const N: usize>(
             duration_s: cfg.duration_s,
             record_every,
         },
-        ..setup.closed_loop(&envelope, setup.controller.variant(), Method::Rk4)
+        // Same as `variant != Rise` for the three paper variants.
+        has_network: setup.controller.compensator == Compensator::Rbf,
+        ..setup.closed_loop(&envelope, variant.unwrap_or(Variant::Rise), Method::Rk4)
     };
     let mut noise = SensorNoise {
         q_step_rad: cfg.q_step_rad,
