@@ -676,10 +676,15 @@ pub(crate) mod tests {
         );
     }
 
-    /// The fused evaluation equals the separate functions.
+    /// The fused evaluation equals the separate functions, for the paper's
+    /// network (Ẇ_M = 2e6: the rate bound inactive) and one with Ẇ_M = 100
+    /// (the rate bound active).
     #[test]
     fn evaluate_matches_separate_functions() {
-        let net = paper_rbf().build().unwrap();
+        let paper_net = paper_rbf().build().unwrap();
+        let mut slow = paper_rbf();
+        slow.w_dot_max = Vector2::repeat(100.0);
+        let slow_net = slow.build().unwrap();
         let (q, dq, ddq, j) = (
             Vector2::new(1.1, 0.3),
             Vector2::new(0.2, -0.1),
@@ -689,13 +694,10 @@ pub(crate) mod tests {
         let mut w =
             SMatrix::<f64, 27, 2>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 30.0 - 150.0);
         w[(4, 0)] = 300.0; // at a bound, so the projection acts
-        for (z2, wm) in [
-            (Vector2::new(0.7, -1.3), 2e6),
-            (Vector2::new(50.0, -80.0), 100.0),
+        for (z2, net2) in [
+            (Vector2::new(0.7, -1.3), &paper_net),
+            (Vector2::new(50.0, -80.0), &slow_net),
         ] {
-            let mut cfg = paper_rbf();
-            cfg.w_dot_max = Vector2::repeat(wm);
-            let net2 = cfg.build().unwrap();
             let a = net2.activations(&q, &dq, &ddq, &j);
             let rate = net2.weight_rate(&w, &a.h, &z2);
             let want_dot = Vector2::from_fn(|i, _| {
@@ -709,7 +711,6 @@ pub(crate) mod tests {
             assert!((e.delta_hat_dot - want_dot).abs().max() < tol(want_dot.abs().max()));
             assert!((e.w_rate - rate).abs().max() < tol(rate.abs().max()));
         }
-        let _ = net;
     }
 
     #[test]
