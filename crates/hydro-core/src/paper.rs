@@ -89,17 +89,11 @@ pub fn hydraulics<T: Real>() -> Hydraulics<T, 2> {
 pub fn rbf<T: Real>() -> RbfConfig<T, 2, NODES> {
     let v3 = |a: f64, b: f64, d: f64| Vector3::<T>::new(c(a), c(b), c(d));
     let v = |a: f64, b: f64| Vector2::<T>::new(c(a), c(b));
-    let grid = |centre, half, drop| {
-        RbfLayout::grid(centre, half, drop).unwrap_or(RbfLayout {
-            count: 0,
-            centres: nalgebra::SMatrix::zeros(),
-            widths: nalgebra::SVector::zeros(),
-        })
-    };
+    // 27 nodes fit in NODES = 27: `cube` cannot fail (no zero-node fallback).
     RbfConfig {
         layout: [
-            grid(v3(1.0, 0.0, 0.0), v3(0.4, 0.48, 0.576), false),
-            grid(v3(0.2, 0.0, 0.0), v3(0.2, 0.4, 0.8), true),
+            RbfLayout::cube(v3(1.0, 0.0, 0.0), v3(0.4, 0.48, 0.576), false),
+            RbfLayout::cube(v3(0.2, 0.0, 0.0), v3(0.2, 0.4, 0.8), true),
         ],
         gamma: v(30.0, 25.0),
         w_min: v(-300.0, -200.0),

@@ -61,10 +61,25 @@ impl<T: Real, const H: usize> RbfLayout<T, H> {
     ) -> Result<Self, ConfigError> {
         check::all_finite(&centre, "rbf.centres")?;
         check::all_positive(&half_span, "rbf.half_span")?;
-        let count = if drop_corners { 19 } else { 27 };
-        if count > H {
+        if Self::grid_count(drop_corners) > H {
             return Err(ConfigError::Capacity("rbf.count"));
         }
+        Ok(Self::fill_grid(centre, half_span, drop_corners))
+    }
+
+    /// 19 nodes without the corners, 27 with.
+    const fn grid_count(drop_corners: bool) -> usize {
+        if drop_corners {
+            19
+        } else {
+            27
+        }
+    }
+
+    /// The grid of [`grid`](Self::grid), unchecked; the caller has made
+    /// sure that `grid_count(drop_corners) <= H`.
+    fn fill_grid(centre: Vector3<T>, half_span: Vector3<T>, drop_corners: bool) -> Self {
+        let count = Self::grid_count(drop_corners);
         let width = half_span.sum() / c(3.0);
         let mut centres = SMatrix::<T, 3, H>::zeros();
         let mut n = 0;
@@ -82,11 +97,11 @@ impl<T: Real, const H: usize> RbfLayout<T, H> {
             }
         }
         let widths = SVector::from_fn(|j, _| if j < count { width } else { T::zero() });
-        Ok(Self {
+        Self {
             count,
             centres,
             widths,
-        })
+        }
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
@@ -98,6 +113,23 @@ impl<T: Real, const H: usize> RbfLayout<T, H> {
             check::positive(self.widths[j], "rbf.widths")?;
         }
         Ok(())
+    }
+}
+
+impl<T: Real> RbfLayout<T, 27> {
+    /// [`grid`](Self::grid) at the capacity of 27 nodes, where it cannot
+    /// run out of room: infallible, for constant layouts such as
+    /// [`paper::rbf`](crate::paper::rbf). The values are not checked here;
+    /// [`RbfConfig::build`] refuses a non-finite centre or a width ≤ 0.
+    ///
+    /// ```
+    /// use hydro_core::{na::Vector3, RbfLayout};
+    /// let (c, h) = (Vector3::new(0.2, 0.0, 0.0), Vector3::new(0.2, 0.4, 0.8));
+    /// assert_eq!(RbfLayout::<f64, 27>::cube(c, h, true), RbfLayout::grid(c, h, true)?);
+    /// # Ok::<(), hydro_core::ConfigError>(())
+    /// ```
+    pub fn cube(centre: Vector3<T>, half_span: Vector3<T>, drop_corners: bool) -> Self {
+        Self::fill_grid(centre, half_span, drop_corners)
     }
 }
 

@@ -107,6 +107,30 @@ fn variant_of_each_switch_combination() {
     }
 }
 
+/// `paper::rbf()` is SPEC.md 2.3's layout (27 and 19 nodes), in both
+/// scalars, the same as the checked `RbfLayout::grid`; it once fell back to
+/// a zero-node layout had `grid` failed, now it cannot fail.
+#[test]
+fn paper_network_has_its_nodes() {
+    use crate::RbfLayout;
+    use nalgebra::Vector3;
+    fn check<T: Real>() {
+        let cfg = paper::rbf::<T>();
+        let v3 = |a: f64, b: f64, d: f64| {
+            Vector3::<T>::new(crate::real::c(a), crate::real::c(b), crate::real::c(d))
+        };
+        let want = [
+            RbfLayout::grid(v3(1.0, 0.0, 0.0), v3(0.4, 0.48, 0.576), false).unwrap(),
+            RbfLayout::grid(v3(0.2, 0.0, 0.0), v3(0.2, 0.4, 0.8), true).unwrap(),
+        ];
+        assert_eq!(cfg.layout, want);
+        assert_eq!((cfg.layout[0].count, cfg.layout[1].count), (27, 19));
+        assert!(cfg.build().is_ok());
+    }
+    check::<f32>();
+    check::<f64>();
+}
+
 /// Every acceleration estimator (the observer's bandwidths differ per joint).
 fn estimators() -> [AccelerationEstimator<f64, 2>; 5] {
     [
