@@ -962,8 +962,69 @@ fn generic_over_joint_count() {
     assert!(cmd.u.iter().all(|u| u.is_finite()));
 }
 
+/// Reference values written out from the equations, independent of the
+/// implementation: what the `scalar_f64` half of [`for_each_scalar!`]
+/// compares with (comparing f64 with the f64 implementation would be the
+/// code against itself).
+mod closed_form {
+    use nalgebra::Vector2;
+
+    /// z1 (20) and ρ (21) of the paper's envelope (μ0 = 0.8, μ∞ = 0.05,
+    /// κ = 2, δ = δ̄ = 0.2, so no shift) away from the relaxed edge.
+    pub fn ppf(e: &Vector2<f64>, t: f64) -> (Vector2<f64>, Vector2<f64>) {
+        let mu = (0.8 - 0.05) * (-2.0 * t).exp() + 0.05;
+        let d = 0.2;
+        let l = e / mu;
+        (
+            l.map(|l| 0.5 * ((l + d) / (d - l)).ln()),
+            l.map(|l| 0.5 * (1.0 / (l + d) + 1.0 / (d - l)) / mu),
+        )
+    }
+
+    /// τ = M q̈ + C q̇ + G (65)–(70) plus the friction (2), for the nominal
+    /// arm's parameters.
+    pub fn inverse_dynamics(q: &Vector2<f64>, dq: &Vector2<f64>, a: &Vector2<f64>) -> Vector2<f64> {
+        let p = crate::paper::nominal_arm::<f64>().config().clone();
+        let (m, c, g) = crate::arm::planar::tests::closed_form(&p, *q, *dq);
+        m * a + c * dq + g + friction(&p.friction, dq)
+    }
+
+    /// (2): α1 (tanh β1 v − tanh β2 v) + α2 tanh β3 v + α3 v.
+    pub fn friction(f: &crate::Friction<f64, 2>, v: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::from_fn(|i, _| {
+            let v = v[i];
+            f.alpha1[i] * ((f.beta1[i] * v).tanh() - (f.beta2[i] * v).tanh())
+                + f.alpha2[i] * (f.beta3[i] * v).tanh()
+                + f.alpha3[i] * v
+        })
+    }
+
+    /// (30): h_ij = exp(−‖χ_i − c_ij‖² / (2 b_ij²)) over the paper layout's
+    /// active nodes, 0 elsewhere; χ_i = (q, q̇, q̈) of joint i.
+    pub fn activation(
+        q: &Vector2<f64>,
+        dq: &Vector2<f64>,
+        ddq: &Vector2<f64>,
+        j: usize,
+        i: usize,
+    ) -> f64 {
+        let l = &crate::paper::rbf::<f64>().layout[i];
+        if j >= l.count {
+            return 0.0;
+        }
+        let c = l.centres.column(j);
+        let d2 = (q[i] - c[0]).powi(2) + (dq[i] - c[1]).powi(2) + (ddq[i] - c[2]).powi(2);
+        (-d2 / (2.0 * l.widths[j].powi(2))).exp()
+    }
+}
+
 /// The equation-level checks once per scalar: each part in `T` against the
-/// same part in f64, with a tolerance scaled by `T`'s machine epsilon.
+/// same part in f64 (a real check for f32, the code against itself for
+/// f64) and against the equations written out in [`closed_form`] (the
+/// check the f64 instantiation is there for), with tolerances scaled by
+/// `T`'s machine epsilon. The hydraulics' force coefficients have no
+/// written-out reference here: for f64 they are covered by hydraulics.rs's
+/// own tests only.
 macro_rules! for_each_scalar {
     ($($name:ident: $t:ty),*) => {$(
         mod $name {
@@ -983,17 +1044,28 @@ macro_rules! for_each_scalar {
             fn ppf_transform() {
                 let (p, p64) = (PpfConfig::<T, 2>::paper().build().unwrap(), PpfConfig::<f64, 2>::paper().build().unwrap());
                 let mut rng = Rng::new(11);
+                let mut written_out = 0;
                 for _ in 0..200 {
                     let t = rng.uniform(0.0, 5.0);
                     let mu = p64.mu(t).0;
                     let e = Vector2::new(rng.uniform(-0.19, 0.19), rng.uniform(-0.19, 0.19)) * mu;
                     let de = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
-                    let have = p.transform(&to_t(&e), &to_t(&de), &Vector2::zeros(), t as T);
+                    // The inputs as T sees them, so that the reference and T
+                    // evaluate at the same point.
+                    let (e_t, t_t) = (to_t(&e), t as T);
+                    let have = p.transform(&e_t, &to_t(&de), &Vector2::zeros(), t_t);
                     let want = p64.transform(&e, &de, &Vector2::zeros(), t);
                     // z1 and ρ condition like 1/(δ − |λ|): allow 400 ε near the edge.
                     assert!(close(&have.z1, &want.z1, 400.0), "z1 {} vs {}", have.z1, want.z1);
                     assert!(close(&have.rho, &want.rho, 400.0), "ρ {} vs {}", have.rho, want.rho);
+                    if !have.relaxed.iter().any(|&r| r) {
+                        let (z1, rho) = closed_form::ppf(&e_t.map(f64::from), f64::from(t_t));
+                        assert!(close(&have.z1, &z1, 400.0), "z1 {} vs (20) {}", have.z1, z1);
+                        assert!(close(&have.rho, &rho, 400.0), "ρ {} vs (21) {}", have.rho, rho);
+                        written_out += 1;
+                    }
                 }
+                assert!(written_out > 100, "{written_out} samples off the relaxed edge");
             }
 
             #[test]
@@ -1004,11 +1076,16 @@ macro_rules! for_each_scalar {
                     let q = Vector2::new(rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0));
                     let dq = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
                     let a = Vector2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
-                    let have = arm.inverse_dynamics(&to_t(&q), &to_t(&dq), &to_t(&a));
+                    let (q_t, dq_t, a_t) = (to_t(&q), to_t(&dq), to_t(&a));
+                    let have = arm.inverse_dynamics(&q_t, &dq_t, &a_t);
                     let want = arm64.inverse_dynamics(&q, &dq, &a);
                     assert!(close(&have, &want, 200.0), "τ {have} vs {want}");
+                    let want = closed_form::inverse_dynamics(&q_t.map(f64::from), &dq_t.map(f64::from), &a_t.map(f64::from));
+                    assert!(close(&have, &want, 200.0), "τ {have} vs (65)–(70) {want}");
                     let f: Friction<T, 2> = arm.config().friction;
-                    assert!(close(&f.torque(&to_t(&dq)), &arm64.config().friction.torque(&dq), 200.0));
+                    assert!(close(&f.torque(&dq_t), &arm64.config().friction.torque(&dq), 200.0));
+                    let want = closed_form::friction(&arm64.config().friction, &dq_t.map(f64::from));
+                    assert!(close(&f.torque(&dq_t), &want, 200.0), "friction vs (2) {want}");
                 }
             }
 
@@ -1019,11 +1096,17 @@ macro_rules! for_each_scalar {
                 let mut rng = Rng::new(13);
                 for _ in 0..200 {
                     let r = Sine::random(&mut rng).at(rng.uniform(0.0, 10.0));
-                    let a = net.activations(&to_t(&r.q), &to_t(&r.dq), &to_t(&r.ddq), &to_t(&r.dddq));
+                    let (q, dq, ddq) = (to_t(&r.q), to_t(&r.dq), to_t(&r.ddq));
+                    let a = net.activations(&q, &dq, &ddq, &to_t(&r.dddq));
                     let a64 = net64.activations(&r.q, &r.dq, &r.ddq, &r.dddq);
                     let worst = (0..27).flat_map(|j| (0..2).map(move |i| (j, i)))
                         .map(|(j, i)| (f64::from(a.h[(j, i)]) - a64.h[(j, i)]).abs()).fold(0.0, f64::max);
                     assert!(worst < 50.0 * f64::from(T::EPSILON), "activation differs by {worst:e}");
+                    let (q, dq, ddq) = (q.map(f64::from), dq.map(f64::from), ddq.map(f64::from));
+                    let worst = (0..27).flat_map(|j| (0..2).map(move |i| (j, i)))
+                        .map(|(j, i)| (f64::from(a.h[(j, i)]) - closed_form::activation(&q, &dq, &ddq, j, i)).abs())
+                        .fold(0.0, f64::max);
+                    assert!(worst < 50.0 * f64::from(T::EPSILON), "activation differs from (30) by {worst:e}");
                     let (p1, p2) = (Vector2::new(rng.uniform(1e6, 9e6), rng.uniform(1e6, 9e6)), Vector2::new(rng.uniform(1e6, 9e6), rng.uniform(1e6, 9e6)));
                     let f = h.force_coefficients(&to_t(&r.q), &to_t(&r.dq), &to_t(&p1), &to_t(&p2), 1.0);
                     let f64c = h64.force_coefficients(&r.q, &r.dq, &p1, &p2, 1.0);

@@ -386,7 +386,7 @@ impl<T: Real, const N: usize> PlanarArm<T, N> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{Matrix2, Vector2, Vector3};
 
@@ -411,7 +411,7 @@ mod tests {
 
     /// (65)–(70) written out as in SPEC.md 1.2.
     #[allow(non_snake_case)]
-    fn closed_form(
+    pub(crate) fn closed_form(
         p: &PlanarArmConfig<f64, 2>,
         q: Vector2<f64>,
         dq: Vector2<f64>,
