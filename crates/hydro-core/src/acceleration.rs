@@ -47,8 +47,8 @@
 //! derivative of α2 along the motion that has q̈ = q̈̂ (the α̇2 tests check
 //! each mode against a finite difference of α2).
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector: in range by construction.
+// The estimators index their per-joint bandwidths and observer states by
+// joint 0..N: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

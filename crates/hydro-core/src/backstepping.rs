@@ -101,8 +101,8 @@
 //! the command by 0 V (proptest over arbitrary bit patterns of every input,
 //! and the `update` fuzz target, check this).
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
+// Indices here are joints 0..N into the fixed-size vectors of the gains,
+// the state and the telemetry (the network's node indices stay in rbf.rs):
 // in range by construction.
 #![allow(clippy::indexing_slicing)]
 

@@ -5,9 +5,8 @@
 //! configuration; its mutable state is a separate value owned by the caller,
 //! which makes reset, bumpless gain changes and batch runs trivial.
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// The PD law indexes its gain and limit vectors by joint 0..N: in range by
+// construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

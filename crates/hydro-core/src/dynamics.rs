@@ -15,9 +15,8 @@
 //! | α1, α2, α3 | friction levels (Stribeck, Coulomb, viscous) | N·m, N·m, N·m·s/rad |
 //! | β1, β2, β3 | friction shape coefficients | s/rad |
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// Friction indexes its per-joint coefficients by joint 0..N: in range by
+// construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

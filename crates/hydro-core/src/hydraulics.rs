@@ -16,9 +16,8 @@
 //! | k_it = k_iu k_iq | `valve_gain` | valve flow gain | m³/(s·V·√Pa) |
 //! | βe, P_s, P_r | `Supply` | bulk modulus, supply and return pressure | Pa |
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// The hydraulics index their `joints` array and per-joint vectors by joint
+// 0..N: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

@@ -46,9 +46,8 @@
 //! The choice of the default and what was measured with it are in
 //! `docs/edge-safety.md`.
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// The envelope indexes its per-joint bounds, thresholds and shifts by
+// joint 0..N: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::dynamics::half;

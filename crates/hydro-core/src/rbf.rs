@@ -16,9 +16,9 @@
 //! weights stay 0. The constant input "1" of χ has centre coordinate 1, so it
 //! drops out of the distance and centres are stored as 3-vectors.
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// Indices here are joints 0..N, active nodes 0..count with count <= H
+// (checked by `RbfLayout::validate` at build), and positions in the
+// separable table, masked with `TABLE - 1`: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

@@ -16,9 +16,8 @@
 //! | k | `k` | the filter rate of the error | 1/s |
 //! | β | `beta` | sign-term gain | torque or force per s |
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// The RISE term indexes its per-joint gains and integrals by joint 0..N: in
+// range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::real::{sign, Real};

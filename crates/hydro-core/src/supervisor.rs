@@ -39,8 +39,8 @@
 //! observes. Why these criteria and defaults, and what they measured:
 //! `docs/edge-safety.md`.
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector: in range by construction.
+// Indices here are joints 0..N into the fixed-size vectors and per-joint
+// arrays of the configuration and the state: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};

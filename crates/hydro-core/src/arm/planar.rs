@@ -28,9 +28,8 @@
 //! | mL | `payload_kg` (at the tip of link N) | kg |
 //! | g | `gravity_mps2` | m/s² |
 
-// Every index in this module ranges over the joints 0..N of a fixed-size
-// vector, or over the active nodes 0..count with count <= H checked at build:
-// in range by construction.
+// Indices here are links 0..N (and s - 1 for 1 <= s < N in the prefix sums
+// of S and Sᵀ) into N-vectors and N × N matrices: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::dynamics::{ArmDynamics, Friction};
