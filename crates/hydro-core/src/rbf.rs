@@ -424,8 +424,11 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
     /// Output, its rate and the weight rate in one pass over the active
     /// nodes: the same values as [`activations`](Self::activations),
     /// [`output`](Self::output) and [`weight_rate`](Self::weight_rate)
-    /// (up to floating-point reassociation), without temporaries of the full
-    /// capacity `H`. This is what the controller calls every step.
+    /// up to rounding (the activations of a grid layout are computed as
+    /// products of per-axis factors), without their H × N activation
+    /// matrices. The convenience form of [`evaluate_into`](Self::evaluate_into),
+    /// which is what the controller calls every step: this one returns a
+    /// fresh H × N weight-rate matrix, zero in the rows of inactive nodes.
     pub fn evaluate(
         &self,
         w_hat: &SMatrix<T, H, N>,
@@ -447,8 +450,9 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
 
     /// [`evaluate`](Self::evaluate) writing Ŵ̇ into `w_rate` (rows of the
     /// active nodes only; the others are left as they are) and returning
-    /// (Δ̂d, d(Δ̂d)/dt): the controller's form, which keeps the H × N rate
-    /// matrix in one place instead of moving it through return values.
+    /// (Δ̂d, d(Δ̂d)/dt): the form the controller calls every step, which
+    /// keeps the H × N rate matrix in one place (a local of `update`)
+    /// instead of moving it through return values.
     #[allow(clippy::too_many_arguments)] // the network's inputs, as in `evaluate`
     pub fn evaluate_into(
         &self,
