@@ -1,10 +1,15 @@
-//! A monomorphic `update` for the `prove-no-panic` feature: f32, two
-//! joints, the paper's node capacity, the planar arm as nominal model.
+//! Not a proof yet: one monomorphic `update` (f32, two joints, the paper's
+//! node capacity, the planar arm as nominal model), [`update_paper_f32`],
+//! on which the `prove-no-panic` feature puts `#[no_panic]`. This module
+//! contains that wrapper and its type alias, nothing else; only the
+//! `prove_no_panic` example calls it (it is [`Controller::update`] on
+//! [`PaperController32`], nothing added).
 //!
 //! With the feature on, `#[no_panic]` makes the linker fail if the optimised
 //! body of this function can still reach a panic; build it with
 //! `cargo build -p hydro-rise-core --release --features prove-no-panic --example prove_no_panic`.
-//! Without the feature the function exists too (same code, no proof).
+//! That build does not link today (below), so nothing here is proven.
+//! Without the feature the function exists too (same code, no check).
 //!
 //! # Where the proof stands
 //! The linker cannot prove it yet (rustc 1.95, release profile, x86_64):
@@ -48,7 +53,8 @@ pub type PaperController32 = BacksteppingController<f32, PlanarArm<f32, 2>, 2, N
 /// ```
 ///
 /// # Panics
-/// Never.
+/// None is known to be reachable (see the module docs for what was
+/// checked), but the `#[no_panic]` build does not link yet: unproven.
 #[cfg_attr(feature = "prove-no-panic", no_panic::no_panic)]
 #[inline(never)]
 pub fn update_paper_f32(
