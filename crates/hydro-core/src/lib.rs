@@ -12,6 +12,8 @@
     )
 )]
 
+// The tests use std; with the `std` feature it is linked for nalgebra's std
+// math (Cargo.toml). No non-test code here names it.
 #[cfg(any(test, feature = "std"))]
 extern crate std;
 
