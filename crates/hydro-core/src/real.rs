@@ -4,11 +4,16 @@
 //! [`RealField`] plus `Copy`: `f32` for Cortex-M4F firmware (single-precision
 //! FPU), `f64` for simulation and Python. Transcendental functions go through
 //! the `RealField`/`ComplexField` methods, which nalgebra routes to `libm` in
-//! `no_std` builds [A2.2], except the four on the controller's per-step path
-//! ([`exp`], [`tanh`], [`sin_cos`], [`sqrt`]): for `f32` they are
-//! [`crate::f32math`]'s single-precision routines (libm computes `expf` and
-//! `sinf` in double precision, software arithmetic on a Cortex-M4F), for
-//! `f64` they are std/libm's.
+//! `no_std` builds [A2.2] (to std with the `std` feature), except four that
+//! the controller calls every step, [`exp`], [`tanh`], [`sin_cos`] and
+//! [`sqrt`]: for `f32` they are [`crate::f32math`]'s single-precision
+//! routines (libm computes `expf` and `sinf` in double precision, software
+//! arithmetic on a Cortex-M4F), for `f64` they are std/libm's. [`exp`] is
+//! μ(t) (16), the activations (30) and the relaxed barrier's continuation
+//! beyond its threshold ([`crate::ppc`]); there is no other exponential on
+//! the step (the envelope restart that had one is gone). The step's `ln`,
+//! in z1 (20) and in the relaxed barrier, is not among the four: it is
+//! nalgebra's, i.e. libm's `logf`/`log` (std's with the feature).
 
 use nalgebra::RealField;
 
