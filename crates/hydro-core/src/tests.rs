@@ -984,7 +984,7 @@ mod closed_form {
     /// τ = M q̈ + C q̇ + G (65)–(70) plus the friction (2), for the nominal
     /// arm's parameters.
     pub fn inverse_dynamics(q: &Vector2<f64>, dq: &Vector2<f64>, a: &Vector2<f64>) -> Vector2<f64> {
-        let p = crate::paper::nominal_arm::<f64>().config().clone();
+        let p = *crate::paper::nominal_arm::<f64>().config();
         let (m, c, g) = crate::arm::planar::tests::closed_form(&p, *q, *dq);
         m * a + c * dq + g + friction(&p.friction, dq)
     }
