@@ -410,3 +410,51 @@ fn a_study_at_a_coarse_plant_step_is_refused() {
     };
     assert!(monte_carlo(&Scenario::paper(), &fine, None).is_ok());
 }
+
+/// The adaptive integrator tells a state gone non-finite from a collapsed
+/// step: an external torque that turns NaN at 50 ms makes every stage from
+/// there non-finite, which Dormand–Prince reports once its smallest step
+/// fails; the run reports `NonFiniteState` at the sample it started from
+/// (before issue 14's fix: `StepTooSmall`, "step collapsed"). A torque
+/// that jumps by 10^9 N·m inside a sample (finite everywhere) is a real
+/// collapse: no step is small enough to meet the tolerance across it.
+#[test]
+fn dormand_prince_reports_a_non_finite_state_not_a_collapsed_step() {
+    use hydro::core::Variant;
+    use hydro::sim::run::{simulate_with, Hooks, Method, SimError};
+    struct Torque(fn(f64) -> f64);
+    impl<S> Hooks<S, 2> for Torque {
+        fn has_torque(&self) -> bool {
+            true
+        }
+        fn torque(&self, t: f64) -> SVector<f64, 2> {
+            SVector::from([(self.0)(t), 0.0])
+        }
+    }
+    let mut s = Scenario::paper();
+    s.sim.duration_s = 0.1;
+    let setup = s.build::<2>().unwrap();
+    let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
+    let l = setup.closed_loop(
+        &envelope,
+        Variant::PpfRiseNn,
+        Method::DormandPrince { rtol: 1e-9 },
+    );
+    let ts = l.sim.ts_s;
+    let k_nan = (0.05 / ts).round() as u64;
+    let nan = |t: f64| if t >= 0.05 + 0.5e-4 { f64::NAN } else { 0.0 };
+    let err = simulate_with(&l, &controller, &mut Torque(nan), None).unwrap_err();
+    assert!(
+        matches!(err.error, SimError::NonFiniteState { step, .. } if step == k_nan),
+        "{:?} (the torque turns NaN inside sample {k_nan})",
+        err.error
+    );
+    assert!(err.partial.final_state.iter().all(|v| v.is_finite()));
+    let jump = |t: f64| if t >= 0.05 + 0.5e-4 { 1e9 } else { 0.0 };
+    let err = simulate_with(&l, &controller, &mut Torque(jump), None).unwrap_err();
+    assert!(
+        matches!(err.error, SimError::StepTooSmall { step, .. } if step == k_nan),
+        "{:?}",
+        err.error
+    );
+}

@@ -39,7 +39,7 @@
 //! as above.
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
-use crate::integrate::{AdaptiveStats, DormandPrince, Integrator, Rk4};
+use crate::integrate::{AdaptiveError, AdaptiveStats, DormandPrince, Integrator, Rk4};
 use crate::metrics::{JointMetrics, LimitSample, MetricsAccumulator, Sample};
 use crate::plant::Plant;
 use crate::record::Recording;
@@ -85,7 +85,10 @@ pub enum Method {
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    /// The plant state became non-finite.
+    /// The plant state became non-finite: after sample `step`'s step
+    /// (RK4, reported at the sample after it), or inside the adaptive
+    /// integration from sample `step` (Dormand–Prince, which reports it
+    /// once even its smallest step gives a non-finite state).
     #[error("the plant state became non-finite at t = {t} s (sample {step})")]
     NonFiniteState {
         /// Time (s).
@@ -93,7 +96,8 @@ pub enum SimError {
         /// Sample index k.
         step: u64,
     },
-    /// The adaptive integrator's step collapsed.
+    /// The adaptive integrator's step collapsed below its minimum with a
+    /// finite state (a non-finite one is [`SimError::NonFiniteState`]).
     #[error("the adaptive integrator's step collapsed at t = {t} s (sample {step})")]
     StepTooSmall {
         /// Time (s).
@@ -518,15 +522,18 @@ where
                         x = xn;
                         h_adapt = hn;
                     }
-                    Err(_) => {
-                        return Err(fail(
-                            SimError::StepTooSmall { t, step: k },
-                            &x,
-                            rec,
-                            &metrics,
-                            adaptive,
-                            latch,
-                        ));
+                    Err(e) => {
+                        // The integrator stops either way at sample k's
+                        // last good state; the cause decides the report.
+                        let error = match e {
+                            AdaptiveError::NonFinite { .. } => {
+                                SimError::NonFiniteState { t, step: k }
+                            }
+                            AdaptiveError::StepTooSmall { .. } => {
+                                SimError::StepTooSmall { t, step: k }
+                            }
+                        };
+                        return Err(fail(error, &x, rec, &metrics, adaptive, latch));
                     }
                 }
             }
