@@ -4,108 +4,35 @@
 //! payload, ±inf, subnormals, huge and tiny values, ±0), for each of the
 //! three variants, from a fresh state and from a state that already ran.
 //! Checked: no panic, u finite and within ±valve_limit_v, the controller
-//! state finite afterwards, and a sane sample afterwards is again finite and
-//! bounded.
+//! state finite and valid afterwards, a refused sample advances no state
+//! of the law, a sane sample afterwards is again finite and bounded, and a
+//! reset gives the fresh controller back. The checks are `support/update_invariants.rs`, shared with the fuzz
+//! target `fuzz/fuzz_targets/update.rs`.
 
-use hydro::core::na::Vector2;
+#[path = "support/update_invariants.rs"]
+mod update_invariants;
+
 use hydro::core::real::c;
-use hydro::core::{
-    paper, BacksteppingController, Controller, ControllerState, Measurement, PlanarArm, Real,
-    Reference, Variant,
-};
+use hydro::core::{Controller, Real, Variant};
 use proptest::prelude::*;
+use update_invariants::{check_sample, check_update_invariants, controller, sane, VALUES};
 
-type Ctrl<T> = BacksteppingController<T, PlanarArm<T, 2>, 2, { paper::NODES }>;
-
-fn controller<T: Real>(v: Variant) -> Ctrl<T> {
-    paper::controller_config::<T>()
-        .with_variant(v)
-        .build(paper::nominal_arm())
-        .unwrap()
-}
-
-fn sane<T: Real>() -> (Measurement<T, 2>, Reference<T, 2>) {
-    let v = |a: f64, b: f64| Vector2::new(c::<T>(a), c::<T>(b));
-    (
-        Measurement {
-            q: v(1.0471975511965976, 0.1),
-            dq: v(0.0, 0.0),
-            p1: v(3.2e6, 3.5e6),
-            p2: v(2e6, 3e6),
-        },
-        Reference {
-            q: v(1.0, 0.2),
-            dq: v(0.48, 0.4),
-            ddq: v(0.0, 0.0),
-            dddq: v(-0.576, -1.6),
-        },
-    )
-}
-
-fn state_finite<T: Real>(s: &ControllerState<T, 2, { paper::NODES }>) -> bool {
-    s.rise1
-        .iter()
-        .chain(s.rise2.iter())
-        .chain(s.w_hat.iter())
-        .chain(s.z2_0.iter())
-        .chain(s.z3_0.iter())
-        .chain(s.acceleration.v_hat.iter())
-        .chain(s.acceleration.d_hat.iter())
-        .chain(s.supervisor.outside_s.iter())
-        .chain(s.supervisor.window_s.iter())
-        .chain(s.supervisor.window_use.iter())
-        .chain(s.supervisor.outside_share.iter())
-        .chain(s.supervisor.saturated_share.iter())
-        .chain([s.supervisor.fault_s, s.supervisor.last_dt].iter())
-        .all(|x| x.is_finite())
-        // Exit ages start at the scalar's largest value and grow by dt: never NaN.
-        && s.supervisor.exits.iter().flatten().all(|a| a.partial_cmp(a).is_some())
-}
-
-/// 18 arbitrary values: q, q̇, P1, P2, x1d, ẋ1d, ẍ1d, x⃛1d (2 each), t, dt.
+/// 18 arbitrary values: q, q̇, P1, P2, x1d, ẋ1d, ẍ1d, x⃛1d (2 each), t, dt,
+/// on a fresh state or one that ran three sane samples.
 fn check<T: Real + std::fmt::Debug>(x: &[T], warm: bool) -> Result<(), TestCaseError> {
-    let v = |k: usize| Vector2::new(x[k], x[k + 1]);
-    let m = Measurement {
-        q: v(0),
-        dq: v(2),
-        p1: v(4),
-        p2: v(6),
-    };
-    let r = Reference {
-        q: v(8),
-        dq: v(10),
-        ddq: v(12),
-        dddq: v(14),
-    };
+    assert_eq!(x.len(), VALUES);
     let (m0, r0) = sane::<T>();
     for variant in Variant::ALL {
         let ctrl = controller::<T>(variant);
-        let limit = ctrl.config().valve_limit_v;
         let mut s = ctrl.init_state();
+        let fail = |e: String| TestCaseError::fail(format!("{}: {e} for {x:?}", variant.name()));
         if warm {
             for k in 0..3 {
                 let t: T = c(k as f64 * 1e-4);
-                ctrl.update(&mut s, &m0, &r0, t, c(1e-4));
+                check_sample(&ctrl, &mut s, &m0, &r0, t, c(1e-4)).map_err(fail)?;
             }
         }
-        let cmd = ctrl.update(&mut s, &m, &r, x[16], x[17]);
-        for (u, l) in cmd.u.iter().zip(limit.iter()) {
-            prop_assert!(
-                u.is_finite() && u.abs() <= *l,
-                "{}: u = {:?} for {:?}",
-                variant.name(),
-                cmd.u,
-                x
-            );
-        }
-        prop_assert!(state_finite(&s), "{}: state {:?}", variant.name(), s);
-        let cmd = ctrl.update(&mut s, &m0, &r0, c(1e-3), c(1e-4));
-        prop_assert!(cmd
-            .u
-            .iter()
-            .zip(limit.iter())
-            .all(|(u, l)| u.is_finite() && u.abs() <= *l));
-        prop_assert!(state_finite(&s));
+        check_update_invariants(&ctrl, &mut s, x, c(1e-3)).map_err(fail)?;
     }
     Ok(())
 }
