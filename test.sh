@@ -42,7 +42,8 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
   PATH="$("$PY" -c 'import sysconfig; print(sysconfig.get_path("scripts"))'):$PATH" \
     "$PY" -m pip install --quiet --no-build-isolation "./crates/hydro-py[test]"
   "$PY" -m mypy.stubtest hydro._hydro --allowlist crates/hydro-py/stubtest-allowlist.txt
-  "$PY" -m pytest -q crates/hydro-py/tests
+  # HYDRO_CLI: the parity test requires that binary (fails, not skips).
+  HYDRO_CLI="$PWD/target/release/hydro" "$PY" -m pytest -q crates/hydro-py/tests
 
   # The published artefacts as a user gets them: the manylinux2014 wheel into
   # a fresh venv without Rust, the sdist built by pip in another, the README

@@ -34,7 +34,14 @@ def short() -> hydro.Scenario:
 
 
 def cli_binary() -> Path | None:
-    """The release `hydro` binary (``HYDRO_CLI`` overrides), if built."""
+    """The release `hydro` binary (``HYDRO_CLI`` overrides), if built.
+
+    When ``HYDRO_CLI`` is set (./test.sh sets it) the binary is required:
+    a missing one fails the parity tests instead of skipping them."""
     env = os.environ.get("HYDRO_CLI")
     path = Path(env) if env else REPO / "target" / "release" / "hydro"
-    return path if path.is_file() and os.access(path, os.X_OK) else None
+    if path.is_file() and os.access(path, os.X_OK):
+        return path
+    if env:
+        pytest.fail(f"HYDRO_CLI={env} is not an executable file")
+    return None

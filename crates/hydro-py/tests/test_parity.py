@@ -14,26 +14,72 @@ import hydro
 from conftest import cli_binary
 
 
-@pytest.fixture(scope="module")
-def cli_rise(tmp_path_factory):
+def run_cli(out, kind: str):
+    """`hydro run` of the paper scenario with controller `kind`, by the
+    release binary (a separate process: nothing shared with this one but
+    the source it was built from); its output directory."""
     exe = cli_binary()
     if exe is None:
         pytest.skip("target/release/hydro is not built (./test.sh builds it: cargo build --release --bin hydro)")
-    out = tmp_path_factory.mktemp("cli")
-    subprocess.run([str(exe), "run", "--scenario", "paper", "--controller", "rise", "--out", str(out)],
+    subprocess.run([str(exe), "run", "--scenario", "paper", "--controller", kind, "--out", str(out)],
                    check=True, capture_output=True, timeout=600)
     return out
 
 
-def test_simulate_equals_the_cli_csv_to_the_last_bit(cli_rise) -> None:
-    r = hydro.simulate(hydro.Scenario.paper(), "rise")
-    csv = np.loadtxt(cli_rise / "rise.csv", delimiter=",", skiprows=1)
-    header = (cli_rise / "rise.csv").read_text().splitlines()[0].split(",")
+@pytest.fixture(scope="module")
+def cli_runs(tmp_path_factory):
+    """The CLI's output directory for each controller."""
+    return {kind: run_cli(tmp_path_factory.mktemp(f"cli-{kind}"), kind) for kind in hydro.CONTROLLERS}
+
+
+@pytest.fixture(scope="module")
+def cli_rise(cli_runs):
+    return cli_runs["rise"]
+
+
+def bits(a) -> np.ndarray:
+    """The IEEE 754 bit patterns of `a` as float64: equal bits are the same
+    number, unlike ``==`` (0.0 == -0.0, NaN != NaN)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def assert_csv_is_the_result(path, r) -> None:
+    """The CSV at `path` holds `r`'s samples bit for bit (the CLI writes the
+    shortest round-trip digits, so parsing them gives the bits back)."""
+    text = path.read_text()
+    header = text.splitlines()[0].split(",")
     assert header == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    csv = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     assert csv.shape == (r.t.size, 1 + 2 * len(hydro.SIGNALS))
-    assert np.array_equal(csv[:, 0], r.t)
+    assert np.array_equal(bits(csv[:, 0]), bits(r.t)), "t"
     for i, name in enumerate(hydro.SIGNALS):
-        assert np.array_equal(csv[:, 1 + 2 * i : 3 + 2 * i], getattr(r, name)), name
+        assert np.array_equal(bits(csv[:, 1 + 2 * i : 3 + 2 * i]), bits(getattr(r, name))), name
+
+
+@pytest.mark.parametrize("kind", hydro.CONTROLLERS)
+def test_simulate_equals_the_cli_csv_to_the_last_bit(cli_runs, kind) -> None:
+    # The reference is the CLI's file, not a second call of simulate: a
+    # difference between the two front ends (scenario loading, defaults,
+    # method, recording) fails here.
+    assert_csv_is_the_result(cli_runs[kind] / f"{kind}.csv", hydro.simulate(hydro.Scenario.paper(), kind))
+
+
+def test_the_csv_comparison_sees_one_bit(cli_rise, tmp_path) -> None:
+    """The comparison above can fail: the CLI's CSV with one value one ulp
+    off, or a zero's sign flipped, is not the result (``==`` would pass the
+    zero)."""
+    r = hydro.simulate(hydro.Scenario.paper(), "rise")
+    lines = (cli_rise / "rise.csv").read_text().splitlines(keepends=True)
+    row = lines[1].rstrip("\n").split(",")
+    zero = next(c for c, v in enumerate(row) if float(v) == 0.0 and c > 0)
+    flipped = row[zero][1:] if row[zero].startswith("-") else "-" + row[zero]
+    for c, new in ((1, repr(float(np.nextafter(float(row[1]), np.inf)))), (zero, flipped)):
+        bad = row.copy()
+        bad[c] = new
+        path = tmp_path / f"bad{c}.csv"
+        path.write_text(lines[0] + ",".join(bad) + "\n" + "".join(lines[2:]))
+        with pytest.raises(AssertionError):
+            assert_csv_is_the_result(path, r)
 
 
 def test_metrics_equal_metrics_json(cli_rise) -> None:
