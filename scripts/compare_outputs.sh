@@ -1,0 +1,112 @@
+#!/usr/bin/env bash
+# Bit-for-bit comparison of every shipped scenario × controller between two
+# commits (issue 14's "unchanged behaviour" check).
+#
+# Usage: scripts/compare_outputs.sh [BASE [HEAD]]
+#   BASE  commit to compare against (default: HEAD~1)
+#   HEAD  commit under test (default: the working tree, built as it is)
+# HYDRO_BASE_BIN=path uses an already built `hydro` of BASE instead of
+# building it; HYDRO_COMPARE_DIR=dir keeps the outputs there.
+#
+# For each of the shipped scenarios (paper, heavy, excavator) and each
+# controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
+# ideal), plus the adaptive integrator and the clamp-alone controller on the
+# paper scenario, it runs `hydro run` with both builds and compares every
+# output file (the CSV of every recorded signal and metrics.json) with `cmp`.
+# It also compares `hydro paper`: its stdout table, CSVs, JSON and SVG figures.
+# Exit status 0 only if every file is identical.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BASE=${1:-HEAD~1}
+HEAD_REV=${2:-}
+WORK=${HYDRO_COMPARE_DIR:-$(mktemp -d /tmp/hydro-compare.XXXXXX)}
+mkdir -p "$WORK"
+
+build() { # build <rev or ""> <dir>: prints the path of its release `hydro`
+  local rev=$1 dir=$2
+  if [ -z "$rev" ]; then
+    cargo build --release --quiet --bin hydro >&2
+    echo "$ROOT/target/release/hydro"
+    return
+  fi
+  if [ ! -d "$dir" ]; then
+    git worktree add --quiet --detach "$dir" "$rev" >&2
+  fi
+  # Share the registry but not target/: the two builds must not mix.
+  (cd "$dir" && CARGO_TARGET_DIR="$dir/target" cargo build --release --quiet --bin hydro >&2)
+  echo "$dir/target/release/hydro"
+}
+
+if [ -n "${HYDRO_BASE_BIN:-}" ]; then
+  BASE_BIN=$HYDRO_BASE_BIN
+else
+  BASE_BIN=$(build "$(git rev-parse "$BASE")" "$WORK/base")
+fi
+if [ -n "$HEAD_REV" ]; then
+  HEAD_BIN=$(build "$(git rev-parse "$HEAD_REV")" "$WORK/head")
+else
+  HEAD_BIN=$(build "" "")
+fi
+
+cases=()
+for s in paper heavy excavator; do
+  for c in ppf-rise-nn rise-nn rise; do
+    for p in physical ideal; do
+      cases+=("$s|$c|--plant $p")
+    done
+  done
+done
+cases+=("paper|ppf-rise-nn|--adaptive-rtol 1e-8")
+cases+=("paper|ppf-rise-nn|--clamp-alone")
+cases+=("heavy|ppf-rise-nn|--estimator nominal")
+
+fail=0
+n=0
+for case in "${cases[@]}"; do
+  IFS='|' read -r s c extra <<<"$case"
+  tag="$s-$c-$(echo "$extra" | tr -c 'a-z0-9\n-' '_' | tr -d '\n')"
+  for side in base head; do
+    bin=$BASE_BIN
+    [ "$side" = head ] && bin=$HEAD_BIN
+    rm -rf "$WORK/out/$side/$tag"
+    # shellcheck disable=SC2086
+    "$bin" run --scenario "$s" --controller "$c" $extra --out "$WORK/out/$side/$tag" \
+      >"$WORK/out/$side/$tag.stdout" 2>"$WORK/out/$side/$tag.stderr" || true
+  done
+  for f in "$WORK/out/base/$tag"/* "$WORK/out/base/$tag.stdout"; do
+    g=${f/\/base\//\/head\/}
+    n=$((n + 1))
+    if ! cmp -s "$f" "$g"; then
+      echo "DIFFERS: $tag: ${f#"$WORK/out/base/"}"
+      fail=1
+    fi
+  done
+  if [ "$(ls "$WORK/out/base/$tag" | wc -l)" != "$(ls "$WORK/out/head/$tag" 2>/dev/null | wc -l)" ]; then
+    echo "DIFFERS: $tag: the file lists differ"
+    fail=1
+  fi
+done
+
+for side in base head; do
+  bin=$BASE_BIN
+  [ "$side" = head ] && bin=$HEAD_BIN
+  rm -rf "$WORK/out/$side/paper-cmd"
+  "$bin" paper --out "$WORK/out/$side/paper-cmd" >"$WORK/out/$side/paper-cmd.stdout" 2>&1 || true
+done
+for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WORK/out/base/paper-cmd"/*.svg "$WORK/out/base/paper-cmd.stdout"; do
+  [ -e "$f" ] || continue
+  g=${f/\/base\//\/head\/}
+  n=$((n + 1))
+  if ! cmp -s "$f" "$g"; then
+    echo "DIFFERS: hydro paper: ${f#"$WORK/out/base/"}"
+    fail=1
+  fi
+done
+
+if [ "$fail" = 0 ]; then
+  echo "identical: $n files over ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
+else
+  echo "outputs differ (files in $WORK/out)"
+fi
+exit "$fail"
