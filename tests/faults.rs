@@ -99,7 +99,7 @@ fn edge_parts_change_nothing_inside_the_threshold() {
                 s.sim.record_every = 1;
                 let setup = s.build::<2>().unwrap();
                 let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
-                let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
+                let l = setup.closed_loop(&envelope, Method::Rk4);
                 simulate(&l, &ctrl, None).expect("shipped scenario runs")
             })
             .collect();
@@ -220,7 +220,7 @@ fn no_start_inside_the_envelope_swings_out() {
                     continue;
                 };
                 let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
-                let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
+                let l = setup.closed_loop(&envelope, Method::Rk4);
                 let out = simulate(&l, &ctrl, None).expect("runs");
                 let use_ = out.metrics[joint].max_abs_e / bound;
                 let limit = max_effort(&s, joint, -sign) / bound;
@@ -269,7 +269,7 @@ fn max_effort(s: &Scenario, joint: usize, dir: f64) -> f64 {
     s.sim.duration_s = 0.05;
     let setup = s.build::<2>().expect("valid");
     let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
-    let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
+    let l = setup.closed_loop(&envelope, Method::Rk4);
     let limit = setup.controller.valve_limit_v[joint];
     let out = simulate_with(&l, &ctrl, &mut Open(joint, dir * limit), None).expect("runs");
     out.metrics[joint].max_abs_e

@@ -193,7 +193,7 @@ fn a_torque_pulse_ends_on_the_stop() {
             1,
         ),
     ] {
-        let mut l = setup.closed_loop(&envelope, Variant::PpfRiseNn, method);
+        let mut l = setup.closed_loop(&envelope, method);
         l.sim.substeps = substeps;
         let mut hooks = Faults {
             faults: vec![TimedFault {
@@ -435,11 +435,7 @@ fn dormand_prince_reports_a_non_finite_state_not_a_collapsed_step() {
     s.sim.duration_s = 0.1;
     let setup = s.build::<2>().unwrap();
     let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
-    let l = setup.closed_loop(
-        &envelope,
-        Variant::PpfRiseNn,
-        Method::DormandPrince { rtol: 1e-9 },
-    );
+    let l = setup.closed_loop(&envelope, Method::DormandPrince { rtol: 1e-9 });
     let ts = l.sim.ts_s;
     let k_nan = (0.05 / ts).round() as u64;
     let nan = |t: f64| if t >= 0.05 + 0.5e-4 { f64::NAN } else { 0.0 };

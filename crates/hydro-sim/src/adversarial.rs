@@ -228,7 +228,7 @@ pub fn run_case<const N: usize>(setup: &Setup<N>, case: Case) -> CaseOutcome {
     let l = Loop {
         plant: &plant,
         x0,
-        ..setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4)
+        ..setup.closed_loop(&envelope, Method::Rk4)
     };
     let sup = &setup.controller.supervisor;
     let mut w = Watch::<N> {

@@ -237,7 +237,7 @@ fn run_one<const N: usize>(
     s.sim.duration_s = start_s + after_s;
     s.sim.record_every = ((1e-3 / s.sim.ts_s).round() as u32).max(1);
     let (ctrl, envelope) = s.controller_and_envelope(Variant::PpfRiseNn);
-    let l = s.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
+    let l = s.closed_loop(&envelope, Method::Rk4);
     let (fault, width) = fault.map_or((None, 0.0), |(f, w)| (Some(f), w));
     let end_s = start_s + width;
     let mut hooks = Watch::<N> {

@@ -528,7 +528,7 @@ fn second_stage<const N: usize>(setup: &Setup<N>) -> SecondStageStats {
         d2: Vec::with_capacity(setup.sim.intervals() as usize + 1),
         err: Vec::with_capacity(setup.sim.intervals() as usize + 1),
     };
-    let l = setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4);
+    let l = setup.closed_loop(&envelope, Method::Rk4);
     let _ = simulate_with(&l, &controller, &mut rec, None);
     let h = setup.sim.ts_s;
     (0..N)

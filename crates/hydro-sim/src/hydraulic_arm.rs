@@ -20,11 +20,11 @@
 //! ([`crate::physics`]). [`PlantModel::Ideal`] is the paper's plant above,
 //! bit for bit.
 
-use crate::physics::{Physics, PlantModel};
-use crate::plant::{OdeState, Plant};
+use crate::physics::{LimitState, Physics, PlantModel};
+use crate::plant::{JointPlant, OdeState, Plant};
 use crate::reference::Sinusoid;
 use hydro_core::hydraulics::Kinematics;
-use hydro_core::na::SVector;
+use hydro_core::na::{SMatrix, SVector};
 use hydro_core::{ArmDynamics, Hydraulics, Measurement, Reference};
 
 /// The physical state [q, q̇, P1, P2].
@@ -276,6 +276,60 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
             dq: x.dq,
             p1: x.p1,
             p2: x.p2,
+        }
+    }
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize> JointPlant<N> for HydraulicArm<A, N> {
+    fn q(x: &ArmState<N>) -> SVector<f64, N> {
+        x.q
+    }
+
+    fn dq(x: &ArmState<N>) -> SVector<f64, N> {
+        x.dq
+    }
+
+    fn pressures(x: &ArmState<N>) -> (SVector<f64, N>, SVector<f64, N>) {
+        (x.p1, x.p2)
+    }
+
+    /// The valve command does not enter q̈ (it acts on the pressure rates).
+    fn acceleration(&self, t: f64, x: &ArmState<N>, _u: &SVector<f64, N>) -> SVector<f64, N> {
+        HydraulicArm::acceleration(self, t, x)
+    }
+
+    fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        self.arm.mass_matrix(q)
+    }
+
+    fn add_acceleration(dx: &mut ArmState<N>, ddq: &SVector<f64, N>) {
+        dx.dq += ddq;
+    }
+
+    fn limits(&self, x: &ArmState<N>) -> LimitState<N> {
+        self.physics.limits(&self.hydraulics, &x.q, &x.p1, &x.p2)
+    }
+
+    fn lumped_uncertainty<B: ArmDynamics<f64, N>>(
+        &self,
+        nominal: &B,
+        r: &Reference<f64, N>,
+        t: f64,
+    ) -> SVector<f64, N> {
+        HydraulicArm::lumped_uncertainty(self, nominal, r, t)
+    }
+
+    fn to_flat(x: &ArmState<N>) -> Vec<f64> {
+        x.to_flat()
+    }
+
+    /// 1e-12 rad, 1e-12 rad/s, 1e-3 Pa.
+    fn abs_tolerance() -> ArmState<N> {
+        ArmState {
+            q: SVector::repeat(1e-12),
+            dq: SVector::repeat(1e-12),
+            p1: SVector::repeat(1e-3),
+            p2: SVector::repeat(1e-3),
         }
     }
 }

@@ -4,8 +4,12 @@
 //!
 //! - [`hydraulic_arm`]: the true plant (rigid arm + actuators + valves +
 //!   pressure dynamics + disturbances), SPEC.md section 1;
+//! - [`torque_arm`], [`computed_torque`]: the rigid arm on ideal joint
+//!   torques and its computed-torque law;
+//! - [`plant`]: the plant interfaces the integrators and the loop run;
 //! - [`integrate`]: Euler, RK4, adaptive Dormand–Prince 5(4);
-//! - [`run`]: the closed loop and its sampling semantics;
+//! - [`run`]: the generic closed loop, its stepping simulator and its
+//!   sampling semantics;
 //! - [`scenario`]: TOML scenarios and their validation;
 //! - [`metrics`], [`record`]: what a run measures and records;
 //! - [`study`]: the paper's three-controller comparison;
@@ -19,6 +23,7 @@
 pub use hydro_core;
 
 pub mod adversarial;
+pub mod computed_torque;
 pub mod faults;
 pub mod gains;
 pub mod hydraulic_arm;
@@ -34,3 +39,4 @@ pub mod robustness;
 pub mod run;
 pub mod scenario;
 pub mod study;
+pub mod torque_arm;

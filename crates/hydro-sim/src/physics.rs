@@ -285,6 +285,19 @@ pub struct LimitState<const N: usize> {
     pub penetration: [f64; N],
 }
 
+impl<const N: usize> LimitState<N> {
+    /// No limit reached.
+    pub fn none() -> Self {
+        Self {
+            cavitating: [false; N],
+            relieving: [false; N],
+            on_stop: [false; N],
+            outside_range: [false; N],
+            penetration: [0.0; N],
+        }
+    }
+}
+
 impl<const N: usize> Physics<N> {
     /// The limits the state (q, P1, P2) is at; `hydraulics` gives the
     /// actuator displacements.

@@ -2,6 +2,18 @@
 //!
 //! The output has no direct feedthrough (y = h(x)), which breaks the
 //! algebraic loop between the plant and a sampled controller [A4.4].
+//!
+//! [`Plant`] is what the integrators advance; [`JointPlant`] is what the
+//! closed loop ([`crate::run`]) runs: a plant with n joints, driven by n
+//! inputs, measured as a [`Measurement`], whose state holds q and q̇. Its
+//! implementations are the hydraulic arm
+//! ([`crate::hydraulic_arm::HydraulicArm`], input: valve voltages) and the
+//! rigid arm on ideal joint torques ([`crate::torque_arm::TorqueArm`],
+//! input: torques).
+
+use crate::physics::LimitState;
+use hydro_core::na::{SMatrix, SVector};
+use hydro_core::{ArmDynamics, Measurement, Reference};
 
 /// A state that an ODE integrator can advance.
 pub trait OdeState: Copy {
@@ -42,45 +54,58 @@ impl OdeState for f64 {
     }
 }
 
-/// ẍ = u: the double integrator, the second implementation of [`Plant`]
-/// (tests and examples). State (position, velocity).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct DoubleIntegrator;
+/// A plant with n joints that the closed loop of [`crate::run`] can run:
+/// input n numbers held over a sample (valve voltages, torques), output
+/// a [`Measurement`] (chamber pressures zero for a plant without them).
+///
+/// Besides ẋ = f(t, x, u) and y = h(x), the loop reads the quantities the
+/// metrics and the record need; the provided defaults are those of a plant
+/// without chambers, physical limits or a model to compare against.
+pub trait JointPlant<const N: usize>:
+    Plant<Input = SVector<f64, N>, Output = Measurement<f64, N>>
+{
+    /// The joint angles q of a state (rad).
+    fn q(x: &Self::State) -> SVector<f64, N>;
 
-/// State of the [`DoubleIntegrator`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PosVel {
-    /// Position.
-    pub x: f64,
-    /// Velocity.
-    pub v: f64,
-}
+    /// The joint rates q̇ of a state (rad/s).
+    fn dq(x: &Self::State) -> SVector<f64, N>;
 
-impl OdeState for PosVel {
-    fn add_scaled(&self, h: f64, dx: &Self) -> Self {
-        Self {
-            x: self.x + h * dx.x,
-            v: self.v + h * dx.v,
-        }
+    /// The chamber pressures (P1, P2) of a state (Pa); zero by default.
+    fn pressures(_x: &Self::State) -> (SVector<f64, N>, SVector<f64, N>) {
+        (SVector::zeros(), SVector::zeros())
     }
-    fn is_finite(&self) -> bool {
-        self.x.is_finite() && self.v.is_finite()
-    }
-    fn scaled_error(&self, x_new: &Self, err: &Self, atol: &Self, rtol: f64) -> f64 {
-        let a = self.x.scaled_error(&x_new.x, &err.x, &atol.x, rtol);
-        let b = self.v.scaled_error(&x_new.v, &err.v, &atol.v, rtol);
-        ((a * a + b * b) / 2.0).sqrt()
-    }
-}
 
-impl Plant for DoubleIntegrator {
-    type State = PosVel;
-    type Input = f64;
-    type Output = PosVel;
-    fn derivative(&self, _t: f64, x: &PosVel, u: &f64) -> PosVel {
-        PosVel { x: x.v, v: *u }
+    /// The true joint acceleration q̈ at (t, x) under the input `u`
+    /// (rad/s²), as in ẋ. The loop passes the input held up to the sample,
+    /// so a q̈ that depends on the input is its left limit q̈(t_k⁻).
+    fn acceleration(&self, t: f64, x: &Self::State, u: &Self::Input) -> SVector<f64, N>;
+
+    /// The mass matrix M(q) of the arm (kg·m²): an external joint torque
+    /// τ adds M⁻¹ τ to q̈ (see [`crate::run::Hooks::torque`]).
+    fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N>;
+
+    /// Adds `ddq` to the q̈ part of a state derivative `dx`.
+    fn add_acceleration(dx: &mut Self::State, ddq: &SVector<f64, N>);
+
+    /// The physical limits the state is at; none by default.
+    fn limits(&self, _x: &Self::State) -> LimitState<N> {
+        LimitState::none()
     }
-    fn output(&self, _t: f64, x: &PosVel) -> PosVel {
-        *x
+
+    /// The true lumped uncertainty Δd of (28) on the reference r(t)
+    /// against the `nominal` model (N·m); zero by default.
+    fn lumped_uncertainty<B: ArmDynamics<f64, N>>(
+        &self,
+        _nominal: &B,
+        _r: &Reference<f64, N>,
+        _t: f64,
+    ) -> SVector<f64, N> {
+        SVector::zeros()
     }
+
+    /// The state as a flat vector (the order of the state's fields).
+    fn to_flat(x: &Self::State) -> Vec<f64>;
+
+    /// The absolute tolerances of the adaptive integrator, per component.
+    fn abs_tolerance() -> Self::State;
 }

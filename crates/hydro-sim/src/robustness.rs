@@ -29,7 +29,7 @@ use crate::run::{simulate_with, Hooks, Loop, Method, SimConfig};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
 use hydro_core::{
-    Command, Compensator, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
+    Command, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
 };
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -454,7 +454,7 @@ pub fn long_run_setup<const N: usize>(
     };
     let l = Loop {
         sim,
-        ..setup.closed_loop(&envelope, Variant::PpfRiseNn, Method::Rk4)
+        ..setup.closed_loop(&envelope, Method::Rk4)
     };
     let start = std::time::Instant::now();
     let result = simulate_with(&l, &controller, &mut obs, progress);
@@ -924,9 +924,7 @@ fn mc_simulate<const N: usize>(
             duration_s: cfg.duration_s,
             record_every,
         },
-        // Same as `variant != Rise` for the three paper variants.
-        has_network: setup.controller.compensator == Compensator::Rbf,
-        ..setup.closed_loop(&envelope, variant.unwrap_or(Variant::Rise), Method::Rk4)
+        ..setup.closed_loop(&envelope, Method::Rk4)
     };
     let mut noise = SensorNoise {
         q_step_rad: cfg.q_step_rad,

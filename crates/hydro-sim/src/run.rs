@@ -1,4 +1,16 @@
-//! The sampled-data closed loop.
+//! The sampled-data closed loop, generic over its parts, and the stepping
+//! simulator that runs it.
+//!
+//! # Parts
+//! A [`Loop`] joins a plant ([`JointPlant`]: the hydraulic arm, the rigid
+//! arm on torques), a nominal model (for the true Δd of (28)), a reference
+//! ([`Trajectory`]: r(t) with three derivatives), the envelope the metrics
+//! measure against ([`Envelope`]) and the sampling; the controller is any
+//! [`Law`] (a [`Controller`] that says whether it has a network), whose
+//! law-specific signals (z1, z2, z3, ρ, Δ̂d, α̇2, …) the loop reads through
+//! [`LawSignals`]. [`Simulator`] owns the run's state (plant, controller,
+//! time, sample index, record, metrics) and takes one sample at a time;
+//! [`simulate`] and [`simulate_with`] run it to the end.
 //!
 //! # Sampling semantics
 //! Samples are taken at t_k = k T_s, k = 0, 1, …, K with K = round(T / T_s).
@@ -16,7 +28,9 @@
 //!
 //! The acceleration inside the controller's α̇2 is the controller's own
 //! estimate, unless the loop's `supply_acceleration` is set: then step 2
-//! is `update_with_acceleration` with the plant's true q̈(t_k), an oracle
+//! is `update_with_acceleration` with the plant's true q̈(t_k) (for a
+//! plant whose q̈ depends on its input, the left limit under the input
+//! held up to t_k), an oracle
 //! that exists only in simulation (SPEC.md 2.6). In either case the true
 //! q̈(t_k) gives the error of the α̇2 the controller used (its estimate
 //! against the true acceleration, times `Diagnostics::alpha2_dot_slope`),
@@ -34,18 +48,23 @@
 //! joint torque to the right-hand side of (1) inside the integrator (a
 //! torque pulse); [`Hooks::observe`] sees every sample with the
 //! controller's state. The metrics and the record keep the true plant
-//! state and the controller's own command. [`simulate`] is
+//! state and the controller's own command. [`Simulator::set_command`]
+//! replaces the command of step 4 (before [`Hooks::actuate`]) for an
+//! external controller. [`simulate`] is
 //! `simulate_with` with [`NoHooks`], whose defaults leave the loop exactly
 //! as above.
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
 use crate::integrate::{AdaptiveError, AdaptiveStats, DormandPrince, Integrator, Rk4};
 use crate::metrics::{JointMetrics, LimitSample, MetricsAccumulator, Sample};
-use crate::plant::Plant;
+use crate::plant::{JointPlant, Plant};
 use crate::record::Recording;
 use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
-use hydro_core::{ArmDynamics, Command, Controller, Measurement, PrescribedPerformance};
+use hydro_core::{
+    ArmDynamics, BacksteppingController, Command, Controller, Diagnostics, LatchReason,
+    Measurement, PdController, PrescribedPerformance, Reference,
+};
 use std::marker::PhantomData;
 use std::ops::ControlFlow;
 
@@ -190,42 +209,164 @@ impl std::fmt::Display for SimFailure {
 
 impl std::error::Error for SimFailure {}
 
+/// A desired trajectory: r(t) with its first three derivatives.
+pub trait Trajectory<const N: usize> {
+    /// The reference at time `t` (s).
+    fn reference(&self, t: f64) -> Reference<f64, N>;
+}
+
+impl<const N: usize> Trajectory<N> for Sinusoid<N> {
+    fn reference(&self, t: f64) -> Reference<f64, N> {
+        Sinusoid::reference(self, t)
+    }
+}
+
+/// The envelope the metrics measure the tracking error against:
+/// lo(t) < e(t) < hi(t) per joint.
+pub trait Envelope<const N: usize> {
+    /// The bounds (lo, hi) at time `t` (rad).
+    fn bounds(&self, t: f64) -> (SVector<f64, N>, SVector<f64, N>);
+}
+
+impl<const N: usize> Envelope<N> for PrescribedPerformance<f64, N> {
+    /// −δ μ(t), δ̄ μ(t) (17).
+    fn bounds(&self, t: f64) -> (SVector<f64, N>, SVector<f64, N>) {
+        PrescribedPerformance::bounds(self, t)
+    }
+}
+
+/// A control law the loop runs: a [`Controller`] that also says whether it
+/// has an uncertainty estimator, whose error the metrics report
+/// (`nn_rms_err`).
+pub trait Law<const N: usize>: Controller<f64, N> {
+    /// Whether the law's Δ̂d estimates Δd (a network), so that its error
+    /// is reported.
+    fn has_network(&self) -> bool;
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize, const H: usize> Law<N>
+    for BacksteppingController<f64, A, N, H>
+{
+    /// With the RBF compensator.
+    fn has_network(&self) -> bool {
+        self.network().is_some()
+    }
+}
+
+impl<const N: usize> Law<N> for PdController<f64, N> {
+    fn has_network(&self) -> bool {
+        false
+    }
+}
+
+/// The loop's view of a law's telemetry: the signals the metrics and the
+/// record read (zero where a law has none, as in a default
+/// [`Diagnostics`]).
+pub trait LawSignals<const N: usize> {
+    /// Whether joint `i`'s command was clipped.
+    fn saturated(&self, i: usize) -> bool;
+    /// The supervisor's latch, if latched.
+    fn latched(&self) -> Option<LatchReason>;
+    /// ρ (21) (1/rad; 1 for the identity transform).
+    fn rho(&self) -> SVector<f64, N>;
+    /// Transformed error z1 (20).
+    fn z1(&self) -> SVector<f64, N>;
+    /// Filtered error z2 (24).
+    fn z2(&self) -> SVector<f64, N>;
+    /// Force error z3 (24).
+    fn z3(&self) -> SVector<f64, N>;
+    /// The estimate Δ̂d (29) (N·m).
+    fn delta_hat(&self) -> SVector<f64, N>;
+    /// The α̇2 the law used.
+    fn alpha2_dot(&self) -> SVector<f64, N>;
+    /// The acceleration that α̇2 was computed with (rad/s²).
+    fn ddq_hat(&self) -> SVector<f64, N>;
+    /// ∂α̇2/∂q̈ per joint.
+    fn alpha2_dot_slope(&self) -> SVector<f64, N>;
+}
+
+impl<const N: usize> LawSignals<N> for Diagnostics<f64, N> {
+    fn saturated(&self, i: usize) -> bool {
+        self.flags.saturated[i]
+    }
+    fn latched(&self) -> Option<LatchReason> {
+        self.flags.latched
+    }
+    fn rho(&self) -> SVector<f64, N> {
+        self.rho
+    }
+    fn z1(&self) -> SVector<f64, N> {
+        self.z1
+    }
+    fn z2(&self) -> SVector<f64, N> {
+        self.z2
+    }
+    fn z3(&self) -> SVector<f64, N> {
+        self.z3
+    }
+    fn delta_hat(&self) -> SVector<f64, N> {
+        self.delta_hat
+    }
+    fn alpha2_dot(&self) -> SVector<f64, N> {
+        self.alpha2_dot
+    }
+    fn ddq_hat(&self) -> SVector<f64, N> {
+        self.ddq_hat
+    }
+    fn alpha2_dot_slope(&self) -> SVector<f64, N> {
+        self.alpha2_dot_slope
+    }
+}
+
 /// What the loop needs besides the controller.
-pub struct Loop<'a, A, B, const N: usize> {
+pub struct Loop<'a, P: JointPlant<N>, B, R, E, const N: usize> {
     /// The true plant.
-    pub plant: &'a HydraulicArm<A, N>,
+    pub plant: &'a P,
     /// The nominal model (for the true Δd of (28) against it).
     pub nominal: &'a B,
     /// The desired trajectory.
-    pub trajectory: &'a Sinusoid<N>,
+    pub trajectory: &'a R,
     /// The envelope the metrics measure against.
-    pub envelope: &'a PrescribedPerformance<f64, N>,
+    pub envelope: &'a E,
     /// Initial state.
-    pub x0: ArmState<N>,
+    pub x0: P::State,
     /// Sampling.
     pub sim: SimConfig,
     /// Integration method.
     pub method: Method,
-    /// Whether `nn_rms_err` is reported.
-    pub has_network: bool,
     /// Hand the controller the plant's true q̈ at every sample
     /// ([`Controller::update_with_acceleration`]): the acceleration oracle,
     /// a diagnostic that no real loop can run (see the module docs).
     pub supply_acceleration: bool,
 }
 
+impl<P: JointPlant<N>, B, R, E, const N: usize> Clone for Loop<'_, P, B, R, E, N> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<P: JointPlant<N>, B, R, E, const N: usize> Copy for Loop<'_, P, B, R, E, N> {}
+
+/// The loop of the hydraulic arm with arm dynamics `A`, nominal model
+/// `B`, the sinusoidal trajectory and the PPF envelope: every shipped
+/// scenario's.
+pub type HydraulicLoop<'a, A, B, const N: usize> =
+    Loop<'a, HydraulicArm<A, N>, B, Sinusoid<N>, PrescribedPerformance<f64, N>, N>;
+
 /// Injection of sensor models, faults and disturbances into the closed loop,
 /// and an observer of every sample (see the module docs). `S` is the
-/// controller's state type. Every method has a no-op default.
+/// controller's state type, `X` the plant's. Every method has a no-op
+/// default.
 ///
 /// The hooks run inside the loop: implementations must not allocate if the
 /// run is to stay allocation-free.
-pub trait Hooks<S, const N: usize> {
+pub trait Hooks<S, const N: usize, X = ArmState<N>> {
     /// What the controller measures at sample `k` (time `t`), given the
     /// plant's output in `y` (edit it in place). Default: unchanged.
     fn sense(&mut self, _k: u64, _t: f64, _y: &mut Measurement<f64, N>) {}
 
-    /// What the valves do over [t_k, t_k+1), given the controller's command
+    /// What the plant's input does over [t_k, t_k+1), given the command
     /// in `u` (edit it in place). Default: unchanged.
     fn actuate(&mut self, _k: u64, _t: f64, _u: &mut SVector<f64, N>) {}
 
@@ -244,170 +385,244 @@ pub trait Hooks<S, const N: usize> {
 
     /// Called at every sample after the controller ran (its state already
     /// advanced), with the true plant state `x` and the command.
-    fn observe(&mut self, _k: u64, _t: f64, _x: &ArmState<N>, _cmd: &Command<f64, N>, _state: &S) {}
+    fn observe(&mut self, _k: u64, _t: f64, _x: &X, _cmd: &Command<f64, N>, _state: &S) {}
 }
 
 /// No injection: [`simulate`]'s loop.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoHooks;
 
-impl<S, const N: usize> Hooks<S, N> for NoHooks {}
+impl<S, X, const N: usize> Hooks<S, N, X> for NoHooks {}
 
 /// The plant with the hooks' external torque added to (1).
-struct Pushed<'a, A, H, S, const N: usize> {
-    plant: &'a HydraulicArm<A, N>,
+struct Pushed<'a, P, H, S, const N: usize> {
+    plant: &'a P,
     hooks: &'a H,
     state: PhantomData<fn() -> S>,
 }
 
-impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Plant for Pushed<'_, A, H, S, N> {
-    type State = ArmState<N>;
-    type Input = SVector<f64, N>;
-    type Output = Measurement<f64, N>;
-
-    fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
-        let mut dx = self.plant.derivative(t, x, u);
+impl<P: JointPlant<N>, H: Hooks<S, N, P::State>, S, const N: usize> Pushed<'_, P, H, S, N> {
+    /// M⁻¹ τ_ext at (t, x), if the hooks push at t.
+    fn pushed(&self, t: f64, x: &P::State) -> Option<SVector<f64, N>> {
         if self.hooks.has_torque() {
             let tau = self.hooks.torque(t);
             if tau.iter().any(|&v| v != 0.0) {
                 // q̈ += M⁻¹ τ_ext: (1) is linear in the torque.
-                dx.dq += match self.plant.arm.mass_matrix(&x.q).cholesky() {
+                return Some(match self.plant.mass_matrix(&P::q(x)).cholesky() {
                     Some(ch) => ch.solve(&tau),
                     None => SVector::repeat(f64::NAN),
-                };
+                });
             }
         }
-        dx
+        None
     }
 
-    fn output(&self, t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
-        self.plant.output(t, x)
-    }
-}
-
-impl<A: ArmDynamics<f64, N>, H: Hooks<S, N>, S, const N: usize> Pushed<'_, A, H, S, N> {
-    /// The plant's true q̈ at (t, x), external torque included.
-    fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
-        let mut ddq = self.plant.acceleration(t, x);
-        if self.hooks.has_torque() {
-            let tau = self.hooks.torque(t);
-            if tau.iter().any(|&v| v != 0.0) {
-                ddq += match self.plant.arm.mass_matrix(&x.q).cholesky() {
-                    Some(ch) => ch.solve(&tau),
-                    None => SVector::repeat(f64::NAN),
-                };
-            }
+    /// The plant's true q̈ at (t, x) under `u`, external torque included.
+    fn acceleration(&self, t: f64, x: &P::State, u: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut ddq = self.plant.acceleration(t, x, u);
+        if let Some(a) = self.pushed(t, x) {
+            ddq += a;
         }
         ddq
     }
 }
 
-/// Runs the closed loop (see the module docs). `progress` is called with
-/// the fraction done (see [`Progress`]) and can stop the run.
-///
-/// # Errors
-/// [`SimFailure`] with the partial run if the plant state becomes
-/// non-finite, or if `progress` stopped the run.
-pub fn simulate<A, B, C, const N: usize>(
-    l: &Loop<'_, A, B, N>,
-    controller: &C,
-    progress: Progress<'_>,
-) -> Result<RunOutput, Box<SimFailure>>
-where
-    A: ArmDynamics<f64, N>,
-    B: ArmDynamics<f64, N>,
-    C: Controller<f64, N>,
+impl<P: JointPlant<N>, H: Hooks<S, N, P::State>, S, const N: usize> Plant
+    for Pushed<'_, P, H, S, N>
 {
-    simulate_with(l, controller, &mut NoHooks, progress)
+    type State = P::State;
+    type Input = SVector<f64, N>;
+    type Output = Measurement<f64, N>;
+
+    fn derivative(&self, t: f64, x: &P::State, u: &SVector<f64, N>) -> P::State {
+        let mut dx = self.plant.derivative(t, x, u);
+        if let Some(a) = self.pushed(t, x) {
+            P::add_acceleration(&mut dx, &a);
+        }
+        dx
+    }
+
+    fn output(&self, t: f64, x: &P::State) -> Measurement<f64, N> {
+        self.plant.output(t, x)
+    }
 }
 
-/// [`simulate`] with sensor, actuator and disturbance injection and an
-/// observer (see [`Hooks`] and the module docs).
+/// A closed-loop run in progress: the plant's and the controller's state,
+/// the sample index k and time t_k, the record and the metrics so far.
 ///
-/// # Errors
-/// [`SimFailure`] with the partial run if the plant state becomes non-finite.
-pub fn simulate_with<A, B, C, H, const N: usize>(
-    l: &Loop<'_, A, B, N>,
-    controller: &C,
-    hooks: &mut H,
-    mut progress: Progress<'_>,
-) -> Result<RunOutput, Box<SimFailure>>
+/// [`step`](Self::step) takes sample k and integrates to t_{k+1}; it is
+/// [`sample`](Self::sample) (steps 1–3 of the module docs) followed by
+/// [`integrate`](Self::integrate) (step 4), between which
+/// [`set_command`](Self::set_command) may replace the held command.
+/// [`finish`](Self::finish) returns the run. [`run`](Self::run) is the
+/// batch loop of [`simulate_with`]. Nothing here allocates after
+/// [`new`](Self::new).
+pub struct Simulator<'a, 'h, P, B, R, E, C, H, const N: usize>
 where
-    A: ArmDynamics<f64, N>,
-    B: ArmDynamics<f64, N>,
+    P: JointPlant<N>,
     C: Controller<f64, N>,
-    H: Hooks<C::State, N>,
 {
-    let sim = l.sim;
-    let k_end = sim.intervals();
-    let every = u64::from(sim.record_every.max(1));
-    let mut rec = Recording::with_capacity(N, (k_end / every + 1) as usize);
-    let mut metrics = MetricsAccumulator::new(N, sim.duration_s, sim.ts_s);
-    let mut state = controller.init_state();
-    let mut x = l.x0;
-    let ts = sim.ts_s;
-    let substeps = sim.substeps.max(1);
-    let h = ts / f64::from(substeps);
-    let dp = DormandPrince {
-        atol: ArmState {
-            q: SVector::repeat(1e-12),
-            dq: SVector::repeat(1e-12),
-            p1: SVector::repeat(1e-3),
-            p2: SVector::repeat(1e-3),
-        },
-        rtol: match l.method {
-            Method::DormandPrince { rtol } => rtol,
-            Method::Rk4 => 0.0,
-        },
-        h_min: ts * 1e-9,
-        h_max: ts,
-    };
-    let mut adaptive = AdaptiveStats::default();
-    let mut h_adapt = ts;
-    let progress_every = (k_end / 100)
-        .min(PROGRESS_PLANT_STEPS / u64::from(substeps))
-        .max(1);
-    let mut latch: Option<LatchInfo> = None;
-    let mut samples = [Sample {
-        t: 0.0,
-        e: 0.0,
-        env: (0.0, 0.0),
-        u: 0.0,
-        saturated: false,
-        delta_hat: 0.0,
-        delta: 0.0,
-        p: (0.0, 0.0),
-        rho: 0.0,
-        z1: 0.0,
-        alpha2_dot: 0.0,
-        alpha2_dot_err: 0.0,
-        z3: 0.0,
-        q: 0.0,
-        limits: LimitSample::default(),
-    }; N];
+    l: Loop<'a, P, B, R, E, N>,
+    controller: &'a C,
+    hooks: &'h mut H,
+    state: C::State,
+    x: P::State,
+    k: u64,
+    k_end: u64,
+    every: u64,
+    substeps: u32,
+    rec: Recording,
+    metrics: MetricsAccumulator,
+    dp: DormandPrince<P::State>,
+    adaptive: AdaptiveStats,
+    h_adapt: f64,
+    latch: Option<LatchInfo>,
+    samples: [Sample; N],
+    /// The command of the sample taken at k, if taken (held over [t_k, t_k+1)).
+    held: Option<SVector<f64, N>>,
+    /// The plant's input over the last interval (zero before the first).
+    u_prev: SVector<f64, N>,
+    has_network: bool,
+    failed: Option<SimError>,
+}
 
-    for k in 0..=k_end {
+impl<'a, 'h, P, B, R, E, C, H, const N: usize> Simulator<'a, 'h, P, B, R, E, C, H, N>
+where
+    P: JointPlant<N>,
+    B: ArmDynamics<f64, N>,
+    R: Trajectory<N>,
+    E: Envelope<N>,
+    C: Law<N>,
+    H: Hooks<C::State, N, P::State>,
+{
+    /// A run of `l` with `controller` and `hooks` at k = 0, t = 0, the
+    /// controller in its initial state, the record reserved for the run.
+    pub fn new(l: &Loop<'a, P, B, R, E, N>, controller: &'a C, hooks: &'h mut H) -> Self {
+        let sim = l.sim;
+        let k_end = sim.intervals();
+        let every = u64::from(sim.record_every.max(1));
+        let ts = sim.ts_s;
+        Self {
+            l: *l,
+            controller,
+            hooks,
+            state: controller.init_state(),
+            x: l.x0,
+            k: 0,
+            k_end,
+            every,
+            substeps: sim.substeps.max(1),
+            rec: Recording::with_capacity(N, (k_end / every + 1) as usize),
+            metrics: MetricsAccumulator::new(N, sim.duration_s, sim.ts_s),
+            dp: DormandPrince {
+                atol: P::abs_tolerance(),
+                rtol: match l.method {
+                    Method::DormandPrince { rtol } => rtol,
+                    Method::Rk4 => 0.0,
+                },
+                h_min: ts * 1e-9,
+                h_max: ts,
+            },
+            adaptive: AdaptiveStats::default(),
+            h_adapt: ts,
+            latch: None,
+            samples: [Sample {
+                t: 0.0,
+                e: 0.0,
+                env: (0.0, 0.0),
+                u: 0.0,
+                saturated: false,
+                delta_hat: 0.0,
+                delta: 0.0,
+                p: (0.0, 0.0),
+                rho: 0.0,
+                z1: 0.0,
+                alpha2_dot: 0.0,
+                alpha2_dot_err: 0.0,
+                z3: 0.0,
+                q: 0.0,
+                limits: LimitSample::default(),
+            }; N],
+            held: None,
+            u_prev: SVector::zeros(),
+            has_network: controller.has_network(),
+            failed: None,
+        }
+    }
+
+    /// The current sample index k.
+    pub fn index(&self) -> u64 {
+        self.k
+    }
+
+    /// The last sample index K.
+    pub fn last_index(&self) -> u64 {
+        self.k_end
+    }
+
+    /// The current time t_k = k T_s (s).
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.l.sim.ts_s
+    }
+
+    /// The true plant state at t_k.
+    pub fn state(&self) -> &P::State {
+        &self.x
+    }
+
+    /// The controller's state (after sample k, if taken).
+    pub fn controller_state(&self) -> &C::State {
+        &self.state
+    }
+
+    /// What the sensors see at t_k (before [`Hooks::sense`]).
+    pub fn output(&self) -> Measurement<f64, N> {
+        self.l.plant.output(self.time(), &self.x)
+    }
+
+    /// The reference at t_k.
+    pub fn reference(&self) -> Reference<f64, N> {
+        self.l.trajectory.reference(self.time())
+    }
+
+    /// Whether the last sample (k = K) was taken or the run failed.
+    pub fn is_done(&self) -> bool {
+        self.failed.is_some() || (self.k == self.k_end && self.held.is_some())
+    }
+
+    /// Steps 1–3 at sample k: measure, run the controller, feed the metrics
+    /// and the record. Returns the controller's command u_k; a second call
+    /// at the same k returns the held command without sampling again.
+    pub fn sample(&mut self) -> SVector<f64, N> {
+        if let Some(u) = self.held {
+            return u;
+        }
+        let l = &self.l;
+        let k = self.k;
+        let ts = l.sim.ts_s;
         let t = k as f64 * ts;
+        let x = self.x;
         let mut y = l.plant.output(t, &x);
-        hooks.sense(k, t, &mut y);
+        self.hooks.sense(k, t, &mut y);
         let r = l.trajectory.reference(t);
         // The true q̈ now: for the oracle, and for the α̇2 error metric.
         let ddq = Pushed {
             plant: l.plant,
-            hooks: &*hooks,
+            hooks: &*self.hooks,
             state: PhantomData,
         }
-        .acceleration(t, &x);
+        .acceleration(t, &x, &self.u_prev);
         let cmd = if l.supply_acceleration {
-            controller.update_with_acceleration(&mut state, &y, &r, t, ts, &ddq)
+            self.controller
+                .update_with_acceleration(&mut self.state, &y, &r, t, ts, &ddq)
         } else {
-            controller.update(&mut state, &y, &r, t, ts)
+            self.controller.update(&mut self.state, &y, &r, t, ts)
         };
-        hooks.observe(k, t, &x, &cmd, &state);
+        self.hooks.observe(k, t, &x, &cmd, &self.state);
         let d = &cmd.diagnostics;
-        if latch.is_none() {
-            if let Some(r) = d.flags.latched {
-                latch = Some(LatchInfo {
+        if self.latch.is_none() {
+            if let Some(r) = d.latched() {
+                self.latch = Some(LatchInfo {
                     step: k,
                     reason: r.name().to_string(),
                     joint: r.joint() + 1,
@@ -416,29 +631,30 @@ where
         }
         let delta = l.plant.lumped_uncertainty(l.nominal, &r, t);
         let (lo, hi) = l.envelope.bounds(t);
-        let e = x.q - r.q;
-        let lim = l
-            .plant
-            .physics
-            .limits(&l.plant.hydraulics, &x.q, &x.p1, &x.p2);
+        let q = P::q(&x);
+        let (p1, p2) = P::pressures(&x);
+        let e = q - r.q;
+        let lim = l.plant.limits(&x);
+        let (z1, z2, z3, rho, delta_hat) = (d.z1(), d.z2(), d.z3(), d.rho(), d.delta_hat());
+        let alpha2_dot = d.alpha2_dot();
         // α̇2 is affine in q̈: its error is the slope times the estimate's.
-        let alpha2_dot_err = d.alpha2_dot_slope.component_mul(&(d.ddq_hat - ddq));
-        for (i, s) in samples.iter_mut().enumerate() {
+        let alpha2_dot_err = d.alpha2_dot_slope().component_mul(&(d.ddq_hat() - ddq));
+        for (i, s) in self.samples.iter_mut().enumerate() {
             *s = Sample {
-                alpha2_dot: d.alpha2_dot[i] - alpha2_dot_err[i],
+                alpha2_dot: alpha2_dot[i] - alpha2_dot_err[i],
                 alpha2_dot_err: alpha2_dot_err[i],
-                z3: d.z3[i],
-                q: x.q[i],
+                z3: z3[i],
+                q: q[i],
                 t,
                 e: e[i],
                 env: (lo[i], hi[i]),
                 u: cmd.u[i],
-                saturated: d.flags.saturated[i],
-                delta_hat: d.delta_hat[i],
+                saturated: d.saturated(i),
+                delta_hat: delta_hat[i],
                 delta: delta[i],
-                p: (x.p1[i], x.p2[i]),
-                rho: d.rho[i],
-                z1: d.z1[i],
+                p: (p1[i], p2[i]),
+                rho: rho[i],
+                z1: z1[i],
                 limits: LimitSample {
                     cavitating: lim.cavitating[i],
                     relieving: lim.relieving[i],
@@ -448,11 +664,13 @@ where
                 },
             };
         }
-        metrics.push(&samples);
-        if k % every == 0 {
+        self.metrics.push(&self.samples);
+        if k % self.every == 0 {
+            let rec = &mut self.rec;
+            let dq = P::dq(&x);
             rec.t.push(t);
-            rec.q.extend_from_slice(x.q.as_slice());
-            rec.dq.extend_from_slice(x.dq.as_slice());
+            rec.q.extend_from_slice(q.as_slice());
+            rec.dq.extend_from_slice(dq.as_slice());
             rec.qd.extend_from_slice(r.q.as_slice());
             rec.dqd.extend_from_slice(r.dq.as_slice());
             rec.ddqd.extend_from_slice(r.ddq.as_slice());
@@ -460,67 +678,75 @@ where
             rec.env_lo.extend_from_slice(lo.as_slice());
             rec.env_hi.extend_from_slice(hi.as_slice());
             rec.u.extend_from_slice(cmd.u.as_slice());
-            rec.p1.extend_from_slice(x.p1.as_slice());
-            rec.p2.extend_from_slice(x.p2.as_slice());
-            rec.delta_hat.extend_from_slice(d.delta_hat.as_slice());
+            rec.p1.extend_from_slice(p1.as_slice());
+            rec.p2.extend_from_slice(p2.as_slice());
+            rec.delta_hat.extend_from_slice(delta_hat.as_slice());
             rec.delta.extend_from_slice(delta.as_slice());
-            rec.rho.extend_from_slice(d.rho.as_slice());
-            rec.z1.extend_from_slice(d.z1.as_slice());
-            rec.z2.extend_from_slice(d.z2.as_slice());
-            rec.z3.extend_from_slice(d.z3.as_slice());
+            rec.rho.extend_from_slice(rho.as_slice());
+            rec.z1.extend_from_slice(z1.as_slice());
+            rec.z2.extend_from_slice(z2.as_slice());
+            rec.z3.extend_from_slice(z3.as_slice());
         }
-        let stop = k % progress_every == 0
-            && progress
-                .as_mut()
-                .is_some_and(|p| p(k as f64 / k_end.max(1) as f64).is_break());
-        if k == k_end {
-            break;
+        self.held = Some(cmd.u);
+        cmd.u
+    }
+
+    /// Replaces the command held over [t_k, t_k+1) (taking sample k first
+    /// if it was not): the plant receives `u` (through
+    /// [`Hooks::actuate`]) instead of the controller's u_k, which the
+    /// metrics and the record keep.
+    pub fn set_command(&mut self, u: SVector<f64, N>) {
+        self.sample();
+        self.held = Some(u);
+    }
+
+    /// Step 4: integrates the plant over [t_k, t_k+1) with the held command
+    /// (taking sample k first if it was not), then k ← k + 1. At k = K it
+    /// does nothing.
+    ///
+    /// # Errors
+    /// [`SimError::NonFiniteState`] or [`SimError::StepTooSmall`]; the run
+    /// stays failed (every later call returns the same error).
+    pub fn integrate(&mut self) -> Result<(), SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
         }
-        let fail = |error,
-                    x: &ArmState<N>,
-                    rec: Recording,
-                    metrics: &MetricsAccumulator,
-                    adaptive: AdaptiveStats,
-                    latch: Option<LatchInfo>| {
-            Box::new(SimFailure {
-                error,
-                partial: RunOutput {
-                    recording: rec,
-                    metrics: metrics.finish(l.has_network),
-                    latch,
-                    final_state: x.to_flat(),
-                    adaptive,
-                },
-            })
-        };
-        if stop {
-            return Err(fail(
-                SimError::Interrupted { t, step: k },
-                &x,
-                rec,
-                &metrics,
-                adaptive,
-                latch,
-            ));
+        let u = self.sample();
+        let k = self.k;
+        if k == self.k_end {
+            return Ok(());
         }
-        let mut u_plant = cmd.u;
-        hooks.actuate(k, t, &mut u_plant);
+        let ts = self.l.sim.ts_s;
+        let t = k as f64 * ts;
+        let mut u_plant = u;
+        self.hooks.actuate(k, t, &mut u_plant);
         let plant = Pushed {
-            plant: l.plant,
-            hooks: &*hooks,
+            plant: self.l.plant,
+            hooks: &*self.hooks,
             state: PhantomData,
         };
-        match l.method {
+        match self.l.method {
             Method::Rk4 => {
+                let substeps = self.substeps;
+                let h = ts / f64::from(substeps);
+                let mut x = self.x;
                 for j in 0..substeps {
                     x = Rk4.step(&plant, t + f64::from(j) * h, &x, &u_plant, h);
                 }
+                self.x = x;
             }
             Method::DormandPrince { .. } => {
-                match dp.integrate(&plant, (t, t + ts), &x, &u_plant, h_adapt, &mut adaptive) {
+                match self.dp.integrate(
+                    &plant,
+                    (t, t + ts),
+                    &self.x,
+                    &u_plant,
+                    self.h_adapt,
+                    &mut self.adaptive,
+                ) {
                     Ok((xn, hn)) => {
-                        x = xn;
-                        h_adapt = hn;
+                        self.x = xn;
+                        self.h_adapt = hn;
                     }
                     Err(e) => {
                         // The integrator stops either way at sample k's
@@ -533,30 +759,141 @@ where
                                 SimError::StepTooSmall { t, step: k }
                             }
                         };
-                        return Err(fail(error, &x, rec, &metrics, adaptive, latch));
+                        self.failed = Some(error.clone());
+                        return Err(error);
                     }
                 }
             }
         }
-        if !crate::plant::OdeState::is_finite(&x) {
-            return Err(fail(
-                SimError::NonFiniteState {
-                    t: t + ts,
-                    step: k + 1,
-                },
-                &x,
-                rec,
-                &metrics,
-                adaptive,
-                latch,
-            ));
+        self.u_prev = u_plant;
+        self.held = None;
+        self.k = k + 1;
+        if !crate::plant::OdeState::is_finite(&self.x) {
+            let error = SimError::NonFiniteState {
+                t: t + ts,
+                step: k + 1,
+            };
+            self.failed = Some(error.clone());
+            return Err(error);
+        }
+        Ok(())
+    }
+
+    /// One sample and one interval: [`sample`](Self::sample) then
+    /// [`integrate`](Self::integrate). Returns `false` once the last
+    /// sample was taken.
+    ///
+    /// # Errors
+    /// As [`integrate`](Self::integrate).
+    pub fn step(&mut self) -> Result<bool, SimError> {
+        self.integrate()?;
+        Ok(!self.is_done())
+    }
+
+    /// Steps until t_k ≥ `t` − T_s/2 (or the end): the sample at `t` is
+    /// the next one taken.
+    ///
+    /// # Errors
+    /// As [`integrate`](Self::integrate).
+    pub fn advance_to(&mut self, t: f64) -> Result<(), SimError> {
+        let half = 0.5 * self.l.sim.ts_s;
+        while self.k < self.k_end && self.time() < t - half {
+            self.integrate()?;
+        }
+        Ok(())
+    }
+
+    /// The run so far: the record and metrics of the samples taken.
+    pub fn finish(self) -> RunOutput {
+        RunOutput {
+            recording: self.rec,
+            metrics: self.metrics.finish(self.has_network),
+            latch: self.latch,
+            final_state: P::to_flat(&self.x),
+            adaptive: self.adaptive,
         }
     }
-    Ok(RunOutput {
-        recording: rec,
-        metrics: metrics.finish(l.has_network),
-        latch,
-        final_state: x.to_flat(),
-        adaptive,
-    })
+
+    /// The run so far as a failure with `error`.
+    pub fn fail(self, error: SimError) -> Box<SimFailure> {
+        Box::new(SimFailure {
+            error,
+            partial: self.finish(),
+        })
+    }
+
+    /// Runs to the end (see the module docs). `progress` is called with the
+    /// fraction done (see [`Progress`]) and can stop the run.
+    ///
+    /// # Errors
+    /// [`SimFailure`] with the partial run if the plant state becomes
+    /// non-finite, or if `progress` stopped the run.
+    pub fn run(mut self, mut progress: Progress<'_>) -> Result<RunOutput, Box<SimFailure>> {
+        let k_end = self.k_end;
+        let progress_every = (k_end / 100)
+            .min(PROGRESS_PLANT_STEPS / u64::from(self.substeps))
+            .max(1);
+        loop {
+            let k = self.k;
+            self.sample();
+            let stop = k % progress_every == 0
+                && progress
+                    .as_mut()
+                    .is_some_and(|p| p(k as f64 / k_end.max(1) as f64).is_break());
+            if k == k_end {
+                break;
+            }
+            if stop {
+                let t = k as f64 * self.l.sim.ts_s;
+                return Err(self.fail(SimError::Interrupted { t, step: k }));
+            }
+            if let Err(e) = self.integrate() {
+                return Err(self.fail(e));
+            }
+        }
+        Ok(self.finish())
+    }
+}
+
+/// Runs the closed loop (see the module docs). `progress` is called with
+/// the fraction done (see [`Progress`]) and can stop the run.
+///
+/// # Errors
+/// [`SimFailure`] with the partial run if the plant state becomes
+/// non-finite, or if `progress` stopped the run.
+pub fn simulate<P, B, R, E, C, const N: usize>(
+    l: &Loop<'_, P, B, R, E, N>,
+    controller: &C,
+    progress: Progress<'_>,
+) -> Result<RunOutput, Box<SimFailure>>
+where
+    P: JointPlant<N>,
+    B: ArmDynamics<f64, N>,
+    R: Trajectory<N>,
+    E: Envelope<N>,
+    C: Law<N>,
+{
+    simulate_with(l, controller, &mut NoHooks, progress)
+}
+
+/// [`simulate`] with sensor, actuator and disturbance injection and an
+/// observer (see [`Hooks`] and the module docs).
+///
+/// # Errors
+/// [`SimFailure`] with the partial run if the plant state becomes non-finite.
+pub fn simulate_with<P, B, R, E, C, H, const N: usize>(
+    l: &Loop<'_, P, B, R, E, N>,
+    controller: &C,
+    hooks: &mut H,
+    progress: Progress<'_>,
+) -> Result<RunOutput, Box<SimFailure>>
+where
+    P: JointPlant<N>,
+    B: ArmDynamics<f64, N>,
+    R: Trajectory<N>,
+    E: Envelope<N>,
+    C: Law<N>,
+    H: Hooks<C::State, N, P::State>,
+{
+    Simulator::new(l, controller, hooks).run(progress)
 }

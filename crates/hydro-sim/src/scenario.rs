@@ -18,7 +18,7 @@ use crate::physics::{
     default_relief_gain, EndStop, Fluid, JointLimits, Physics, PlantModel, Relief,
 };
 use crate::reference::Sinusoid;
-use crate::run::{Loop, Method, SimConfig};
+use crate::run::{HydraulicLoop, Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
 use hydro_core::{
     AccelerationEstimator, Actuator, AntiWindup, Compensator, ConfigError, ControllerConfig,
@@ -775,16 +775,15 @@ impl<const N: usize> Setup<N> {
         s
     }
 
-    /// The closed loop of this setup for controller `variant`: its plant,
+    /// The closed loop of this setup: its plant,
     /// nominal model, trajectory, x0 and sampling, integrated by `method`,
     /// with the metrics measured against `envelope` (from
     /// [`controller_and_envelope`](Self::controller_and_envelope)).
     pub fn closed_loop<'a>(
         &'a self,
         envelope: &'a hydro_core::PrescribedPerformance<f64, N>,
-        variant: hydro_core::Variant,
         method: Method,
-    ) -> Loop<'a, PlanarArm<f64, N>, PlanarArm<f64, N>, N> {
+    ) -> HydraulicLoop<'a, PlanarArm<f64, N>, PlanarArm<f64, N>, N> {
         Loop {
             plant: &self.plant,
             nominal: &self.nominal,
@@ -793,7 +792,6 @@ impl<const N: usize> Setup<N> {
             x0: self.x0,
             sim: self.sim,
             method,
-            has_network: variant != hydro_core::Variant::Rise,
             supply_acceleration: self.controller.acceleration == AccelerationEstimator::Measured,
         }
     }

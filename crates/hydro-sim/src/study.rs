@@ -40,7 +40,7 @@ pub fn run_setup<const N: usize>(
     progress: Progress<'_>,
 ) -> Result<ControllerRun, Box<SimFailure>> {
     let (controller, envelope) = setup.controller_and_envelope(variant);
-    let l = setup.closed_loop(&envelope, variant, method);
+    let l = setup.closed_loop(&envelope, method);
     let start = Instant::now();
     let output = simulate(&l, &controller, progress)?;
     Ok(ControllerRun {

@@ -1,0 +1,124 @@
+//! Computed-torque control of a rigid arm on joint torques: the second
+//! control law the closed loop runs (with [`crate::torque_arm::TorqueArm`]).
+//!
+//! ```text
+//! e = q − qd,  ė = q̇ − q̇d,  v = q̈d − Kd ė − Kp e
+//! τ = M̂(q) v + Ĉ(q, q̇) q̇ + Ĝ(q) + T̂f(q̇)        (the nominal inverse dynamics)
+//! u = clamp(τ, −τ_max, τ_max)
+//! ```
+//!
+//! On an exact model and without saturation the error obeys
+//! ë + Kd ė + Kp e = 0 between samples (up to the zero-order hold), which
+//! is exponentially stable for Kp, Kd > 0.
+
+use crate::run::Law;
+use hydro_core::na::SVector;
+use hydro_core::{
+    ArmDynamics, Command, ConfigError, Controller, Diagnostics, Measurement, Reference,
+};
+
+/// The computed-torque law on a nominal model `B`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComputedTorque<B, const N: usize> {
+    model: B,
+    kp: SVector<f64, N>,
+    kd: SVector<f64, N>,
+    limit: SVector<f64, N>,
+}
+
+impl<B: ArmDynamics<f64, N>, const N: usize> ComputedTorque<B, N> {
+    /// The law with gains `kp` (1/s²), `kd` (1/s) and torque limit (N·m).
+    ///
+    /// # Errors
+    /// `NonFinite`/`Negative` for the gains (`computed_torque.kp`,
+    /// `computed_torque.kd`), `NonPositive("computed_torque.limit")`.
+    pub fn new(
+        model: B,
+        kp: SVector<f64, N>,
+        kd: SVector<f64, N>,
+        limit: SVector<f64, N>,
+    ) -> Result<Self, ConfigError> {
+        let check = |v: &SVector<f64, N>, field: &'static str, positive: bool| {
+            for x in v.iter() {
+                if !x.is_finite() {
+                    return Err(ConfigError::NonFinite(field));
+                }
+                if positive && *x <= 0.0 {
+                    return Err(ConfigError::NonPositive(field));
+                }
+                if *x < 0.0 {
+                    return Err(ConfigError::Negative(field));
+                }
+            }
+            Ok(())
+        };
+        check(&kp, "computed_torque.kp", false)?;
+        check(&kd, "computed_torque.kd", false)?;
+        check(&limit, "computed_torque.limit", true)?;
+        Ok(Self {
+            model,
+            kp,
+            kd,
+            limit,
+        })
+    }
+}
+
+impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorque<B, N> {
+    type State = ();
+
+    fn init_state(&self) {}
+
+    /// The law above; a non-finite measurement or reference gives a zero
+    /// torque with `nonfinite_input`, a non-finite τ a zero torque with
+    /// `nonfinite_internal`. The diagnostics carry e, z1 = e, z2 = ė and
+    /// the unsaturated τ.
+    fn update(
+        &self,
+        _state: &mut (),
+        m: &Measurement<f64, N>,
+        r: &Reference<f64, N>,
+        _t: f64,
+        _dt: f64,
+    ) -> Command<f64, N> {
+        let mut diagnostics = Diagnostics::default();
+        if !(m.is_finite() && r.is_finite()) {
+            diagnostics.flags.nonfinite_input = true;
+            return Command {
+                u: SVector::zeros(),
+                diagnostics,
+            };
+        }
+        let e = m.q - r.q;
+        let de = m.dq - r.dq;
+        let v = r.ddq - self.kd.component_mul(&de) - self.kp.component_mul(&e);
+        let tau = self.model.inverse_dynamics(&m.q, &m.dq, &v);
+        let mut u: SVector<f64, N> = SVector::zeros();
+        for (i, ((ui, t), lim)) in u
+            .iter_mut()
+            .zip(tau.iter())
+            .zip(self.limit.iter())
+            .enumerate()
+        {
+            *ui = t.clamp(-lim, *lim);
+            if let Some(s) = diagnostics.flags.saturated.get_mut(i) {
+                *s = t.abs() > *lim;
+            }
+        }
+        if !tau.iter().all(|x| x.is_finite()) {
+            diagnostics.flags.nonfinite_internal = true;
+            u = SVector::zeros();
+        }
+        diagnostics.e = e;
+        diagnostics.z1 = e;
+        diagnostics.z2 = de;
+        diagnostics.u_unsat = tau;
+        Command { u, diagnostics }
+    }
+}
+
+impl<B: ArmDynamics<f64, N>, const N: usize> Law<N> for ComputedTorque<B, N> {
+    fn has_network(&self) -> bool {
+        false
+    }
+}
