@@ -8,8 +8,7 @@
 //! `hydro run` writes.
 
 use std::ops::ControlFlow;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use hydro_sim::hydro_core::Variant;
@@ -694,8 +693,8 @@ pub(crate) fn simulate(
 }
 
 /// Runs one controller on many scenarios in parallel (a Monte-Carlo
-/// batch), on ``threads`` worker threads taking scenarios from a shared
-/// queue, with the GIL released.
+/// batch), on a pool of ``threads`` worker threads (the simulator's rayon
+/// pool), with the GIL released. The results do not depend on ``threads``.
 ///
 /// Args:
 ///     scenarios (Iterable[Scenario | str | os.PathLike]): the experiments,
@@ -765,44 +764,40 @@ pub(crate) fn simulate_many<'py>(
     }
     .min(batch.len().max(1));
 
-    type Slot = Mutex<Option<std::result::Result<ControllerRun, StudyError>>>;
-    let slots: Vec<Slot> = batch.iter().map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    // Ctrl-C: this thread checks for signals while the workers run; an
-    // exception from a handler stops every run (each keeps its partial).
+    // Ctrl-C: this thread checks for signals while the batch runs on the
+    // pool of `hydro_sim::batch`; an exception from a handler stops every
+    // run (each keeps its partial; one not started is `None`).
     let stop = AtomicBool::new(false);
-    let running = AtomicUsize::new(workers);
+    let running = AtomicBool::new(true);
     let mut signal: Option<PyErr> = None;
+    let mut slots: Vec<Option<std::result::Result<ControllerRun, StudyError>>> = Vec::new();
     py.detach(|| {
         let main = std::thread::current();
         std::thread::scope(|scope| {
-            for _ in 0..workers {
-                scope.spawn(|| {
-                    loop {
-                        if stop.load(Ordering::Relaxed) {
-                            break;
-                        }
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let (Some(s), Some(slot)) = (batch.get(i), slots.get(i)) else {
-                            break;
-                        };
-                        let mut progress = |_done: f64| {
-                            if stop.load(Ordering::Relaxed) {
-                                ControlFlow::Break(())
-                            } else {
-                                ControlFlow::Continue(())
-                            }
-                        };
-                        let r = run_scenario(s, variant, method, Some(&mut progress));
-                        *slot
-                            .lock()
-                            .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(r);
+            let batch_thread = scope.spawn(|| {
+                let r = hydro_sim::batch::map(workers, batch.len(), |i| {
+                    if stop.load(Ordering::Relaxed) {
+                        return None;
                     }
-                    running.fetch_sub(1, Ordering::Release);
-                    main.unpark();
+                    let mut progress = |_done: f64| {
+                        if stop.load(Ordering::Relaxed) {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    };
+                    Some(run_scenario(
+                        &batch[i],
+                        variant,
+                        method,
+                        Some(&mut progress),
+                    ))
                 });
-            }
-            while running.load(Ordering::Acquire) > 0 {
+                running.store(false, Ordering::Release);
+                main.unpark();
+                r
+            });
+            while running.load(Ordering::Acquire) {
                 std::thread::park_timeout(SIGNAL_CHECK);
                 if signal.is_none() {
                     if let Err(e) = Python::attach(|py| py.check_signals()) {
@@ -811,6 +806,9 @@ pub(crate) fn simulate_many<'py>(
                     }
                 }
             }
+            slots = batch_thread
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p));
         });
     });
 
@@ -828,9 +826,7 @@ pub(crate) fn simulate_many<'py>(
         let (s, slot) = runs
             .next()
             .ok_or_else(|| Error::Internal("a batch run is missing".into()))?;
-        let r = slot
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let r = slot;
         if signal.is_some() {
             out.append(result_or_partial(py, s, variant, r)?)?;
             continue;

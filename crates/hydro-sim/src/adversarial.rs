@@ -309,29 +309,10 @@ pub fn adversarial(
 }
 
 fn run_all<const N: usize>(name: &str, setup: &Setup<N>, threads: usize) -> AdversarialReport {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results = std::sync::Mutex::new(Vec::new());
-    std::thread::scope(|sc| {
-        for _ in 0..threads.clamp(1, Case::ALL.len()) {
-            sc.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&case) = Case::ALL.get(k) else { break };
-                let o = run_case(setup, case);
-                results
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push((k, o));
-            });
-        }
-    });
-    let mut r = results
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    r.sort_by_key(|(k, _)| *k);
     AdversarialReport {
         scenario: name.to_string(),
         plant: setup.plant.physics.model.name(),
-        cases: r.into_iter().map(|(_, o)| o).collect(),
+        cases: crate::batch::map(threads, Case::ALL.len(), |k| run_case(setup, Case::ALL[k])),
     }
 }
 

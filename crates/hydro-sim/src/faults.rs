@@ -324,32 +324,19 @@ pub fn fault_table_setup<const N: usize>(
     let jobs: Vec<(usize, usize)> = (0..cases.len())
         .flat_map(|c| (0..starts_s.len()).map(move |k| (c, k)))
         .collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results = std::sync::Mutex::new(Vec::with_capacity(jobs.len()));
-    std::thread::scope(|sc| {
-        for _ in 0..threads.clamp(1, jobs.len().clamp(1, crate::limits::MAX_THREADS)) {
-            sc.spawn(|| loop {
-                let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(&(c, k)) = jobs.get(j) else { break };
-                let (case, t0) = (&cases[c], starts_s[k]);
-                let o = run_one(
-                    setup,
-                    Some((case.fault, case.width_s)),
-                    t0,
-                    after_s,
-                    Some(&fault_free[k]),
-                );
-                results
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push((c, k, o));
-            });
-        }
+    let threads = threads.clamp(1, crate::limits::MAX_THREADS);
+    let results: Vec<(usize, usize, FaultOutcome)> = crate::batch::map(threads, jobs.len(), |j| {
+        let (c, k) = jobs[j];
+        let (case, t0) = (&cases[c], starts_s[k]);
+        let o = run_one(
+            setup,
+            Some((case.fault, case.width_s)),
+            t0,
+            after_s,
+            Some(&fault_free[k]),
+        );
+        (c, k, o)
     });
-    let mut results = results
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    results.sort_by_key(|(c, k, _)| (*c, *k));
     let rows = cases
         .iter()
         .enumerate()

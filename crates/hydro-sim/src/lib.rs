@@ -17,12 +17,14 @@
 //! - [`robustness`]: long runs, fault injection and the Monte-Carlo study;
 //! - [`faults`]: the fault table (standard faults at many fault times);
 //! - [`adversarial`]: plants and sensors under which the envelope is lost for good;
+//! - [`batch`]: independent runs on one rayon thread pool;
 //! - [`limits`]: the resource limits every run is checked against before it starts.
 #![forbid(unsafe_code)]
 
 pub use hydro_core;
 
 pub mod adversarial;
+pub mod batch;
 pub mod computed_torque;
 pub mod faults;
 pub mod gains;

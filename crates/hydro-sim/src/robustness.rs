@@ -33,7 +33,6 @@ use hydro_core::{
 };
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 /// A measured signal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -1052,36 +1051,18 @@ pub fn monte_carlo_setup<const N: usize>(
 ) -> McReport {
     let start = std::time::Instant::now();
     let clamp = cfg.compare_clamp.then(|| setup.clamp_alone());
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<McRun>> =
-        Mutex::new(Vec::with_capacity(cfg.runs.min(crate::limits::MAX_RUNS)));
     let workers = cfg
         .threads
         .clamp(1, cfg.runs.clamp(1, crate::limits::MAX_THREADS));
-    std::thread::scope(|s| {
-        for _ in 0..workers {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                if k >= cfg.runs {
-                    break;
-                }
-                let run = one_run(setup, clamp.as_ref(), cfg, k);
-                results
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push(run);
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                if let Some(p) = progress {
-                    p(d, cfg.runs);
-                }
-            });
+    let runs = crate::batch::map(workers, cfg.runs, |k| {
+        let run = one_run(setup, clamp.as_ref(), cfg, k);
+        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Some(p) = progress {
+            p(d, cfg.runs);
         }
+        run
     });
-    let mut runs = results
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    runs.sort_by_key(|r| r.index);
     let n = runs.len().max(1) as f64;
     let joints = (0..N)
         .map(|i| {

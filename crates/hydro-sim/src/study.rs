@@ -80,7 +80,8 @@ pub fn run_scenario(
     dispatch!(1, 2, 3, 6)
 }
 
-/// Runs several controllers on one scenario, one thread each.
+/// Runs several controllers on one scenario, one thread each
+/// ([`crate::batch::map`]).
 ///
 /// # Errors
 /// The first failing run's error.
@@ -90,16 +91,11 @@ pub fn compare(
     method: Method,
 ) -> Result<Vec<ControllerRun>, StudyError> {
     scenario.validate()?;
-    std::thread::scope(|s| {
-        let handles: Vec<_> = variants
-            .iter()
-            .map(|&v| s.spawn(move || run_scenario(scenario, v, method, None)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect()
+    crate::batch::map(variants.len(), variants.len(), |i| {
+        run_scenario(scenario, variants[i], method, None)
     })
+    .into_iter()
+    .collect()
 }
 
 /// The `metrics.json` document for a set of runs:
