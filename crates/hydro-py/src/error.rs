@@ -59,7 +59,7 @@ pub(crate) enum Error {
     Simulation {
         failure: Box<SimFailure>,
         scenario: Box<Scenario>,
-        controller: Variant,
+        controller: String,
     },
     /// `controller=`/`kind=` names no controller.
     UnknownController(String),
@@ -117,7 +117,7 @@ impl Error {
             StudyError::Simulation(failure) => Error::Simulation {
                 failure,
                 scenario: Box::new(scenario.clone()),
-                controller,
+                controller: controller.name().to_string(),
             },
         }
     }
@@ -169,12 +169,10 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
             let (t, step) = failure.error.at();
             let msg = format!(
                 "{} ({}, scenario {})",
-                failure.error,
-                controller.name(),
-                scenario.name
+                failure.error, controller, scenario.name
             );
             let partial =
-                SimulationResult::from_output(py, &scenario, controller, failure.partial, f64::NAN)
+                SimulationResult::from_named(py, &scenario, &controller, failure.partial, f64::NAN)
                     .and_then(|r| r.into_py_any(py));
             let attrs = [
                 ("t", t.into_py_any(py)),

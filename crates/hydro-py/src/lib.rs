@@ -93,6 +93,7 @@ macro_rules! dispatch {
 
 pub(crate) use {any_dof, by_dof, dispatch};
 
+mod callback;
 mod controller;
 mod convert;
 mod error;

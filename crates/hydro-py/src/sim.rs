@@ -15,7 +15,7 @@ use hydro_sim::hydro_core::Variant;
 use hydro_sim::record::{Recording, SIGNALS};
 use hydro_sim::run::{Method, RunOutput, SimError};
 use hydro_sim::scenario::Scenario;
-use hydro_sim::study::{metrics_json, run_scenario, ControllerRun, StudyError};
+use hydro_sim::study::{controller_json, run_scenario, ControllerRun, StudyError};
 use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -188,20 +188,25 @@ impl SimulationResult {
         output: RunOutput,
         wall_s: f64,
     ) -> PyResult<Self> {
+        Self::from_named(py, scenario, variant.name(), output, wall_s)
+    }
+
+    /// [`from_output`](Self::from_output) for the controller named `name`
+    /// (a paper variant's name, or `python` for a callable).
+    pub(crate) fn from_named(
+        py: Python<'_>,
+        scenario: &Scenario,
+        name: &str,
+        output: RunOutput,
+        wall_s: f64,
+    ) -> PyResult<Self> {
         // The metrics exactly as `hydro run` writes them into metrics.json.
-        let run = ControllerRun {
-            variant,
-            output,
-            wall_s,
-        };
-        let doc = metrics_json(scenario, std::slice::from_ref(&run));
-        let entry = &doc["controllers"][variant.name()];
+        let entry = &controller_json(&output, wall_s);
         // Straight to Python objects (no Python code runs, so a Ctrl-C that
         // arrives while a batch is converted cannot drop its results).
         let metrics = pythonize::pythonize(py, entry)
             .map_err(|e| PyErr::from(Error::Internal(format!("metrics: {e}"))))?
             .unbind();
-        let ControllerRun { output, .. } = run;
         let at_limits = output
             .metrics
             .iter()
@@ -219,7 +224,7 @@ impl SimulationResult {
                     t: frozen1(py, t)?,
                     $($name: frozen2(py, $name, n)?,)*
                     metrics,
-                    controller: variant.name().to_string(),
+                    controller: name.to_string(),
                     scenario: scenario.clone(),
                     n_joints,
                     wall_s,
@@ -579,11 +584,11 @@ fn method(adaptive_rtol: Option<f64>) -> Result<Method> {
 
 /// How often a run in Rust re-attaches to the interpreter to check for
 /// signals (Ctrl-C): about every 50 ms of wall time.
-const SIGNAL_CHECK: Duration = Duration::from_millis(50);
+pub(crate) const SIGNAL_CHECK: Duration = Duration::from_millis(50);
 
 /// The partial result of an interrupted run, attached to the exception a
 /// signal handler raised (`KeyboardInterrupt` for Ctrl-C) as ``.partial``.
-fn interrupted(py: Python<'_>, err: PyErr, partial: Bound<'_, PyAny>) -> Error {
+pub(crate) fn interrupted(py: Python<'_>, err: PyErr, partial: Bound<'_, PyAny>) -> Error {
     // An exception instance has a __dict__; if this failed the exception
     // is still the right one, without the attribute.
     let _ = err.value(py).setattr("partial", partial);
@@ -632,7 +637,16 @@ fn finish(
 /// Args:
 ///     scenario (Scenario | str | os.PathLike): the experiment, or the path
 ///         of a scenario TOML file (validated here).
-///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
+///     controller (str | Callable | None): ``"ppf-rise-nn"`` (default),
+///         ``"rise-nn"`` or ``"rise"``; or a callable
+///         ``fn(t, q, dq, p1, p2, qd, dqd, ddqd) -> u`` as the control law:
+///         called at every sample t_k (s) with the measurement and the
+///         reference as float64 arrays of shape (n,) (rad, rad/s, Pa, Pa,
+///         rad, rad/s, rad/s²), it returns the valve command (V, n numbers),
+///         held over [t_k, t_k+1) and clipped to ±``valve_limit_v``. The
+///         loop and the metrics are those of every other run (against the
+///         scenario's PPF envelope; Δ̂d, ρ, z1…z3 are recorded as zero and
+///         ``.controller`` is ``"python"``); the run holds the GIL.
 ///     adaptive_rtol (float | None): integrate adaptively (Dormand–Prince
 ///         5(4)) with this relative tolerance instead of fixed-step RK4.
 ///
@@ -642,6 +656,9 @@ fn finish(
 /// Raises:
 ///     ConfigError: the scenario is invalid (also when it exceeds a resource
 ///         limit, before anything runs: see ``docs/limits.md``).
+///     Exception: whatever a callable controller raised (or ``ValueError``
+///         for a return value that is not n finite numbers), with
+///         ``.partial`` the run up to that sample.
 ///     FileNotFoundError: the file does not exist (another ``OSError`` if
 ///         it cannot be opened).
 ///     TypeError: ``scenario`` is neither a Scenario nor a path.
@@ -657,15 +674,34 @@ fn finish(
 ///     >>> r.q.shape == (r.t.size, 2)
 ///     True
 #[pyfunction]
-#[pyo3(signature = (scenario, controller = "ppf-rise-nn", adaptive_rtol = None))]
+#[pyo3(signature = (scenario, controller = None, adaptive_rtol = None))]
 pub(crate) fn simulate(
     py: Python<'_>,
     scenario: &Bound<'_, PyAny>,
-    controller: &str,
+    controller: Option<&Bound<'_, PyAny>>,
     adaptive_rtol: Option<f64>,
 ) -> Result<SimulationResult> {
-    let variant = convert::variant(controller)?;
     let method = method(adaptive_rtol)?;
+    let name = match controller {
+        None => "ppf-rise-nn".to_string(),
+        Some(c) => match c.extract::<String>() {
+            Ok(name) => name,
+            Err(_) if c.is_callable() => {
+                let s = scenario_arg(py, scenario, "scenario")?;
+                return crate::callback::simulate_callable(py, &s, c, method);
+            }
+            Err(_) => {
+                return Err(Error::Type(format!(
+                    "controller: expected a controller name or a callable, got {}",
+                    c.get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
+                )))
+            }
+        },
+    };
+    let variant = convert::variant(&name)?;
     let s = scenario_arg(py, scenario, "scenario")?;
     // Ctrl-C: the run re-attaches every SIGNAL_CHECK to run the signal
     // handlers; an exception from one stops it, with the partial result.

@@ -107,12 +107,7 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
         .map(|r| {
             (
                 r.variant.name().to_string(),
-                json!({
-                    "joints": r.output.metrics,
-                    "latch": r.output.latch,
-                    "at_limits": r.output.metrics.iter().any(crate::metrics::JointMetrics::at_limits),
-                    "wall_s": r.wall_s,
-                }),
+                controller_json(&r.output, r.wall_s),
             )
         })
         .collect();
@@ -126,6 +121,17 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
         doc["claims"] = claims;
     }
     doc
+}
+
+/// One controller's entry of `metrics.json`:
+/// `{"joints": [...], "latch": null | {...}, "at_limits": bool, "wall_s": ...}`.
+pub fn controller_json(output: &RunOutput, wall_s: f64) -> serde_json::Value {
+    json!({
+        "joints": output.metrics,
+        "latch": output.latch,
+        "at_limits": output.metrics.iter().any(crate::metrics::JointMetrics::at_limits),
+        "wall_s": wall_s,
+    })
 }
 
 /// The paper's claims (SPEC.md section 3) measured on a three-controller

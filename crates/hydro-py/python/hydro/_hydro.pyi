@@ -2,7 +2,7 @@
 ``python -m mypy.stubtest hydro._hydro``)."""
 
 import os
-from typing import Any, Iterable, Iterator, Literal, Mapping, Sequence, Union, final, overload
+from typing import Any, Callable, Iterable, Iterator, Literal, Mapping, Sequence, Union, final, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -260,8 +260,18 @@ class SimulationResult:
     ) -> dict[str, Any]: ...
     def __len__(self) -> int: ...
 
+#: A Python control law for ``simulate(s, controller=fn)``:
+#: ``fn(t, q, dq, p1, p2, qd, dqd, ddqd) -> u`` (the valve command, V).
+_ControlLaw: TypeAlias = Callable[
+    [float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+     NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    ArrayLike,
+]
+
 def simulate(
-    scenario: _ScenarioLike, controller: str = "ppf-rise-nn", adaptive_rtol: float | None = None
+    scenario: _ScenarioLike,
+    controller: str | _ControlLaw | None = None,
+    adaptive_rtol: float | None = None,
 ) -> SimulationResult: ...
 def check_gains(
     scenario: _ScenarioLike, envelope_margin: float = 0.05, samples: int = 4001, simulate: bool = True
