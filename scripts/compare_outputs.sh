@@ -12,7 +12,8 @@
 # controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
 # ideal), plus the adaptive integrator and the clamp-alone controller on the
 # paper scenario, it runs `hydro run` with both builds and compares every
-# output file (the CSV of every recorded signal and metrics.json) with `cmp`.
+# output file (the CSV of every recorded signal and metrics.json) byte for
+# byte, wall times and output paths excepted.
 # It also compares `hydro paper`: its stdout table, CSVs, JSON and SVG figures.
 # Exit status 0 only if every file is identical.
 set -euo pipefail
@@ -21,7 +22,7 @@ ROOT=$PWD
 BASE=${1:-HEAD~1}
 HEAD_REV=${2:-}
 WORK=${HYDRO_COMPARE_DIR:-$(mktemp -d /tmp/hydro-compare.XXXXXX)}
-mkdir -p "$WORK"
+mkdir -p "$WORK/out/base" "$WORK/out/head"
 
 build() { # build <rev or ""> <dir>: prints the path of its release `hydro`
   local rev=$1 dir=$2
@@ -61,11 +62,37 @@ cases+=("paper|ppf-rise-nn|--adaptive-rtol 1e-8")
 cases+=("paper|ppf-rise-nn|--clamp-alone")
 cases+=("heavy|ppf-rise-nn|--estimator nominal")
 
+# Byte comparison, except for what differs between any two runs: the wall
+# times (`wall_s` in JSON, "(2.54 s)" in the stdout) and the output paths.
+same() {
+  case "$1" in
+    *.json)
+      python3 - "$1" "$2" <<'PY'
+import json, sys
+def strip(v):
+    if isinstance(v, dict):
+        return {k: strip(x) for k, x in v.items() if k != "wall_s"}
+    if isinstance(v, list):
+        return [strip(x) for x in v]
+    return v
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+# Floats compare by their shortest round-trip text: bit for bit.
+sys.exit(0 if json.dumps(strip(a)) == json.dumps(strip(b)) else 1)
+PY
+      ;;
+    *.stdout)
+      cmp -s <(sed -E 's/\([0-9.]+ s\)//; s#/out/(base|head)/#/out/#' "$1") \
+        <(sed -E 's/\([0-9.]+ s\)//; s#/out/(base|head)/#/out/#' "$2")
+      ;;
+    *) cmp -s "$1" "$2" ;;
+  esac
+}
+
 fail=0
 n=0
 for case in "${cases[@]}"; do
   IFS='|' read -r s c extra <<<"$case"
-  tag="$s-$c-$(echo "$extra" | tr -c 'a-z0-9\n-' '_' | tr -d '\n')"
+  tag="$s-$c$(echo "$extra" | tr -s ' -' '_' | tr -d '\n')"
   for side in base head; do
     bin=$BASE_BIN
     [ "$side" = head ] && bin=$HEAD_BIN
@@ -77,7 +104,7 @@ for case in "${cases[@]}"; do
   for f in "$WORK/out/base/$tag"/* "$WORK/out/base/$tag.stdout"; do
     g=${f/\/base\//\/head\/}
     n=$((n + 1))
-    if ! cmp -s "$f" "$g"; then
+    if ! same "$f" "$g"; then
       echo "DIFFERS: $tag: ${f#"$WORK/out/base/"}"
       fail=1
     fi
@@ -98,7 +125,7 @@ for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WO
   [ -e "$f" ] || continue
   g=${f/\/base\//\/head\/}
   n=$((n + 1))
-  if ! cmp -s "$f" "$g"; then
+  if ! same "$f" "$g"; then
     echo "DIFFERS: hydro paper: ${f#"$WORK/out/base/"}"
     fail=1
   fi
