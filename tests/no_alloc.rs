@@ -67,7 +67,7 @@ fn run<T: Real>(variant: Variant) -> usize {
         }
         let r = Reference::constant(Vector2::new(c(1.0), c(0.2)));
         let cmd = ctrl.update(&mut state, &m, &r, t, c(1e-4));
-        latched |= cmd.diagnostics.flags.latched.is_some();
+        latched |= cmd.telemetry.flags.latched.is_some();
         std::hint::black_box(cmd);
     }
     assert!(

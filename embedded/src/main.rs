@@ -121,6 +121,7 @@ fn exit(code: i32) -> ! {
 #[cfg(feature = "report")]
 mod report {
     use cortex_m_semihosting::hprintln;
+    use hydro_core::Telemetry;
 
     const PAINT: u32 = 0xDEAD_BEEF;
     /// How far below the current stack pointer to paint (bytes).
@@ -158,13 +159,13 @@ mod report {
         while reason.is_none() && steps < 10_000 {
             let (mut m, r, t) = super::sample(super::UPDATES + steps);
             m.p1[0] = 1e30;
-            reason = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched;
+            reason = ctrl.update(state, &m, &r, t, 1e-4).telemetry.latched();
             steps += 1;
         }
         let (m, r, t) = super::sample(0);
-        let held = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched.is_some();
+        let held = ctrl.update(state, &m, &r, t, 1e-4).telemetry.latched().is_some();
         state.reset();
-        let cleared = ctrl.update(state, &m, &r, t, 1e-4).diagnostics.flags.latched.is_none();
+        let cleared = ctrl.update(state, &m, &r, t, 1e-4).telemetry.latched().is_none();
         hprintln!(
             "supervisor: {} after {} faulty steps; held for a good reading: {}; cleared by reset: {}",
             reason.map_or("no latch", |r| r.name()),

@@ -17,6 +17,7 @@ use hydro_core::na::Vector2;
 use hydro_core::real::{c, Real};
 use hydro_core::{
     paper, BacksteppingController, Controller, ControllerState, Measurement, PlanarArm, Reference,
+    StepFlags,
 };
 
 /// The paper's 2-DOF controller.
@@ -134,10 +135,16 @@ pub fn check_sample<T: Real + core::fmt::Debug>(
     let nonfinite = !(m.is_finite() && r.is_finite() && t.is_finite());
     let bad_dt =
         !(dt.is_finite() && dt >= T::zero() && dt <= c(hydro_core::backstepping::MAX_DT_S));
-    if nonfinite && !cmd.diagnostics.flags.nonfinite_input {
+    if nonfinite
+        && !cmd
+            .telemetry
+            .flags
+            .step
+            .contains(StepFlags::NONFINITE_INPUT)
+    {
         return Err("non-finite input not flagged".to_string());
     }
-    if bad_dt && !cmd.diagnostics.flags.bad_dt {
+    if bad_dt && !cmd.telemetry.flags.step.contains(StepFlags::BAD_DT) {
         return Err(format!("dt = {dt:?} not flagged"));
     }
     if (nonfinite || bad_dt) && before.supervisor.latch.is_none() {

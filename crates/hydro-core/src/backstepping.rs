@@ -50,21 +50,21 @@
 //! - **Non-finite input** (measurement, reference, `t`, a supplied
 //!   acceleration): u = 0 V on every joint (the valve closes and the
 //!   actuators hold their load up to leakage), no state advances,
-//!   z2(0)/z3(0) are not latched, `flags.nonfinite_input`. The same for a
+//!   z2(0)/z3(0) are not latched, `StepFlags::NONFINITE_INPUT`. The same for a
 //!   `dt` that is not finite, negative or above [`MAX_DT_S`]
-//!   (`flags.bad_dt`), and for a `t` that is negative or not later than the
-//!   previous update's on this state (`flags.bad_time`: two loops driving
+//!   (`StepFlags::BAD_DT`), and for a `t` that is negative or not later than the
+//!   previous update's on this state (`StepFlags::BAD_TIME`: two loops driving
 //!   one state, or a new run without [`ControllerState::reset`]). A
 //!   non-finite intermediate from finite inputs (overflow from absurd
-//!   magnitudes) is treated the same way (`flags.nonfinite_internal`).
+//!   magnitudes) is treated the same way (`StepFlags::NONFINITE_INTERNAL`).
 //! - **The envelope's edge** is the transform's [`EdgePolicy`]
 //!   ([`crate::ppc`]). Relaxed (default): beyond |λ| = (1 − m) δ, (20) is
 //!   continued as a C² function of bounded slope, so ρ stays finite and the
-//!   law acts unchanged (`flags.edge_relaxed`; `flags.envelope_violated`
+//!   law acts unchanged (`JointFlags::EDGE_RELAXED`; `JointFlags::ENVELOPE_VIOLATED`
 //!   where the error is outside (17)). Clamp (SPEC.md 2.6): λ is clamped by
 //!   ε and the joint's integrals and weights are held while outside.
 //! - **Valve saturation**: u is clipped to ±`valve_limit_v`
-//!   (`flags.saturated`) and the [`AntiWindup`] acts on that joint: with
+//!   (`JointFlags::SATURATED`) and the [`AntiWindup`] acts on that joint: with
 //!   back-calculation (default) the two RISE integrands get the terms of
 //!   `windup_excess`: the second integral is driven so that the excess
 //!   decays with T_aw, the first so that α2 follows the force the
@@ -78,16 +78,16 @@
 //! - **Implausible input**: a pressure farther than P_s − P_r outside
 //!   [P_r, P_s] is no reading of any circuit (a sensor fault): the step is
 //!   treated like a non-finite input (u = 0 V, no state advances,
-//!   `flags.implausible_input`); through M0⁻¹ it would corrupt every joint's
+//!   `StepFlags::IMPLAUSIBLE_INPUT`); through M0⁻¹ it would corrupt every joint's
 //!   acceleration estimate.
-//! - Pressures outside [P_r, P_s] are flagged (`flags.pressure_out_of_range`);
+//! - Pressures outside [P_r, P_s] are flagged (`JointFlags::PRESSURE_OUT_OF_RANGE`);
 //!   φ1's square-root arguments are floored at 1 Pa so φ1 > 0 always, and a
 //!   floored argument for the chosen sign of u is flagged
-//!   (`flags.phi1_floored`: a chamber at P_s or P_r, the valve short of
+//!   (`JointFlags::PHI1_FLOORED`: a chamber at P_s or P_r, the valve short of
 //!   authority in that direction; the command then usually saturates).
 //! - An advance of the RISE integrals that would overflow (finite inputs but
 //!   an absurd `dt`) is not committed: the joint's integrals and weights
-//!   keep their value, `flags.overflow_held`. The state therefore stays
+//!   keep their value, `JointFlags::OVERFLOW_HELD`. The state therefore stays
 //!   finite whatever the inputs, and normal control resumes as soon as they
 //!   are sane.
 //!
@@ -115,14 +115,16 @@ use crate::ppc::{EdgePolicy, PpfConfig, PrescribedPerformance, Transformed};
 use crate::rbf::{RbfConfig, RbfNetwork};
 use crate::real::{c, clamp, Real};
 use crate::rise::Rise;
-use crate::signals::{all_finite, Command, Diagnostics, Flags, Measurement, Reference};
+use crate::signals::{
+    all_finite, Command, Diagnostics, Flags, JointFlags, Measurement, Reference, StepFlags,
+};
 use crate::supervisor::{Latch, Observation, SupervisorConfig, SupervisorState, EXIT_CAPACITY};
 use nalgebra::{SMatrix, SVector};
 
 /// Floor of the square-root arguments of φ1 (SPEC.md 2.6), Pa.
 pub const PRESSURE_FLOOR_PA: f64 = 1.0;
 
-/// The largest `dt` (s) an update accepts (`flags.bad_dt` above it). The
+/// The largest `dt` (s) an update accepts (`StepFlags::BAD_DT` above it). The
 /// paper samples at 1 ms, the shipped scenarios at 0.1 ms; a hydraulic servo
 /// loop sampled slower than once a second is no sampled-data controller of
 /// (8), and one forward-Euler advance of the RISE integrals over an absurd
@@ -436,7 +438,7 @@ pub struct ControllerState<T: Real, const N: usize, const H: usize> {
     pub acceleration: AccelerationState<T, N>,
     /// The `t` of the last update whose measurement, reference, `t` and `dt`
     /// were accepted (latched and implausible-pressure steps included); the
-    /// next update's `t` must be later (`flags.bad_time`).
+    /// next update's `t` must be later (`StepFlags::BAD_TIME`).
     pub last_t: Option<T>,
 }
 
@@ -572,8 +574,8 @@ pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
 ///                       p1: Vector2::new(5e6, 5e6), p2: Vector2::new(4e6, 5e6) };
 /// let cmd = ctrl.update(&mut state, &m, &Reference::constant(Vector2::new(1.0, 0.2)), 0.0, 1e-4);
 /// assert!(cmd.u.iter().all(|u| u.abs() <= 10.0));
-/// assert!(cmd.diagnostics.flags.is_nominal());
-/// assert_eq!(cmd.diagnostics.z1, Vector2::zeros()); // e = 0 ⇒ z1 = 0
+/// assert!(cmd.telemetry.flags.is_nominal());
+/// assert_eq!(cmd.telemetry.z1, Vector2::zeros()); // e = 0 ⇒ z1 = 0
 /// # Ok::<(), hydro_core::ConfigError>(())
 /// ```
 #[derive(Debug, Clone, Copy)]
@@ -718,6 +720,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
     /// [`step1`](Self::step1) with the actuator kinematics at `q` precomputed;
     /// the weight rate Ŵ̇ goes to `w_rate`.
     #[allow(clippy::too_many_arguments)] // the paper's signals, kept apart for readability
+    #[inline(always)] // one call per update; keeps the firmware's update in one frame
     fn step1_with(
         &self,
         s: &ControllerState<T, N, H>,
@@ -811,7 +814,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         q: &SVector<T, N>,
         t: T,
         dt: T,
-    ) -> Command<T, N> {
+    ) -> Command<T, N, Diagnostics<T, N>> {
         if self.cfg.supervisor.enabled && s.supervisor.latch.is_none() {
             if let Some(reason) = self.cfg.supervisor.observe_fault(&mut s.supervisor, dt) {
                 s.supervisor.latch = Some(Latch {
@@ -825,10 +828,10 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         Self::safe_command(flags)
     }
 
-    fn safe_command(flags: Flags<N>) -> Command<T, N> {
+    fn safe_command(flags: Flags<N>) -> Command<T, N, Diagnostics<T, N>> {
         Command {
             u: SVector::zeros(),
-            diagnostics: Diagnostics {
+            telemetry: Diagnostics {
                 flags,
                 ..Diagnostics::default()
             },
@@ -840,6 +843,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
     for BacksteppingController<T, A, N, H>
 {
     type State = ControllerState<T, N, H>;
+    type Telemetry = Diagnostics<T, N>;
 
     fn init_state(&self) -> Self::State {
         ControllerState::default()
@@ -858,7 +862,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         r: &Reference<T, N>,
         t: T,
         dt: T,
-    ) -> Command<T, N> {
+    ) -> Command<T, N, Diagnostics<T, N>> {
         self.step(s, m, r, t, dt, None)
     }
 
@@ -876,7 +880,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize> Controller<T
         t: T,
         dt: T,
         ddq: &SVector<T, N>,
-    ) -> Command<T, N> {
+    ) -> Command<T, N, Diagnostics<T, N>> {
         self.step(s, m, r, t, dt, Some(ddq))
     }
 }
@@ -893,7 +897,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         t: T,
         dt: T,
         supplied: Option<&SVector<T, N>>,
-    ) -> Command<T, N> {
+    ) -> Command<T, N, Diagnostics<T, N>> {
         // The flags so far; the diagnostics are built once, at the end (or
         // with the defaults on an early return).
         let mut pre = Flags {
@@ -901,8 +905,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             ..Flags::default()
         };
         let supplied_ok = supplied.is_none_or(all_finite);
-        pre.nonfinite_input = !(m.is_finite() && r.is_finite() && t.is_finite() && supplied_ok);
-        pre.bad_dt = !(dt.is_finite() && dt >= T::zero() && dt <= c(MAX_DT_S));
+        let bad_input = !(m.is_finite() && r.is_finite() && t.is_finite() && supplied_ok);
+        let bad_dt = !(dt.is_finite() && dt >= T::zero() && dt <= c(MAX_DT_S));
         // NOTE: not the paper. The time must move forward on one state: a
         // second loop on the same state (or a restart without reset) would
         // otherwise advance its integrals twice per sample, silently.
@@ -913,11 +917,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let after_last = s
             .last_t
             .is_none_or(|last| t > last || (t == last && !resolvable));
-        pre.bad_time = t.is_finite() && !(t >= T::zero() && after_last);
-        if pre.nonfinite_input || pre.bad_dt || pre.bad_time {
+        let bad_time = t.is_finite() && !(t >= T::zero() && after_last);
+        pre.step = StepFlags::when(bad_input, StepFlags::NONFINITE_INPUT)
+            | StepFlags::when(bad_dt, StepFlags::BAD_DT)
+            | StepFlags::when(bad_time, StepFlags::BAD_TIME);
+        if bad_input || bad_dt || bad_time {
             // A faulty step counts towards the supervisor's T_f only over a
             // sane dt (its last one otherwise).
-            let dt = if pre.bad_dt { T::zero() } else { dt };
+            let dt = if bad_dt { T::zero() } else { dt };
             return self.faulty_step(s, pre, &m.q, t, dt);
         }
         s.last_t = Some(t);
@@ -930,14 +937,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let band = ps - pr;
         let plausible = |p: &SVector<T, N>| p.iter().all(|&x| x >= pr - band && x <= ps + band);
         if !(plausible(&m.p1) && plausible(&m.p2)) {
-            pre.implausible_input = true;
+            pre.step |= StepFlags::IMPLAUSIBLE_INPUT;
             return self.faulty_step(s, pre, &m.q, t, dt);
         }
         if let Some(latch) = &s.supervisor.latch {
             // Latched: the safe mode's command, nothing of the law advances.
             return Command {
                 u: self.cfg.supervisor.safe_command(latch, &m.q, &m.dq),
-                diagnostics: Diagnostics {
+                telemetry: Diagnostics {
                     e: m.q - r.q,
                     flags: pre,
                     ..Diagnostics::default()
@@ -954,12 +961,14 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             Some(a) => (Some(*a), SVector::zeros()),
             None => self.estimate_with(s, m, r, t, dt, &kin.ja, &x3),
         };
-        pre.acceleration_missing =
-            supplied.is_none() && self.cfg.acceleration == AccelerationEstimator::Measured;
+        pre.step |= StepFlags::when(
+            supplied.is_none() && self.cfg.acceleration == AccelerationEstimator::Measured,
+            StepFlags::ACCELERATION_MISSING,
+        );
         let ddq_hat = match estimate {
             Some(a) => a,
             None => {
-                pre.model_singular = true;
+                pre.step |= StepFlags::MODEL_SINGULAR;
                 SVector::zeros()
             }
         };
@@ -972,12 +981,8 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let (phi2, phi3) = h.phi2_phi3(&kin, &m.dq, &m.p1, &m.p2); // (13)
         let floor: T = c(PRESSURE_FLOOR_PA);
         let rise_term = self.rise2.term(&z3, &z3_0, &s.rise2); // (45)
-        let mut flags = Flags {
-            envelope_violated: st1.violated,
-            edge_relaxed: st1.relaxed,
-            remark1_violated: st1.remark1_violated,
-            ..pre
-        };
+        let mut flags = pre;
+        flags.step |= StepFlags::when(st1.remark1_violated, StepFlags::REMARK1_VIOLATED);
         let (mut u_a, mut u_s, mut u_rise, mut u_unsat, mut u, mut phi1) = (
             SVector::zeros(),
             SVector::zeros(),
@@ -1000,23 +1005,36 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             let lim = self.cfg.valve_limit_v[i];
             u[i] = clamp(u_unsat[i], -lim, lim);
             {
-                flags.saturated[i] = u_unsat[i].abs() > lim || !u_unsat[i].is_finite();
-                flags.pressure_out_of_range[i] =
-                    !(m.p1[i] >= pr && m.p1[i] <= ps && m.p2[i] >= pr && m.p2[i] <= ps);
                 let floor: T = c(PRESSURE_FLOOR_PA);
-                flags.phi1_floored[i] = if numerator >= T::zero() {
+                let phi1_floored = if numerator >= T::zero() {
                     ps - m.p1[i] < floor || m.p2[i] - pr < floor
                 } else {
                     m.p1[i] - pr < floor || ps - m.p2[i] < floor
                 };
+                // The joint's flags in one store (no flag of this joint is
+                // set before this point).
+                let bit = JointFlags::when;
+                flags.joint[i] = bit(st1.violated[i], JointFlags::ENVELOPE_VIOLATED)
+                    | bit(st1.relaxed[i], JointFlags::EDGE_RELAXED)
+                    | bit(
+                        u_unsat[i].abs() > lim || !u_unsat[i].is_finite(),
+                        JointFlags::SATURATED,
+                    )
+                    | bit(
+                        !(m.p1[i] >= pr && m.p1[i] <= ps && m.p2[i] >= pr && m.p2[i] <= ps),
+                        JointFlags::PRESSURE_OUT_OF_RANGE,
+                    )
+                    | bit(phi1_floored, JointFlags::PHI1_FLOORED);
             }
         }
         // A non-finite weight rate Ŵ̇_ij reaches α̇2_i through Ŵ̇ᵀh (h ∈ [0, 1],
         // ∞·0 = NaN) and ρ_i > 0, so the check of α̇2 covers the weight rates.
         let internal_ok = all_finite(&u_unsat) && all_finite(&st1.alpha2_dot) && all_finite(&z3);
         if !internal_ok {
-            flags.nonfinite_internal = true;
-            flags.saturated = [false; N];
+            flags.step |= StepFlags::NONFINITE_INTERNAL;
+            for j in flags.joint.iter_mut() {
+                j.remove(JointFlags::SATURATED);
+            }
             return self.faulty_step(s, flags, &m.q, t, dt);
         }
         let e = m.q - r.q;
@@ -1028,8 +1046,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 e: &e,
                 q: &m.q,
                 usage: &st1.usage,
-                outside: &flags.envelope_violated,
-                saturated: &flags.saturated,
+                joints: &flags.joint,
             };
             if let Some(reason) = self.cfg.supervisor.observe(&mut s.supervisor, &seen, t, dt) {
                 let latch = Latch {
@@ -1041,7 +1058,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 flags.latched = Some(reason);
                 return Command {
                     u: self.cfg.supervisor.safe_command(&latch, &m.q, &m.dq),
-                    diagnostics: Diagnostics {
+                    telemetry: Diagnostics {
                         e,
                         flags,
                         ..Diagnostics::default()
@@ -1107,12 +1124,10 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
         let hold_on_saturation = self.cfg.anti_windup == AntiWindup::Hold;
         // Iterators over the N joints (no indexing, so no bounds check left
         // for the no-panic proof).
-        let flags = &mut diag.flags;
-        let joints = flags
-            .envelope_violated
-            .iter()
-            .zip(flags.saturated.iter())
-            .zip(flags.overflow_held.iter_mut())
+        let joints = diag
+            .flags
+            .joint
+            .iter_mut()
             .zip(
                 s.rise1
                     .as_mut_slice()
@@ -1122,9 +1137,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             .zip(d1.as_slice().iter().zip(d2.as_slice()))
             .zip(excess.0.as_slice().iter().zip(excess.1.as_slice()))
             .enumerate();
-        for (i, (((((&violated, &saturated), overflow), (r1, r2)), (&d1, &d2)), (&a1, &a2))) in
-            joints
-        {
+        for (i, (((flags, (r1, r2)), (&d1, &d2)), (&a1, &a2))) in joints {
+            let violated = flags.contains(JointFlags::ENVELOPE_VIOLATED);
+            let saturated = flags.contains(JointFlags::SATURATED);
             // NOTE: fault policy, not the paper. SPEC.md 2.6's clamp holds a
             // joint's adaptation while outside; the relaxed barrier does not
             // need to (ρ stays finite). On a saturated joint the anti-windup
@@ -1137,7 +1152,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             if !(rise1.is_finite() && rise2.is_finite()) {
                 // NOTE: fault policy, not the paper: an advance that overflows
                 // (absurd dt) would poison the state for good; hold it instead.
-                *overflow = true;
+                *flags |= JointFlags::OVERFLOW_HELD;
                 continue;
             }
             *r1 = rise1;
@@ -1151,10 +1166,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 net.advance_weights(&mut s.w_hat, &w_rate, i, dt); // (34), Property 5
             }
         }
-        Command {
-            u,
-            diagnostics: diag,
-        }
+        Command { u, telemetry: diag }
     }
 
     /// The back-calculation terms (a1, a2) added to the integrands of the

@@ -3,7 +3,11 @@
 //!
 //! The controller is an immutable value built from a validated
 //! configuration; its mutable state is a separate value owned by the caller,
-//! which makes reset, bumpless gain changes and batch runs trivial.
+//! which makes reset, bumpless gain changes and batch runs trivial. Each
+//! update returns the command and the law's own telemetry
+//! ([`Controller::Telemetry`]); what a generic loop needs from any law's
+//! telemetry (saturation, a latched safe stop, a replaced command) is the
+//! [`Telemetry`] trait.
 
 // The PD law indexes its gain and limit vectors by joint 0..N: in range by
 // construction.
@@ -11,13 +15,44 @@
 
 use crate::error::{check, ConfigError};
 use crate::real::{clamp, Real};
-use crate::signals::{Command, Diagnostics, Measurement, Reference};
+use crate::signals::{Command, Diagnostics, Flags, JointFlags, Measurement, Reference, StepFlags};
+use crate::supervisor::LatchReason;
 use nalgebra::SVector;
+
+/// What a generic loop reads from any law's telemetry.
+pub trait Telemetry<const N: usize>: Clone + core::fmt::Debug {
+    /// Whether joint `i`'s command was clipped at its limit (`false` for a
+    /// joint out of range).
+    fn saturated(&self, i: usize) -> bool;
+    /// The safe stop the law latched, if any (it stays until reset).
+    /// Default: none (a law without a supervisor).
+    fn latched(&self) -> Option<LatchReason> {
+        None
+    }
+    /// Whether the command was replaced by the law's safe command because
+    /// an input or intermediate was unusable.
+    fn is_safe_command(&self) -> bool;
+}
+
+impl<T: Real, const N: usize> Telemetry<N> for Diagnostics<T, N> {
+    fn saturated(&self, i: usize) -> bool {
+        self.flags.saturated(i)
+    }
+    fn latched(&self) -> Option<LatchReason> {
+        self.flags.latched
+    }
+    fn is_safe_command(&self) -> bool {
+        self.flags.is_safe_command()
+    }
+}
 
 /// A discrete-time joint controller.
 pub trait Controller<T: Real, const N: usize> {
     /// The controller's mutable state (integrals, adaptive weights, latched values).
     type State: Clone;
+    /// What one update reports besides the command: the law's own signals
+    /// and flags ([`Diagnostics`] for the PPF-RISE-NN law and its baselines).
+    type Telemetry: Telemetry<N>;
 
     /// A fresh state, as at t = 0.
     fn init_state(&self) -> Self::State;
@@ -34,7 +69,7 @@ pub trait Controller<T: Real, const N: usize> {
         r: &Reference<T, N>,
         t: T,
         dt: T,
-    ) -> Command<T, N>;
+    ) -> Command<T, N, Self::Telemetry>;
 
     /// [`update`](Self::update) with a measured joint acceleration q̈
     /// (rad/s²), for laws that use one (an accelerometer; in simulation, the
@@ -47,7 +82,7 @@ pub trait Controller<T: Real, const N: usize> {
         t: T,
         dt: T,
         ddq: &SVector<T, N>,
-    ) -> Command<T, N> {
+    ) -> Command<T, N, Self::Telemetry> {
         let _ = ddq;
         self.update(state, m, r, t, dt)
     }
@@ -89,8 +124,40 @@ impl<T: Real, const N: usize> PdController<T, N> {
     }
 }
 
+/// The telemetry of [`PdController`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PdTelemetry<T: Real, const N: usize> {
+    /// Tracking error e = q − q_d (rad).
+    pub e: SVector<T, N>,
+    /// The command before saturation (V).
+    pub u_unsat: SVector<T, N>,
+    /// `NONFINITE_INPUT`, `NONFINITE_INTERNAL` and `SATURATED` as for the
+    /// PPF-RISE-NN law; nothing else is ever set.
+    pub flags: Flags<N>,
+}
+
+impl<T: Real, const N: usize> Default for PdTelemetry<T, N> {
+    fn default() -> Self {
+        Self {
+            e: SVector::zeros(),
+            u_unsat: SVector::zeros(),
+            flags: Flags::default(),
+        }
+    }
+}
+
+impl<T: Real, const N: usize> Telemetry<N> for PdTelemetry<T, N> {
+    fn saturated(&self, i: usize) -> bool {
+        self.flags.saturated(i)
+    }
+    fn is_safe_command(&self) -> bool {
+        self.flags.is_safe_command()
+    }
+}
+
 impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
     type State = ();
+    type Telemetry = PdTelemetry<T, N>;
 
     fn init_state(&self) {}
 
@@ -101,13 +168,13 @@ impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
         r: &Reference<T, N>,
         _t: T,
         _dt: T,
-    ) -> Command<T, N> {
-        let mut diagnostics = Diagnostics::default();
+    ) -> Command<T, N, PdTelemetry<T, N>> {
+        let mut telemetry = PdTelemetry::default();
         if !(m.is_finite() && r.is_finite()) {
-            diagnostics.flags.nonfinite_input = true;
+            telemetry.flags.step |= StepFlags::NONFINITE_INPUT;
             return Command {
                 u: SVector::zeros(),
-                diagnostics,
+                telemetry,
             };
         }
         let e = m.q - r.q;
@@ -116,17 +183,17 @@ impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
         for i in 0..N {
             let lim = self.limit[i];
             u[i] = clamp(u_unsat[i], -lim, lim);
-            {
-                diagnostics.flags.saturated[i] = u_unsat[i].abs() > lim || !u_unsat[i].is_finite();
-            }
+            telemetry.flags.joint[i].set(
+                JointFlags::SATURATED,
+                u_unsat[i].abs() > lim || !u_unsat[i].is_finite(),
+            );
         }
         if !u_unsat.iter().all(|x| x.is_finite()) {
-            diagnostics.flags.nonfinite_internal = true;
+            telemetry.flags.step |= StepFlags::NONFINITE_INTERNAL;
             u = SVector::zeros();
         }
-        diagnostics.e = e;
-        diagnostics.z1 = e;
-        diagnostics.u_unsat = u_unsat;
-        Command { u, diagnostics }
+        telemetry.e = e;
+        telemetry.u_unsat = u_unsat;
+        Command { u, telemetry }
     }
 }

@@ -45,7 +45,7 @@ pub use backstepping::{
     AntiWindup, BacksteppingController, Compensator, ControllerConfig, ControllerState,
     ErrorTransform, Gains, Variant,
 };
-pub use control::{Controller, PdController};
+pub use control::{Controller, PdController, PdTelemetry, Telemetry};
 pub use dynamics::{ArmDynamics, Friction};
 pub use error::ConfigError;
 pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
@@ -53,7 +53,7 @@ pub use ppc::{EdgePolicy, PpfConfig, PrescribedPerformance};
 pub use rbf::{RbfConfig, RbfLayout, RbfNetwork};
 pub use real::Real;
 pub use rise::Rise;
-pub use signals::{Command, Diagnostics, Flags, Measurement, Reference};
+pub use signals::{Command, Diagnostics, Flags, JointFlags, Measurement, Reference, StepFlags};
 pub use supervisor::{LatchReason, SafeMode, SupervisorConfig};
 
 /// Items the doctests share (the paper's configuration); not part of the API.

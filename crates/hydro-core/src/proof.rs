@@ -26,13 +26,13 @@
 //! by LLVM, so the no-panic guard's drop stays reachable on paper. Other
 //! sources of panics were checked absent: no `unwrap`/`expect` (denied by
 //! the crate lints), no integer arithmetic on inputs, `Cholesky` failure
-//! handled (`flags.model_singular`), division by zero and overflow in f32
+//! handled (`StepFlags::MODEL_SINGULAR`), division by zero and overflow in f32
 //! give inf/NaN (no panic) and are caught by the non-finite checks.
 
 use crate::backstepping::{BacksteppingController, ControllerState};
 use crate::control::Controller;
 use crate::paper::NODES;
-use crate::signals::{Command, Measurement, Reference};
+use crate::signals::{Command, Diagnostics, Measurement, Reference};
 use crate::PlanarArm;
 
 /// The paper's controller in f32 (what a Cortex-M4F runs).
@@ -64,6 +64,6 @@ pub fn update_paper_f32(
     r: &Reference<f32, 2>,
     t: f32,
     dt: f32,
-) -> Command<f32, 2> {
+) -> Command<f32, 2, Diagnostics<f32, 2>> {
     ctrl.update(s, m, r, t, dt)
 }

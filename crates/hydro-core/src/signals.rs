@@ -7,6 +7,10 @@
 //! | P1, P2 | `p1`, `p2` | chamber pressures (1 = the side that extends / turns positive) | Pa |
 //! | x1d … x⃛1d | `Reference::{q, dq, ddq, dddq}` | desired trajectory and its first three derivatives (Assumption 2) | rad, rad/s, rad/s², rad/s³ |
 //! | u | `Command::u` | servo-valve command | V |
+//!
+//! [`Diagnostics`] (with its [`Flags`]) is the telemetry of the PPF-RISE-NN
+//! law and its baselines ([`crate::BacksteppingController`]); other laws
+//! report their own type through [`crate::Controller::Telemetry`].
 
 use crate::real::Real;
 use crate::supervisor::LatchReason;
@@ -81,76 +85,129 @@ impl<T: Real, const N: usize> Reference<T, N> {
     }
 }
 
-/// What went wrong (or was limited) during one control step. Every flag is
-/// `false` in normal operation.
+bitflags::bitflags! {
+    /// Whole-controller conditions of one control step (see [`Flags`]).
+    /// Empty in normal operation.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+    #[cfg_attr(feature = "serde", serde(transparent))]
+    pub struct StepFlags: u16 {
+        /// A measurement, the reference, `t` or a supplied acceleration was
+        /// not finite: the command is 0 V on every joint and no state
+        /// advanced.
+        const NONFINITE_INPUT = 1 << 0;
+        /// `dt` was not finite, negative, or above
+        /// [`MAX_DT_S`](crate::backstepping::MAX_DT_S): the command is 0 V on
+        /// every joint and no state advanced (one forward-Euler advance over
+        /// an absurd `dt` would poison the integrals and weights).
+        const BAD_DT = 1 << 1;
+        /// `t` was negative, or earlier than the `t` of the previous update
+        /// on this state, or equal to it while `t + dt/2` is still
+        /// distinguishable from `t`: two loops driving one state, or a new
+        /// run on an old state without
+        /// [`reset`](crate::ControllerState::reset). The command is 0 V on
+        /// every joint and no state advanced (the supervisor counts it as an
+        /// input fault). A clock whose resolution is used up (an f32 `t` at
+        /// 10 kHz after about 17 min, when ulp(t) > dt/2) repeats values
+        /// legitimately and is not flagged; two loops on such a clock cannot
+        /// be told apart from one.
+        const BAD_TIME = 1 << 2;
+        /// The inputs were finite but an intermediate value overflowed: the
+        /// command is 0 V on every joint and no state advanced.
+        const NONFINITE_INTERNAL = 1 << 3;
+        /// A pressure reading lay farther than P_s − P_r outside [P_r, P_s]
+        /// (a sensor fault): the command is 0 V on every joint and no state
+        /// advanced.
+        const IMPLAUSIBLE_INPUT = 1 << 4;
+        /// The nominal mass matrix M0(q) was not positive definite; the
+        /// acceleration estimate of α̇2 used q̈̂ = 0 for this step.
+        const MODEL_SINGULAR = 1 << 5;
+        /// The estimator is `Measured` but the step was a plain `update`
+        /// without an acceleration: α̇2 used the nominal model's instead.
+        const ACCELERATION_MISSING = 1 << 6;
+        /// Remark 1 failed at the first update: the initial error lay
+        /// outside the envelope (the run continues under the edge policy).
+        const REMARK1_VIOLATED = 1 << 7;
+        /// The flags whose command is the safe command (0 V).
+        const SAFE_COMMAND = Self::NONFINITE_INPUT.bits()
+            | Self::BAD_DT.bits()
+            | Self::BAD_TIME.bits()
+            | Self::NONFINITE_INTERNAL.bits()
+            | Self::IMPLAUSIBLE_INPUT.bits();
+    }
+}
+
+bitflags::bitflags! {
+    /// Per-joint conditions of one control step (see [`Flags`]). Empty in
+    /// normal operation.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+    #[cfg_attr(feature = "serde", serde(transparent))]
+    pub struct JointFlags: u8 {
+        /// The error lay at or outside the envelope (17). With the clamp
+        /// edge policy λ was clamped by ε (SPEC.md 2.6) and the joint's
+        /// integrals and weights were held for the step; with the relaxed
+        /// barrier (the default) the law acted as usual. Never set by the
+        /// identity transform (the baselines).
+        const ENVELOPE_VIOLATED = 1 << 0;
+        /// |λ| lay beyond the relaxed barrier's threshold (1 − m) δ, where
+        /// (20) is continued (see [`crate::ppc`]).
+        const EDGE_RELAXED = 1 << 1;
+        /// The valve command was clipped to the configured limit.
+        const SATURATED = 1 << 2;
+        /// A measured pressure lies outside `[P_r, P_s]` (the controller
+        /// still runs; φ1's square roots are floored at 1 Pa).
+        const PRESSURE_OUT_OF_RANGE = 1 << 3;
+        /// For the sign of u the law chose, a square-root argument of R_i1 or
+        /// R_i2 (13) was below the 1 Pa floor (a chamber at P_s or P_r in the
+        /// direction the command pushes): the valve has lost (part of) its
+        /// authority, φ1 is small and u likely saturates.
+        const PHI1_FLOORED = 1 << 4;
+        /// Advancing the RISE integrals over `dt` would have overflowed (an
+        /// absurd `dt` or error): they and the joint's weights were held, so
+        /// that the state stays finite and normal control resumes with sane
+        /// inputs.
+        const OVERFLOW_HELD = 1 << 5;
+    }
+}
+
+impl StepFlags {
+    /// `flag` if `on`, else empty (branch-free).
+    pub const fn when(on: bool, flag: Self) -> Self {
+        Self::from_bits_retain(flag.bits() * on as u16)
+    }
+}
+
+impl JointFlags {
+    /// `flag` if `on`, else empty (branch-free).
+    pub const fn when(on: bool, flag: Self) -> Self {
+        Self::from_bits_retain(flag.bits() * on as u8)
+    }
+}
+
+/// What went wrong (or was limited) during one control step of the
+/// PPF-RISE-NN law and its baselines: bit flags for the whole step, bit
+/// flags per joint, and the supervisor's latch. Everything is empty in
+/// normal operation.
+///
+/// ```
+/// use hydro_core::{Flags, JointFlags, StepFlags};
+/// let mut f = Flags::<2>::default();
+/// assert!(f.is_nominal());
+/// f.joint[1] |= JointFlags::SATURATED;
+/// assert!(f.saturated(1) && !f.saturated(0) && !f.is_nominal());
+/// f.step |= StepFlags::BAD_DT;
+/// assert!(f.is_safe_command());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Flags<const N: usize> {
-    /// Per joint: the error lay at or outside the envelope (17). With the
-    /// clamp edge policy λ was clamped by ε (SPEC.md 2.6) and the joint's
-    /// integrals and weights were held for the step; with the relaxed
-    /// barrier (the default) the law acted as usual. Always `false` for the
-    /// identity transform (the baselines).
+    /// Conditions of the whole step.
+    pub step: StepFlags,
+    /// Conditions of each joint.
     #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub envelope_violated: [bool; N],
-    /// Per joint: |λ| lay beyond the relaxed barrier's threshold (1 − m) δ,
-    /// where (20) is continued (see [`crate::ppc`]).
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub edge_relaxed: [bool; N],
-    /// Per joint: the valve command was clipped to the configured limit.
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub saturated: [bool; N],
-    /// Per joint: a measured pressure lies outside `[P_r, P_s]` (the
-    /// controller still runs; φ1's square roots are floored at 1 Pa).
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub pressure_out_of_range: [bool; N],
-    /// Per joint: for the sign of u the law chose, a square-root argument of
-    /// R_i1 or R_i2 (13) was below the 1 Pa floor (a chamber at P_s or P_r in
-    /// the direction the command pushes): the valve has lost (part of) its
-    /// authority, φ1 is small and u likely saturates.
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub phi1_floored: [bool; N],
-    /// Per joint: advancing the RISE integrals over `dt` would have
-    /// overflowed (an absurd `dt` or error): they and the joint's weights were
-    /// held, so that the
-    /// state stays finite and normal control resumes with sane inputs.
-    #[cfg_attr(feature = "serde", serde(with = "serde_big_array::BigArray"))]
-    pub overflow_held: [bool; N],
-    /// A measurement, the reference, `t` or a supplied acceleration was not
-    /// finite: the command is 0 V on every joint and no state advanced.
-    pub nonfinite_input: bool,
-    /// `dt` was not finite, negative, or above
-    /// [`MAX_DT_S`](crate::backstepping::MAX_DT_S): the command is 0 V on
-    /// every joint and no state advanced (one forward-Euler advance over an
-    /// absurd `dt` would poison the integrals and weights).
-    pub bad_dt: bool,
-    /// `t` was negative, or earlier than the `t` of the previous update on
-    /// this state, or equal to it while `t + dt/2` is still distinguishable
-    /// from `t`: two loops driving one state, or a new run on an old state
-    /// without [`reset`](crate::ControllerState::reset). The command is 0 V
-    /// on every joint and no state advanced (the supervisor counts it as an
-    /// input fault). A clock whose resolution is used up (an f32 `t` at
-    /// 10 kHz after about 17 min, when ulp(t) > dt/2) repeats values
-    /// legitimately and is not flagged; two loops on such a clock cannot be
-    /// told apart from one.
-    pub bad_time: bool,
-    /// The inputs were finite but an intermediate value overflowed: the
-    /// command is 0 V on every joint and no state advanced.
-    pub nonfinite_internal: bool,
-    /// A pressure reading lay farther than P_s − P_r outside [P_r, P_s] (a
-    /// sensor fault): the command is 0 V on every joint and no state
-    /// advanced.
-    pub implausible_input: bool,
-    /// The nominal mass matrix M0(q) was not positive definite; the
-    /// acceleration estimate of α̇2 used q̈̂ = 0 for this step.
-    pub model_singular: bool,
-    /// The estimator is `Measured` but the step was a plain `update`
-    /// without an acceleration: α̇2 used the nominal model's instead.
-    pub acceleration_missing: bool,
-    /// Remark 1 failed at the first update: the initial error lay outside the
-    /// envelope (the run continues under the edge policy).
-    pub remark1_violated: bool,
+    pub joint: [JointFlags; N],
     /// The supervisor has latched the safe stop, and why (see
     /// [`crate::supervisor`]); stays until the state is reset.
     pub latched: Option<LatchReason>,
@@ -159,20 +216,8 @@ pub struct Flags<const N: usize> {
 impl<const N: usize> Default for Flags<N> {
     fn default() -> Self {
         Self {
-            envelope_violated: [false; N],
-            edge_relaxed: [false; N],
-            saturated: [false; N],
-            pressure_out_of_range: [false; N],
-            phi1_floored: [false; N],
-            overflow_held: [false; N],
-            nonfinite_input: false,
-            bad_dt: false,
-            bad_time: false,
-            nonfinite_internal: false,
-            implausible_input: false,
-            model_singular: false,
-            acceleration_missing: false,
-            remark1_violated: false,
+            step: StepFlags::empty(),
+            joint: [JointFlags::empty(); N],
             latched: None,
         }
     }
@@ -181,40 +226,30 @@ impl<const N: usize> Default for Flags<N> {
 impl<const N: usize> Flags<N> {
     /// `true` if the step produced its command by the normal law on every
     /// joint: nothing clamped, held, saturated or replaced.
-    ///
-    /// ```
-    /// let mut f = hydro_core::Flags::<2>::default();
-    /// assert!(f.is_nominal());
-    /// f.saturated[1] = true;
-    /// assert!(!f.is_nominal());
-    /// ```
     pub fn is_nominal(&self) -> bool {
-        !(self.nonfinite_input
-            || self.bad_dt
-            || self.bad_time
-            || self.nonfinite_internal
-            || self.implausible_input
-            || self.model_singular
-            || self.acceleration_missing
-            || self.remark1_violated
-            || self.latched.is_some()
-            || self.envelope_violated.iter().any(|&b| b)
-            || self.edge_relaxed.iter().any(|&b| b)
-            || self.saturated.iter().any(|&b| b)
-            || self.pressure_out_of_range.iter().any(|&b| b)
-            || self.phi1_floored.iter().any(|&b| b)
-            || self.overflow_held.iter().any(|&b| b))
+        self.step.is_empty() && self.latched.is_none() && self.joint.iter().all(|j| j.is_empty())
     }
 
     /// `true` if the command was replaced by the safe command (0 V) of a
     /// non-finite or implausible input, a bad `dt` or `t`, or a non-finite
-    /// intermediate.
+    /// intermediate ([`StepFlags::SAFE_COMMAND`]).
     pub fn is_safe_command(&self) -> bool {
-        self.nonfinite_input
-            || self.bad_dt
-            || self.bad_time
-            || self.nonfinite_internal
-            || self.implausible_input
+        self.step.intersects(StepFlags::SAFE_COMMAND)
+    }
+
+    /// Whether joint `i` has `flag` (`false` for a joint out of range).
+    pub fn has(&self, i: usize, flag: JointFlags) -> bool {
+        self.joint.get(i).is_some_and(|j| j.contains(flag))
+    }
+
+    /// Whether some joint has `flag`.
+    pub fn any_joint(&self, flag: JointFlags) -> bool {
+        self.joint.iter().any(|j| j.contains(flag))
+    }
+
+    /// Whether joint `i`'s command was clipped ([`JointFlags::SATURATED`]).
+    pub fn saturated(&self, i: usize) -> bool {
+        self.has(i, JointFlags::SATURATED)
     }
 }
 
@@ -295,13 +330,14 @@ impl<T: Real, const N: usize> Default for Diagnostics<T, N> {
     }
 }
 
-/// The output of one control step.
+/// The output of one control step: the command and the law's telemetry
+/// `D` ([`Controller::Telemetry`](crate::Controller::Telemetry)).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Command<T: Real, const N: usize> {
+pub struct Command<T: Real, const N: usize, D> {
     /// Valve command u (V), always finite and within the configured limit.
     pub u: SVector<T, N>,
     /// What the controller computed and what happened on this step.
-    pub diagnostics: Diagnostics<T, N>,
+    pub telemetry: D,
 }
 
 pub(crate) fn all_finite<T: Real, const N: usize>(v: &SVector<T, N>) -> bool {

@@ -45,6 +45,7 @@
 
 use crate::error::{check, ConfigError};
 use crate::real::{c, clamp, max, min, Real};
+use crate::signals::JointFlags;
 use nalgebra::SVector;
 
 /// Why the supervisor latched (the joint is 0-based).
@@ -425,8 +426,8 @@ pub(crate) struct Observation<'a, T: Real, const N: usize> {
     pub e: &'a SVector<T, N>,
     pub q: &'a SVector<T, N>,
     pub usage: &'a SVector<T, N>,
-    pub outside: &'a [bool; N],
-    pub saturated: &'a [bool; N],
+    /// `ENVELOPE_VIOLATED` (outside) and `SATURATED` are read.
+    pub joints: &'a [JointFlags; N],
 }
 
 impl<T: Real, const N: usize> SupervisorConfig<T, N> {
@@ -470,7 +471,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
             for age in s.exits[i].iter_mut() {
                 *age += dt;
             }
-            if !o.outside[i] {
+            if !o.joints[i].contains(JointFlags::ENVELOPE_VIOLATED) {
                 s.armed[i] = true;
             } else if s.armed[i] && use_ > well {
                 s.armed[i] = false;
@@ -487,7 +488,7 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
                     fire(LatchReason::RepeatedExits { joint });
                 }
             }
-            if o.outside[i] {
+            if o.joints[i].contains(JointFlags::ENVELOPE_VIOLATED) {
                 if s.outside_s[i] <= T::zero() {
                     s.window_s[i] = T::zero();
                     s.window_use[i] = use_;
@@ -526,7 +527,10 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
             if s.outside_share[i] > self.max_outside_share {
                 fire(LatchReason::OutsideShare { joint });
             }
-            let sat = indicator(o.saturated[i] && o.outside[i]);
+            let sat = indicator(
+                o.joints[i].contains(JointFlags::SATURATED)
+                    && o.joints[i].contains(JointFlags::ENVELOPE_VIOLATED),
+            );
             let share = s.saturated_share[i];
             s.saturated_share[i] = share + (sat - share) * saturation_gain;
             if s.saturated_share[i] > self.max_saturated_share {
@@ -620,8 +624,12 @@ mod tests {
                 e: &e,
                 q: &q,
                 usage: &usage,
-                outside: &[use_ >= 1.0],
-                saturated: &[saturated],
+                joints: &[{
+                    let mut j = JointFlags::empty();
+                    j.set(JointFlags::ENVELOPE_VIOLATED, use_ >= 1.0);
+                    j.set(JointFlags::SATURATED, saturated);
+                    j
+                }],
             },
             k as f64 * 1e-3,
             1e-3,

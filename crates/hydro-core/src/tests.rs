@@ -4,7 +4,7 @@
 use crate::acceleration::{AccelerationEstimator, AccelerationState};
 use crate::backstepping::{BacksteppingController, ControllerState};
 use crate::real::Real;
-use crate::{paper, Controller, Measurement, PlanarArm, Reference, Variant};
+use crate::{paper, Controller, JointFlags, Measurement, PlanarArm, Reference, StepFlags, Variant};
 use nalgebra::{SMatrix, SVector, Vector2};
 
 /// Small deterministic generator (xorshift64*): spread, not statistics.
@@ -296,10 +296,10 @@ fn each_estimator_gives_its_acceleration() {
     // A supplied acceleration replaces the estimate, and α̇2 moves by the slope.
     let ctrl = controller_with(Variant::PpfRiseNn, AccelerationEstimator::Nominal);
     let a = a0 + Vector2::new(3.0, -2.0);
-    let c0 = ctrl.update(&mut s.clone(), &m, &r, t, dt).diagnostics;
+    let c0 = ctrl.update(&mut s.clone(), &m, &r, t, dt).telemetry;
     let c1 = ctrl
         .update_with_acceleration(&mut s.clone(), &m, &r, t, dt, &a)
-        .diagnostics;
+        .telemetry;
     assert_eq!(c1.ddq_hat, a);
     let moved = c0.alpha2_dot + c0.alpha2_dot_slope.component_mul(&(a - a0));
     assert!((c1.alpha2_dot - moved).norm() < 1e-9 * c1.alpha2_dot.norm());
@@ -318,15 +318,29 @@ fn measured_without_an_acceleration_is_flagged() {
     let (m, r) = paper_measurement(0.0, 1.0);
     let mut s = ctrl.init_state();
     let cmd = ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
-    assert!(cmd.diagnostics.flags.acceleration_missing);
-    assert!(!cmd.diagnostics.flags.is_nominal());
+    assert!(cmd
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::ACCELERATION_MISSING));
+    assert!(!cmd.telemetry.flags.is_nominal());
     let cmd = ctrl.update_with_acceleration(&mut s, &m, &r, 1e-4, 1e-4, &Vector2::zeros());
-    assert!(!cmd.diagnostics.flags.acceleration_missing);
+    assert!(!cmd
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::ACCELERATION_MISSING));
     // A non-finite supplied acceleration is a non-finite input.
     let before = s;
     let nan = Vector2::new(f64::NAN, 0.0);
     let cmd = ctrl.update_with_acceleration(&mut s, &m, &r, 2e-4, 1e-4, &nan);
-    assert!(cmd.diagnostics.flags.nonfinite_input && cmd.u == Vector2::zeros());
+    assert!(
+        cmd.telemetry
+            .flags
+            .step
+            .contains(StepFlags::NONFINITE_INPUT)
+            && cmd.u == Vector2::zeros()
+    );
     assert_eq!(law(&s), law(&before));
 }
 
@@ -440,11 +454,11 @@ fn f32_and_f64_agree() {
             let r = sine.at(t);
             let u64 = c64
                 .update(&mut c64.init_state(), &m, &r, t, 1e-4)
-                .diagnostics
+                .telemetry
                 .u_unsat;
             let u32 = c32
                 .update(&mut c32.init_state(), &to32(&m), &ref32(&r), t as f32, 1e-4)
-                .diagnostics
+                .telemetry
                 .u_unsat;
             for i in 0..2 {
                 let err = (f64::from(u32[i]) - u64[i]).abs() / u64[i].abs().max(0.1);
@@ -492,14 +506,18 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
     bad.p1[0] = f64::NAN;
     let cmd = ctrl.update(&mut s, &bad, &r, 0.0, 1e-4);
     assert_eq!(cmd.u, Vector2::zeros());
-    assert!(cmd.diagnostics.flags.nonfinite_input);
+    assert!(cmd
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::NONFINITE_INPUT));
     assert!(!s.latched);
     // A good sample latches, and the state advances.
     let cmd = ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
     assert!(
-        cmd.diagnostics.flags.is_nominal(),
+        cmd.telemetry.flags.is_nominal(),
         "{:?}",
-        cmd.diagnostics.flags
+        cmd.telemetry.flags
     );
     assert!(s.latched);
     let before = s;
@@ -512,7 +530,13 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
         }
         let cmd = ctrl.update(&mut s, &bad, &r, 1e-4, 1e-4);
         assert_eq!(cmd.u, Vector2::zeros());
-        assert!(cmd.diagnostics.flags.nonfinite_input && cmd.diagnostics.flags.is_safe_command());
+        assert!(
+            cmd.telemetry
+                .flags
+                .step
+                .contains(StepFlags::NONFINITE_INPUT)
+                && cmd.telemetry.flags.is_safe_command()
+        );
         assert_eq!(
             law(&s),
             law(&before),
@@ -524,19 +548,25 @@ fn nonfinite_input_gives_safe_command_and_leaves_state() {
         );
     }
     let cmd = ctrl.update(&mut s, &good, &r, f64::NAN, 1e-4);
-    assert!(cmd.diagnostics.flags.nonfinite_input && cmd.diagnostics.flags.is_safe_command());
+    assert!(
+        cmd.telemetry
+            .flags
+            .step
+            .contains(StepFlags::NONFINITE_INPUT)
+            && cmd.telemetry.flags.is_safe_command()
+    );
     assert_eq!(law(&s), law(&before));
     let mut bad_ref = r;
     bad_ref.dddq[0] = f64::NAN;
-    assert!(
-        ctrl.update(&mut s, &good, &bad_ref, 0.1, 1e-4)
-            .diagnostics
-            .flags
-            .nonfinite_input
-    );
+    assert!(ctrl
+        .update(&mut s, &good, &bad_ref, 0.1, 1e-4)
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::NONFINITE_INPUT));
     // Sane again: back to normal.
     let cmd = ctrl.update(&mut s, &good, &r, 0.2, 1e-4);
-    assert!(cmd.diagnostics.flags.is_nominal());
+    assert!(cmd.telemetry.flags.is_nominal());
     assert!(s != before);
     s.reset();
     assert!(!s.latched && s.rise1 == Vector2::zeros() && s.w_hat.abs().max() == 0.0);
@@ -565,15 +595,22 @@ fn nonfinite_weight_rate_gives_safe_command() {
     m.dq[0] += 2.0; // |z2| > 1, so Γ z2 = ±∞
     let cmd = ctrl.update(&mut s, &m, &r, 0.0, 1e-4);
     assert!(
-        cmd.diagnostics.flags.nonfinite_internal,
+        cmd.telemetry
+            .flags
+            .step
+            .contains(StepFlags::NONFINITE_INTERNAL),
         "{:?}",
-        cmd.diagnostics.flags
+        cmd.telemetry.flags
     );
     assert_eq!(cmd.u, Vector2::zeros());
     assert_eq!(s.w_hat.abs().max(), 0.0);
     // A sane Γ on the same sample: a normal step.
     let ok = controller::<f64>(Variant::PpfRiseNn).update(&mut s, &m, &r, 0.0, 1e-4);
-    assert!(!ok.diagnostics.flags.nonfinite_internal);
+    assert!(!ok
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::NONFINITE_INTERNAL));
 }
 
 #[test]
@@ -588,8 +625,14 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
     m.q[0] = r.q[0] + 0.05;
     let before = s;
     let cmd = ctrl.update(&mut s, &m, &r, t, 1e-4);
-    let f = cmd.diagnostics.flags;
-    assert_eq!(f.envelope_violated, [true, false]);
+    let f = cmd.telemetry.flags;
+    assert_eq!(
+        [
+            f.has(0, JointFlags::ENVELOPE_VIOLATED),
+            f.has(1, JointFlags::ENVELOPE_VIOLATED)
+        ],
+        [true, false]
+    );
     assert!(
         cmd.u.iter().all(|u| u.is_finite() && u.abs() <= 10.0),
         "{}",
@@ -601,19 +644,25 @@ fn envelope_violation_is_clamped_flagged_and_holds_adaptation() {
         before.w_hat.column(0),
         "joint 1's weights are held"
     );
-    assert_eq!(f.edge_relaxed, [false, false]);
+    assert_eq!(
+        [
+            f.has(0, JointFlags::EDGE_RELAXED),
+            f.has(1, JointFlags::EDGE_RELAXED)
+        ],
+        [false, false]
+    );
     assert!(
-        cmd.diagnostics.rho[0] > 1e9,
+        cmd.telemetry.rho[0] > 1e9,
         "clamped ρ: {}",
-        cmd.diagnostics.rho[0]
+        cmd.telemetry.rho[0]
     );
     // The baselines have no envelope: the same error is ordinary for them.
     for v in [Variant::RiseNn, Variant::Rise] {
         let c = controller::<f64>(v);
         let cmd = c.update(&mut c.init_state(), &m, &r, t, 1e-4);
-        assert_eq!(cmd.diagnostics.flags.envelope_violated, [false, false]);
-        assert_eq!(cmd.diagnostics.rho, Vector2::repeat(1.0));
-        assert!((cmd.diagnostics.z1 - (m.q - r.q)).abs().max() < 1e-15);
+        assert!(!cmd.telemetry.flags.any_joint(JointFlags::ENVELOPE_VIOLATED));
+        assert_eq!(cmd.telemetry.rho, Vector2::repeat(1.0));
+        assert!((cmd.telemetry.z1 - (m.q - r.q)).abs().max() < 1e-15);
     }
 }
 
@@ -631,9 +680,21 @@ fn envelope_exit_under_the_relaxed_barrier_keeps_the_law_acting() {
     m.q[0] = r.q[0] + 0.05; // 5× the envelope's half-width
     let before = s;
     let cmd = ctrl.update(&mut s, &m, &r, t, 1e-4);
-    let (d, f) = (cmd.diagnostics, cmd.diagnostics.flags);
-    assert_eq!(f.envelope_violated, [true, false]);
-    assert_eq!(f.edge_relaxed, [true, false]);
+    let (d, f) = (cmd.telemetry, cmd.telemetry.flags);
+    assert_eq!(
+        [
+            f.has(0, JointFlags::ENVELOPE_VIOLATED),
+            f.has(1, JointFlags::ENVELOPE_VIOLATED)
+        ],
+        [true, false]
+    );
+    assert_eq!(
+        [
+            f.has(0, JointFlags::EDGE_RELAXED),
+            f.has(1, JointFlags::EDGE_RELAXED)
+        ],
+        [true, false]
+    );
     assert!(!f.is_nominal() && f.latched.is_none());
     // ρ ≤ (1/k_lo + 1/k_up)/μ, k = 0.1 · 0.2: about 2000 at μ ≈ μ∞.
     assert!(
@@ -655,7 +716,7 @@ fn envelope_exit_under_the_relaxed_barrier_keeps_the_law_acting() {
         0.0,
         1e-4,
     );
-    let at_clamp = clamp.update(&mut sc, &m, &r, t, 1e-4).diagnostics;
+    let at_clamp = clamp.update(&mut sc, &m, &r, t, 1e-4).telemetry;
     assert!(at_clamp.rho[0] > 1e9, "{}", at_clamp.rho[0]);
 }
 
@@ -672,8 +733,11 @@ fn safe_command_commits_nothing() {
     m.q[0] = r.q[0] + 0.05;
     m.dq[0] = 1e300; // finite, but α̇2 overflows
     let cmd = ctrl.update(&mut s, &m, &r, 5.0, 1e-4);
-    let f = cmd.diagnostics.flags;
-    assert!(f.nonfinite_internal && f.is_safe_command(), "{f:?}");
+    let f = cmd.telemetry.flags;
+    assert!(
+        f.step.contains(StepFlags::NONFINITE_INTERNAL) && f.is_safe_command(),
+        "{f:?}"
+    );
     assert_eq!(law(&s), law(&before));
 }
 
@@ -691,7 +755,11 @@ fn remark1_violation_is_flagged_at_first_update() {
         p2: Vector2::repeat(5e6),
     };
     let cmd = ctrl.update(&mut ctrl.init_state(), &m, &r, 0.0, 1e-4);
-    assert!(cmd.diagnostics.flags.remark1_violated);
+    assert!(cmd
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::REMARK1_VIOLATED));
     assert!(cmd.u.iter().all(|u| u.is_finite()));
 }
 
@@ -707,15 +775,15 @@ fn saturation_clips_and_flags() {
     let before = s;
     let cmd = ctrl.update(&mut s, &m2, &r, 1.0 + 1e-4, 1e-4);
     assert!(
-        cmd.diagnostics.u_unsat[1].abs() > 10.0,
+        cmd.telemetry.u_unsat[1].abs() > 10.0,
         "{}",
-        cmd.diagnostics.u_unsat
+        cmd.telemetry.u_unsat
     );
     assert_eq!(cmd.u[1].abs(), 10.0);
-    assert!(cmd.diagnostics.flags.saturated[1]);
+    assert!(cmd.telemetry.flags.has(1, JointFlags::SATURATED));
     // Back-calculation (the default) moves the integral so as to lower the
     // excess: u_unsat φ1 contains −rise2, so rise2 moves with the excess.
-    let excess = cmd.diagnostics.u_unsat[1] - cmd.u[1];
+    let excess = cmd.telemetry.u_unsat[1] - cmd.u[1];
     let moved = s.rise2[1] - before.rise2[1];
     assert!(
         moved != 0.0 && moved.signum() == excess.signum(),
@@ -730,7 +798,7 @@ fn saturation_clips_and_flags() {
     hold.update(&mut s, &m, &r, 1.0, 1e-4);
     let before = s;
     let cmd = hold.update(&mut s, &m2, &r, 1.0 + 1e-4, 1e-4);
-    assert!(cmd.diagnostics.flags.saturated[1]);
+    assert!(cmd.telemetry.flags.has(1, JointFlags::SATURATED));
     assert_eq!(s.rise2[1], before.rise2[1], "Hold freezes the integral");
 }
 
@@ -766,7 +834,7 @@ fn a_wound_up_integral_unwinds() {
         let mut first = 0.0;
         for k in 1..=20_000 {
             let cmd = ctrl.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-4, 1e-4);
-            let excess = cmd.diagnostics.u_unsat[1] - cmd.u[1];
+            let excess = cmd.telemetry.u_unsat[1] - cmd.u[1];
             if k == 1 {
                 first = excess;
             }
@@ -842,8 +910,8 @@ fn first_update_has_zero_rise_offsets() {
     let ctrl = controller::<f64>(Variant::PpfRiseNn);
     let (m, r) = paper_measurement(0.0, 1.0);
     let cmd = ctrl.update(&mut ctrl.init_state(), &m, &r, 0.0, 1e-4);
-    assert_eq!(cmd.diagnostics.u_rise, Vector2::zeros());
-    let d = cmd.diagnostics;
+    assert_eq!(cmd.telemetry.u_rise, Vector2::zeros());
+    let d = cmd.telemetry;
     let sum = d.u_a + d.u_s + d.u_rise;
     assert!((sum - d.u_unsat).abs().max() < 1e-12);
 }
@@ -958,7 +1026,7 @@ fn generic_over_joint_count() {
         0.0,
         1e-4,
     );
-    assert!(cmd.diagnostics.flags.is_nominal());
+    assert!(cmd.telemetry.flags.is_nominal());
     assert!(cmd.u.iter().all(|u| u.is_finite()));
 }
 
@@ -1151,7 +1219,7 @@ mod supervisor {
             let (mut m, r) = at([0.05, 0.0]);
             m.dq = Vector2::new(0.3 * (k as f64 * 0.01).sin(), -0.2);
             let cmd = c.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-3, 1e-3);
-            if cmd.diagnostics.flags.latched.is_some() {
+            if cmd.telemetry.flags.latched.is_some() {
                 assert_eq!(cmd.u, Vector2::zeros());
                 latched += 1;
             }
@@ -1187,7 +1255,7 @@ mod supervisor {
             let (m, r) = drive(k);
             let before = s;
             let cmd = c.update(&mut s, &m, &r, t, dt);
-            if let Some(reason) = cmd.diagnostics.flags.latched {
+            if let Some(reason) = cmd.telemetry.flags.latched {
                 assert_eq!(reason, want);
                 latched_at = Some(k as f64 * dt);
                 // The latching step advanced nothing of the law.
@@ -1219,7 +1287,7 @@ mod supervisor {
         m.q = s.supervisor.latch.unwrap().q_hold + Vector2::new(0.002, 0.0);
         let frozen = s;
         let cmd = c.update(&mut s, &m, &r, 30.0, 1e-3);
-        assert_eq!(cmd.diagnostics.flags.latched, Some(want));
+        assert_eq!(cmd.telemetry.flags.latched, Some(want));
         let SafeMode::HoldPosition { kp_v_per_rad, .. } = c.config().supervisor.safe_mode else {
             unreachable!()
         };
@@ -1242,7 +1310,7 @@ mod supervisor {
         assert!(s.supervisor.latch.is_none());
         let (m, r) = at([0.0, 0.0]);
         let cmd = c.update(&mut s, &m, &r, 0.0, 1e-3);
-        assert_eq!(cmd.diagnostics.flags.latched, None);
+        assert_eq!(cmd.telemetry.flags.latched, None);
         t_latch
     }
 
@@ -1337,7 +1405,7 @@ mod supervisor {
         for k in 0..5000 {
             let (m, r) = at([0.5, -0.5]);
             let cmd = c.update(&mut s, &m, &r, 10.0 + k as f64 * 1e-3, 1e-3);
-            assert_eq!(cmd.diagnostics.flags.latched, None);
+            assert_eq!(cmd.telemetry.flags.latched, None);
         }
     }
 }
@@ -1353,10 +1421,12 @@ fn negative_dt_is_flagged_bad_dt_not_nonfinite_input() {
     for (k, dt) in [-1e-4, f64::INFINITY, f64::NAN].into_iter().enumerate() {
         let f = ctrl
             .update(&mut s, &good, &r, 1e-4 * (k + 1) as f64, dt)
-            .diagnostics
+            .telemetry
             .flags;
         assert!(
-            f.bad_dt && !f.nonfinite_input && f.is_safe_command(),
+            f.step.contains(StepFlags::BAD_DT)
+                && !f.step.contains(StepFlags::NONFINITE_INPUT)
+                && f.is_safe_command(),
             "dt {dt}: {f:?}"
         );
         assert_eq!(law(&s), law(&before));
@@ -1372,11 +1442,11 @@ fn dt_1e300_is_flagged_and_leaves_the_state() {
     let (good, r) = paper_measurement(0.0, 1.0);
     ctrl.update(&mut s, &good, &r, 0.0, 1e-4);
     let before = s;
-    let f = ctrl
-        .update(&mut s, &good, &r, 1e-4, 1e300)
-        .diagnostics
-        .flags;
-    assert!(f.bad_dt && f.is_safe_command(), "{f:?}");
+    let f = ctrl.update(&mut s, &good, &r, 1e-4, 1e300).telemetry.flags;
+    assert!(
+        f.step.contains(StepFlags::BAD_DT) && f.is_safe_command(),
+        "{f:?}"
+    );
     assert_eq!(law(&s), law(&before));
     let just_over = ctrl
         .update(
@@ -1386,14 +1456,14 @@ fn dt_1e300_is_flagged_and_leaves_the_state() {
             2e-4,
             crate::backstepping::MAX_DT_S * 1.000_001,
         )
-        .diagnostics
+        .telemetry
         .flags;
-    assert!(just_over.bad_dt);
+    assert!(just_over.step.contains(StepFlags::BAD_DT));
     let cmd = ctrl.update(&mut s, &good, &r, 3e-4, 1e-4);
     assert!(
-        cmd.diagnostics.flags.is_nominal(),
+        cmd.telemetry.flags.is_nominal(),
         "{:?}",
-        cmd.diagnostics.flags
+        cmd.telemetry.flags
     );
     assert!(s.rise1.iter().chain(s.rise2.iter()).all(|x| x.abs() < 1e6));
 }
@@ -1411,9 +1481,12 @@ fn two_loops_on_one_state_are_flagged_bad_time() {
         let a = ctrl.update(&mut shared, &good, &r, t, 1e-4);
         let b = ctrl.update(&mut shared, &good, &r, t, 1e-4);
         let solo = ctrl.update(&mut alone, &good, &r, t, 1e-4);
-        assert!(!a.diagnostics.flags.bad_time && !a.diagnostics.flags.is_safe_command());
         assert!(
-            b.diagnostics.flags.bad_time && b.u == Vector2::zeros(),
+            !a.telemetry.flags.step.contains(StepFlags::BAD_TIME)
+                && !a.telemetry.flags.is_safe_command()
+        );
+        assert!(
+            b.telemetry.flags.step.contains(StepFlags::BAD_TIME) && b.u == Vector2::zeros(),
             "step {k}"
         );
         assert_eq!(a.u, solo.u, "the first loop is unaffected");
@@ -1424,22 +1497,22 @@ fn two_loops_on_one_state_are_flagged_bad_time() {
         "the second loop advanced nothing"
     );
     // Backwards and negative times too; reset() starts a new run.
-    assert!(
-        ctrl.update(&mut shared, &good, &r, 1e-3, 1e-4)
-            .diagnostics
-            .flags
-            .bad_time
-    );
-    assert!(
-        ctrl.update(&mut shared, &good, &r, -1.0, 1e-4)
-            .diagnostics
-            .flags
-            .bad_time
-    );
+    assert!(ctrl
+        .update(&mut shared, &good, &r, 1e-3, 1e-4)
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::BAD_TIME));
+    assert!(ctrl
+        .update(&mut shared, &good, &r, -1.0, 1e-4)
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::BAD_TIME));
     shared.reset();
     assert!(ctrl
         .update(&mut shared, &good, &r, 0.0, 1e-4)
-        .diagnostics
+        .telemetry
         .flags
         .is_nominal());
 }
@@ -1462,26 +1535,29 @@ fn an_f32_clock_that_stops_advancing_is_not_flagged_bad_time() {
         let t = k as f32 * 1e-4;
         repeats += usize::from(t == last);
         last = t;
-        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).diagnostics.flags;
-        assert!(!f.bad_time && f.latched.is_none(), "k = {k}");
+        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).telemetry.flags;
+        assert!(
+            !f.step.contains(StepFlags::BAD_TIME) && f.latched.is_none(),
+            "k = {k}"
+        );
     }
     assert!(repeats > 5_000, "the clock did repeat: {repeats}");
     // An accumulated clock that stopped at 2048 s.
     let mut t = 2048.0_f32;
     for _ in 0..5_000 {
         t += 1e-4;
-        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).diagnostics.flags;
-        assert!(!f.bad_time && f.latched.is_none());
+        let f = ctrl.update(&mut s, &m, &r, t, 1e-4).telemetry.flags;
+        assert!(!f.step.contains(StepFlags::BAD_TIME) && f.latched.is_none());
     }
     // Equal times with a resolvable step still are a second loop.
     let mut s = ctrl.init_state();
     ctrl.update(&mut s, &m, &r, 1.0, 1e-4);
-    assert!(
-        ctrl.update(&mut s, &m, &r, 1.0, 1e-4)
-            .diagnostics
-            .flags
-            .bad_time
-    );
+    assert!(ctrl
+        .update(&mut s, &m, &r, 1.0, 1e-4)
+        .telemetry
+        .flags
+        .step
+        .contains(StepFlags::BAD_TIME));
 }
 
 #[test]

@@ -8,9 +8,10 @@
 //! the variant's switches), so a Python loop of `update` around
 //! `Plant.step` reproduces the bulk simulation.
 
+use bitflags::Flags as _;
 use hydro_sim::hydro_core::{
-    BacksteppingController, Controller, ControllerState, Diagnostics, Flags, Measurement,
-    PlanarArm, Reference, Variant,
+    BacksteppingController, Controller, ControllerState, Diagnostics, JointFlags, Measurement,
+    PlanarArm, Reference, StepFlags, Variant,
 };
 use hydro_sim::scenario::{ScenarioError, Setup, NODES};
 use numpy::ndarray::Array2;
@@ -80,7 +81,7 @@ impl<const N: usize> Stepper<N> {
             }
             None => self.ctrl.update(&mut self.state, &m, &r, t, dt),
         };
-        self.last = Some(cmd.diagnostics);
+        self.last = Some(cmd.telemetry);
         Ok(array1(py, cmd.u.as_slice()))
     }
 
@@ -93,8 +94,9 @@ impl<const N: usize> Stepper<N> {
         let Some(d) = &self.last else {
             return Ok(None);
         };
-        // Exhaustive on purpose: a field added to `Diagnostics` or `Flags`
-        // fails to compile here until it is exposed.
+        // Exhaustive on purpose: a field added to `Diagnostics` fails to
+        // compile here until it is exposed; every flag is exposed by name.
+
         let Diagnostics {
             mu,
             e,
@@ -139,42 +141,25 @@ impl<const N: usize> Stepper<N> {
         ] {
             out.set_item(name, array1(py, v.as_slice()))?;
         }
-        let Flags {
-            envelope_violated,
-            edge_relaxed,
-            saturated,
-            pressure_out_of_range,
-            phi1_floored,
-            overflow_held,
-            nonfinite_input,
-            bad_dt,
-            bad_time,
-            nonfinite_internal,
-            implausible_input,
-            model_singular,
-            acceleration_missing,
-            remark1_violated,
-            latched,
-        } = f;
+        // Every single-bit flag under its lower-case name, per joint as a
+        // boolean array of shape (n,) (bitflags' declaration order).
         let flags = PyDict::new(py);
-        for (name, v) in [
-            ("envelope_violated", envelope_violated),
-            ("edge_relaxed", edge_relaxed),
-            ("saturated", saturated),
-            ("pressure_out_of_range", pressure_out_of_range),
-            ("phi1_floored", phi1_floored),
-            ("overflow_held", overflow_held),
-        ] {
-            flags.set_item(name, PyArray1::from_slice(py, v.as_slice()))?;
+        for flag in JointFlags::FLAGS {
+            let bits: Vec<bool> = f.joint.iter().map(|j| j.contains(*flag.value())).collect();
+            flags.set_item(
+                flag.name().to_ascii_lowercase(),
+                PyArray1::from_slice(py, &bits),
+            )?;
         }
-        flags.set_item("nonfinite_input", *nonfinite_input)?;
-        flags.set_item("bad_dt", *bad_dt)?;
-        flags.set_item("bad_time", *bad_time)?;
-        flags.set_item("nonfinite_internal", *nonfinite_internal)?;
-        flags.set_item("implausible_input", *implausible_input)?;
-        flags.set_item("model_singular", *model_singular)?;
-        flags.set_item("acceleration_missing", *acceleration_missing)?;
-        flags.set_item("remark1_violated", *remark1_violated)?;
+        for flag in StepFlags::FLAGS {
+            if flag.value().bits().is_power_of_two() {
+                flags.set_item(
+                    flag.name().to_ascii_lowercase(),
+                    f.step.contains(*flag.value()),
+                )?;
+            }
+        }
+        let latched = &f.latched;
         // None, or the latch's criterion and 0-based joint.
         flags.set_item("latched", latched.map(|r| (r.name(), r.joint())))?;
         flags.set_item("nominal", f.is_nominal())?;

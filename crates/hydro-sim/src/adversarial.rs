@@ -23,7 +23,9 @@ use crate::metrics::LimitTimes;
 use crate::run::{simulate_with, Hooks, LatchInfo, Loop, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
-use hydro_core::{Command, ControllerState, Measurement, PlanarArm, Variant};
+use hydro_core::{
+    Command, ControllerState, Diagnostics, JointFlags, Measurement, PlanarArm, Variant,
+};
 use serde::Serialize;
 
 /// One adversarial case.
@@ -153,12 +155,12 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for Watch<N> {
         _k: u64,
         t: f64,
         x: &ArmState<N>,
-        cmd: &Command<f64, N>,
+        cmd: &Command<f64, N, Diagnostics<f64, N>>,
         _s: &ControllerState<f64, N, NODES>,
     ) {
         self.samples += 1;
-        let f = &cmd.diagnostics.flags;
-        self.saturated += u64::from(f.saturated.iter().any(|&b| b));
+        let f = &cmd.telemetry.flags;
+        self.saturated += u64::from(f.any_joint(JointFlags::SATURATED));
         if f.latched.is_some() && self.latched_at.is_none() {
             self.latched_at = Some(t);
             self.q_latch = x.q;

@@ -16,7 +16,9 @@ use crate::robustness::{Channel, Fault, Faults, TimedFault};
 use crate::run::{simulate_with, Hooks, LatchInfo, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
-use hydro_core::{Command, ControllerState, Measurement, Variant};
+use hydro_core::{
+    Command, ControllerState, Diagnostics, JointFlags, Measurement, StepFlags, Variant,
+};
 use serde::Serialize;
 
 /// One fault of the table: what it is and how long it acts.
@@ -195,31 +197,43 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for Watch<N> {
         _k: u64,
         t: f64,
         _x: &crate::hydraulic_arm::ArmState<N>,
-        cmd: &Command<f64, N>,
+        cmd: &Command<f64, N, Diagnostics<f64, N>>,
         _s: &ControllerState<f64, N, NODES>,
     ) {
         if t < self.start || t >= self.end {
             return;
         }
-        let f = &cmd.diagnostics.flags;
+        let f = &cmd.telemetry.flags;
         let mut add = |on: bool, name: &'static str| {
             if on && !self.during.contains(&name) {
                 self.during.push(name);
             }
         };
-        add(f.nonfinite_input, "nonfinite_input");
-        add(f.bad_dt, "bad_dt");
-        add(f.bad_time, "bad_time");
-        add(f.nonfinite_internal, "nonfinite_internal");
-        add(f.implausible_input, "implausible_input");
-        add(f.envelope_violated.iter().any(|&b| b), "envelope_violated");
-        add(f.edge_relaxed.iter().any(|&b| b), "edge_relaxed");
-        add(f.saturated.iter().any(|&b| b), "saturated");
         add(
-            f.pressure_out_of_range.iter().any(|&b| b),
+            f.step.contains(StepFlags::NONFINITE_INPUT),
+            "nonfinite_input",
+        );
+        add(f.step.contains(StepFlags::BAD_DT), "bad_dt");
+        add(f.step.contains(StepFlags::BAD_TIME), "bad_time");
+        add(
+            f.step.contains(StepFlags::NONFINITE_INTERNAL),
+            "nonfinite_internal",
+        );
+        add(
+            f.step.contains(StepFlags::IMPLAUSIBLE_INPUT),
+            "implausible_input",
+        );
+        add(
+            f.any_joint(JointFlags::ENVELOPE_VIOLATED),
+            "envelope_violated",
+        );
+        add(f.any_joint(JointFlags::EDGE_RELAXED), "edge_relaxed");
+        add(f.any_joint(JointFlags::SATURATED), "saturated");
+        add(
+            f.any_joint(JointFlags::PRESSURE_OUT_OF_RANGE),
             "pressure_out_of_range",
         );
-        add(f.phi1_floored.iter().any(|&b| b), "phi1_floored");
+        add(f.any_joint(JointFlags::PHI1_FLOORED), "phi1_floored");
         add(f.latched.is_some(), "latched");
     }
 }

@@ -44,7 +44,7 @@ use crate::reference::Sinusoid;
 use crate::run::{simulate_with, Hooks, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup};
 use hydro_core::na::{DMatrix, Matrix5, SMatrix, SymmetricEigen};
-use hydro_core::{ArmDynamics, Command, PlanarArm, PpfConfig, Variant};
+use hydro_core::{ArmDynamics, Command, Diagnostics, PlanarArm, PpfConfig, Variant};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -493,8 +493,15 @@ struct SecondStage<'a, const N: usize> {
 }
 
 impl<S, const N: usize> Hooks<S, N> for SecondStage<'_, N> {
-    fn observe(&mut self, _k: u64, t: f64, x: &ArmState<N>, cmd: &Command<f64, N>, _s: &S) {
-        let d = &cmd.diagnostics;
+    fn observe(
+        &mut self,
+        _k: u64,
+        t: f64,
+        x: &ArmState<N>,
+        cmd: &Command<f64, N, Diagnostics<f64, N>>,
+        _s: &S,
+    ) {
+        let d = &cmd.telemetry;
         let ddq = self.plant.acceleration(t, x);
         let e = d.alpha2_dot_slope.component_mul(&(d.ddq_hat - ddq));
         let tau2 = self.tau2.value(t);

@@ -29,7 +29,8 @@ use crate::run::{simulate_with, Hooks, Loop, Method, SimConfig};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
 use hydro_core::{
-    Command, Compensator, ControllerState, Measurement, PlanarArm, PrescribedPerformance, Variant,
+    Command, Compensator, ControllerState, Diagnostics, JointFlags, Measurement, PlanarArm,
+    PrescribedPerformance, Variant,
 };
 use serde::Serialize;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -268,8 +269,15 @@ impl<S, const N: usize> Hooks<S, N> for SensorNoise {
             }
         }
     }
-    fn observe(&mut self, _k: u64, _t: f64, _x: &ArmState<N>, cmd: &Command<f64, N>, _s: &S) {
-        self.safe_commands += u64::from(cmd.diagnostics.flags.is_safe_command());
+    fn observe(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _x: &ArmState<N>,
+        cmd: &Command<f64, N, Diagnostics<f64, N>>,
+        _s: &S,
+    ) {
+        self.safe_commands += u64::from(cmd.telemetry.flags.is_safe_command());
     }
 }
 
@@ -361,7 +369,7 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserve
         _k: u64,
         t: f64,
         x: &ArmState<N>,
-        cmd: &Command<f64, N>,
+        cmd: &Command<f64, N, Diagnostics<f64, N>>,
         s: &ControllerState<f64, N, NODES>,
     ) {
         let idx = ((t / self.window_s) as usize).min(self.windows.len().saturating_sub(1));
@@ -371,7 +379,7 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserve
         *count += 1;
         let r = self.trajectory.value(t);
         let (lo, hi) = self.envelope.bounds(t);
-        let f = &cmd.diagnostics.flags;
+        let f = &cmd.telemetry.flags;
         w.safe_commands += u64::from(f.is_safe_command());
         for i in 0..N {
             let e = x.q[i] - r[i];
@@ -386,7 +394,7 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for LongRunObserve
             self.was_outside[i] = usage >= 1.0;
             w.rise1_mean[i] += s.rise1[i];
             w.rise2_mean[i] += s.rise2[i];
-            w.saturated[i] += u64::from(f.saturated[i]);
+            w.saturated[i] += u64::from(f.has(i, JointFlags::SATURATED));
             let wu = s.w_hat.column(i).iter().fold(0.0f64, |m, &v| {
                 m.max(if v >= 0.0 {
                     v / self.w_max[i]

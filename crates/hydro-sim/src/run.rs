@@ -45,7 +45,9 @@ use crate::plant::Plant;
 use crate::record::Recording;
 use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
-use hydro_core::{ArmDynamics, Command, Controller, Measurement, PrescribedPerformance};
+use hydro_core::{
+    ArmDynamics, Command, Controller, Diagnostics, Measurement, PrescribedPerformance,
+};
 use std::marker::PhantomData;
 use std::ops::ControlFlow;
 
@@ -244,7 +246,15 @@ pub trait Hooks<S, const N: usize> {
 
     /// Called at every sample after the controller ran (its state already
     /// advanced), with the true plant state `x` and the command.
-    fn observe(&mut self, _k: u64, _t: f64, _x: &ArmState<N>, _cmd: &Command<f64, N>, _state: &S) {}
+    fn observe(
+        &mut self,
+        _k: u64,
+        _t: f64,
+        _x: &ArmState<N>,
+        _cmd: &Command<f64, N, Diagnostics<f64, N>>,
+        _state: &S,
+    ) {
+    }
 }
 
 /// No injection: [`simulate`]'s loop.
@@ -316,7 +326,7 @@ pub fn simulate<A, B, C, const N: usize>(
 where
     A: ArmDynamics<f64, N>,
     B: ArmDynamics<f64, N>,
-    C: Controller<f64, N>,
+    C: Controller<f64, N, Telemetry = Diagnostics<f64, N>>,
 {
     simulate_with(l, controller, &mut NoHooks, progress)
 }
@@ -335,7 +345,7 @@ pub fn simulate_with<A, B, C, H, const N: usize>(
 where
     A: ArmDynamics<f64, N>,
     B: ArmDynamics<f64, N>,
-    C: Controller<f64, N>,
+    C: Controller<f64, N, Telemetry = Diagnostics<f64, N>>,
     H: Hooks<C::State, N>,
 {
     let sim = l.sim;
@@ -404,7 +414,7 @@ where
             controller.update(&mut state, &y, &r, t, ts)
         };
         hooks.observe(k, t, &x, &cmd, &state);
-        let d = &cmd.diagnostics;
+        let d = &cmd.telemetry;
         if latch.is_none() {
             if let Some(r) = d.flags.latched {
                 latch = Some(LatchInfo {
@@ -433,7 +443,7 @@ where
                 e: e[i],
                 env: (lo[i], hi[i]),
                 u: cmd.u[i],
-                saturated: d.flags.saturated[i],
+                saturated: d.flags.saturated(i),
                 delta_hat: d.delta_hat[i],
                 delta: delta[i],
                 p: (x.p1[i], x.p2[i]),
