@@ -8,13 +8,15 @@
 //! valve command u_k (V), n numbers (a sequence or an array), which is
 //! held over [t_k, t_k+1), clipped to ±`valve_limit_v` (the saturation
 //! the metrics count). The metrics and the record are those of any run,
-//! measured against the scenario's PPF envelope, with Δ̂d, ρ, z1…z3 zero.
+//! measured against the scenario's PPF envelope; the telemetry is PD's
+//! ([`PdTelemetry`]: e, the unclipped command, the saturation flags), so
+//! z1 = e, ρ = 1 and Δ̂d, z2, z3 are zero.
 
 use std::cell::RefCell;
 use std::time::Instant;
 
 use hydro_sim::hydro_core::na::SVector;
-use hydro_sim::hydro_core::{Command, Controller, Diagnostics, Measurement, Reference};
+use hydro_sim::hydro_core::{Command, Controller, JointFlags, Measurement, PdTelemetry, Reference};
 use hydro_sim::run::{Law, Method, NoHooks, SimError, Simulator};
 use hydro_sim::scenario::Scenario;
 use numpy::PyArray1;
@@ -79,6 +81,7 @@ impl<const N: usize> PyLaw<'_, N> {
 
 impl<const N: usize> Controller<f64, N> for PyLaw<'_, N> {
     type State = ();
+    type Telemetry = PdTelemetry<f64, N>;
 
     fn init_state(&self) {}
 
@@ -89,31 +92,28 @@ impl<const N: usize> Controller<f64, N> for PyLaw<'_, N> {
         r: &Reference<f64, N>,
         t: f64,
         _dt: f64,
-    ) -> Command<f64, N> {
-        let mut diagnostics = Diagnostics::default();
+    ) -> Command<f64, N, PdTelemetry<f64, N>> {
+        let mut telemetry = PdTelemetry::default();
         let mut u = SVector::zeros();
         if self.error.borrow().is_some() {
-            return Command { u, diagnostics };
+            return Command { u, telemetry };
         }
         match self.call(t, m, r) {
             Ok(v) => {
-                for (i, (ui, (vi, lim))) in u
+                for ((ui, f), (vi, lim)) in u
                     .iter_mut()
+                    .zip(telemetry.flags.joint.iter_mut())
                     .zip(v.iter().zip(self.limit.iter()))
-                    .enumerate()
                 {
                     *ui = vi.clamp(-lim, *lim);
-                    if let Some(s) = diagnostics.flags.saturated.get_mut(i) {
-                        *s = vi.abs() > *lim;
-                    }
+                    f.set(JointFlags::SATURATED, vi.abs() > *lim);
                 }
-                diagnostics.u_unsat = v;
+                telemetry.u_unsat = v;
             }
             Err(e) => *self.error.borrow_mut() = Some(e),
         }
-        diagnostics.e = m.q - r.q;
-        diagnostics.z1 = diagnostics.e;
-        Command { u, diagnostics }
+        telemetry.e = m.q - r.q;
+        Command { u, telemetry }
     }
 }
 

@@ -11,11 +11,56 @@
 //! ë + Kd ė + Kp e = 0 between samples (up to the zero-order hold), which
 //! is exponentially stable for Kp, Kd > 0.
 
-use crate::run::Law;
+use crate::run::{Law, LawSignals};
 use hydro_core::na::SVector;
 use hydro_core::{
-    ArmDynamics, Command, ConfigError, Controller, Diagnostics, Measurement, Reference,
+    ArmDynamics, Command, ConfigError, Controller, Flags, JointFlags, Measurement, Reference,
+    StepFlags, Telemetry,
 };
+
+/// The telemetry of [`ComputedTorque`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComputedTorqueTelemetry<const N: usize> {
+    /// Tracking error e = q − qd (rad).
+    pub e: SVector<f64, N>,
+    /// Its rate ė = q̇ − q̇d (rad/s).
+    pub de: SVector<f64, N>,
+    /// The torque before saturation, τ (N·m).
+    pub tau_unsat: SVector<f64, N>,
+    /// `NONFINITE_INPUT`, `NONFINITE_INTERNAL` and `SATURATED`; nothing
+    /// else is ever set.
+    pub flags: Flags<N>,
+}
+
+impl<const N: usize> Default for ComputedTorqueTelemetry<N> {
+    fn default() -> Self {
+        Self {
+            e: SVector::zeros(),
+            de: SVector::zeros(),
+            tau_unsat: SVector::zeros(),
+            flags: Flags::default(),
+        }
+    }
+}
+
+impl<const N: usize> Telemetry<N> for ComputedTorqueTelemetry<N> {
+    fn saturated(&self, i: usize) -> bool {
+        self.flags.saturated(i)
+    }
+    fn is_safe_command(&self) -> bool {
+        self.flags.is_safe_command()
+    }
+}
+
+/// z1 = e and z2 = ė (no error transform); the rest by default.
+impl<const N: usize> LawSignals<N> for ComputedTorqueTelemetry<N> {
+    fn z1(&self) -> SVector<f64, N> {
+        self.e
+    }
+    fn z2(&self) -> SVector<f64, N> {
+        self.de
+    }
+}
 
 /// The computed-torque law on a nominal model `B`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,13 +111,14 @@ impl<B: ArmDynamics<f64, N>, const N: usize> ComputedTorque<B, N> {
 
 impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorque<B, N> {
     type State = ();
+    type Telemetry = ComputedTorqueTelemetry<N>;
 
     fn init_state(&self) {}
 
     /// The law above; a non-finite measurement or reference gives a zero
     /// torque with `nonfinite_input`, a non-finite τ a zero torque with
-    /// `nonfinite_internal`. The diagnostics carry e, z1 = e, z2 = ė and
-    /// the unsaturated τ.
+    /// `nonfinite_internal`. The telemetry carries e, ė and the
+    /// unsaturated τ.
     fn update(
         &self,
         _state: &mut (),
@@ -80,13 +126,13 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorq
         r: &Reference<f64, N>,
         _t: f64,
         _dt: f64,
-    ) -> Command<f64, N> {
-        let mut diagnostics = Diagnostics::default();
+    ) -> Command<f64, N, ComputedTorqueTelemetry<N>> {
+        let mut telemetry = ComputedTorqueTelemetry::default();
         if !(m.is_finite() && r.is_finite()) {
-            diagnostics.flags.nonfinite_input = true;
+            telemetry.flags.step |= StepFlags::NONFINITE_INPUT;
             return Command {
                 u: SVector::zeros(),
-                diagnostics,
+                telemetry,
             };
         }
         let e = m.q - r.q;
@@ -94,26 +140,22 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorq
         let v = r.ddq - self.kd.component_mul(&de) - self.kp.component_mul(&e);
         let tau = self.model.inverse_dynamics(&m.q, &m.dq, &v);
         let mut u: SVector<f64, N> = SVector::zeros();
-        for (i, ((ui, t), lim)) in u
+        for ((ui, t), (lim, f)) in u
             .iter_mut()
             .zip(tau.iter())
-            .zip(self.limit.iter())
-            .enumerate()
+            .zip(self.limit.iter().zip(telemetry.flags.joint.iter_mut()))
         {
             *ui = t.clamp(-lim, *lim);
-            if let Some(s) = diagnostics.flags.saturated.get_mut(i) {
-                *s = t.abs() > *lim;
-            }
+            f.set(JointFlags::SATURATED, t.abs() > *lim);
         }
         if !tau.iter().all(|x| x.is_finite()) {
-            diagnostics.flags.nonfinite_internal = true;
+            telemetry.flags.step |= StepFlags::NONFINITE_INTERNAL;
             u = SVector::zeros();
         }
-        diagnostics.e = e;
-        diagnostics.z1 = e;
-        diagnostics.z2 = de;
-        diagnostics.u_unsat = tau;
-        Command { u, diagnostics }
+        telemetry.e = e;
+        telemetry.de = de;
+        telemetry.tau_unsat = tau;
+        Command { u, telemetry }
     }
 }
 

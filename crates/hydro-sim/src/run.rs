@@ -62,8 +62,8 @@ use crate::record::Recording;
 use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
 use hydro_core::{
-    ArmDynamics, BacksteppingController, Command, Controller, Diagnostics, LatchReason,
-    Measurement, PdController, PrescribedPerformance, Reference,
+    ArmDynamics, BacksteppingController, Command, Controller, Diagnostics, Measurement,
+    PdController, PdTelemetry, PrescribedPerformance, Reference, Telemetry,
 };
 use std::marker::PhantomData;
 use std::ops::ControlFlow;
@@ -235,10 +235,10 @@ impl<const N: usize> Envelope<N> for PrescribedPerformance<f64, N> {
     }
 }
 
-/// A control law the loop runs: a [`Controller`] that also says whether it
-/// has an uncertainty estimator, whose error the metrics report
-/// (`nn_rms_err`).
-pub trait Law<const N: usize>: Controller<f64, N> {
+/// A control law the loop runs: a [`Controller`] whose telemetry the loop
+/// can read ([`LawSignals`]) and that says whether it has an uncertainty
+/// estimator, whose error the metrics report (`nn_rms_err`).
+pub trait Law<const N: usize>: Controller<f64, N, Telemetry: LawSignals<N>> {
     /// Whether the law's Δ̂d estimates Δd (a network), so that its error
     /// is reported.
     fn has_network(&self) -> bool;
@@ -259,39 +259,49 @@ impl<const N: usize> Law<N> for PdController<f64, N> {
     }
 }
 
-/// The loop's view of a law's telemetry: the signals the metrics and the
-/// record read (zero where a law has none, as in a default
-/// [`Diagnostics`]).
-pub trait LawSignals<const N: usize> {
-    /// Whether joint `i`'s command was clipped.
-    fn saturated(&self, i: usize) -> bool;
-    /// The supervisor's latch, if latched.
-    fn latched(&self) -> Option<LatchReason>;
+/// The loop's view of a law's telemetry ([`Controller::Telemetry`]): the
+/// signals the metrics and the record read beyond [`Telemetry`]'s
+/// saturation and latch. Every method has a default for a law without
+/// that signal: the identity error transform (ρ = 1), and zero for the
+/// rest (as in a default [`Diagnostics`]).
+pub trait LawSignals<const N: usize>: Telemetry<N> {
     /// ρ (21) (1/rad; 1 for the identity transform).
-    fn rho(&self) -> SVector<f64, N>;
-    /// Transformed error z1 (20).
-    fn z1(&self) -> SVector<f64, N>;
+    fn rho(&self) -> SVector<f64, N> {
+        SVector::repeat(1.0)
+    }
+    /// Transformed error z1 (20) (e for the identity transform; zero if
+    /// the law does not report it).
+    fn z1(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     /// Filtered error z2 (24).
-    fn z2(&self) -> SVector<f64, N>;
+    fn z2(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     /// Force error z3 (24).
-    fn z3(&self) -> SVector<f64, N>;
+    fn z3(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     /// The estimate Δ̂d (29) (N·m).
-    fn delta_hat(&self) -> SVector<f64, N>;
+    fn delta_hat(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     /// The α̇2 the law used.
-    fn alpha2_dot(&self) -> SVector<f64, N>;
+    fn alpha2_dot(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     /// The acceleration that α̇2 was computed with (rad/s²).
-    fn ddq_hat(&self) -> SVector<f64, N>;
-    /// ∂α̇2/∂q̈ per joint.
-    fn alpha2_dot_slope(&self) -> SVector<f64, N>;
+    fn ddq_hat(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
+    /// ∂α̇2/∂q̈ per joint (zero: α̇2 does not depend on q̈).
+    fn alpha2_dot_slope(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
 }
 
+/// PPF-RISE-NN's telemetry (and its baselines').
 impl<const N: usize> LawSignals<N> for Diagnostics<f64, N> {
-    fn saturated(&self, i: usize) -> bool {
-        self.flags.saturated[i]
-    }
-    fn latched(&self) -> Option<LatchReason> {
-        self.flags.latched
-    }
     fn rho(&self) -> SVector<f64, N> {
         self.rho
     }
@@ -315,6 +325,13 @@ impl<const N: usize> LawSignals<N> for Diagnostics<f64, N> {
     }
     fn alpha2_dot_slope(&self) -> SVector<f64, N> {
         self.alpha2_dot_slope
+    }
+}
+
+/// PD's telemetry: z1 = e (the identity transform), the rest by default.
+impl<const N: usize> LawSignals<N> for PdTelemetry<f64, N> {
+    fn z1(&self) -> SVector<f64, N> {
+        self.e
     }
 }
 
@@ -361,7 +378,7 @@ pub type HydraulicLoop<'a, A, B, const N: usize> =
 ///
 /// The hooks run inside the loop: implementations must not allocate if the
 /// run is to stay allocation-free.
-pub trait Hooks<S, const N: usize, X = ArmState<N>> {
+pub trait Hooks<S, const N: usize, X = ArmState<N>, D = Diagnostics<f64, N>> {
     /// What the controller measures at sample `k` (time `t`), given the
     /// plant's output in `y` (edit it in place). Default: unchanged.
     fn sense(&mut self, _k: u64, _t: f64, _y: &mut Measurement<f64, N>) {}
@@ -385,23 +402,25 @@ pub trait Hooks<S, const N: usize, X = ArmState<N>> {
 
     /// Called at every sample after the controller ran (its state already
     /// advanced), with the true plant state `x` and the command.
-    fn observe(&mut self, _k: u64, _t: f64, _x: &X, _cmd: &Command<f64, N>, _state: &S) {}
+    fn observe(&mut self, _k: u64, _t: f64, _x: &X, _cmd: &Command<f64, N, D>, _state: &S) {}
 }
 
 /// No injection: [`simulate`]'s loop.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoHooks;
 
-impl<S, X, const N: usize> Hooks<S, N, X> for NoHooks {}
+impl<S, X, D, const N: usize> Hooks<S, N, X, D> for NoHooks {}
 
 /// The plant with the hooks' external torque added to (1).
-struct Pushed<'a, P, H, S, const N: usize> {
+struct Pushed<'a, P, H, S, D, const N: usize> {
     plant: &'a P,
     hooks: &'a H,
-    state: PhantomData<fn() -> S>,
+    state: PhantomData<fn() -> (S, D)>,
 }
 
-impl<P: JointPlant<N>, H: Hooks<S, N, P::State>, S, const N: usize> Pushed<'_, P, H, S, N> {
+impl<P: JointPlant<N>, H: Hooks<S, N, P::State, D>, S, D, const N: usize>
+    Pushed<'_, P, H, S, D, N>
+{
     /// M⁻¹ τ_ext at (t, x), if the hooks push at t.
     fn pushed(&self, t: f64, x: &P::State) -> Option<SVector<f64, N>> {
         if self.hooks.has_torque() {
@@ -427,8 +446,8 @@ impl<P: JointPlant<N>, H: Hooks<S, N, P::State>, S, const N: usize> Pushed<'_, P
     }
 }
 
-impl<P: JointPlant<N>, H: Hooks<S, N, P::State>, S, const N: usize> Plant
-    for Pushed<'_, P, H, S, N>
+impl<P: JointPlant<N>, H: Hooks<S, N, P::State, D>, S, D, const N: usize> Plant
+    for Pushed<'_, P, H, S, D, N>
 {
     type State = P::State;
     type Input = SVector<f64, N>;
@@ -493,7 +512,7 @@ where
     R: Trajectory<N>,
     E: Envelope<N>,
     C: Law<N>,
-    H: Hooks<C::State, N, P::State>,
+    H: Hooks<C::State, N, P::State, C::Telemetry>,
 {
     /// A run of `l` with `controller` and `hooks` at k = 0, t = 0, the
     /// controller in its initial state, the record reserved for the run.
@@ -619,7 +638,7 @@ where
             self.controller.update(&mut self.state, &y, &r, t, ts)
         };
         self.hooks.observe(k, t, &x, &cmd, &self.state);
-        let d = &cmd.diagnostics;
+        let d = &cmd.telemetry;
         if self.latch.is_none() {
             if let Some(r) = d.latched() {
                 self.latch = Some(LatchInfo {
@@ -893,7 +912,7 @@ where
     R: Trajectory<N>,
     E: Envelope<N>,
     C: Law<N>,
-    H: Hooks<C::State, N, P::State>,
+    H: Hooks<C::State, N, P::State, C::Telemetry>,
 {
     Simulator::new(l, controller, hooks).run(progress)
 }
