@@ -225,11 +225,10 @@ fn no_run_saturates_and_rho_z1_stay_finite() {
                 );
             }
             let rec = &r.output.recording;
-            assert!(rec
-                .rho
+            assert!(rec["rho"]
                 .iter()
-                .chain(&rec.z1)
-                .chain(&rec.u)
+                .chain(&rec["z1"])
+                .chain(&rec["u"])
                 .all(|x| x.is_finite()));
         }
     }
@@ -323,7 +322,7 @@ fn fixed_step_agrees_with_adaptive_reference() {
         let dp =
             hydro::sim::study::run_scenario(&s, v, Method::DormandPrince { rtol: 1e-10 }, None)
                 .unwrap();
-        let (a, b) = (&rk.output.recording.q, &dp.output.recording.q);
+        let (a, b) = (&rk.output.recording["q"], &dp.output.recording["q"]);
         let worst = a
             .iter()
             .zip(b)
@@ -370,7 +369,7 @@ fn excavator_scenario_is_physical() {
             );
         }
         let rec = &r.output.recording;
-        for row in rec.q.chunks(3) {
+        for row in rec["q"].chunks(3) {
             let q = hydro::core::na::Vector3::from_column_slice(row);
             let (v1, v2) = h.chamber_volumes(&q);
             for (i, joint) in h.joints.iter().enumerate() {

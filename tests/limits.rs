@@ -257,7 +257,7 @@ fn run_interrupted_by_its_progress_callback_keeps_the_partial_run() {
     };
     assert!(t > 0.0 && step > 0 && t < 1.0, "t {t}, step {step}");
     let rec = &f.partial.recording;
-    assert!(!rec.is_empty() && rec.t.last().copied() <= Some(t));
+    assert!(!rec.is_empty() && rec.t().last().copied() <= Some(t));
 }
 
 // ---- silently accepted ----

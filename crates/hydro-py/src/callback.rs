@@ -6,7 +6,7 @@
 //! with t_k (s) and the measurement and reference as float64 arrays of
 //! shape (n,) (rad, rad/s, Pa, Pa, rad, rad/s, rad/s²); `fn` returns the
 //! valve command u_k (V), n numbers (a sequence or an array), which is
-//! held over [t_k, t_k+1), clipped to ±`valve_limit_v` (the saturation
+//! held over [t_k, t_k+1), clipped to ±`valve.limit_v` (the saturation
 //! the metrics count). The metrics and the record are those of any run,
 //! measured against the scenario's PPF envelope; the telemetry is PD's
 //! ([`PdTelemetry`]: e, the unclipped command, the saturation flags), so
@@ -27,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::sim::{SimulationResult, SIGNAL_CHECK};
 
 /// The name of a callable controller's results.
-const NAME: &str = "python";
+pub(crate) const NAME: &str = "python";
 
 /// A Python callable as a [`Controller`]: the first exception it raises
 /// (or a bad return value) is kept, and the command is zero from then on;

@@ -115,6 +115,7 @@ fn _hydro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::PyController>()?;
     m.add_class::<plant::PyPlant>()?;
     m.add_class::<sim::SimulationResult>()?;
+    sim::add_signal_properties(&py.get_type::<sim::SimulationResult>())?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(gains::check_gains, m)?)?;

@@ -11,12 +11,13 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use hydro_sim::hydro_core::ErrorTransform;
 use hydro_sim::hydro_core::Variant;
-use hydro_sim::record::{Recording, SIGNALS};
+use hydro_sim::record::{Signal, Unit, Width, SIGNALS, TABLE};
 use hydro_sim::run::{Method, RunOutput, SimError};
 use hydro_sim::scenario::Scenario;
 use hydro_sim::study::{controller_json, run_scenario, ControllerRun, StudyError};
-use numpy::{PyArray1, PyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -26,12 +27,12 @@ use crate::scenario::{scenario_arg, PyScenario};
 
 /// The recorded signals of one run, with its metrics and its scenario.
 ///
-/// Every signal is a read-only float64 C-order array with time as the first
-/// axis: ``t`` of shape (K,), and ``q``, ``dq``, ``qd``, ``dqd``, ``ddqd``,
-/// ``e``, ``env_lo``, ``env_hi``, ``u``, ``p1``, ``p2``, ``delta_hat``,
-/// ``delta``, ``rho``, ``z1``, ``z2``, ``z3`` of shape (K, n), sampled every
-/// ``sim.record_every``-th control sample (see :data:`SIGNALS`, and
-/// :attr:`units` for the unit of each column). ``[q, dq, p1, p2]`` at a
+/// Every recorded signal (:data:`SIGNALS`, hydro-sim's signal table
+/// ``record::TABLE``, from which these attributes are made) is a read-only
+/// float64 C-order array with time as the first axis: ``t`` of shape (K,),
+/// the per-joint ones (``q``, ``u``, ``z1``, ...) of shape (K, n), sampled
+/// every ``sim.record_every``-th control sample; each attribute's docstring
+/// gives its meaning and :attr:`units` the unit of each column. ``[q, dq, p1, p2]`` at a
 /// sample is the plant's whole state there, so a state trajectory can be
 /// rebuilt (:attr:`states`).
 ///
@@ -46,24 +47,7 @@ use crate::scenario::{scenario_arg, PyScenario};
 /// arrays travel as NumPy arrays, its scenario as the scenario's TOML.
 ///
 /// Attributes:
-///     t: sample times (s), shape (K,).
-///     q: joint angles (rad), shape (K, n).
-///     dq: joint rates (rad/s).
-///     qd: desired angles (rad).
-///     dqd: desired rates (rad/s).
-///     ddqd: desired accelerations (rad/s²).
-///     e: tracking errors q − qd (rad).
-///     env_lo: lower envelope bound −δ μ(t) (rad).
-///     env_hi: upper envelope bound δ̄ μ(t) (rad).
-///     u: valve commands (V).
-///     p1: chamber-1 pressures (Pa).
-///     p2: chamber-2 pressures (Pa).
-///     delta_hat: network output Δ̂d (N·m), 0 without a network.
-///     delta: true lumped uncertainty Δd (N·m).
-///     rho: ρ (1/rad), 1 for the baselines.
-///     z1: transformed error z1.
-///     z2: filtered error z2 (1/s).
-///     z3: force error z3 (N, or N·m for rotary actuators).
+///     t, q, dq, ..., z3: the recorded signals (:data:`SIGNALS`).
 ///     metrics: the run's entry of ``metrics.json``: ``{"joints": [...], "latch": ..., "at_limits": ..., "wall_s": ...}``;
 ///         each joint's entry has the physical limits: ``cavitation_s``, ``relief_s``,
 ///         ``end_stop_s``, ``outside_range_s`` (s) and ``max_penetration`` (m, or rad rotary).
@@ -79,60 +63,11 @@ use crate::scenario::{scenario_arg, PyScenario};
 ///     adaptive_steps: (accepted, rejected) steps of the adaptive integrator; (0, 0) for RK4.
 #[pyclass(name = "SimulationResult", module = "hydro._hydro", frozen)]
 pub struct SimulationResult {
-    /// Sample times (s), shape (K,).
-    #[pyo3(get)]
-    t: Py<PyArray1<f64>>,
-    /// Joint angles (rad), shape (K, n).
-    #[pyo3(get)]
-    q: Py<PyArray2<f64>>,
-    /// Joint rates (rad/s), shape (K, n).
-    #[pyo3(get)]
-    dq: Py<PyArray2<f64>>,
-    /// Desired angles (rad), shape (K, n).
-    #[pyo3(get)]
-    qd: Py<PyArray2<f64>>,
-    /// Desired rates (rad/s), shape (K, n).
-    #[pyo3(get)]
-    dqd: Py<PyArray2<f64>>,
-    /// Desired accelerations (rad/s²), shape (K, n).
-    #[pyo3(get)]
-    ddqd: Py<PyArray2<f64>>,
-    /// Tracking errors q − qd (rad), shape (K, n).
-    #[pyo3(get)]
-    e: Py<PyArray2<f64>>,
-    /// Lower envelope bound −δ μ(t) (rad), shape (K, n).
-    #[pyo3(get)]
-    env_lo: Py<PyArray2<f64>>,
-    /// Upper envelope bound δ̄ μ(t) (rad), shape (K, n).
-    #[pyo3(get)]
-    env_hi: Py<PyArray2<f64>>,
-    /// Valve commands (V), shape (K, n).
-    #[pyo3(get)]
-    u: Py<PyArray2<f64>>,
-    /// Chamber-1 pressures (Pa), shape (K, n).
-    #[pyo3(get)]
-    p1: Py<PyArray2<f64>>,
-    /// Chamber-2 pressures (Pa), shape (K, n).
-    #[pyo3(get)]
-    p2: Py<PyArray2<f64>>,
-    /// Network output Δ̂d (N·m), shape (K, n).
-    #[pyo3(get)]
-    delta_hat: Py<PyArray2<f64>>,
-    /// True lumped uncertainty Δd (N·m), shape (K, n).
-    #[pyo3(get)]
-    delta: Py<PyArray2<f64>>,
-    /// ρ (1/rad), shape (K, n).
-    #[pyo3(get)]
-    rho: Py<PyArray2<f64>>,
-    /// Transformed error z1, shape (K, n).
-    #[pyo3(get)]
-    z1: Py<PyArray2<f64>>,
-    /// Filtered error z2, shape (K, n).
-    #[pyo3(get)]
-    z2: Py<PyArray2<f64>>,
-    /// Force error z3, shape (K, n).
-    #[pyo3(get)]
-    z3: Py<PyArray2<f64>>,
+    /// The recorded signals, in [`TABLE`] order: (K,) arrays for scalar
+    /// signals, (K, n) for per-joint ones (read-only).
+    signals: Vec<Py<PyAny>>,
+    /// The controller's error transform (for the units).
+    transform: ErrorTransform,
     /// The run's entry of ``metrics.json`` (handed out as a deep copy).
     metrics: Py<PyAny>,
     /// The controller's name.
@@ -157,12 +92,58 @@ pub struct SimulationResult {
     at_limits: bool,
 }
 
-/// The per-joint signals of a result, in [`SIGNALS`] order, for the pickled
-/// state and the exhaustive constructors below.
-macro_rules! signal_fields {
-    ($m:ident) => {
-        $m!(q, dq, qd, dqd, ddqd, e, env_lo, env_hi, u, p1, p2, delta_hat, delta, rho, z1, z2, z3)
-    };
+/// The error transform of the controller named `name` (a paper variant, or
+/// a callable's, which has none).
+fn transform_of(name: &str) -> ErrorTransform {
+    convert::variant(name).map_or(ErrorTransform::Identity, |v| v.switches().0)
+}
+
+/// The read-only array of signal `s` from its row-major buffer `v`.
+fn frozen_signal(py: Python<'_>, s: &Signal, v: Vec<f64>, n: usize) -> PyResult<Py<PyAny>> {
+    Ok(match s.width {
+        Width::Scalar => frozen1(py, v)?.into_any(),
+        Width::Joint => frozen2(py, v, n)?.into_any(),
+    })
+}
+
+/// Adds one read-only property per row of [`TABLE`] to `SimulationResult`
+/// (at module initialisation), with the row's meaning and unit as its
+/// docstring: the class's signal attributes come from the table.
+pub(crate) fn add_signal_properties(cls: &Bound<'_, pyo3::types::PyType>) -> PyResult<()> {
+    let py = cls.py();
+    let property = py.import("builtins")?.getattr("property")?;
+    for (i, s) in TABLE.iter().enumerate() {
+        let get = pyo3::types::PyCFunction::new_closure(
+            py,
+            None,
+            None,
+            move |args: &Bound<'_, pyo3::types::PyTuple>, _kwargs| -> PyResult<Py<PyAny>> {
+                let me = args.get_item(0)?;
+                let me = me.cast::<SimulationResult>()?;
+                Ok(me.get().signals[i].clone_ref(args.py()))
+            },
+        )?;
+        let units = match s.unit {
+            Unit::Fixed(u) => u.to_string(),
+            Unit::Transform { ppf, identity } => format!("{ppf}; {identity} for the baselines"),
+            Unit::Force { linear, rotary } => format!("{linear}; {rotary} for a rotary actuator"),
+        };
+        let shape = match s.width {
+            Width::Scalar => "(K,)",
+            Width::Joint => "(K, n)",
+        };
+        let doc = format!("{} ({units}), shape {shape}.", capitalised(s.doc));
+        cls.setattr(s.name, property.call1((get, py.None(), py.None(), doc))?)?;
+    }
+    Ok(())
+}
+
+/// `text` with its first letter upper-case.
+fn capitalised(text: &str) -> String {
+    let mut c = text.chars();
+    c.next()
+        .map(|f| f.to_uppercase().chain(c).collect())
+        .unwrap_or_default()
 }
 
 /// A read-only (K,) array owning `v`.
@@ -214,27 +195,37 @@ impl SimulationResult {
         let adaptive_steps = (output.adaptive.accepted, output.adaptive.rejected);
         let final_state = frozen1(py, output.final_state.clone())?;
         let n_joints = scenario.joints();
-        // Exhaustive on purpose: a signal added to `Recording` fails to
-        // compile here until it is exposed.
-        macro_rules! build {
-            ($($name:ident),*) => {{
-                let Recording { n, t, $($name),* } = output.recording;
-                let n = if n == 0 { n_joints.max(1) } else { n };
-                Self {
-                    t: frozen1(py, t)?,
-                    $($name: frozen2(py, $name, n)?,)*
-                    metrics,
-                    controller: name.to_string(),
-                    scenario: scenario.clone(),
-                    n_joints,
-                    wall_s,
-                    final_state,
-                    adaptive_steps,
-                    at_limits,
-                }
-            }};
+        let n = if output.recording.n == 0 {
+            n_joints.max(1)
+        } else {
+            output.recording.n
+        };
+        let transform = transform_of(name);
+        let signals = TABLE
+            .iter()
+            .zip(output.recording.into_columns())
+            .map(|(s, v)| frozen_signal(py, s, v, n))
+            .collect::<PyResult<_>>()?;
+        Ok(Self {
+            signals,
+            transform,
+            metrics,
+            controller: name.to_string(),
+            scenario: scenario.clone(),
+            n_joints,
+            wall_s,
+            final_state,
+            adaptive_steps,
+            at_limits,
+        })
+    }
+
+    /// The array of signal `name` (one of [`SIGNALS`]).
+    fn get<'py>(&self, py: Python<'py>, name: &str) -> Bound<'py, PyAny> {
+        match TABLE.iter().position(|s| s.name == name) {
+            Some(i) => self.signals[i].bind(py).clone(),
+            None => unreachable!("no signal {name}"),
         }
-        Ok(signal_fields!(build))
     }
 
     fn from_run(py: Python<'_>, scenario: &Scenario, run: ControllerRun) -> PyResult<Self> {
@@ -345,28 +336,41 @@ impl SimulationResult {
         }
         let (t, _) = restored(state, "t", &[None])?;
         let k = t.len();
-        let two = |key: &str| -> PyResult<Py<PyArray2<f64>>> {
-            frozen2(py, restored(state, key, &[Some(k), Some(n)])?.0, n)
-        };
-        macro_rules! build {
-            ($($name:ident),*) => {
-                Self {
-                    t: frozen1(py, t)?,
-                    $($name: two(stringify!($name))?,)*
-                    metrics: py.import("copy")?.call_method1("deepcopy", (metrics,))?.unbind(),
-                    controller: convert::variant(&scalar::<String>(state, "controller", "a str")?)?
-                        .name()
-                        .to_string(),
-                    scenario,
-                    n_joints: n,
-                    wall_s: scalar(state, "wall_s", "a float")?,
-                    final_state: frozen1(py, restored(state, "final_state", &[Some(4 * n)])?.0)?,
-                    adaptive_steps: scalar(state, "adaptive_steps", "a pair of ints")?,
-                    at_limits: scalar(state, "at_limits", "a bool")?,
-                }
+        let mut signals = Vec::with_capacity(TABLE.len());
+        for s in TABLE {
+            let v = if s.name == "t" {
+                t.clone()
+            } else {
+                let shape = match s.width {
+                    Width::Scalar => vec![Some(k)],
+                    Width::Joint => vec![Some(k), Some(n)],
+                };
+                restored(state, s.name, &shape)?.0
             };
+            signals.push(frozen_signal(py, s, v, n)?);
         }
-        Ok(signal_fields!(build))
+        let controller = scalar::<String>(state, "controller", "a str")?;
+        let controller = if controller == crate::callback::NAME {
+            controller
+        } else {
+            convert::variant(&controller)?.name().to_string()
+        };
+        let transform = transform_of(&controller);
+        Ok(Self {
+            signals,
+            transform,
+            metrics: py
+                .import("copy")?
+                .call_method1("deepcopy", (metrics,))?
+                .unbind(),
+            controller,
+            scenario,
+            n_joints: n,
+            wall_s: scalar(state, "wall_s", "a float")?,
+            final_state: frozen1(py, restored(state, "final_state", &[Some(4 * n)])?.0)?,
+            adaptive_steps: scalar(state, "adaptive_steps", "a pair of ints")?,
+            at_limits: scalar(state, "at_limits", "a bool")?,
+        })
     }
 
     /// Pickle support: ``(SimulationResult._from_state, (state,))`` with the
@@ -377,13 +381,9 @@ impl SimulationResult {
         let py = slf.py();
         let me = slf.get();
         let state = PyDict::new(py);
-        state.set_item("t", me.t.bind(py))?;
-        macro_rules! put {
-            ($($name:ident),*) => {
-                $(state.set_item(stringify!($name), me.$name.bind(py))?;)*
-            };
+        for (s, a) in TABLE.iter().zip(&me.signals) {
+            state.set_item(s.name, a.bind(py))?;
         }
-        signal_fields!(put);
         state.set_item("metrics", me.metrics.bind(py))?;
         state.set_item("controller", &me.controller)?;
         state.set_item(
@@ -435,14 +435,16 @@ impl SimulationResult {
     #[getter]
     fn units<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
-        out.set_item("t", "s")?;
-        let transform = convert::variant(&self.controller)?.switches().0;
-        for name in SIGNALS {
-            for (j, joint) in self.scenario.hydraulics.joint.iter().enumerate() {
-                let rotary = joint.actuator == "rotary";
-                let unit = hydro_sim::record::unit(name, rotary, transform)
-                    .ok_or_else(|| Error::Internal(format!("no unit for `{name}`")))?;
-                out.set_item(format!("{name}_{}", j + 1), unit)?;
+        for s in TABLE {
+            let unit = |rotary| s.unit.get(rotary, self.transform);
+            match s.width {
+                Width::Scalar => out.set_item(s.name, unit(false))?,
+                Width::Joint => {
+                    for (j, joint) in self.scenario.hydraulics.joint.iter().enumerate() {
+                        let rotary = joint.actuator == "rotary";
+                        out.set_item(format!("{}_{}", s.name, j + 1), unit(rotary))?;
+                    }
+                }
             }
         }
         Ok(out)
@@ -450,21 +452,21 @@ impl SimulationResult {
 
     /// The sample times (s), shape (K,): ``t`` under python-control's name.
     #[getter]
-    fn time(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
-        self.t.clone_ref(py)
+    fn time<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        self.get(py, "t")
     }
 
     /// The output y = q (rad), the paper's (8), in python-control's layout:
     /// shape (n, K), signal first (a view of ``q.T``).
     #[getter]
     fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.q.bind(py).getattr("T")
+        self.get(py, "q").getattr("T")
     }
 
     /// The input u (V) in python-control's layout: shape (n, K), a view of ``u.T``.
     #[getter]
     fn inputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.u.bind(py).getattr("T")
+        self.get(py, "u").getattr("T")
     }
 
     /// The plant state x = [q, dq, p1, p2] (rad, rad/s, Pa, Pa) in
@@ -473,16 +475,16 @@ impl SimulationResult {
     #[getter]
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let parts = (
-            self.q.bind(py).getattr("T")?,
-            self.dq.bind(py).getattr("T")?,
-            self.p1.bind(py).getattr("T")?,
-            self.p2.bind(py).getattr("T")?,
+            self.get(py, "q").getattr("T")?,
+            self.get(py, "dq").getattr("T")?,
+            self.get(py, "p1").getattr("T")?,
+            self.get(py, "p2").getattr("T")?,
         );
         let a = py.import("numpy")?.call_method1("concatenate", (parts,))?;
         convert::read_only(a)
     }
 
-    /// A recorded signal by name (one of :data:`SIGNALS`, or ``"t"``).
+    /// A recorded signal by name (one of :data:`SIGNALS`).
     ///
     /// Args:
     ///     name (str): the signal.
@@ -492,15 +494,14 @@ impl SimulationResult {
     ///
     /// Raises:
     ///     KeyError: no signal of that name.
-    fn signal<'py>(slf: &Bound<'py, Self>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        if name == "t" || SIGNALS.contains(&name) {
-            slf.getattr(name)
-        } else {
-            Err(Error::Key(format!(
-                "no signal `{name}` (signals: t, {})",
+    fn signal<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        match TABLE.iter().position(|s| s.name == name) {
+            Some(i) => Ok(self.signals[i].bind(py).clone()),
+            None => Err(Error::Key(format!(
+                "no signal `{name}` (signals: {})",
                 SIGNALS.join(", ")
             ))
-            .into())
+            .into()),
         }
     }
 
@@ -558,7 +559,7 @@ impl SimulationResult {
     }
 
     fn __len__(&self, py: Python<'_>) -> usize {
-        self.t.bind(py).len()
+        self.get(py, "t").len().unwrap_or(0)
     }
 
     fn __repr__(&self, py: Python<'_>) -> String {
@@ -643,7 +644,7 @@ fn finish(
 ///         called at every sample t_k (s) with the measurement and the
 ///         reference as float64 arrays of shape (n,) (rad, rad/s, Pa, Pa,
 ///         rad, rad/s, rad/s²), it returns the valve command (V, n numbers),
-///         held over [t_k, t_k+1) and clipped to ±``valve_limit_v``. The
+///         held over [t_k, t_k+1) and clipped to ±``valve.limit_v``. The
 ///         loop and the metrics are those of every other run (against the
 ///         scenario's PPF envelope; Δ̂d, ρ, z1…z3 are recorded as zero and
 ///         ``.controller`` is ``"python"``); the run holds the GIL.

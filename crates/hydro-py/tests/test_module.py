@@ -48,7 +48,7 @@ def test_every_public_object_has_a_docstring() -> None:
 def test_docstrings_are_google_style() -> None:
     assert "Args:" in hydro.simulate.__doc__ and "Returns:" in hydro.simulate.__doc__
     assert "Raises:" in hydro.Controller.update.__doc__
-    assert str(inspect.signature(hydro.simulate)) == "(scenario, controller='ppf-rise-nn', adaptive_rtol=None)"
+    assert str(inspect.signature(hydro.simulate)) == "(scenario, controller=None, adaptive_rtol=None)"  # None: ppf-rise-nn
     assert "controller='ppf-rise-nn'" in str(inspect.signature(hydro.Controller))
 
 

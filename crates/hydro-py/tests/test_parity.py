@@ -48,11 +48,11 @@ def assert_csv_is_the_result(path, r) -> None:
     shortest round-trip digits, so parsing them gives the bits back)."""
     text = path.read_text()
     header = text.splitlines()[0].split(",")
-    assert header == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    assert header == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS[1:] for j in (1, 2)]
     csv = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    assert csv.shape == (r.t.size, 1 + 2 * len(hydro.SIGNALS))
+    assert csv.shape == (r.t.size, 1 + 2 * len(hydro.SIGNALS[1:]))
     assert np.array_equal(bits(csv[:, 0]), bits(r.t)), "t"
-    for i, name in enumerate(hydro.SIGNALS):
+    for i, name in enumerate(hydro.SIGNALS[1:]):
         assert np.array_equal(bits(csv[:, 1 + 2 * i : 3 + 2 * i]), bits(getattr(r, name))), name
 
 

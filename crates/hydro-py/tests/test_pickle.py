@@ -31,7 +31,7 @@ def _failing() -> hydro.Scenario:
 
 def _same_result(a: hydro.SimulationResult, b: hydro.SimulationResult, rerun: bool = False) -> None:
     """Equal results; `rerun`: two runs of one scenario, whose wall times differ."""
-    for name in ("t",) + hydro.SIGNALS:
+    for name in hydro.SIGNALS:
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
     if rerun:
         assert {**a.metrics, "wall_s": 0} == {**b.metrics, "wall_s": 0}

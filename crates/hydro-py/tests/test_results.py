@@ -46,7 +46,7 @@ def test_result_carries_its_scenario_as_a_copy(short) -> None:
 
 def test_result_arrays_are_read_only(short) -> None:
     r = hydro.simulate(short)
-    for name in ("t", "final_state") + hydro.SIGNALS:
+    for name in ("final_state",) + hydro.SIGNALS:
         a = getattr(r, name)
         assert not a.flags.writeable, name
         with pytest.raises(ValueError, match="read-only"):
@@ -72,7 +72,7 @@ def test_python_control_aliases(short) -> None:
 def test_units_name_every_column(short) -> None:
     r = hydro.simulate(short)
     units = r.units
-    assert list(units) == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    assert list(units) == ["t"] + [f"{s}_{j}" for s in hydro.SIGNALS[1:] for j in (1, 2)]
     assert (units["t"], units["q_1"], units["dq_2"], units["ddqd_1"], units["p1_1"]) == (
         "s", "rad", "rad/s", "rad/s²", "Pa")
     assert units["z3_1"] == "N"  # cylinders on the paper arm
@@ -106,3 +106,24 @@ def test_units_of_a_rotary_joint() -> None:
     for j, rot in enumerate(rotary):
         assert r.units[f"z3_{j + 1}"] == ("N·m" if rot else "N")
     assert any(rotary), "the paper arm's second joint is rotary"
+
+
+def test_the_signal_attributes_and_the_stub_are_the_signal_table(short) -> None:
+    # SimulationResult's signal properties are made from hydro-sim's
+    # record::TABLE at import; the stub's marked block must list the same
+    # names in the same order (stubtest then checks the stub against the
+    # runtime class), so adding a signal to the table fails here until the
+    # stub lists it.
+    from pathlib import Path
+
+    stub = (Path(hydro.__file__).parent / "_hydro.pyi").read_text()
+    block = stub.split("# signals: begin\n", 1)[1].split("# signals: end\n", 1)[0]
+    names = [line.split("def ", 1)[1].split("(", 1)[0] for line in block.splitlines() if "def " in line]
+    assert tuple(names) == hydro.SIGNALS
+    r = hydro.simulate(short)
+    for name in hydro.SIGNALS:
+        prop = getattr(hydro.SimulationResult, name)
+        assert isinstance(prop, property) and prop.__doc__, name
+        assert getattr(r, name) is r.signal(name)
+    assert "(rad), shape (K, n)" in hydro.SimulationResult.q.__doc__
+    assert hydro.SimulationResult.t.__doc__ == "Time (s), shape (K,)."

@@ -16,9 +16,12 @@ def test_result_arrays_have_the_documented_shapes(short) -> None:
     k = round(0.5 / short.sim.ts_s) // short.sim.record_every + 1
     assert len(r) == k and r.t.shape == (k,) and r.t.dtype == np.float64
     np.testing.assert_allclose(r.t, np.arange(k) * short.sim.ts_s * short.sim.record_every, rtol=1e-12)
-    assert hydro.SIGNALS == ("q", "dq", "qd", "dqd", "ddqd", "e", "env_lo", "env_hi", "u", "p1",
-                             "p2", "delta_hat", "delta", "rho", "z1", "z2", "z3")
-    for name in hydro.SIGNALS:
+    known = ("t", "q", "dq", "qd", "dqd", "ddqd", "e", "env_lo", "env_hi", "u", "p1", "p2",
+             "delta_hat", "delta", "rho", "z1", "z2", "z3")
+    assert hydro.SIGNALS[0] == "t"  # then any further signal, in table order
+    assert tuple(s for s in hydro.SIGNALS if s in known) == known
+    assert r.t is r.signal("t")
+    for name in hydro.SIGNALS[1:]:
         a = getattr(r, name)
         assert a is r.signal(name)
         assert a.shape == (k, 2) and a.dtype == np.float64 and a.flags.c_contiguous, name
@@ -109,7 +112,7 @@ def test_simulate_many_equals_simulate_one_by_one(short) -> None:
     assert [r.scenario for r in many] == batch
     for s, a, b in zip(batch, many, one):
         single = hydro.simulate(s, "rise-nn")
-        for name in ("t",) + hydro.SIGNALS:
+        for name in hydro.SIGNALS:
             np.testing.assert_array_equal(getattr(a, name), getattr(single, name))
             np.testing.assert_array_equal(getattr(b, name), getattr(single, name))
     assert hydro.simulate_many([]) == []
@@ -131,7 +134,7 @@ def test_to_pandas_has_the_csv_columns(short) -> None:
     r = hydro.simulate(short)
     df = r.to_pandas()
     assert isinstance(df, pd.DataFrame) and df.index.name == "t"
-    assert list(df.columns) == [f"{s}_{j}" for s in hydro.SIGNALS for j in (1, 2)]
+    assert list(df.columns) == [f"{s}_{j}" for s in hydro.SIGNALS[1:] for j in (1, 2)]
     np.testing.assert_array_equal(df["e_2"].to_numpy(), r.e[:, 1])
     np.testing.assert_array_equal(df.index.to_numpy(), r.t)
     assert df.attrs["units"] == r.units

@@ -280,10 +280,10 @@ fn run_one<const N: usize>(
     let mut was_out = [false; N];
     let mut final_max = vec![0.0f64; N];
     for k in 0..rec.len() {
-        let t = rec.t[k];
+        let t = rec["t"][k];
         for (j, was) in was_out.iter_mut().enumerate() {
-            let e = rec.e[N * k + j];
-            let out = e <= rec.env_lo[N * k + j] || e >= rec.env_hi[N * k + j];
+            let e = rec["e"][N * k + j];
+            let out = e <= rec["env_lo"][N * k + j] || e >= rec["env_hi"][N * k + j];
             if t >= start_s {
                 if out {
                     last_outside_s = Some(t);

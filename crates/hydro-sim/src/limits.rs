@@ -16,7 +16,7 @@
 //! | T_s against the gains | T_s · max(k1, k2, k3, kr2, κ) ≤ [`MAX_RATE_TS`] (1) | validation |
 //! | encoder counts per revolution | 0 (none) or ≥ [`MIN_COUNTS_PER_REV`] (64) | the study |
 
-use crate::record::SIGNALS;
+use crate::record::values_per_row;
 use crate::scenario::ScenarioError;
 
 /// The largest scenario file read (bytes). The shipped scenarios are about
@@ -155,7 +155,7 @@ fn err(field: &str, reason: String) -> ScenarioError {
 
 /// Bytes the recording of `rows` samples of `n` joints reserves.
 pub fn recording_bytes(n: usize, rows: f64) -> f64 {
-    rows * (1.0 + (n * SIGNALS.len()) as f64) * 8.0
+    rows * values_per_row(n) as f64 * 8.0
 }
 
 /// Checks the sampling of one run against the limits: `substeps` in
@@ -217,7 +217,7 @@ pub fn check_run(
             format!(
                 "the recording would take {:.3e} bytes ({rows:.0} rows of {} values), more than the limit of {} MiB: raise record_every to at least {need:.0}",
                 bytes,
-                1 + n * SIGNALS.len(),
+                values_per_row(n),
                 MAX_RECORDING_BYTES / (1024.0 * 1024.0)
             ),
         ));

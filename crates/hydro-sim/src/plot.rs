@@ -159,7 +159,7 @@ fn series<'a>(
         colour: c,
         dashed: false,
         width: 2,
-        t: &rec.t,
+        t: rec.t(),
         y: col(rec, signal, joint),
     }
 }
@@ -253,7 +253,7 @@ fn figs_errors<'a>(
             if full.iter().all(|s| s.y.is_empty()) {
                 return None;
             }
-            let span = present.iter().filter_map(|(_, r)| time_span(&r.t)).reduce(|a, b| union(Some(a), Some(b)).unwrap_or(a));
+            let span = present.iter().filter_map(|(_, r)| time_span(r.t())).reduce(|a, b| union(Some(a), Some(b)).unwrap_or(a));
             let mut panels = vec![panel(format!("joint {}, whole run", j + 1), "e (rad)", full)];
             if let Some((t0, t1)) = span {
                 let mid = t0 + 0.5 * (t1 - t0);
@@ -706,26 +706,27 @@ mod tests {
         let mut r = Recording::with_capacity(n, rows);
         for k in 0..rows {
             let t = k as f64 * 10.0 / rows as f64;
-            r.t.push(t);
+            r.signal_mut("t").push(t);
             for j in 0..n {
                 let w = 1.0 + j as f64;
                 let mu = 0.05 * (-t).exp() + 0.002;
                 let e = scale * mu * 0.8 * (7.0 * t + j as f64).sin();
                 let qd = 0.5 * (w * t).sin();
-                r.q.push(qd + e);
-                r.qd.push(qd);
-                r.e.push(e);
-                r.env_lo.push(-mu);
-                r.env_hi.push(mu);
-                r.u.push(2.0 * (w * t).cos() / scale);
-                r.p1.push(5e6);
-                r.p2.push(4e6);
-                r.delta_hat.push(100.0 * (w * t).sin() * (1.0 - (-t).exp()));
-                r.delta.push(100.0 * (w * t).sin());
-                r.rho.push(1.0 / mu);
-                r.z1.push(0.5 * (7.0 * t).sin());
-                r.z2.push(0.0);
-                r.z3.push(0.0);
+                r.signal_mut("q").push(qd + e);
+                r.signal_mut("qd").push(qd);
+                r.signal_mut("e").push(e);
+                r.signal_mut("env_lo").push(-mu);
+                r.signal_mut("env_hi").push(mu);
+                r.signal_mut("u").push(2.0 * (w * t).cos() / scale);
+                r.signal_mut("p1").push(5e6);
+                r.signal_mut("p2").push(4e6);
+                r.signal_mut("delta_hat")
+                    .push(100.0 * (w * t).sin() * (1.0 - (-t).exp()));
+                r.signal_mut("delta").push(100.0 * (w * t).sin());
+                r.signal_mut("rho").push(1.0 / mu);
+                r.signal_mut("z1").push(0.5 * (7.0 * t).sin());
+                r.signal_mut("z2").push(0.0);
+                r.signal_mut("z3").push(0.0);
             }
         }
         r
@@ -797,11 +798,11 @@ mod tests {
     #[test]
     fn long_runs_stay_small_and_nan_or_empty_do_not_panic() {
         let mut ppf = synth(2, 200_000, 1.0);
-        for v in ppf.e.iter_mut().skip(1000).take(5000) {
+        for v in ppf.signal_mut("e").iter_mut().skip(1000).take(5000) {
             *v = f64::NAN;
         }
-        ppf.rho.iter_mut().for_each(|v| *v = f64::NAN);
-        ppf.delta_hat.clear();
+        ppf.signal_mut("rho").iter_mut().for_each(|v| *v = f64::NAN);
+        ppf.signal_mut("delta_hat").clear();
         let empty = Recording::with_capacity(2, 0);
         let dir = temp_dir("long");
         let _ = std::fs::remove_dir_all(&dir);

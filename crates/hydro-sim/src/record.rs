@@ -1,38 +1,219 @@
-//! The recorded signals of a run: columnar, row-major `K × n` arrays of
-//! `f64`, one per signal, reserved before the run so that recording never
-//! reallocates inside the loop.
+//! The recorded signals of a run: columnar, row-major `K × width` arrays
+//! of `f64`, one per signal, reserved before the run so that recording
+//! never reallocates inside the loop.
+//!
+//! # The signal table
+//! [`TABLE`] is the one declaration of what a run records: each signal's
+//! name, unit, width (one value per joint or one per sample), meaning, and
+//! how the loop computes it from a sample's [`Frame`]. Everything else reads
+//! it: [`Recording`]'s storage and [`Recording::signal`], the loop's
+//! recording step ([`Recording::push`]), the CSV writer and reader
+//! ([`Recording::to_csv`], [`Recording::from_csv`]) and its units
+//! ([`unit`]), the resource limits ([`values_per_row`]), and the Python
+//! bindings (`hydro.SIGNALS`, `SimulationResult`'s attributes, its pickled
+//! state, `units` and `to_pandas`). **Adding a signal is one edit: a line in
+//! the `signals!` invocation below** (the Python stub `_hydro.pyi` must then
+//! list it too, which hydro-py's tests check). A value the [`Frame`] does
+//! not carry yet is one more field there, or one more method of the law's
+//! telemetry ([`crate::run::LawSignals`]).
 
-use std::fmt::Write as _;
+use hydro_core::na::SVector;
+use hydro_core::{ErrorTransform, Reference};
 
-use hydro_core::ErrorTransform;
+use crate::run::LawSignals;
 
-/// Names of the recorded per-joint signals, in CSV column order.
-pub const SIGNALS: [&str; 17] = [
-    "q",
-    "dq",
-    "qd",
-    "dqd",
-    "ddqd",
-    "e",
-    "env_lo",
-    "env_hi",
-    "u",
-    "p1",
-    "p2",
-    "delta_hat",
-    "delta",
-    "rho",
-    "z1",
-    "z2",
-    "z3",
-];
+/// How many values a signal has per sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Width {
+    /// One value per joint: a `K × n` array, CSV columns `name_1 … name_n`.
+    Joint,
+    /// One value: a length-`K` array, CSV column `name`.
+    Scalar,
+}
 
-/// The unit of a recorded signal (one of [`SIGNALS`], or `"t"`) for a joint
-/// with a cylinder (`rotary = false`) or a rotary actuator, under the
-/// controller's error transform. `z3`, a force error, is in N or N·m; with
-/// the PPF (20) z1 is dimensionless, z2 in 1/s and ρ in 1/rad, while the
-/// baselines' identity transform has z1 = e (rad), z2 in rad/s and ρ = 1.
-/// `None` for an unknown name.
+impl Width {
+    /// The number of values per sample for `n` joints.
+    pub fn of(self, n: usize) -> usize {
+        match self {
+            Width::Joint => n,
+            Width::Scalar => 1,
+        }
+    }
+}
+
+/// The unit of a signal, which may depend on the controller's error
+/// transform or on the actuator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    /// The same unit everywhere.
+    Fixed(&'static str),
+    /// Under the PPF (20), and under the identity transform (z1 = e, ρ = 1).
+    Transform {
+        /// With the PPF.
+        ppf: &'static str,
+        /// With the identity transform (the baselines).
+        identity: &'static str,
+    },
+    /// A force on a cylinder, a torque on a rotary actuator.
+    Force {
+        /// Cylinder.
+        linear: &'static str,
+        /// Rotary actuator.
+        rotary: &'static str,
+    },
+}
+
+impl Unit {
+    /// The unit for a joint with a cylinder (`rotary = false`) or a rotary
+    /// actuator, under `transform`.
+    pub fn get(self, rotary: bool, transform: ErrorTransform) -> &'static str {
+        match self {
+            Unit::Fixed(u) => u,
+            Unit::Transform { ppf, identity } => {
+                if transform == ErrorTransform::Ppf {
+                    ppf
+                } else {
+                    identity
+                }
+            }
+            Unit::Force { linear, rotary: r } => {
+                if rotary {
+                    r
+                } else {
+                    linear
+                }
+            }
+        }
+    }
+}
+
+/// One recorded signal: a row of [`TABLE`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Signal {
+    /// Its name: the CSV column prefix, `Recording::signal`'s key and the
+    /// Python attribute.
+    pub name: &'static str,
+    /// Its unit.
+    pub unit: Unit,
+    /// Per joint or scalar.
+    pub width: Width,
+    /// What it is, with the paper's equation where there is one.
+    pub doc: &'static str,
+}
+
+/// What the loop knows at a recorded sample: the values the signals of
+/// [`TABLE`] are computed from.
+#[derive(Debug, Clone, Copy)]
+pub struct Frame<'a, D, const N: usize> {
+    /// Time t_k (s).
+    pub t: f64,
+    /// Joint angles q (rad).
+    pub q: SVector<f64, N>,
+    /// Joint rates q̇ (rad/s).
+    pub dq: SVector<f64, N>,
+    /// Chamber pressures P1, P2 (Pa).
+    pub p: (SVector<f64, N>, SVector<f64, N>),
+    /// The reference r(t_k) and its derivatives.
+    pub r: &'a Reference<f64, N>,
+    /// Tracking error e = q − q_d (15) (rad).
+    pub e: SVector<f64, N>,
+    /// The envelope bounds (lo, hi) (17) (rad).
+    pub env: (SVector<f64, N>, SVector<f64, N>),
+    /// The controller's command u_k.
+    pub u: SVector<f64, N>,
+    /// The true lumped uncertainty Δd (28) (N·m).
+    pub delta: SVector<f64, N>,
+    /// The law's telemetry.
+    pub telemetry: &'a D,
+}
+
+/// A value of one sample of a signal: a vector per joint, or a scalar.
+trait Values {
+    fn append_to(&self, v: &mut Vec<f64>);
+}
+
+impl Values for f64 {
+    fn append_to(&self, v: &mut Vec<f64>) {
+        v.push(*self);
+    }
+}
+
+impl<const N: usize> Values for SVector<f64, N> {
+    fn append_to(&self, v: &mut Vec<f64>) {
+        v.extend_from_slice(self.as_slice());
+    }
+}
+
+/// Declares the signal table: `name: Width, unit, "doc", |frame| value;`
+/// per signal, in CSV column order.
+macro_rules! signals {
+    ($($name:ident: $width:ident, $unit:expr, $doc:literal, |$f:ident| $value:expr;)*) => {
+        /// Every recorded signal, in CSV column order (see the module docs).
+        pub const TABLE: &[Signal] = &[$(Signal {
+            name: stringify!($name),
+            unit: $unit,
+            width: Width::$width,
+            doc: $doc,
+        }),*];
+
+        impl Recording {
+            /// Appends one sample (the loop's recording step): every
+            /// signal of [`TABLE`] computed from `frame`.
+            pub fn push<D: LawSignals<N>, const N: usize>(&mut self, frame: &Frame<'_, D, N>) {
+                let mut columns = self.columns.iter_mut();
+                $(
+                    let $f = frame;
+                    if let Some(c) = columns.next() {
+                        Values::append_to(&$value, c);
+                    }
+                )*
+            }
+        }
+    };
+}
+
+use Unit::{Fixed, Force, Transform};
+
+signals! {
+    t: Scalar, Fixed("s"), "time", |f| f.t;
+    q: Joint, Fixed("rad"), "joint angle", |f| f.q;
+    dq: Joint, Fixed("rad/s"), "joint rate (the plant state's x2)", |f| f.dq;
+    qd: Joint, Fixed("rad"), "desired angle (71)", |f| f.r.q;
+    dqd: Joint, Fixed("rad/s"), "desired rate", |f| f.r.dq;
+    ddqd: Joint, Fixed("rad/s²"), "desired acceleration", |f| f.r.ddq;
+    e: Joint, Fixed("rad"), "tracking error q − q_d (15)", |f| f.e;
+    env_lo: Joint, Fixed("rad"), "lower envelope bound −δ μ(t) (17)", |f| f.env.0;
+    env_hi: Joint, Fixed("rad"), "upper envelope bound δ̄ μ(t) (17)", |f| f.env.1;
+    u: Joint, Fixed("V"), "valve command", |f| f.u;
+    p1: Joint, Fixed("Pa"), "chamber-1 pressure", |f| f.p.0;
+    p2: Joint, Fixed("Pa"), "chamber-2 pressure", |f| f.p.1;
+    delta_hat: Joint, Fixed("N·m"), "network output Δ̂d (29) (0 without a network)", |f| f.telemetry.delta_hat();
+    delta: Joint, Fixed("N·m"), "true lumped uncertainty Δd (28)", |f| f.delta;
+    rho: Joint, Transform { ppf: "1/rad", identity: "1" }, "ρ (21) (1 for the baselines)", |f| f.telemetry.rho();
+    z1: Joint, Transform { ppf: "1", identity: "rad" }, "transformed error z1 (20) (e for the baselines)", |f| f.telemetry.z1();
+    z2: Joint, Transform { ppf: "1/s", identity: "rad/s" }, "filtered error z2 (24)", |f| f.telemetry.z2();
+    z3: Joint, Force { linear: "N", rotary: "N·m" }, "force error z3 (24)", |f| f.telemetry.z3();
+}
+
+/// The names of the recorded signals ([`TABLE`]'s), in CSV column order.
+pub const SIGNALS: [&str; TABLE.len()] = {
+    let mut names = [""; TABLE.len()];
+    let mut i = 0;
+    while i < TABLE.len() {
+        names[i] = TABLE[i].name;
+        i += 1;
+    }
+    names
+};
+
+/// The row of [`TABLE`] named `name`.
+pub fn signal(name: &str) -> Option<&'static Signal> {
+    TABLE.iter().find(|s| s.name == name)
+}
+
+/// The unit of a recorded signal (one of [`SIGNALS`]) for a joint with a
+/// cylinder (`rotary = false`) or a rotary actuator, under the
+/// controller's error transform; `None` for an unknown name.
 ///
 /// ```
 /// use hydro_sim::hydro_core::ErrorTransform::{Identity, Ppf};
@@ -41,174 +222,120 @@ pub const SIGNALS: [&str; 17] = [
 /// assert_eq!(unit("z3", true, Ppf), Some("N·m"));
 /// assert_eq!(unit("z1", false, Identity), Some("rad"));
 /// ```
-pub fn unit(signal: &str, rotary: bool, transform: ErrorTransform) -> Option<&'static str> {
-    let ppf = transform == ErrorTransform::Ppf;
-    Some(match signal {
-        "t" => "s",
-        "q" | "qd" | "e" | "env_lo" | "env_hi" => "rad",
-        "dq" | "dqd" => "rad/s",
-        "ddqd" => "rad/s²",
-        "u" => "V",
-        "p1" | "p2" => "Pa",
-        "delta_hat" | "delta" => "N·m",
-        "rho" if ppf => "1/rad",
-        "z1" if ppf => "1",
-        "z2" if ppf => "1/s",
-        "rho" => "1",
-        "z1" => "rad",
-        "z2" => "rad/s",
-        "z3" if rotary => "N·m",
-        "z3" => "N",
-        _ => return None,
-    })
+pub fn unit(name: &str, rotary: bool, transform: ErrorTransform) -> Option<&'static str> {
+    signal(name).map(|s| s.unit.get(rotary, transform))
 }
 
-/// One run's recorded signals (every `record_every`-th control sample).
-///
-/// | signal | meaning | unit |
-/// |---|---|---|
-/// | `t` | time | s |
-/// | `q`, `qd` | joint angle, desired angle (71) | rad |
-/// | `dq`, `dqd` | joint rate, desired rate | rad/s |
-/// | `ddqd` | desired acceleration | rad/s² |
-/// | `e` | tracking error q − q_d (15) | rad |
-/// | `env_lo`, `env_hi` | envelope bounds −δ μ(t), δ̄ μ(t) (17) | rad |
-/// | `u` | valve command | V |
-/// | `p1`, `p2` | chamber pressures | Pa |
-/// | `delta_hat` | network output Δ̂d (29) (0 without a network) | N·m |
-/// | `delta` | true lumped uncertainty Δd (28) | N·m |
-/// | `rho` | ρ (21) (1 for the baselines) | 1/rad (baselines: 1) |
-/// | `z1`, `z2`, `z3` | transformed and filtered errors (20), (24) | 1, 1/s, N (baselines: rad, rad/s; rotary z3: N·m) |
+/// The number of `f64` values one recorded sample holds for `n` joints.
+pub fn values_per_row(n: usize) -> usize {
+    TABLE.iter().map(|s| s.width.of(n)).sum()
+}
+
+/// The CSV header of `table` for `n` joints: `name` for a scalar signal,
+/// `name_1 … name_n` for a per-joint one.
+fn csv_header(table: &[Signal], n: usize) -> Vec<String> {
+    table
+        .iter()
+        .flat_map(|s| match s.width {
+            Width::Scalar => vec![s.name.to_string()],
+            Width::Joint => (1..=n).map(|j| format!("{}_{j}", s.name)).collect(),
+        })
+        .collect()
+}
+
+/// One run's recorded signals (every `record_every`-th control sample): a
+/// column per row of [`TABLE`], whose names, units and meanings are there.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Recording {
     /// Number of joints n.
     pub n: usize,
-    /// Sample times (s), length K.
-    pub t: Vec<f64>,
-    /// Joint angles, K × n row-major.
-    pub q: Vec<f64>,
-    /// Joint rates q̇ (the plant state's x2).
-    pub dq: Vec<f64>,
-    /// Desired angles.
-    pub qd: Vec<f64>,
-    /// Desired rates q̇d.
-    pub dqd: Vec<f64>,
-    /// Desired accelerations q̈d.
-    pub ddqd: Vec<f64>,
-    /// Tracking errors.
-    pub e: Vec<f64>,
-    /// Lower envelope bound −δ μ(t).
-    pub env_lo: Vec<f64>,
-    /// Upper envelope bound δ̄ μ(t).
-    pub env_hi: Vec<f64>,
-    /// Valve commands.
-    pub u: Vec<f64>,
-    /// Chamber 1 pressures.
-    pub p1: Vec<f64>,
-    /// Chamber 2 pressures.
-    pub p2: Vec<f64>,
-    /// Network output Δ̂d.
-    pub delta_hat: Vec<f64>,
-    /// True lumped uncertainty Δd (28).
-    pub delta: Vec<f64>,
-    /// ρ.
-    pub rho: Vec<f64>,
-    /// z1.
-    pub z1: Vec<f64>,
-    /// z2.
-    pub z2: Vec<f64>,
-    /// z3.
-    pub z3: Vec<f64>,
+    /// One row-major `K × width` buffer per signal, in [`TABLE`] order.
+    columns: Vec<Vec<f64>>,
+}
+
+impl std::ops::Index<&str> for Recording {
+    type Output = [f64];
+
+    /// The signal `name` (see [`Recording::signal`]).
+    ///
+    /// # Panics
+    /// If `name` is not in [`TABLE`].
+    fn index(&self, name: &str) -> &[f64] {
+        match self.signal(name) {
+            Some(s) => s,
+            None => panic!("no recorded signal `{name}`"),
+        }
+    }
 }
 
 impl Recording {
     /// An empty recording for `n` joints with room for `rows` samples.
     pub fn with_capacity(n: usize, rows: usize) -> Self {
-        let v = || Vec::with_capacity(rows * n);
         Self {
             n,
-            t: Vec::with_capacity(rows),
-            q: v(),
-            dq: v(),
-            qd: v(),
-            dqd: v(),
-            ddqd: v(),
-            e: v(),
-            env_lo: v(),
-            env_hi: v(),
-            u: v(),
-            p1: v(),
-            p2: v(),
-            delta_hat: v(),
-            delta: v(),
-            rho: v(),
-            z1: v(),
-            z2: v(),
-            z3: v(),
+            columns: TABLE
+                .iter()
+                .map(|s| Vec::with_capacity(rows * s.width.of(n)))
+                .collect(),
         }
+    }
+
+    /// The sample times (s), length K.
+    pub fn t(&self) -> &[f64] {
+        &self["t"]
     }
 
     /// Number of recorded samples K.
     pub fn len(&self) -> usize {
-        self.t.len()
+        self.t().len()
     }
 
     /// `true` if nothing was recorded.
     pub fn is_empty(&self) -> bool {
-        self.t.is_empty()
+        self.t().is_empty()
     }
 
-    /// The K × n array of a signal by name (see [`SIGNALS`]).
+    /// The K × width array of a signal by name (see [`TABLE`]).
     pub fn signal(&self, name: &str) -> Option<&[f64]> {
-        Some(match name {
-            "q" => &self.q,
-            "dq" => &self.dq,
-            "qd" => &self.qd,
-            "dqd" => &self.dqd,
-            "ddqd" => &self.ddqd,
-            "e" => &self.e,
-            "env_lo" => &self.env_lo,
-            "env_hi" => &self.env_hi,
-            "u" => &self.u,
-            "p1" => &self.p1,
-            "p2" => &self.p2,
-            "delta_hat" => &self.delta_hat,
-            "delta" => &self.delta,
-            "rho" => &self.rho,
-            "z1" => &self.z1,
-            "z2" => &self.z2,
-            "z3" => &self.z3,
-            _ => return None,
-        })
+        let i = TABLE.iter().position(|s| s.name == name)?;
+        self.columns.get(i).map(Vec::as_slice)
     }
 
-    /// Column `joint` (0-based) of a signal, as a vector over time.
+    /// Column `joint` (0-based) of a per-joint signal, as a vector over time.
     pub fn column(&self, name: &str, joint: usize) -> Option<Vec<f64>> {
         let s = self.signal(name)?;
         (joint < self.n).then(|| s.iter().skip(joint).step_by(self.n).copied().collect())
     }
 
-    /// The CSV text: header `t,q_1,...,q_n,qd_1,...` then one row per sample.
-    /// Floats are written in their shortest round-trip form (Ryū, e.g.
-    /// `0.25`, `1e-5`, `NaN`, `inf`), so they read back bit-exact.
+    /// Takes the buffers out, in [`TABLE`] order (for the Python bindings).
+    pub fn into_columns(self) -> Vec<Vec<f64>> {
+        self.columns
+    }
+
+    /// The CSV text: header `t,q_1,...,q_n,qd_1,...` (see [`TABLE`]) then
+    /// one row per sample. Floats are written in their shortest round-trip
+    /// form (Ryū, e.g. `0.25`, `1e-5`, `NaN`, `inf`), so they read back
+    /// bit-exact.
     pub fn to_csv(&self) -> String {
-        let mut out = String::with_capacity(self.len() * (1 + SIGNALS.len() * self.n) * 20);
-        out.push('t');
-        for name in SIGNALS {
-            for j in 1..=self.n {
-                let _ = write!(out, ",{name}_{j}");
-            }
-        }
+        let mut out = String::with_capacity(self.len() * values_per_row(self.n) * 20);
+        out.push_str(&csv_header(TABLE, self.n).join(","));
         out.push('\n');
-        let columns: Vec<&[f64]> = SIGNALS.iter().filter_map(|s| self.signal(s)).collect();
+        let columns: Vec<(&[f64], usize)> = TABLE
+            .iter()
+            .zip(&self.columns)
+            .map(|(s, c)| (c.as_slice(), s.width.of(self.n)))
+            .collect();
         // Ryū instead of `Display`: the same digits' round trip at a third of
         // the cost (formatting was an eighth of a `hydro run`).
         let mut buf = ryu::Buffer::new();
-        for (k, t) in self.t.iter().enumerate() {
-            out.push_str(buf.format(*t));
-            for col in &columns {
-                for v in &col[k * self.n..(k + 1) * self.n] {
-                    out.push(',');
+        for k in 0..self.len() {
+            let mut first = true;
+            for &(col, w) in &columns {
+                for v in &col[k * w..(k + 1) * w] {
+                    if !first {
+                        out.push(',');
+                    }
+                    first = false;
                     out.push_str(buf.format(*v));
                 }
             }
@@ -224,24 +351,23 @@ impl Recording {
     pub fn from_csv(text: &str) -> Result<Self, String> {
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().ok_or("empty CSV")?.split(',').collect();
-        let n = (header.len() - 1) / SIGNALS.len();
-        if header.first() != Some(&"t") || n * SIGNALS.len() + 1 != header.len() {
+        let scalars = TABLE.iter().filter(|s| s.width == Width::Scalar).count();
+        let joints = TABLE.len() - scalars;
+        let n = header.len().saturating_sub(scalars) / joints.max(1);
+        if values_per_row(n) != header.len() || header.first() != Some(&"t") {
             return Err(format!(
                 "unexpected header with {} columns: expected t and {} signals × n joints \
                  ({}; a CSV of another version of hydro has other signals)",
                 header.len(),
-                SIGNALS.len(),
-                SIGNALS.join(", ")
+                joints,
+                SIGNALS.join(", "),
             ));
         }
-        let expected = SIGNALS
-            .iter()
-            .flat_map(|name| (1..=n).map(move |j| format!("{name}_{j}")));
-        for (c, (got, want)) in header.iter().skip(1).zip(expected).enumerate() {
+        for (c, (got, want)) in header.iter().zip(csv_header(TABLE, n)).enumerate() {
             if *got != want {
                 return Err(format!(
                     "header column {}: `{got}`, expected `{want}`",
-                    c + 2
+                    c + 1
                 ));
             }
         }
@@ -263,36 +389,23 @@ impl Recording {
                     header.len()
                 ));
             }
-            rec.t.push(vals[0]);
-            for (s, name) in SIGNALS.iter().enumerate() {
-                let chunk = &vals[1 + s * n..1 + (s + 1) * n];
-                rec.signal_mut(name).extend_from_slice(chunk);
+            let mut at = 0;
+            for (s, col) in TABLE.iter().zip(&mut rec.columns) {
+                let w = s.width.of(n);
+                col.extend_from_slice(&vals[at..at + w]);
+                at += w;
             }
         }
         Ok(rec)
     }
 
-    /// Mutable access by name; panics on an unknown name (internal use with [`SIGNALS`]).
+    /// Mutable access by name; panics on an unknown name (internal use with
+    /// [`SIGNALS`]), for tests that build a recording by hand.
+    #[cfg(test)]
     pub(crate) fn signal_mut(&mut self, name: &str) -> &mut Vec<f64> {
-        match name {
-            "q" => &mut self.q,
-            "dq" => &mut self.dq,
-            "qd" => &mut self.qd,
-            "dqd" => &mut self.dqd,
-            "ddqd" => &mut self.ddqd,
-            "e" => &mut self.e,
-            "env_lo" => &mut self.env_lo,
-            "env_hi" => &mut self.env_hi,
-            "u" => &mut self.u,
-            "p1" => &mut self.p1,
-            "p2" => &mut self.p2,
-            "delta_hat" => &mut self.delta_hat,
-            "delta" => &mut self.delta,
-            "rho" => &mut self.rho,
-            "z1" => &mut self.z1,
-            "z2" => &mut self.z2,
-            "z3" => &mut self.z3,
-            other => unreachable!("unknown signal {other}"),
+        match TABLE.iter().position(|s| s.name == name) {
+            Some(i) => &mut self.columns[i],
+            None => unreachable!("unknown signal {name}"),
         }
     }
 }
@@ -306,8 +419,8 @@ mod tests {
         let mut r = Recording::with_capacity(2, 3);
         for k in 0..3 {
             let x = (k as f64 + 0.1).exp() * 1e-7 + std::f64::consts::PI;
-            r.t.push(k as f64 * 1e-3);
-            for name in SIGNALS {
+            r.signal_mut("t").push(k as f64 * 1e-3);
+            for name in &SIGNALS[1..] {
                 r.signal_mut(name).extend_from_slice(&[x, -x / 3.0]);
             }
         }
@@ -319,8 +432,8 @@ mod tests {
     #[test]
     fn csv_with_renamed_or_reordered_columns_is_refused_by_name() {
         let mut r = Recording::with_capacity(2, 1);
-        r.t.push(0.0);
-        for name in SIGNALS {
+        r.signal_mut("t").push(0.0);
+        for name in &SIGNALS[1..] {
             r.signal_mut(name).extend_from_slice(&[1.0, 2.0]);
         }
         let csv = r.to_csv();
@@ -329,6 +442,96 @@ mod tests {
         assert!(err.contains("column 4: `dq_2`, expected `dq_1`"), "{err}");
         let old = csv.replacen(",dqd_1,dqd_2", "", 1);
         let err = Recording::from_csv(&old).unwrap_err();
-        assert!(err.contains("unexpected header with 33 columns"), "{err}");
+        let columns = values_per_row(2) - 2;
+        assert!(
+            err.contains(&format!("unexpected header with {columns} columns")),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_table_starts_with_time_and_every_name_is_unique() {
+        assert_eq!((TABLE[0].name, TABLE[0].width), ("t", Width::Scalar));
+        assert!(TABLE[1..].iter().all(|s| s.width == Width::Joint));
+        for (i, s) in TABLE.iter().enumerate() {
+            assert!(
+                TABLE[..i].iter().all(|o| o.name != s.name),
+                "{} twice",
+                s.name
+            );
+            assert!(!s.doc.is_empty(), "{} undocumented", s.name);
+        }
+        assert_eq!(values_per_row(3), 1 + 3 * (TABLE.len() - 1));
+    }
+
+    #[test]
+    fn csv_header_names_scalar_and_per_joint_signals() {
+        let table = [
+            Signal {
+                name: "a",
+                unit: Unit::Fixed("s"),
+                width: Width::Joint,
+                doc: "a",
+            },
+            Signal {
+                name: "b",
+                unit: Unit::Fixed("s"),
+                width: Width::Scalar,
+                doc: "b",
+            },
+        ];
+        assert_eq!(csv_header(&table, 2), ["a_1", "a_2", "b"]);
+        assert_eq!(csv_header(&table, 0), ["b"]);
+    }
+
+    #[test]
+    fn push_records_every_signal_of_a_frame() {
+        use hydro_core::Diagnostics;
+        let v = |x: f64| SVector::<f64, 2>::from([x, -x]);
+        let r = Reference {
+            q: v(1.0),
+            dq: v(2.0),
+            ddq: v(3.0),
+            dddq: v(4.0),
+        };
+        let mut d = Diagnostics::<f64, 2>::default();
+        (d.delta_hat, d.rho, d.z1, d.z2, d.z3) = (v(13.0), v(15.0), v(16.0), v(17.0), v(18.0));
+        let frame = Frame {
+            t: 0.5,
+            q: v(5.0),
+            dq: v(6.0),
+            p: (v(11.0), v(12.0)),
+            r: &r,
+            e: v(7.0),
+            env: (v(8.0), v(9.0)),
+            u: v(10.0),
+            delta: v(14.0),
+            telemetry: &d,
+        };
+        let mut rec = Recording::with_capacity(2, 1);
+        rec.push(&frame);
+        assert_eq!(rec.t(), [0.5]);
+        let want = [
+            ("q", 5.0),
+            ("dq", 6.0),
+            ("qd", 1.0),
+            ("dqd", 2.0),
+            ("ddqd", 3.0),
+            ("e", 7.0),
+            ("env_lo", 8.0),
+            ("env_hi", 9.0),
+            ("u", 10.0),
+            ("p1", 11.0),
+            ("p2", 12.0),
+            ("delta_hat", 13.0),
+            ("delta", 14.0),
+            ("rho", 15.0),
+            ("z1", 16.0),
+            ("z2", 17.0),
+            ("z3", 18.0),
+        ];
+        for (name, x) in want {
+            assert_eq!(rec[name], [x, -x], "{name}");
+        }
     }
 }

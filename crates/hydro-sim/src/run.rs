@@ -58,7 +58,7 @@ use crate::hydraulic_arm::{ArmState, HydraulicArm};
 use crate::integrate::{AdaptiveError, AdaptiveStats, DormandPrince, Integrator, Rk4};
 use crate::metrics::{JointMetrics, LimitSample, MetricsAccumulator, Sample};
 use crate::plant::{JointPlant, Plant};
-use crate::record::Recording;
+use crate::record::{Frame, Recording};
 use crate::reference::Sinusoid;
 use hydro_core::na::SVector;
 use hydro_core::{
@@ -654,7 +654,7 @@ where
         let (p1, p2) = P::pressures(&x);
         let e = q - r.q;
         let lim = l.plant.limits(&x);
-        let (z1, z2, z3, rho, delta_hat) = (d.z1(), d.z2(), d.z3(), d.rho(), d.delta_hat());
+        let (z1, z3, rho, delta_hat) = (d.z1(), d.z3(), d.rho(), d.delta_hat());
         let alpha2_dot = d.alpha2_dot();
         // α̇2 is affine in q̈: its error is the slope times the estimate's.
         let alpha2_dot_err = d.alpha2_dot_slope().component_mul(&(d.ddq_hat() - ddq));
@@ -685,26 +685,18 @@ where
         }
         self.metrics.push(&self.samples);
         if k % self.every == 0 {
-            let rec = &mut self.rec;
-            let dq = P::dq(&x);
-            rec.t.push(t);
-            rec.q.extend_from_slice(q.as_slice());
-            rec.dq.extend_from_slice(dq.as_slice());
-            rec.qd.extend_from_slice(r.q.as_slice());
-            rec.dqd.extend_from_slice(r.dq.as_slice());
-            rec.ddqd.extend_from_slice(r.ddq.as_slice());
-            rec.e.extend_from_slice(e.as_slice());
-            rec.env_lo.extend_from_slice(lo.as_slice());
-            rec.env_hi.extend_from_slice(hi.as_slice());
-            rec.u.extend_from_slice(cmd.u.as_slice());
-            rec.p1.extend_from_slice(p1.as_slice());
-            rec.p2.extend_from_slice(p2.as_slice());
-            rec.delta_hat.extend_from_slice(delta_hat.as_slice());
-            rec.delta.extend_from_slice(delta.as_slice());
-            rec.rho.extend_from_slice(rho.as_slice());
-            rec.z1.extend_from_slice(z1.as_slice());
-            rec.z2.extend_from_slice(z2.as_slice());
-            rec.z3.extend_from_slice(z3.as_slice());
+            self.rec.push(&Frame {
+                t,
+                q,
+                dq: P::dq(&x),
+                p: (p1, p2),
+                r: &r,
+                e,
+                env: (lo, hi),
+                u: cmd.u,
+                delta,
+                telemetry: d,
+            });
         }
         self.held = Some(cmd.u);
         cmd.u

@@ -519,8 +519,8 @@ pub struct SimSpec {
     /// Duration (s).
     pub duration_s: f64,
     /// Record every k-th sample (at least 1). The recording is reserved
-    /// before the run: (duration / T_s / record_every + 1) rows × (1 + n ×
-    /// [`SIGNALS`](crate::record::SIGNALS)`.len()`) values × 8 bytes, at most 256 MiB
+    /// before the run: (duration / T_s / record_every + 1) rows ×
+    /// [`values_per_row`](crate::record::values_per_row)`(n)` values × 8 bytes, at most 256 MiB
     /// ([`crate::limits::MAX_RECORDING_BYTES`]); the error says the smallest
     /// record_every that fits.
     pub record_every: u32,

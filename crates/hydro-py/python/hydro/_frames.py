@@ -34,7 +34,12 @@ def to_pandas(result: SimulationResult) -> Any:
 
     columns = {}
     for name in SIGNALS:
-        values = getattr(result, name)
+        if name == "t":
+            continue  # the index
+        values = result.signal(name)
+        if values.ndim == 1:
+            columns[name] = values.copy()
+            continue
         for j in range(result.n_joints):
             columns[f"{name}_{j + 1}"] = values[:, j].copy()
     frame = pd.DataFrame(columns, index=pd.Index(result.t.copy(), name="t"))

@@ -177,6 +177,10 @@ class Plant:
 class SimulationResult:
     """The recorded signals of one run, with its metrics and its scenario."""
 
+    # The recorded signals: one property per row of hydro-sim's signal table
+    # (record::TABLE, hydro.SIGNALS), in its order; test_results.py checks
+    # that this block lists exactly the table.
+    # signals: begin
     @property
     def t(self) -> NDArray[np.float64]: ...
     @property
@@ -213,6 +217,7 @@ class SimulationResult:
     def z2(self) -> NDArray[np.float64]: ...
     @property
     def z3(self) -> NDArray[np.float64]: ...
+    # signals: end
     @property
     def metrics(self) -> dict[str, Any]: ...
     @property
