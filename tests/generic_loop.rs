@@ -216,3 +216,37 @@ fn set_command_replaces_the_held_command() {
     let (q_zero, _) = run(Some(SVector::zeros()));
     assert_ne!(q_own, q_zero);
 }
+
+#[test]
+fn suspending_and_resuming_at_every_sample_is_the_batch_run() {
+    // The Python stepper resumes the run for each call: that must not
+    // change a bit.
+    let setup = Scenario::paper().build::<2>().unwrap();
+    let (ctrl, env) = setup.controller_and_envelope(Variant::PpfRiseNn);
+    let l = Loop {
+        sim: SimConfig {
+            duration_s: 0.05,
+            record_every: 3,
+            ..setup.sim
+        },
+        ..setup.closed_loop(&env, Method::Rk4)
+    };
+    let batch = simulate(&l, &ctrl, None).unwrap();
+    let mut hooks = NoHooks;
+    let mut run = Simulator::new(&l, &ctrl, &mut hooks).suspend();
+    loop {
+        let mut hooks = NoHooks;
+        let mut s = Simulator::resume(&l, &ctrl, &mut hooks, run);
+        s.integrate().unwrap();
+        let done = s.index() == s.last_index();
+        if done {
+            s.sample();
+            assert_eq!(s.finish().recording, batch.recording);
+            break;
+        }
+        run = s.suspend();
+    }
+    let mut hooks = NoHooks;
+    let s = Simulator::new(&l, &ctrl, &mut hooks);
+    assert_eq!(s.suspend().index(), 0);
+}

@@ -10,7 +10,8 @@
 //! the metrics count). The metrics and the record are those of any run,
 //! measured against the scenario's PPF envelope; the telemetry is PD's
 //! ([`PdTelemetry`]: e, the unclipped command, the saturation flags), so
-//! z1 = e, ρ = 1 and Δ̂d, z2, z3 are zero.
+//! z1 = e, ρ = 1 and Δ̂d, z2, z3 are zero. The cost per sample is in
+//! `simulate`'s docstring (`scripts/callable_cost.py` measures it).
 
 use std::cell::RefCell;
 use std::time::Instant;

@@ -11,7 +11,9 @@
 //! |---|---|
 //! | `hydro.Scenario` | [`hydro_sim::scenario::Scenario`] behind a shared lock |
 //! | `hydro.simulate`, `hydro.simulate_many` | [`hydro_sim::study::run_scenario`], GIL released |
+//! | `hydro.simulate(s, controller=fn)`, `controller="computed-torque"` | `Simulator` with a Python law (GIL held); `ComputedTorque` on `TorqueArm` |
 //! | `hydro.SimulationResult` | [`hydro_sim::run::RunOutput`] as NumPy arrays + `metrics.json` entry |
+//! | `hydro.Simulator` | [`hydro_sim::run::Simulator`] one sample per call, [`hydro_sim::run::Suspended`] between calls |
 //! | `hydro.Controller` | `BacksteppingController` + its state, N ∈ {1, 2, 3, 6} |
 //! | `hydro.Plant` | `HydraulicArm` + [`hydro_sim::integrate::Rk4`] |
 //! | `hydro.check_gains` | [`hydro_sim::gains::check_scenario`] (report as a dict) |
@@ -101,6 +103,7 @@ mod gains;
 mod plant;
 mod scenario;
 mod sim;
+mod stepper;
 
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -115,6 +118,7 @@ fn _hydro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::PyController>()?;
     m.add_class::<plant::PyPlant>()?;
     m.add_class::<sim::SimulationResult>()?;
+    m.add_class::<stepper::PySimulator>()?;
     sim::add_signal_properties(&py.get_type::<sim::SimulationResult>())?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate_many, m)?)?;

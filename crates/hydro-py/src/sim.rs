@@ -350,12 +350,21 @@ impl SimulationResult {
             signals.push(frozen_signal(py, s, v, n)?);
         }
         let controller = scalar::<String>(state, "controller", "a str")?;
-        let controller = if controller == crate::callback::NAME {
+        let controller = if [crate::callback::NAME, crate::stepper::COMPUTED_TORQUE]
+            .contains(&controller.as_str())
+        {
             controller
         } else {
             convert::variant(&controller)?.name().to_string()
         };
         let transform = transform_of(&controller);
+        // [q, dq, p1, p2], or [q, dq] for the rigid arm.
+        let want = if controller == crate::stepper::COMPUTED_TORQUE {
+            2
+        } else {
+            4
+        };
+        let (final_state, _) = restored(state, "final_state", &[Some(want * n)])?;
         Ok(Self {
             signals,
             transform,
@@ -367,7 +376,7 @@ impl SimulationResult {
             scenario,
             n_joints: n,
             wall_s: scalar(state, "wall_s", "a float")?,
-            final_state: frozen1(py, restored(state, "final_state", &[Some(4 * n)])?.0)?,
+            final_state: frozen1(py, final_state)?,
             adaptive_steps: scalar(state, "adaptive_steps", "a pair of ints")?,
             at_limits: scalar(state, "at_limits", "a bool")?,
         })
@@ -639,15 +648,27 @@ fn finish(
 ///     scenario (Scenario | str | os.PathLike): the experiment, or the path
 ///         of a scenario TOML file (validated here).
 ///     controller (str | Callable | None): ``"ppf-rise-nn"`` (default),
-///         ``"rise-nn"`` or ``"rise"``; or a callable
+///         ``"rise-nn"`` or ``"rise"``; ``"computed-torque"``: the second
+///         plant and law, computed torque (Kp = 400 1/s², Kd = 40 1/s, on the
+///         scenario's nominal model, torques clipped to ±500 N·m) driving
+///         the scenario's true arm on ideal joint torques (no hydraulics:
+///         ``u`` is the torque in N·m, ``p1``, ``p2`` are zero and
+///         ``final_state`` is ``[q, dq]``); or a callable
 ///         ``fn(t, q, dq, p1, p2, qd, dqd, ddqd) -> u`` as the control law:
 ///         called at every sample t_k (s) with the measurement and the
 ///         reference as float64 arrays of shape (n,) (rad, rad/s, Pa, Pa,
 ///         rad, rad/s, rad/s²), it returns the valve command (V, n numbers),
 ///         held over [t_k, t_k+1) and clipped to ±``valve.limit_v``. The
 ///         loop and the metrics are those of every other run (against the
-///         scenario's PPF envelope; Δ̂d, ρ, z1…z3 are recorded as zero and
-///         ``.controller`` is ``"python"``); the run holds the GIL.
+///         scenario's PPF envelope; z1 = e, ρ = 1, Δ̂d, z2, z3 are zero and
+///         ``.controller`` is ``"python"``); the run holds the GIL. Cost
+///         per control sample on the paper scenario (1 RK4 step a sample),
+///         measured by ``scripts/callable_cost.py`` on a 2-core AMD EPYC
+///         shared with other jobs: the whole loop with the Rust RISE law
+///         2.2–2.6 µs; with a callable that returns zeros 2.9–4.9 µs (the
+///         call, seven arrays in and one command out, costs 0.7–2.6 µs more
+///         than RISE's update); with a NumPy PD law (six small-array
+///         operations) 6.7–7.6 µs.
 ///     adaptive_rtol (float | None): integrate adaptively (Dormand–Prince
 ///         5(4)) with this relative tolerance instead of fixed-step RK4.
 ///
@@ -702,6 +723,10 @@ pub(crate) fn simulate(
             }
         },
     };
+    if name == crate::stepper::COMPUTED_TORQUE {
+        let s = scenario_arg(py, scenario, "scenario")?;
+        return crate::stepper::simulate_computed_torque(py, &s, method);
+    }
     let variant = convert::variant(&name)?;
     let s = scenario_arg(py, scenario, "scenario")?;
     // Ctrl-C: the run re-attaches every SIGNAL_CHECK to run the signal

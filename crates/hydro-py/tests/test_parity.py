@@ -1,6 +1,7 @@
 """Parity: the Python bindings reproduce the Rust runs bit for bit — the
-`hydro run` CSV and metrics.json, and a Python loop of Controller.update
-around Plant.step (the sampling of hydro-sim's run module)."""
+`hydro run` CSV and metrics.json, hydro.Simulator stepped sample by sample
+(the one sampling loop, hydro-sim's run::Simulator), and Controller.update
+and Plant.step checked against the stepper's samples."""
 
 from __future__ import annotations
 
@@ -91,39 +92,38 @@ def test_metrics_equal_metrics_json(cli_rise) -> None:
     assert want["joints"] == r.metrics["joints"]  # every number, exactly
 
 
-def python_loop(s: hydro.Scenario, kind: str) -> dict[str, np.ndarray]:
-    """The closed loop of hydro-sim's run module, written in Python."""
+def stepped(s: hydro.Scenario, kind: str) -> hydro.SimulationResult:
+    """The run stepped from Python one sample at a time, with the
+    Controller and Plant bindings checked at every sample against the loop:
+    Controller.update on the stepper's state and reference gives its
+    command, and Plant.step from its state with that command gives its next
+    state, bit for bit."""
     c, p = hydro.Controller(s, kind), hydro.Plant(s)
-    n, ts, sub, every = p.n_joints, s.sim.ts_s, s.sim.substeps, s.sim.record_every
+    sim = hydro.Simulator(s, kind)
+    n, ts, sub = p.n_joints, s.sim.ts_s, s.sim.substeps
     h = ts / sub
-    x = p.initial_state()
-    rec: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "q", "u", "p1", "p2", "e", "z1", "rho", "delta_hat")}
-    k_end = round(s.sim.duration_s / ts)
-    for k in range(k_end + 1):
-        t = k * ts
-        ref = p.reference(t)
-        u = c.update(x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], *ref, t, ts)
-        if k % every == 0:
-            d = c.diagnostics
-            assert d is not None
-            for key, v in (("t", t), ("q", x[:n]), ("u", u), ("p1", x[2 * n : 3 * n]), ("p2", x[3 * n :]),
-                           ("e", x[:n] - ref[0]), ("z1", d["z1"]), ("rho", d["rho"]),
-                           ("delta_hat", d["delta_hat"])):
-                rec[key].append(np.array(v))
-        if k == k_end:
+    while True:
+        t, x, ref = sim.t, sim.state, sim.reference()
+        u = sim.sample()
+        want = c.update(x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], *ref, t, ts)
+        assert np.array_equal(bits(u), bits(want)), t
+        if not sim.step():
             break
         for j in range(sub):
             x = p.step(t + j * h, x, u, h)
-    return {k: np.array(v) for k, v in rec.items()}
+        assert np.array_equal(bits(sim.state), bits(x)), t
+    return sim.result()
 
 
 @pytest.mark.parametrize("kind", hydro.CONTROLLERS)
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_python_loop_reproduces_the_bulk_simulation(short, kind, substeps) -> None:
+def test_stepping_reproduces_the_bulk_simulation(short, kind, substeps) -> None:
     short.sim.substeps = substeps
     short.sim.record_every = 7
+    short.sim.duration_s = 0.2
     bulk = hydro.simulate(short, kind)
-    loop = python_loop(short, kind)
-    assert loop["t"].shape == bulk.t.shape
-    for key, want in loop.items():
-        np.testing.assert_array_equal(getattr(bulk, key), want, err_msg=key)  # same algorithm: exact
+    step = stepped(short, kind)
+    for name in hydro.SIGNALS:
+        assert np.array_equal(bits(step.signal(name)), bits(bulk.signal(name))), name
+    assert {**step.metrics, "wall_s": 0} == {**bulk.metrics, "wall_s": 0}
+    assert np.array_equal(bits(step.final_state), bits(bulk.final_state))

@@ -505,6 +505,39 @@ where
     failed: Option<SimError>,
 }
 
+/// A [`Simulator`] without its borrowed parts (loop, controller, hooks):
+/// its whole run state, owned. [`Simulator::suspend`] makes one and
+/// [`Simulator::resume`] continues from it with the same parts, so a caller
+/// that cannot hold the borrows across calls (the Python bindings' stepper)
+/// steps the one loop without a copy of it. `X` is the plant state type,
+/// `S` the controller's.
+pub struct Suspended<X, S, const N: usize> {
+    state: S,
+    x: X,
+    k: u64,
+    k_end: u64,
+    every: u64,
+    substeps: u32,
+    rec: Recording,
+    metrics: MetricsAccumulator,
+    dp: DormandPrince<X>,
+    adaptive: AdaptiveStats,
+    h_adapt: f64,
+    latch: Option<LatchInfo>,
+    samples: [Sample; N],
+    held: Option<SVector<f64, N>>,
+    u_prev: SVector<f64, N>,
+    has_network: bool,
+    failed: Option<SimError>,
+}
+
+impl<X, S, const N: usize> Suspended<X, S, N> {
+    /// The sample index k it stopped at.
+    pub fn index(&self) -> u64 {
+        self.k
+    }
+}
+
 impl<'a, 'h, P, B, R, E, C, H, const N: usize> Simulator<'a, 'h, P, B, R, E, C, H, N>
 where
     P: JointPlant<N>,
@@ -569,6 +602,62 @@ where
         }
     }
 
+    /// This run's state without its parts (see [`Suspended`]).
+    pub fn suspend(self) -> Suspended<P::State, C::State, N> {
+        Suspended {
+            state: self.state,
+            x: self.x,
+            k: self.k,
+            k_end: self.k_end,
+            every: self.every,
+            substeps: self.substeps,
+            rec: self.rec,
+            metrics: self.metrics,
+            dp: self.dp,
+            adaptive: self.adaptive,
+            h_adapt: self.h_adapt,
+            latch: self.latch,
+            samples: self.samples,
+            held: self.held,
+            u_prev: self.u_prev,
+            has_network: self.has_network,
+            failed: self.failed,
+        }
+    }
+
+    /// Continues the suspended run `s` with its loop `l`, `controller` and
+    /// `hooks` (those it was suspended from: other parts continue the state
+    /// under another model).
+    pub fn resume(
+        l: &Loop<'a, P, B, R, E, N>,
+        controller: &'a C,
+        hooks: &'h mut H,
+        s: Suspended<P::State, C::State, N>,
+    ) -> Self {
+        Self {
+            l: *l,
+            controller,
+            hooks,
+            state: s.state,
+            x: s.x,
+            k: s.k,
+            k_end: s.k_end,
+            every: s.every,
+            substeps: s.substeps,
+            rec: s.rec,
+            metrics: s.metrics,
+            dp: s.dp,
+            adaptive: s.adaptive,
+            h_adapt: s.h_adapt,
+            latch: s.latch,
+            samples: s.samples,
+            held: s.held,
+            u_prev: s.u_prev,
+            has_network: s.has_network,
+            failed: s.failed,
+        }
+    }
+
     /// The current sample index k.
     pub fn index(&self) -> u64 {
         self.k
@@ -592,6 +681,12 @@ where
     /// The controller's state (after sample k, if taken).
     pub fn controller_state(&self) -> &C::State {
         &self.state
+    }
+
+    /// The plant's input over the last interval [t_k−1, t_k) (after
+    /// [`Hooks::actuate`]; zero before the first).
+    pub fn input(&self) -> SVector<f64, N> {
+        self.u_prev
     }
 
     /// What the sensors see at t_k (before [`Hooks::sense`]).

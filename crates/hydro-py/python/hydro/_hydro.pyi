@@ -19,6 +19,7 @@ __all__ = [
     "ScenarioTableList",
     "SimulationError",
     "SimulationResult",
+    "Simulator",
     "__version__",
     "check_gains",
     "simulate",
@@ -172,6 +173,51 @@ class Plant:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
     @property
     def n_joints(self) -> int: ...
+
+@final
+class Simulator:
+    """The closed loop of :func:`simulate` one control sample at a time."""
+
+    def __new__(
+        cls,
+        scenario: _ScenarioLike,
+        controller: str = "ppf-rise-nn",
+        *,
+        q0: Sequence[float] | None = None,
+        duration_s: float | None = None,
+    ) -> Simulator: ...
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def t(self) -> float: ...
+    @property
+    def index(self) -> int: ...
+    @property
+    def last_index(self) -> int: ...
+    @property
+    def done(self) -> bool: ...
+    @property
+    def state(self) -> NDArray[np.float64]: ...
+    @property
+    def input(self) -> NDArray[np.float64]: ...
+    def reference(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+    def sample(self) -> NDArray[np.float64]: ...
+    def step(
+        self, u: Sequence[float] | NDArray[np.float64] | None = None, *, residual: bool = False, samples: int = 1
+    ) -> bool: ...
+    def advance_to(self, t: float) -> None: ...
+    def result(self) -> SimulationResult: ...
+    @staticmethod
+    def _replay(
+        scenario: _ScenarioLike,
+        controller: str,
+        q0: Sequence[float] | None,
+        duration_s: float | None,
+        log: list[Any],
+    ) -> Simulator: ...
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]: ...
 
 @final
 class SimulationResult:

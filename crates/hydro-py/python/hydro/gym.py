@@ -1,11 +1,14 @@
 """A Gymnasium environment of the hydraulic manipulator (the ``gym`` extra).
 
-:class:`HydraulicArmEnv` wraps :class:`hydro.Plant` (and, in residual mode,
-:class:`hydro.Controller`) with the sampling of :func:`hydro.simulate`: the
-controller period is the scenario's ``sim.ts_s``, each control sample
-integrates ``sim.substeps`` RK4 steps with the command held, and one
-environment step is ``frame_skip`` control samples with the action held
-(default 10: the agent acts at 1 kHz on the paper scenario).
+:class:`HydraulicArmEnv` steps :class:`hydro.Simulator`, the closed loop of
+:func:`hydro.simulate` one control sample at a time (the sampling loop
+exists once, in Rust): the controller period is the scenario's
+``sim.ts_s``, each control sample integrates ``sim.substeps`` RK4 steps
+with the command held, and one environment step is ``frame_skip`` control
+samples with the action held (default 10: the agent acts at 1 kHz on the
+paper scenario). The simulator runs PPF-RISE-NN at every sample: its
+command is the plant's input in residual mode (plus the action), and is
+replaced by the action otherwise.
 
 Observation (float32, shape (6n,)), in this order:
 
@@ -64,7 +67,7 @@ try:
 except ImportError as e:  # pragma: no cover - depends on the environment
     raise ImportError("hydro.gym needs gymnasium: pip install 'hydro-rise[gym]'") from e
 
-from hydro._hydro import Controller, Plant, Scenario
+from hydro._hydro import Scenario, SimulationError, Simulator
 
 __all__ = ["ENV_ID", "HydraulicArmEnv"]
 
@@ -126,21 +129,25 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
             self.scenario = scenario.copy()
         else:
             self.scenario = Scenario.from_toml(scenario)
-        self.plant = Plant(self.scenario)
-        self.controller = Controller(self.scenario) if residual else None
-        self._oracle = self.scenario.acceleration.estimator == "oracle"
         self.residual = residual
         self.frame_skip = int(frame_skip)
         if max_steps is None:
             samples = round(float(self.scenario.sim.duration_s) / float(self.scenario.sim.ts_s))
             max_steps = max(1, math.ceil(samples / self.frame_skip))
         self.max_steps = int(max_steps)
+        # The simulator's run covers the whole episode (a longer one than
+        # the scenario's when max_steps asks for it).
+        self._duration_s = max(
+            float(self.scenario.sim.duration_s),
+            self.max_steps * self.frame_skip * float(self.scenario.sim.ts_s),
+        )
         self.max_error_rad = float(max_error_rad)
         self.init_noise_rad = float(init_noise_rad)
         self.render_mode = render_mode
-        self.n = self.plant.n_joints
+        self._sim = Simulator(self.scenario, duration_s=self._duration_s)
+        self.n = self._sim.n_joints
+        self._sim_q0 = self._sim.state[: self.n]
         self.ts = float(self.scenario.sim.ts_s)
-        self.substeps = int(self.scenario.sim.substeps)
         self.supply_pa = float(self.scenario.hydraulics.supply_pressure_pa)
         self.limit = np.asarray(self.scenario.valve.limit_v, dtype=np.float64)
         self.normalize_action = bool(normalize_action)
@@ -155,24 +162,21 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         self.observation_space = spaces.Box(
             low=-np.inf, high=np.inf, shape=(6 * self.n,), dtype=np.float32
         )
-        self._x = self.plant.initial_state()
-        self._k = 0
+        self._x = self._sim.state
+        self._t = 0.0
+        self._ref = self._sim.reference()[:2]
         self._steps = 0
-
-    def _t(self) -> float:
-        return self._k * self.ts
 
     def _obs(self) -> np.ndarray:
         n = self.n
-        qd, dqd, _, _ = self.plant.reference(self._t())
+        qd, dqd = self._ref
         x = self._x
         return np.concatenate(
             [x[:n], x[n : 2 * n], x[2 * n : 3 * n] / self.supply_pa, x[3 * n :] / self.supply_pa, qd, dqd]
         ).astype(np.float32)
 
     def _error(self) -> np.ndarray:
-        qd, _, _, _ = self.plant.reference(self._t())
-        return self._x[: self.n] - qd
+        return self._x[: self.n] - self._ref[0]
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
@@ -188,12 +192,13 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
             The first observation and an info dict with ``t``.
         """
         super().reset(seed=seed)
-        self._x = self.plant.initial_state()
+        q0 = None
         if self.init_noise_rad > 0.0:
-            self._x[: self.n] += self.np_random.uniform(-self.init_noise_rad, self.init_noise_rad, self.n)
-        if self.controller is not None:
-            self.controller.reset()
-        self._k = 0
+            q0 = self._sim_q0 + self.np_random.uniform(-self.init_noise_rad, self.init_noise_rad, self.n)
+        self._sim = Simulator(self.scenario, q0=q0, duration_s=self._duration_s)
+        self._x = self._sim.state
+        self._t = 0.0
+        self._ref = self._sim.reference()[:2]
         self._steps = 0
         return self._obs(), {"t": 0.0}
 
@@ -210,36 +215,26 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         """
         a = np.asarray(action, dtype=np.float64).reshape(self.n) * self.action_scale
         a = np.clip(a, -self.limit, self.limit)
-        n, h = self.n, self.ts / self.substeps
-        u = a
+        n = self.n
         finite = True
-        for _ in range(self.frame_skip):
-            t = self._t()
-            if self.controller is not None:
-                qd, dqd, ddqd, dddqd = self.plant.reference(t)
-                x = self._x
-                # The oracle estimator is the plant's true q̈ (the valve
-                # command does not enter it).
-                ddq = self.plant.derivative(t, x, np.zeros(n))[n : 2 * n] if self._oracle else None
-                u_ppf = self.controller.update(
-                    x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], qd, dqd, ddqd, dddqd, t, self.ts,
-                    ddq=ddq,
-                )
-                u = np.clip(u_ppf + a, -self.limit, self.limit)
-            x = self._x
-            for j in range(self.substeps):
-                x = self.plant.step(t + j * h, x, u, h)
-            if not np.all(np.isfinite(x)):
-                finite = False
-                break
-            self._x = x
-            self._k += 1
+        try:
+            self._sim.step(a, residual=self.residual, samples=self.frame_skip)
+            self._x = self._sim.state
+            self._t = self._sim.t
+            self._ref = self._sim.reference()[:2]
+            u = self._sim.input
+        except SimulationError as err:
+            # The run ended at the non-finite state; the observation keeps
+            # the last finite one.
+            finite = False
+            self._t = err.t
+            u = a
         self._steps += 1
         e = self._error()
         reward = -float(np.linalg.norm(e)) if finite else -float(self.max_error_rad * np.sqrt(n))
         terminated = (not finite) or bool(np.max(np.abs(e)) > self.max_error_rad)
         truncated = self._steps >= self.max_steps
-        info = {"t": self._t(), "u": u.copy(), "e": e}
+        info = {"t": self._t, "u": u, "e": e}
         return self._obs(), reward, terminated, truncated, info
 
 

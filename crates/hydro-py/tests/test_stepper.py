@@ -1,0 +1,131 @@
+"""hydro.Simulator (hydro-py stepper.rs on hydro-sim's run::Simulator), and
+the second plant and law: simulate(s, controller="computed-torque")."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+import hydro
+
+
+def bits(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def test_stepping_to_the_end_is_simulate(short) -> None:
+    bulk = hydro.simulate(short, "rise-nn")
+    sim = hydro.Simulator(short, "rise-nn")
+    assert (sim.index, sim.t, sim.n_joints, sim.done) == (0, 0.0, 2, False)
+    assert sim.last_index == round(short.sim.duration_s / short.sim.ts_s)
+    sim.advance_to(0.2)
+    assert sim.index == round(0.2 / short.sim.ts_s) and sim.t == pytest.approx(0.2, abs=1e-12)
+    while sim.step(samples=13):
+        pass
+    assert sim.done and not sim.step()
+    r = sim.result()
+    for name in hydro.SIGNALS:
+        assert np.array_equal(bits(r.signal(name)), bits(bulk.signal(name))), name
+    assert r.metrics["joints"] == bulk.metrics["joints"] and r.controller == "rise-nn"
+    with pytest.raises(ValueError, match="finished"):
+        sim.step()
+    assert "finished" in repr(sim)
+
+
+def test_the_state_and_reference_are_the_loops(short) -> None:
+    sim = hydro.Simulator(short)
+    plant = hydro.Plant(short)
+    np.testing.assert_array_equal(sim.state, plant.initial_state())
+    np.testing.assert_array_equal(sim.input, np.zeros(2))
+    sim.step(samples=5)
+    for got, want in zip(sim.reference(), plant.reference(sim.t)):
+        np.testing.assert_array_equal(got, want)
+    assert sim.state.shape == (8,)
+
+
+def test_a_command_replaces_the_controllers_and_residual_adds_to_it(short) -> None:
+    limit = np.asarray(short.valve.limit_v)
+    a = hydro.Simulator(short)
+    a.step([0.5, -0.5], samples=3)
+    np.testing.assert_array_equal(a.input, [0.5, -0.5])
+    a.step(10 * limit)  # clipped to the valve limit
+    np.testing.assert_array_equal(a.input, limit)
+    own, res = hydro.Simulator(short), hydro.Simulator(short)
+    own.step(samples=4)
+    res.step([0.0, 0.0], residual=True, samples=4)  # zero residual: the controller's
+    np.testing.assert_array_equal(own.state, res.state)
+    u = res.sample()
+    res.step([0.1, 0.0], residual=True)
+    np.testing.assert_array_equal(res.input, np.clip(u + [0.1, 0.0], -limit, limit))
+    assert not np.array_equal(own.state, hydro.Simulator(short).state)
+
+
+def test_q0_and_duration_override_the_scenario(short) -> None:
+    sim = hydro.Simulator(short, q0=[1.1, 0.3], duration_s=0.01)
+    np.testing.assert_array_equal(sim.state[:2], [1.1, 0.3])
+    assert sim.last_index == round(0.01 / short.sim.ts_s)
+    with pytest.raises(ValueError, match="q0"):
+        hydro.Simulator(short, q0=[1.0])
+    with pytest.raises(ValueError, match="duration_s"):
+        hydro.Simulator(short, duration_s=-1.0)
+    with pytest.raises(ValueError, match="u: expected 2"):
+        sim.step([1.0])
+
+
+def test_a_non_finite_state_raises_with_the_partial_run(short) -> None:
+    s = short.copy()
+    s.sim.substeps = 1
+    sim = hydro.Simulator(s, q0=[1.0, 0.2])
+    # Full opening against the initial balance for long enough diverges or
+    # stays finite; either way the run ends cleanly.
+    try:
+        while sim.step(np.asarray(s.valve.limit_v) * [1.0, -1.0], samples=100):
+            pass
+    except hydro.SimulationError as e:
+        assert isinstance(e.partial, hydro.SimulationResult)
+    else:
+        assert sim.done
+
+
+def test_computed_torque_on_the_rigid_arm_tracks(short) -> None:
+    s = short.copy()
+    s.sim.duration_s = 2.0
+    r = hydro.simulate(s, controller="computed-torque")
+    assert r.controller == "computed-torque" and r.q.shape == (r.t.size, 2)
+    # The rigid arm has no chambers: pressures are zero.
+    assert not r.p1.any() and not r.p2.any()
+    # The second plant and law through the same loop: the rigid arm's
+    # state [q, dq], torques within the law's ±500 N·m, the lumped
+    # uncertainty Δd of (28) against the nominal model. (How well it
+    # tracks is tests/generic_loop.rs's subject, on the exact model.)
+    assert r.final_state.shape == (4,)
+    np.testing.assert_array_equal(r.final_state[:2], r.q[-1])
+    assert np.all(np.isfinite(r.q)) and np.abs(r.u).max() <= 500.0
+    np.testing.assert_array_equal(r.e[0], r.q[0] - r.qd[0])
+    for j in r.metrics["joints"]:
+        assert j["delta_rms"] > 1.0 and j["nn_rms_err"] is None
+    back = pickle.loads(pickle.dumps(r))
+    np.testing.assert_array_equal(back.q, r.q)
+    assert back.controller == "computed-torque"
+    assert r.units["z1_1"] == "rad"  # no PPF transform
+    np.testing.assert_array_equal(r.qd, hydro.simulate(s, "rise").qd)  # the same reference
+
+
+def test_a_copy_continues_the_run_bit_for_bit(short) -> None:
+    sim = hydro.Simulator(short, q0=[1.01, 0.2])
+    sim.step([0.1, 0.0], residual=True, samples=7)
+    sim.sample()
+    sim.advance_to(0.002)
+    copies = [copy.deepcopy(sim), pickle.loads(pickle.dumps(sim))]
+    sim.step(samples=11)
+    for other in copies:
+        assert other.index == round(0.002 / short.sim.ts_s)
+        other.step(samples=11)
+        assert np.array_equal(bits(other.state), bits(sim.state))
+    r = sim.result()
+    done = pickle.loads(pickle.dumps(sim))
+    assert "finished" in repr(done)
+    np.testing.assert_array_equal(copies[0].result().q, r.q)
