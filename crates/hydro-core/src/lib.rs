@@ -26,6 +26,7 @@ pub mod control;
 pub mod dynamics;
 pub mod error;
 pub mod f32math;
+pub mod f64math;
 pub mod hydraulics;
 pub mod paper;
 pub mod ppc;
