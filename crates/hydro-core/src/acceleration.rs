@@ -87,7 +87,7 @@ pub enum AccelerationEstimator<T: Real, const N: usize> {
     /// [`Controller::update_with_acceleration`](crate::Controller::update_with_acceleration)
     /// (an accelerometer; in simulation, the plant's true q̈, an oracle).
     /// A plain `update` then falls back to `Nominal` and raises
-    /// [`Flags::acceleration_missing`](crate::Flags::acceleration_missing).
+    /// [`StepFlags::ACCELERATION_MISSING`](crate::StepFlags::ACCELERATION_MISSING).
     Measured,
 }
 

@@ -61,7 +61,7 @@ pub trait Controller<T: Real, const N: usize> {
     /// the sample period `dt` (s) that its own states then advance by.
     ///
     /// Never panics, never allocates, and always returns a finite command
-    /// within the valve limit; faults are reported in the diagnostics.
+    /// within the valve limit; faults are reported in the telemetry.
     fn update(
         &self,
         state: &mut Self::State,
@@ -131,8 +131,9 @@ pub struct PdTelemetry<T: Real, const N: usize> {
     pub e: SVector<T, N>,
     /// The command before saturation (V).
     pub u_unsat: SVector<T, N>,
-    /// `NONFINITE_INPUT`, `NONFINITE_INTERNAL` and `SATURATED` as for the
-    /// PPF-RISE-NN law; nothing else is ever set.
+    /// `NONFINITE_INPUT`, `NONFINITE_INTERNAL` (with no joint `SATURATED`:
+    /// the command is the safe one) and `SATURATED` as for the PPF-RISE-NN
+    /// law; nothing else is ever set.
     pub flags: Flags<N>,
 }
 
@@ -190,10 +191,80 @@ impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
         }
         if !u_unsat.iter().all(|x| x.is_finite()) {
             telemetry.flags.step |= StepFlags::NONFINITE_INTERNAL;
+            for j in telemetry.flags.joint.iter_mut() {
+                j.remove(JointFlags::SATURATED);
+            }
             u = SVector::zeros();
         }
         telemetry.e = e;
         telemetry.u_unsat = u_unsat;
         Command { u, telemetry }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    fn pd() -> PdController<f64, 2> {
+        PdController::new(
+            Vector2::new(10.0, 1e308),
+            Vector2::new(1.0, 1.0),
+            Vector2::new(5.0, 5.0),
+        )
+        .unwrap()
+    }
+
+    fn sample(q: [f64; 2]) -> (Measurement<f64, 2>, Reference<f64, 2>) {
+        let z = Vector2::zeros();
+        let m = Measurement {
+            q: Vector2::from(q),
+            dq: z,
+            p1: z,
+            p2: z,
+        };
+        let r = Reference {
+            q: z,
+            dq: z,
+            ddq: z,
+            dddq: z,
+        };
+        (m, r)
+    }
+
+    #[test]
+    fn pd_law_clips_and_flags_each_joint() {
+        let ctrl = pd();
+        let (m, r) = sample([0.1, 0.0]);
+        let cmd = ctrl.update(&mut (), &m, &r, 0.0, 1e-3);
+        assert_eq!(cmd.u, Vector2::new(-1.0, 0.0));
+        assert!(cmd.telemetry.flags.is_nominal());
+        let (m, r) = sample([1.0, 0.0]);
+        let cmd = ctrl.update(&mut (), &m, &r, 0.0, 1e-3);
+        assert_eq!(cmd.u, Vector2::new(-5.0, 0.0));
+        assert!(cmd.telemetry.saturated(0) && !cmd.telemetry.saturated(1));
+        assert_eq!(cmd.telemetry.u_unsat[0], -10.0);
+    }
+
+    #[test]
+    fn pd_overflow_gives_the_safe_command_without_saturation() {
+        // kp = 1e308 on joint 1: u_unsat overflows to -inf.
+        let ctrl = pd();
+        let (m, r) = sample([1.0, 10.0]);
+        let cmd = ctrl.update(&mut (), &m, &r, 0.0, 1e-3);
+        assert_eq!(cmd.u, Vector2::zeros());
+        let f = &cmd.telemetry.flags;
+        assert!(f.step.contains(StepFlags::NONFINITE_INTERNAL) && cmd.telemetry.is_safe_command());
+        assert!(!f.any_joint(JointFlags::SATURATED), "{f:?}");
+        let (mut m, r) = sample([0.0, 0.0]);
+        m.dq[0] = f64::NAN;
+        let cmd = ctrl.update(&mut (), &m, &r, 0.0, 1e-3);
+        assert_eq!(cmd.u, Vector2::zeros());
+        assert!(cmd
+            .telemetry
+            .flags
+            .step
+            .contains(StepFlags::NONFINITE_INPUT));
     }
 }

@@ -343,3 +343,39 @@ pub struct Command<T: Real, const N: usize, D> {
 pub(crate) fn all_finite<T: Real, const N: usize>(v: &SVector<T, N>) -> bool {
     v.iter().all(|x| x.is_finite())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec::Vec;
+
+    /// Naming the raised flags (the fault table, Python) yields each single
+    /// bit once, in declaration order, never the composite SAFE_COMMAND.
+    #[test]
+    fn iter_names_yields_single_bits_only() {
+        let all: Vec<&str> = StepFlags::all().iter_names().map(|(n, _)| n).collect();
+        assert_eq!(
+            all,
+            [
+                "NONFINITE_INPUT",
+                "BAD_DT",
+                "BAD_TIME",
+                "NONFINITE_INTERNAL",
+                "IMPLAUSIBLE_INPUT",
+                "MODEL_SINGULAR",
+                "ACCELERATION_MISSING",
+                "REMARK1_VIOLATED",
+            ]
+        );
+        let safe: Vec<&str> = StepFlags::SAFE_COMMAND
+            .iter_names()
+            .map(|(n, _)| n)
+            .collect();
+        assert!(
+            !safe.contains(&"SAFE_COMMAND") && !safe.is_empty(),
+            "{safe:?}"
+        );
+        let joint: Vec<&str> = JointFlags::all().iter_names().map(|(n, _)| n).collect();
+        assert_eq!(joint.len(), 6, "{joint:?}");
+    }
+}

@@ -204,6 +204,18 @@ impl<const N: usize> Stepper<N> {
         }
         let last: Option<Diagnostics<f64, N>> =
             pythonize::depythonize(&get("diagnostics")?).map_err(|e| de("diagnostics", e))?;
+        // bitflags' serde keeps unnamed bits ("0x100"): no update sets one.
+        if last.is_some_and(|d| {
+            StepFlags::from_bits(d.flags.step.bits()).is_none()
+                || d.flags
+                    .joint
+                    .iter()
+                    .any(|j| JointFlags::from_bits(j.bits()).is_none())
+        }) {
+            return Err(Error::Value(
+                "checkpoint: `diagnostics.flags` holds bits that no flag defines".into(),
+            ));
+        }
         if last
             .and_then(|d| d.flags.latched)
             .is_some_and(|r| r.joint() >= N)
@@ -303,7 +315,7 @@ type Reduced<'py> = (
 );
 
 /// The format tag of [`PyController::checkpoint`]'s dict.
-const CHECKPOINT_FORMAT: &str = "hydro.Controller/1";
+const CHECKPOINT_FORMAT: &str = "hydro.Controller/2";
 
 /// The keys of a checkpoint.
 const CHECKPOINT_KEYS: [&str; 5] = ["format", "controller", "n_joints", "state", "diagnostics"];
@@ -397,8 +409,10 @@ impl PyController {
     /// finite, negative or above 1 s sets ``bad_dt``, a ``t`` that is
     /// negative or not later than the previous update's (two loops on one
     /// controller, or a new run without :meth:`reset`) sets ``bad_time``,
-    /// both with the safe command; an error outside the
-    /// envelope or a saturated valve is clamped and flagged.
+    /// both with the safe command; an error outside the envelope is flagged
+    /// (``envelope_violated``, and ``edge_relaxed`` beyond the relaxed
+    /// barrier's threshold; λ is clamped only with ``ppf.edge = "clamp"``),
+    /// a saturated valve is clipped and flagged (``saturated``).
     ///
     /// Args:
     ///     q: joint angles (rad), shape (n,).

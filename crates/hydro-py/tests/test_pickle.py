@@ -109,7 +109,7 @@ def test_controller_checkpoint_restore_continues_bit_for_bit() -> None:
     c, p = hydro.Controller(s), hydro.Plant(s)
     x = _loop(c, p, p.initial_state(), 0, 200)
     ck = c.checkpoint()
-    assert ck["format"] == "hydro.Controller/1" and ck["n_joints"] == 2
+    assert ck["format"] == "hydro.Controller/2" and ck["n_joints"] == 2
     x_ref = _loop(c, p, x, 200, 400)
     state_ref, diag_ref = c.state, c.diagnostics
     c.restore(ck)
@@ -133,6 +133,27 @@ def test_controller_restore_refuses_another_kind_or_size_and_stays_unchanged() -
         c.restore(bad)
     with pytest.raises(ValueError, match="format"):
         c.restore({"format": "x"})
+    assert c.checkpoint() == before
+
+
+def test_controller_restore_refuses_old_flag_layout_and_unnamed_bits() -> None:
+    s = _short()
+    c, p = hydro.Controller(s), hydro.Plant(s)
+    _loop(c, p, p.initial_state(), 0, 20)
+    before = c.checkpoint()
+    assert before["diagnostics"] is not None
+    # Format 1 held the flags as 14 named booleans.
+    old = copy.deepcopy(before)
+    old["format"] = "hydro.Controller/1"
+    with pytest.raises(ValueError, match="format `hydro.Controller/1`"):
+        c.restore(old)
+    # serde of bitflags reads "0x100" as a bit no flag defines: refused.
+    flags = before["diagnostics"]["flags"]
+    for key, value in (("step", "0x100"), ("joint", [flags["joint"][0], "0x80"])):
+        bad = copy.deepcopy(before)
+        bad["diagnostics"]["flags"][key] = value
+        with pytest.raises(ValueError, match="no flag defines"):
+            c.restore(bad)
     assert c.checkpoint() == before
 
 

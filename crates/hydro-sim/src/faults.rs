@@ -16,9 +16,7 @@ use crate::robustness::{Channel, Fault, Faults, TimedFault};
 use crate::run::{simulate_with, Hooks, LatchInfo, Method};
 use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
 use hydro_core::na::SVector;
-use hydro_core::{
-    Command, ControllerState, Diagnostics, JointFlags, Measurement, StepFlags, Variant,
-};
+use hydro_core::{Command, ControllerState, Diagnostics, JointFlags, Measurement, Variant};
 use serde::Serialize;
 
 /// One fault of the table: what it is and how long it acts.
@@ -116,7 +114,9 @@ pub struct FaultOutcome {
     pub start_s: f64,
     /// Fault end (s).
     pub end_s: f64,
-    /// The flags raised while the fault acted (names).
+    /// The flags raised while the fault acted: the lower-case names of
+    /// `StepFlags` and `JointFlags` (any joint) and `latched`, in that
+    /// order of declaration.
     pub flags_during: Vec<String>,
     /// Exits of the true error from the envelope after the fault's start,
     /// all joints.
@@ -204,37 +204,17 @@ impl<const N: usize> Hooks<ControllerState<f64, N, NODES>, N> for Watch<N> {
             return;
         }
         let f = &cmd.telemetry.flags;
-        let mut add = |on: bool, name: &'static str| {
-            if on && !self.during.contains(&name) {
+        // Every flag raised, by name, in declaration order (step flags, then
+        // joint flags on any joint), then the latch; each name once.
+        let joints = f.joint.iter().fold(JointFlags::empty(), |a, j| a | *j);
+        let names = f.step.iter_names().map(|(n, _)| n);
+        let names = names.chain(joints.iter_names().map(|(n, _)| n));
+        let latched = f.latched.is_some().then_some("LATCHED");
+        for name in names.chain(latched) {
+            if !self.during.contains(&name) {
                 self.during.push(name);
             }
-        };
-        add(
-            f.step.contains(StepFlags::NONFINITE_INPUT),
-            "nonfinite_input",
-        );
-        add(f.step.contains(StepFlags::BAD_DT), "bad_dt");
-        add(f.step.contains(StepFlags::BAD_TIME), "bad_time");
-        add(
-            f.step.contains(StepFlags::NONFINITE_INTERNAL),
-            "nonfinite_internal",
-        );
-        add(
-            f.step.contains(StepFlags::IMPLAUSIBLE_INPUT),
-            "implausible_input",
-        );
-        add(
-            f.any_joint(JointFlags::ENVELOPE_VIOLATED),
-            "envelope_violated",
-        );
-        add(f.any_joint(JointFlags::EDGE_RELAXED), "edge_relaxed");
-        add(f.any_joint(JointFlags::SATURATED), "saturated");
-        add(
-            f.any_joint(JointFlags::PRESSURE_OUT_OF_RANGE),
-            "pressure_out_of_range",
-        );
-        add(f.any_joint(JointFlags::PHI1_FLOORED), "phi1_floored");
-        add(f.latched.is_some(), "latched");
+        }
     }
 }
 
@@ -308,7 +288,11 @@ fn run_one<const N: usize>(
     FaultOutcome {
         start_s,
         end_s,
-        flags_during: hooks.during.iter().map(|s| s.to_string()).collect(),
+        flags_during: hooks
+            .during
+            .iter()
+            .map(|s| s.to_ascii_lowercase())
+            .collect(),
         exits,
         latch: out.latch.clone(),
         last_outside_s,
