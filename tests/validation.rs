@@ -36,11 +36,11 @@ fn core_err(edit: impl FnOnce(&mut Cfg)) -> ConfigError {
 fn core_gain_not_finite() {
     assert_eq!(
         core_err(|c| c.gains.k1[0] = f64::NAN),
-        ConfigError::NonFinite("gains.k1")
+        ConfigError::NonFinite("gains.k1").in_joint(0)
     );
     assert_eq!(
         core_err(|c| c.gains.beta2[1] = f64::INFINITY),
-        ConfigError::NonFinite("gains.beta2")
+        ConfigError::NonFinite("gains.beta2").in_joint(1)
     );
 }
 
@@ -48,11 +48,11 @@ fn core_gain_not_finite() {
 fn core_gain_not_positive() {
     assert_eq!(
         core_err(|c| c.gains.kr2[1] = 0.0),
-        ConfigError::NonPositive("gains.kr2")
+        ConfigError::NonPositive("gains.kr2").in_joint(1)
     );
     assert_eq!(
         core_err(|c| c.gains.ks[0] = -1.0),
-        ConfigError::NonPositive("gains.ks")
+        ConfigError::NonPositive("gains.ks").in_joint(0)
     );
 }
 
@@ -86,11 +86,11 @@ fn core_ppf_kappa_not_positive() {
 fn core_ppf_delta_not_positive() {
     assert_eq!(
         core_err(|c| c.ppf.delta_low[0] = 0.0),
-        ConfigError::NonPositive("ppf.delta_low")
+        ConfigError::NonPositive("ppf.delta_low").in_joint(0)
     );
     assert_eq!(
         core_err(|c| c.ppf.delta_up[1] = -0.2),
-        ConfigError::NonPositive("ppf.delta_up")
+        ConfigError::NonPositive("ppf.delta_up").in_joint(1)
     );
 }
 
@@ -183,7 +183,7 @@ fn core_supervisor_rules() {
                 limit_v: hydro::core::na::Vector2::repeat(5.0),
             }
         }),
-        ConfigError::Negative("supervisor.hold_kp_v_per_rad")
+        ConfigError::Negative("supervisor.hold_kp_v_per_rad").in_joint(1)
     );
 }
 
@@ -263,7 +263,7 @@ fn core_rbf_initial_weights_outside_bounds() {
 fn core_rbf_gamma_not_positive() {
     assert_eq!(
         core_err(|c| c.rbf.gamma[0] = 0.0),
-        ConfigError::NonPositive("rbf.gamma")
+        ConfigError::NonPositive("rbf.gamma").in_joint(0)
     );
 }
 
@@ -271,7 +271,7 @@ fn core_rbf_gamma_not_positive() {
 fn core_rbf_rate_bound_not_positive() {
     assert_eq!(
         core_err(|c| c.rbf.w_dot_max[1] = -1.0),
-        ConfigError::NonPositive("rbf.w_dot_max")
+        ConfigError::NonPositive("rbf.w_dot_max").in_joint(1)
     );
 }
 
@@ -281,7 +281,7 @@ fn core_rbf_rate_bound_not_positive() {
 fn core_valve_limit_not_positive() {
     assert_eq!(
         core_err(|c| c.valve_limit_v[1] = 0.0),
-        ConfigError::NonPositive("valve_limit_v")
+        ConfigError::NonPositive("valve_limit_v").in_joint(1)
     );
 }
 
@@ -321,7 +321,7 @@ fn core_return_pressure_not_below_supply() {
 fn core_area_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[0].area_2 = 0.0),
-        ConfigError::NonPositive("hydraulics.area_2")
+        ConfigError::NonPositive("hydraulics.area_2").in_joint(0)
     );
 }
 
@@ -329,7 +329,7 @@ fn core_area_not_positive() {
 fn core_dead_volume_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[1].dead_volume_1_m3 = -1e-5),
-        ConfigError::NonPositive("hydraulics.dead_volume_1_m3")
+        ConfigError::NonPositive("hydraulics.dead_volume_1_m3").in_joint(1)
     );
 }
 
@@ -337,7 +337,7 @@ fn core_dead_volume_not_positive() {
 fn core_leakage_negative() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[1].leakage = -1e-13),
-        ConfigError::Negative("hydraulics.leakage")
+        ConfigError::Negative("hydraulics.leakage").in_joint(1)
     );
 }
 
@@ -345,7 +345,7 @@ fn core_leakage_negative() {
 fn core_valve_gain_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[0].valve_gain = 0.0),
-        ConfigError::NonPositive("hydraulics.valve_gain")
+        ConfigError::NonPositive("hydraulics.valve_gain").in_joint(0)
     );
 }
 
@@ -358,11 +358,11 @@ fn core_cylinder_geometry_invalid() {
     };
     assert_eq!(
         core_err(|c| cyl(c, &|k| k.d1_m = 0.0)),
-        ConfigError::NonPositive("hydraulics.cylinder.d1_m")
+        ConfigError::NonPositive("hydraulics.cylinder.d1_m").in_joint(0)
     );
     assert_eq!(
         core_err(|c| cyl(c, &|k| k.d0_m = f64::NAN)),
-        ConfigError::NonFinite("hydraulics.cylinder.d0_m")
+        ConfigError::NonFinite("hydraulics.cylinder.d0_m").in_joint(0)
     );
 }
 
@@ -415,11 +415,14 @@ fn core_arm_parameters_invalid() {
     a.link_length_m[0] = 0.0;
     assert_eq!(
         a.validate(),
-        Err(ConfigError::NonPositive("arm.link_length_m"))
+        Err(ConfigError::NonPositive("arm.link_length_m").in_joint(0))
     );
     let mut a = arm;
     a.mass_kg[1] = -1.0;
-    assert_eq!(a.validate(), Err(ConfigError::Negative("arm.mass_kg")));
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::Negative("arm.mass_kg").in_joint(1))
+    );
     let mut a = arm;
     a.com_distance_m[1] = 0.6; // beyond L2 = 0.55
     assert_eq!(
@@ -434,7 +437,10 @@ fn core_arm_parameters_invalid() {
     );
     let mut a = arm;
     a.friction.beta2[0] = -10.0;
-    assert_eq!(a.validate(), Err(ConfigError::Negative("friction.beta2")));
+    assert_eq!(
+        a.validate(),
+        Err(ConfigError::Negative("friction.beta2").in_joint(0))
+    );
 }
 
 #[test]

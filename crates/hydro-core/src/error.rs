@@ -50,6 +50,42 @@ pub enum ConfigError {
         /// Joint index (0-based).
         joint: usize,
     },
+    /// A per-joint value broke `rule` on joint `joint`: what
+    /// [`NonFinite`](Self::NonFinite), [`NonPositive`](Self::NonPositive) or
+    /// [`Negative`](Self::Negative) would say of a scalar, with the joint
+    /// (see [`in_joint`](Self::in_joint)). The checks of one joint's
+    /// parameters ([`crate::HydraulicJoint::validate`]) and of every
+    /// per-joint vector (gains, PPF bounds, friction, the arm, the valve
+    /// limit, ...) report it.
+    ///
+    /// ```
+    /// use hydro_core::{ConfigError, JointRule};
+    /// let e = ConfigError::NonPositive("hydraulics.area_1").in_joint(1);
+    /// assert_eq!(e, ConfigError::InJoint { joint: 1, field: "hydraulics.area_1", rule: JointRule::NonPositive });
+    /// assert_eq!((e.field(), e.joint(), e.rule()), ("hydraulics.area_1", Some(1), "must be positive"));
+    /// # #[cfg(feature = "std")]
+    /// assert_eq!(e.to_string(), "hydraulics.area_1: joint 2: must be positive");
+    /// ```
+    InJoint {
+        /// Joint index (0-based; u16 keeps the error 12 bytes on a 32-bit
+        /// target, as before; saturated at `u16::MAX`, far beyond any arm).
+        joint: u16,
+        /// The offending field, as for the scalar variants.
+        field: &'static str,
+        /// Which rule.
+        rule: JointRule,
+    },
+}
+
+/// The rule a per-joint value broke ([`ConfigError::InJoint`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointRule {
+    /// As [`ConfigError::NonFinite`].
+    NonFinite,
+    /// As [`ConfigError::NonPositive`].
+    NonPositive,
+    /// As [`ConfigError::Negative`].
+    Negative,
 }
 
 impl ConfigError {
@@ -61,7 +97,8 @@ impl ConfigError {
             | ConfigError::Negative(f)
             | ConfigError::InvertedRange(f)
             | ConfigError::OutOfRange(f)
-            | ConfigError::Capacity(f) => f,
+            | ConfigError::Capacity(f)
+            | ConfigError::InJoint { field: f, .. } => f,
             ConfigError::InitialErrorOutsideEnvelope { .. } => "initial_state.q",
             ConfigError::ChamberVolumeNotPositive { .. } => "hydraulics.chamber_volume",
             ConfigError::JacobianVanishes { .. } => "hydraulics.jacobian",
@@ -71,9 +108,21 @@ impl ConfigError {
     /// The rule that was broken, as a short phrase.
     pub fn rule(&self) -> &'static str {
         match *self {
-            ConfigError::NonFinite(_) => "must be finite",
-            ConfigError::NonPositive(_) => "must be positive",
-            ConfigError::Negative(_) => "must not be negative (nor -0.0)",
+            ConfigError::NonFinite(_)
+            | ConfigError::InJoint {
+                rule: JointRule::NonFinite,
+                ..
+            } => "must be finite",
+            ConfigError::NonPositive(_)
+            | ConfigError::InJoint {
+                rule: JointRule::NonPositive,
+                ..
+            } => "must be positive",
+            ConfigError::Negative(_)
+            | ConfigError::InJoint {
+                rule: JointRule::Negative,
+                ..
+            } => "must not be negative (nor -0.0)",
             ConfigError::InvertedRange(_) => "lower bound must be below upper bound",
             ConfigError::OutOfRange(_) => "out of range",
             ConfigError::Capacity(_) => "exceeds the compile-time capacity",
@@ -95,8 +144,38 @@ impl ConfigError {
             ConfigError::InitialErrorOutsideEnvelope { joint }
             | ConfigError::ChamberVolumeNotPositive { joint }
             | ConfigError::JacobianVanishes { joint } => Some(joint),
+            ConfigError::InJoint { joint, .. } => Some(joint as usize),
             _ => None,
         }
+    }
+
+    /// The same error on joint `joint` (0-based): a per-joint rule
+    /// ([`NonFinite`](Self::NonFinite), [`NonPositive`](Self::NonPositive),
+    /// [`Negative`](Self::Negative)) becomes [`InJoint`](Self::InJoint); an
+    /// error that names its joint already, or no rule of a value, is returned
+    /// unchanged.
+    #[must_use]
+    pub const fn in_joint(self, joint: usize) -> Self {
+        let (field, rule) = match self {
+            ConfigError::NonFinite(f) => (f, JointRule::NonFinite),
+            ConfigError::NonPositive(f) => (f, JointRule::NonPositive),
+            ConfigError::Negative(f) => (f, JointRule::Negative),
+            other => return other,
+        };
+        ConfigError::InJoint {
+            joint: saturate(joint),
+            field,
+            rule,
+        }
+    }
+}
+
+/// A joint index as stored by [`ConfigError::InJoint`].
+const fn saturate(joint: usize) -> u16 {
+    if joint > u16::MAX as usize {
+        u16::MAX
+    } else {
+        joint as u16
     }
 }
 
@@ -108,6 +187,10 @@ impl fmt::Display for ConfigError {
             | ConfigError::JacobianVanishes { joint } => {
                 write!(f, "{}: joint {}: {}", self.field(), joint + 1, self.rule())
             }
+            ConfigError::InJoint { joint, .. } => {
+                let joint = joint as usize + 1;
+                write!(f, "{}: joint {joint}: {}", self.field(), self.rule())
+            }
             _ => write!(f, "{}: {}", self.field(), self.rule()),
         }
     }
@@ -117,7 +200,7 @@ impl core::error::Error for ConfigError {}
 
 /// Checks helpers used by every `validate()`; they return the first failure.
 pub(crate) mod check {
-    use super::ConfigError;
+    use super::{ConfigError, JointRule};
     use crate::real::Real;
     use nalgebra::SVector;
 
@@ -149,24 +232,60 @@ pub(crate) mod check {
         }
     }
 
+    /// Every element of a per-joint vector finite; the error names the
+    /// first failing joint ([`ConfigError::InJoint`]).
     pub fn all_finite<T: Real, const N: usize>(
         v: &SVector<T, N>,
         field: &'static str,
     ) -> Result<(), ConfigError> {
-        v.iter().try_for_each(|&x| finite(x, field))
+        first_failing(v, field, |_| true, JointRule::NonFinite)
     }
 
+    /// Every element of a per-joint vector finite and positive (naming the
+    /// joint).
     pub fn all_positive<T: Real, const N: usize>(
         v: &SVector<T, N>,
         field: &'static str,
     ) -> Result<(), ConfigError> {
-        v.iter().try_for_each(|&x| positive(x, field))
+        first_failing(v, field, |x| x > T::zero(), JointRule::NonPositive)
     }
 
+    /// Every element of a per-joint vector finite and non-negative, −0.0
+    /// refused as by [`non_negative`] (naming the joint).
     pub fn all_non_negative<T: Real, const N: usize>(
         v: &SVector<T, N>,
         field: &'static str,
     ) -> Result<(), ConfigError> {
-        v.iter().try_for_each(|&x| non_negative(x, field))
+        first_failing(
+            v,
+            field,
+            |x| x >= T::zero() && x.is_sign_positive(),
+            JointRule::Negative,
+        )
+    }
+
+    /// The first joint whose element is not finite (`NonFinite`) or, finite,
+    /// not `ok` (`broken`), element by element as the scalar checks.
+    fn first_failing<T: Real, const N: usize>(
+        v: &SVector<T, N>,
+        field: &'static str,
+        ok: impl Fn(T) -> bool,
+        broken: JointRule,
+    ) -> Result<(), ConfigError> {
+        for (joint, &x) in v.iter().enumerate() {
+            let rule = if !x.is_finite() {
+                JointRule::NonFinite
+            } else if ok(x) {
+                continue;
+            } else {
+                broken
+            };
+            return Err(ConfigError::InJoint {
+                joint: super::saturate(joint),
+                field,
+                rule,
+            });
+        }
+        Ok(())
     }
 }

@@ -157,6 +157,32 @@ pub struct HydraulicJoint<T: Real> {
     pub valve_gain: T,
 }
 
+impl<T: Real> HydraulicJoint<T> {
+    /// Checks one joint's numbers: positive areas, dead volumes and valve
+    /// gain, non-negative leakage, a cylinder's d1, d2 > 0 and finite d0,
+    /// θ0.
+    ///
+    /// # Errors
+    /// The first failing rule as a scalar error (`NonPositive("hydraulics.area_1")`);
+    /// the joint does not know its index: [`Hydraulics::validate`] and other
+    /// callers add it with [`ConfigError::in_joint`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::positive(self.area_1, "hydraulics.area_1")?;
+        check::positive(self.area_2, "hydraulics.area_2")?;
+        check::positive(self.dead_volume_1_m3, "hydraulics.dead_volume_1_m3")?;
+        check::positive(self.dead_volume_2_m3, "hydraulics.dead_volume_2_m3")?;
+        check::non_negative(self.leakage, "hydraulics.leakage")?;
+        check::positive(self.valve_gain, "hydraulics.valve_gain")?;
+        if let Actuator::Cylinder(cyl) = self.actuator {
+            check::positive(cyl.d1_m, "hydraulics.cylinder.d1_m")?;
+            check::positive(cyl.d2_m, "hydraulics.cylinder.d2_m")?;
+            check::finite(cyl.d0_m, "hydraulics.cylinder.d0_m")?;
+            check::finite(cyl.theta0_rad, "hydraulics.cylinder.theta0_rad")?;
+        }
+        Ok(())
+    }
+}
+
 /// Fluid and supply: βe, P_s, P_r.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -213,7 +239,9 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
     /// knows the range), with [`chamber_volumes`](Self::chamber_volumes).
     ///
     /// # Errors
-    /// The first failing rule, naming the field.
+    /// The first failing rule, naming the field; a joint's
+    /// ([`HydraulicJoint::validate`]) as [`ConfigError::InJoint`], naming
+    /// the joint too.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let s = &self.supply;
         check::positive(s.bulk_modulus_pa, "hydraulics.bulk_modulus_pa")?;
@@ -222,19 +250,8 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         if s.return_pressure_pa >= s.supply_pressure_pa {
             return Err(ConfigError::InvertedRange("hydraulics.return_pressure_pa"));
         }
-        for j in &self.joints {
-            check::positive(j.area_1, "hydraulics.area_1")?;
-            check::positive(j.area_2, "hydraulics.area_2")?;
-            check::positive(j.dead_volume_1_m3, "hydraulics.dead_volume_1_m3")?;
-            check::positive(j.dead_volume_2_m3, "hydraulics.dead_volume_2_m3")?;
-            check::non_negative(j.leakage, "hydraulics.leakage")?;
-            check::positive(j.valve_gain, "hydraulics.valve_gain")?;
-            if let Actuator::Cylinder(cyl) = j.actuator {
-                check::positive(cyl.d1_m, "hydraulics.cylinder.d1_m")?;
-                check::positive(cyl.d2_m, "hydraulics.cylinder.d2_m")?;
-                check::finite(cyl.d0_m, "hydraulics.cylinder.d0_m")?;
-                check::finite(cyl.theta0_rad, "hydraulics.cylinder.theta0_rad")?;
-            }
+        for (i, j) in self.joints.iter().enumerate() {
+            j.validate().map_err(|e| e.in_joint(i))?;
         }
         Ok(())
     }
@@ -643,6 +660,18 @@ pub(crate) mod tests {
         h.joints[1].valve_gain = 0.0;
         assert_eq!(
             h.validate(),
+            Err(ConfigError::NonPositive("hydraulics.valve_gain").in_joint(1))
+        );
+        assert_eq!(
+            h.validate()
+                .map_err(|e| std::string::ToString::to_string(&e)),
+            Err(std::string::String::from(
+                "hydraulics.valve_gain: joint 2: must be positive"
+            ))
+        );
+        // One joint alone has no index: the container adds it.
+        assert_eq!(
+            h.joints[1].validate(),
             Err(ConfigError::NonPositive("hydraulics.valve_gain"))
         );
     }

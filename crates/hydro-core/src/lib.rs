@@ -47,7 +47,7 @@ pub use backstepping::{
 };
 pub use control::{Controller, PdController};
 pub use dynamics::{ArmDynamics, Friction};
-pub use error::ConfigError;
+pub use error::{ConfigError, JointRule};
 pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
 pub use ppc::{EdgePolicy, PpfConfig, PrescribedPerformance};
 pub use rbf::{RbfConfig, RbfLayout, RbfNetwork};

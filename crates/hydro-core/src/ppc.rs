@@ -641,7 +641,10 @@ mod tests {
         assert_eq!(c.validate(), Err(ConfigError::InvertedRange("ppf.mu_inf")));
         let mut c = PpfConfig::<f64, 2>::paper();
         c.delta_up[1] = 0.0;
-        assert_eq!(c.validate(), Err(ConfigError::NonPositive("ppf.delta_up")));
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::NonPositive("ppf.delta_up").in_joint(1))
+        );
         let mut c = PpfConfig::<f64, 2>::paper();
         c.kappa = f64::INFINITY;
         assert_eq!(c.validate(), Err(ConfigError::NonFinite("ppf.kappa")));

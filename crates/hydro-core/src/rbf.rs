@@ -59,8 +59,13 @@ impl<T: Real, const H: usize> RbfLayout<T, H> {
         half_span: Vector3<T>,
         drop_corners: bool,
     ) -> Result<Self, ConfigError> {
-        check::all_finite(&centre, "rbf.centres")?;
-        check::all_positive(&half_span, "rbf.half_span")?;
+        // (q_d, q̇_d, q̈_d) components, not joints: no joint to name.
+        centre
+            .iter()
+            .try_for_each(|&x| check::finite(x, "rbf.centres"))?;
+        half_span
+            .iter()
+            .try_for_each(|&x| check::positive(x, "rbf.half_span"))?;
         if Self::grid_count(drop_corners) > H {
             return Err(ConfigError::Capacity("rbf.count"));
         }
@@ -109,7 +114,10 @@ impl<T: Real, const H: usize> RbfLayout<T, H> {
             return Err(ConfigError::Capacity("rbf.count"));
         }
         for j in 0..self.count {
-            check::all_finite(&self.centres.column(j).into_owned(), "rbf.centres")?;
+            self.centres
+                .column(j)
+                .iter()
+                .try_for_each(|&x| check::finite(x, "rbf.centres"))?;
             check::positive(self.widths[j], "rbf.widths")?;
         }
         Ok(())

@@ -1491,11 +1491,11 @@ fn mass_kg_negative_zero_is_refused() {
     cfg.mass_kg[0] = -0.0;
     assert_eq!(
         cfg.validate(),
-        Err(crate::ConfigError::Negative("arm.mass_kg"))
+        Err(crate::ConfigError::Negative("arm.mass_kg").in_joint(0))
     );
     cfg.mass_kg[0] = 0.0;
     assert_ne!(
         cfg.validate(),
-        Err(crate::ConfigError::Negative("arm.mass_kg"))
+        Err(crate::ConfigError::Negative("arm.mass_kg").in_joint(0))
     );
 }

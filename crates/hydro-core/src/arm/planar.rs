@@ -644,7 +644,7 @@ pub(crate) mod tests {
         p.link_length_m[1] = 0.0;
         assert_eq!(
             p.validate(),
-            Err(ConfigError::NonPositive("arm.link_length_m"))
+            Err(ConfigError::NonPositive("arm.link_length_m").in_joint(1))
         );
         let mut p = paper_arm_l();
         p.com_distance_m[0] = 0.8;
@@ -657,6 +657,9 @@ pub(crate) mod tests {
         assert_eq!(p.validate(), Err(ConfigError::NonFinite("arm.payload_kg")));
         let mut p = paper_arm_l();
         p.friction.alpha3[0] = -1.0;
-        assert_eq!(p.validate(), Err(ConfigError::Negative("friction.alpha3")));
+        assert_eq!(
+            p.validate(),
+            Err(ConfigError::Negative("friction.alpha3").in_joint(0))
+        );
     }
 }
