@@ -231,3 +231,41 @@ fn heavy_arm_with_the_paper_gains_diverges() {
     println!("ideal plant: latched at {at_s:.3} s ({})", latch.reason);
     assert!(at_s < 3.0, "ideal plant: latched only at {at_s} s");
 }
+
+/// Every entry point that dispatches on the joint count (through
+/// `hydro_sim::with_joints!`) refuses an unsupported count with the one
+/// error of `ScenarioError::unsupported_joints`, naming `arm.link_length_m`.
+#[test]
+fn unsupported_joint_count_is_one_error_everywhere() {
+    let mut s = Scenario::paper();
+    s.arm.link_length_m = vec![0.5; 4];
+    let want = ScenarioError::unsupported_joints(4);
+    assert_eq!(want.field, "arm.link_length_m");
+    assert_eq!(
+        want.reason,
+        "4 joints: supported joint counts are 1, 2, 3 and 6"
+    );
+    assert_eq!(s.validate().unwrap_err(), want);
+    match run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).err() {
+        Some(StudyError::Scenario(e)) => assert_eq!(e, want),
+        _ => panic!("run_scenario: expected the joint-count error"),
+    }
+    let gains = hydro::sim::gains::check_scenario(&s, &Default::default());
+    assert_eq!(gains.err(), Some(want.clone()));
+    let adv = hydro::sim::adversarial::adversarial(&s, 1);
+    assert_eq!(adv.err(), Some(want.clone()));
+    let faults = hydro::sim::faults::fault_table(&s, 1, 1);
+    assert_eq!(faults.err(), Some(want.clone()));
+    let long = hydro::sim::robustness::long_run(&s, 1.0, 0.5, None);
+    assert_eq!(long.err(), Some(want));
+    // Supported counts are exactly the macro's.
+    for n in [1, 2, 3, 6] {
+        assert_eq!(hydro::sim::with_joints!(n, N => N), Ok(n));
+    }
+    for n in [0, 4, 5, 7] {
+        assert_eq!(
+            hydro::sim::with_joints!(n, N => N),
+            Err(ScenarioError::unsupported_joints(n))
+        );
+    }
+}

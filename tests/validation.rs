@@ -521,7 +521,14 @@ fn scenario_value_not_finite() {
 
 #[test]
 fn scenario_gain_not_positive() {
-    assert_scen(scen_err(|s| s.gains.k2[0] = 0.0), "gains.k2", "positive");
+    assert_scen(scen_err(|s| s.gains.k2[0] = 0.0), "gains.k2[0]", "positive");
+    // The core's rule names the joint (`ConfigError::InJoint`), and the
+    // scenario error the array's element.
+    assert_scen(
+        scen_err(|s| s.gains.kr2[1] = -1.0),
+        "gains.kr2[1]",
+        "positive",
+    );
 }
 
 #[test]
@@ -537,7 +544,7 @@ fn scenario_mu0_not_above_mu_inf() {
 fn scenario_delta_not_positive() {
     assert_scen(
         scen_err(|s| s.ppf.delta_low[1] = 0.0),
-        "ppf.delta_low",
+        "ppf.delta_low[1]",
         "positive",
     );
 }
@@ -606,7 +613,7 @@ fn scenario_edge_and_safety_keys() {
 fn scenario_acceleration_keys() {
     assert_scen(
         scen_err(|s| s.acceleration.bandwidth_rad_s = Some(vec![300.0, 0.0])),
-        "acceleration.bandwidth_rad_s",
+        "acceleration.bandwidth_rad_s[1]",
         "positive",
     );
     assert_scen(
@@ -758,7 +765,7 @@ fn scenario_initial_state_outside_the_joint_range() {
 fn scenario_valve_limit_not_positive() {
     assert_scen(
         scen_err(|s| s.valve.limit_v[1] = -10.0),
-        "valve.limit_v",
+        "valve.limit_v[1]",
         "positive",
     );
 }
@@ -792,6 +799,13 @@ fn scenario_actuator_parameter_not_positive() {
         scen_err(|s| s.hydraulics.joint[0].leakage_m5_per_ns = -1.0),
         "hydraulics.joint[0].leakage",
         "negative",
+    );
+    // One actuator's rule, checked by `HydraulicJoint::validate`, names its
+    // joint (no fake one-joint `Hydraulics` any more).
+    assert_scen(
+        scen_err(|s| s.hydraulics.joint[1].valve_gain = 0.0),
+        "hydraulics.joint[1].valve_gain",
+        "positive",
     );
 }
 
@@ -858,7 +872,7 @@ fn scenario_arm_rules_reach_the_scenario() {
     );
     assert_scen(
         scen_err(|s| s.arm.friction.alpha1[1] = -1.0),
-        "arm.friction.alpha1",
+        "arm.friction.alpha1[1]",
         "negative",
     );
 }

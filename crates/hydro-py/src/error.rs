@@ -236,14 +236,5 @@ impl From<Error> for PyErr {
     }
 }
 
-/// The error for a scenario of an unsupported joint count (its own
-/// validation names the field and the supported counts).
-pub(crate) fn unsupported(s: &Scenario) -> Error {
-    match s.validate() {
-        Err(e) => Error::Scenario(e),
-        Ok(()) => Error::Value(format!("{} joints are not supported", s.joints())),
-    }
-}
-
 /// `Result` of the bindings.
 pub(crate) type Result<T> = std::result::Result<T, Error>;

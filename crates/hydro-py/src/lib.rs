@@ -36,6 +36,27 @@ macro_rules! any_dof {
             N6(Box<$inner<6>>),
         }
 
+        impl From<Box<$inner<1>>> for $name {
+            fn from(x: Box<$inner<1>>) -> Self {
+                Self::N1(x)
+            }
+        }
+        impl From<Box<$inner<2>>> for $name {
+            fn from(x: Box<$inner<2>>) -> Self {
+                Self::N2(x)
+            }
+        }
+        impl From<Box<$inner<3>>> for $name {
+            fn from(x: Box<$inner<3>>) -> Self {
+                Self::N3(x)
+            }
+        }
+        impl From<Box<$inner<6>>> for $name {
+            fn from(x: Box<$inner<6>>) -> Self {
+                Self::N6(x)
+            }
+        }
+
         impl $name {
             /// The number of joints n.
             pub(crate) fn n_joints(&self) -> usize {
@@ -51,30 +72,15 @@ macro_rules! any_dof {
 }
 
 /// Builds an [`any_dof!`] enum for a scenario's joint count: `$make` is
-/// evaluated with the const `$N` set to it. Evaluates to `Result<$any>`; an
-/// unsupported count is the scenario's own validation error.
+/// evaluated with the const `$N` set to it (through
+/// [`hydro_sim::with_joints!`], the simulator's one joint-count dispatch).
+/// Evaluates to `Result<$any>`; an unsupported count is
+/// [`hydro_sim::scenario::ScenarioError::unsupported_joints`].
 macro_rules! by_dof {
     ($s:expr, $any:ident, $N:ident => $make:expr) => {{
         let s: &hydro_sim::scenario::Scenario = &$s;
-        match s.joints() {
-            1 => {
-                const $N: usize = 1;
-                Ok($any::N1(Box::new($make)))
-            }
-            2 => {
-                const $N: usize = 2;
-                Ok($any::N2(Box::new($make)))
-            }
-            3 => {
-                const $N: usize = 3;
-                Ok($any::N3(Box::new($make)))
-            }
-            6 => {
-                const $N: usize = 6;
-                Ok($any::N6(Box::new($make)))
-            }
-            _ => Err($crate::error::unsupported(s)),
-        }
+        hydro_sim::with_joints!(s.joints(), $N => $any::from(Box::new($make)))
+            .map_err($crate::error::Error::Scenario)
     }};
 }
 

@@ -290,22 +290,9 @@ pub fn adversarial(
     threads: usize,
 ) -> Result<AdversarialReport, ScenarioError> {
     crate::limits::workers("adversarial.threads", threads, 1)?;
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => {
-                    let setup = scenario.build::<$n>()?;
-                    Ok(run_all(&scenario.name, &setup, threads))
-                })*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
-                    file: None,
-                    field: "arm.link_length_m".into(),
-                    reason: "unsupported joint count".into(),
-                })),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        run_all(&scenario.name, &scenario.build::<N>()?, threads)
+    })
 }
 
 fn run_all<const N: usize>(name: &str, setup: &Setup<N>, threads: usize) -> AdversarialReport {

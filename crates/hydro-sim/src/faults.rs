@@ -406,16 +406,15 @@ pub fn fault_table(
         })
         .collect();
     let cases = standard_faults();
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => Ok(fault_table_setup(&scenario.name, &scenario.build::<$n>()?, &cases, &starts, 5.0, threads)),)*
-                1 => Err(bad("arm.link_length_m", "the standard faults need two joints")),
-                _ => Err(scenario.validate().err().unwrap_or_else(|| bad("arm.link_length_m", "unsupported joint count"))),
-            }
-        };
+    if scenario.joints() == 1 {
+        return Err(bad(
+            "arm.link_length_m",
+            "the standard faults need two joints",
+        ));
     }
-    dispatch!(2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        fault_table_setup(&scenario.name, &scenario.build::<N>()?, &cases, &starts, 5.0, threads)
+    })
 }
 
 impl FaultReport {

@@ -978,19 +978,9 @@ pub fn check_scenario(
         samples: opts.samples.clamp(2, 1_000_000),
         ..*opts
     };
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => Ok(check_setup(&scenario.name, &scenario.build::<$n>()?, &opts)),)*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
-                    file: None,
-                    field: "arm.link_length_m".into(),
-                    reason: "unsupported joint count".into(),
-                })),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        check_setup(&scenario.name, &scenario.build::<N>()?, &opts)
+    })
 }
 
 impl GainReport {

@@ -590,19 +590,9 @@ pub fn long_run(
         });
     }
     check_long_run(scenario, duration_s, window_s)?;
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => Ok(long_run_setup(&scenario.name, &scenario.build::<$n>()?, duration_s, window_s, progress)),)*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
-                    file: None,
-                    field: "arm.link_length_m".into(),
-                    reason: "unsupported joint count".into(),
-                })),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        long_run_setup(&scenario.name, &scenario.build::<N>()?, duration_s, window_s, progress)
+    })
 }
 
 // --------------------------------------------------------------- Monte-Carlo
@@ -1209,20 +1199,9 @@ pub fn monte_carlo(
 ) -> Result<McReport, ScenarioError> {
     check_config(cfg)?;
     let scenario = &at_study_step(scenario, cfg)?;
-    let bad = |field: &str, reason: &str| ScenarioError {
-        file: None,
-        field: format!("study.{field}"),
-        reason: reason.into(),
-    };
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => Ok(monte_carlo_setup(&scenario.name, &scenario.build::<$n>()?, cfg, progress)),)*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| bad("scenario", "unsupported joint count"))),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        monte_carlo_setup(&scenario.name, &scenario.build::<N>()?, cfg, progress)
+    })
 }
 
 /// The scenario validated at the study's own sampling (its plant step
@@ -1308,19 +1287,9 @@ pub fn monte_carlo_replay_scenario(
         scenario.joints(),
     )?;
     let scenario = &at_study_step(scenario, cfg)?;
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => Ok(monte_carlo_replay(&scenario.build::<$n>()?, cfg, index, record_every)),)*
-                _ => Err(scenario.validate().err().unwrap_or_else(|| ScenarioError {
-                    file: None,
-                    field: "study.scenario".into(),
-                    reason: "unsupported joint count".into(),
-                })),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        monte_carlo_replay(&scenario.build::<N>()?, cfg, index, record_every)
+    })
 }
 
 impl McReport {

@@ -12,6 +12,20 @@
 //! The schema mirrors hydro-core's configuration types; per-joint values are
 //! arrays with one entry per joint, and the number of joints n is the length
 //! of `arm.link_length_m`.
+//!
+//! The simulator is compiled for n ∈ [`SUPPORTED_JOINTS`] (1, 2, 3, 6);
+//! [`with_joints!`](crate::with_joints) is the one dispatch from the run-time
+//! n to the const `N` of [`Scenario::build`], used by every study, the CLI
+//! and the Python bindings, and the one place that refuses another n
+//! ([`ScenarioError::unsupported_joints`]).
+//!
+//! A core rule that fails on one joint ([`ConfigError::InJoint`], and the
+//! range checks that name their joint) is reported at that joint's key:
+//! `hydraulics.joint[1].area_1_m2` for an actuator's parameter (the core
+//! checks one [`HydraulicJoint`] with `HydraulicJoint::validate` and adds
+//! its index with [`ConfigError::in_joint`]), and at the array's element
+//! for any other per-joint value (`gains.kr2[1]`), as the length and
+//! finiteness checks name it.
 
 use crate::hydraulic_arm::{ArmState, Disturbance, HydraulicArm};
 use crate::physics::{
@@ -59,22 +73,28 @@ impl ScenarioError {
         }
     }
 
+    /// The error of a joint count `n` outside [`SUPPORTED_JOINTS`] (the
+    /// field is `arm.link_length_m`, whose length is the count).
+    pub fn unsupported_joints(n: usize) -> Self {
+        Self::new(
+            "arm.link_length_m",
+            format!("{n} joints: supported joint counts are 1, 2, 3 and 6"),
+        )
+    }
+
     /// The same error attributed to `file`.
     pub fn in_file(mut self, file: impl Into<String>) -> Self {
         self.file = Some(file.into());
         self
     }
 
-    fn from_config(e: ConfigError, joint_hint: Option<usize>) -> Self {
-        let field = match (e.field(), joint_hint) {
-            ("valve_limit_v", _) => "valve.limit_v".to_string(),
-            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => {
-                "rbf.joint.half_span".to_string()
-            }
-            ("rbf.count", _) => "rbf.joint".to_string(),
-            (f, _) if f.starts_with("friction.") => format!("arm.{f}"),
-            (f, Some(j))
-                if f.starts_with("hydraulics.") && f != "hydraulics.return_pressure_pa" =>
+    fn from_config(e: ConfigError) -> Self {
+        let field = match (e.field(), e) {
+            // One actuator's parameter (`HydraulicJoint::validate`, its joint
+            // added by `ConfigError::in_joint`): the key of its
+            // `[[hydraulics.joint]]` table.
+            (f, ConfigError::InJoint { joint, .. })
+                if f.starts_with("hydraulics.") && f != "hydraulics.q_range" =>
             {
                 let key = f
                     .trim_start_matches("hydraulics.")
@@ -84,8 +104,14 @@ impl ScenarioError {
                     "area_2" => "area_2_m2",
                     other => other,
                 };
-                format!("hydraulics.joint[{j}].{key}")
+                format!("hydraulics.joint[{joint}].{key}")
             }
+            ("valve_limit_v", _) => "valve.limit_v".to_string(),
+            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => {
+                "rbf.joint.half_span".to_string()
+            }
+            ("rbf.count", _) => "rbf.joint".to_string(),
+            (f, _) if f.starts_with("friction.") => format!("arm.{f}"),
             ("initial_state.q", _) => "initial.q_rad".to_string(),
             ("supervisor.q_min_rad" | "supervisor.q_max_rad", _) => "arm.q_min_rad".to_string(),
             (f, _) if f.starts_with("supervisor.") => {
@@ -96,6 +122,14 @@ impl ScenarioError {
                 None => "hydraulics.joint".to_string(),
             },
             (f, _) => f.to_string(),
+        };
+        // A per-joint rule of any other array names its element, as the
+        // length and finiteness checks do (`gains.k2[0]`).
+        let field = match e {
+            ConfigError::InJoint { joint, .. } if !field.contains('[') => {
+                format!("{field}[{joint}]")
+            }
+            _ => field,
         };
         // The rule alone ("lower bound must be below upper bound") does not
         // say what the other bound is.
@@ -722,6 +756,52 @@ pub struct Scenario {
     pub physics: PhysicsSpec,
 }
 
+/// The joint counts the simulator is compiled for (the `N` of
+/// [`Scenario::build`]); [`with_joints!`](crate::with_joints) dispatches on them.
+pub const SUPPORTED_JOINTS: [usize; 4] = [1, 2, 3, 6];
+
+/// Evaluates `$body` with the const `$N` set to the run-time joint count
+/// `$n`, for each count of [`SUPPORTED_JOINTS`](crate::scenario::SUPPORTED_JOINTS)
+/// (the one place where the simulator's const-generic code is instantiated
+/// per joint count). Evaluates to `Result<T, ScenarioError>` where `T` is
+/// `$body`'s type; an unsupported count is the error
+/// [`ScenarioError::unsupported_joints`](crate::scenario::ScenarioError::unsupported_joints)
+/// (field `arm.link_length_m`, the key the count is read from). `?` inside
+/// `$body` returns from the enclosing function.
+///
+/// ```
+/// use hydro_sim::scenario::Scenario;
+/// let s = Scenario::excavator();
+/// let n = hydro_sim::with_joints!(s.joints(), N => s.build::<N>().unwrap().x0.q.len());
+/// assert_eq!(n, Ok(3));
+/// let e = hydro_sim::with_joints!(4, N => N).unwrap_err();
+/// assert_eq!(e.to_string(), "field `arm.link_length_m`: 4 joints: supported joint counts are 1, 2, 3 and 6");
+/// ```
+#[macro_export]
+macro_rules! with_joints {
+    ($n:expr, $N:ident => $body:expr) => {
+        match $n {
+            1 => {
+                const $N: usize = 1;
+                Ok($body)
+            }
+            2 => {
+                const $N: usize = 2;
+                Ok($body)
+            }
+            3 => {
+                const $N: usize = 3;
+                Ok($body)
+            }
+            6 => {
+                const $N: usize = 6;
+                Ok($body)
+            }
+            n => Err($crate::scenario::ScenarioError::unsupported_joints(n)),
+        }
+    };
+}
+
 /// A scenario converted to typed, validated parts for `N` joints.
 #[derive(Debug, Clone, Copy)]
 pub struct Setup<const N: usize> {
@@ -967,16 +1047,7 @@ impl Scenario {
     /// # Errors
     /// The first failing rule, naming the field.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        match self.joints() {
-            1 => self.build::<1>().map(|_| ()),
-            2 => self.build::<2>().map(|_| ()),
-            3 => self.build::<3>().map(|_| ()),
-            6 => self.build::<6>().map(|_| ()),
-            n => Err(ScenarioError::new(
-                "arm.link_length_m",
-                format!("{n} joints: supported joint counts are 1, 2, 3 and 6"),
-            )),
-        }
+        crate::with_joints!(self.joints(), N => self.build::<N>().map(|_| ()))?
     }
 
     /// Converts and validates for `N` joints.
@@ -1010,9 +1081,7 @@ impl Scenario {
                 beta3: vector(&f.beta3, "arm.friction.beta3")?,
             },
         };
-        let arm = arm_cfg
-            .build()
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+        let arm = arm_cfg.build().map_err(ScenarioError::from_config)?;
         let q_min: SVector<f64, N> = vector(&a.q_min_rad, "arm.q_min_rad")?;
         let q_max: SVector<f64, N> = vector(&a.q_max_rad, "arm.q_max_rad")?;
         if let Some(i) = (0..N).find(|&i| q_min[i] >= q_max[i]) {
@@ -1032,7 +1101,7 @@ impl Scenario {
         let nominal = arm_cfg
             .scaled(self.nominal.factor)
             .build()
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+            .map_err(ScenarioError::from_config)?;
 
         let hydraulics = self.hydraulics_for::<N>()?;
         // Chamber volumes must stay positive over the joint range (sampled finely).
@@ -1055,7 +1124,7 @@ impl Scenario {
         // J_a must keep one sign over the range (α2 of (33) divides by ρ Ja).
         hydraulics
             .validate_range(&q_min, &q_max)
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+            .map_err(ScenarioError::from_config)?;
 
         let g = &self.gains;
         let gains = Gains {
@@ -1141,9 +1210,7 @@ impl Scenario {
             supervisor: SupervisorConfig::default(),
         };
         let controller = self.safety_for::<N>(controller, &q_min, &q_max)?;
-        controller
-            .validate()
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+        controller.validate().map_err(ScenarioError::from_config)?;
 
         let trajectory = Sinusoid {
             amplitude: vector(&self.trajectory.amplitude_rad, "trajectory.amplitude_rad")?,
@@ -1267,10 +1334,10 @@ impl Scenario {
         };
         let built = controller
             .build(nominal)
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+            .map_err(ScenarioError::from_config)?;
         built
             .check_remark1(&q0, &trajectory.value(0.0))
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+            .map_err(ScenarioError::from_config)?;
         Ok(Setup {
             plant,
             nominal,
@@ -1426,8 +1493,7 @@ impl Scenario {
                     None => SVector::repeat(DEFAULT_OBSERVER_BANDWIDTH_RAD_S),
                 };
                 let est = AccelerationEstimator::Observer { bandwidth_rad_s };
-                est.validate()
-                    .map_err(|e| ScenarioError::from_config(e, None))?;
+                est.validate().map_err(ScenarioError::from_config)?;
                 est
             }
         })
@@ -1749,16 +1815,9 @@ impl Scenario {
                 leakage: j.leakage_m5_per_ns,
                 valve_gain: j.valve_gain,
             };
-            let one = Hydraulics::<f64, 1> {
-                supply: Supply {
-                    bulk_modulus_pa: 1.0,
-                    supply_pressure_pa: 1.0,
-                    return_pressure_pa: 0.0,
-                },
-                joints: [joint],
-            };
-            one.validate()
-                .map_err(|e| ScenarioError::from_config(e, Some(i)))?;
+            joint
+                .validate()
+                .map_err(|e| ScenarioError::from_config(e.in_joint(i)))?;
             joints.push(joint);
         }
         let joints: [HydraulicJoint<f64>; N] = joints
@@ -1772,9 +1831,7 @@ impl Scenario {
             },
             joints,
         };
-        hydraulics
-            .validate()
-            .map_err(|e| ScenarioError::from_config(e, None))?;
+        hydraulics.validate().map_err(ScenarioError::from_config)?;
         Ok(hydraulics)
     }
 }

@@ -60,24 +60,9 @@ pub fn run_scenario(
     method: Method,
     progress: Progress<'_>,
 ) -> Result<ControllerRun, StudyError> {
-    macro_rules! dispatch {
-        ($($n:literal),*) => {
-            match scenario.joints() {
-                $($n => {
-                    let setup = scenario.build::<$n>()?;
-                    run_setup(&setup, variant, method, progress).map_err(StudyError::Simulation)
-                })*
-                _ => Err(scenario.validate().err().map(StudyError::Scenario).unwrap_or_else(|| {
-                    StudyError::Scenario(ScenarioError {
-                        file: None,
-                        field: "arm.link_length_m".into(),
-                        reason: "unsupported joint count".into(),
-                    })
-                })),
-            }
-        };
-    }
-    dispatch!(1, 2, 3, 6)
+    crate::with_joints!(scenario.joints(), N => {
+        run_setup(&scenario.build::<N>()?, variant, method, progress).map_err(StudyError::Simulation)
+    })?
 }
 
 /// Runs several controllers on one scenario, one thread each.
