@@ -2,15 +2,26 @@
 //! every view taken from it, with attribute access mirroring the TOML tables
 //! and keys.
 //!
-//! The scenario lives once, behind `Arc<Mutex<..>>`. `s.gains` is a
-//! [`PyScenarioTable`] holding that root and the path `gains`; `s.gains.k1 =
-//! [6, 6]` serialises the scenario to a `toml::Value`, replaces the value at
-//! `gains.k1`, and deserialises it back, so that an assignment through any
-//! chain of views changes the scenario itself, and is type-checked by the
-//! scenario's own schema (serde). The intermediate is TOML rather than JSON
-//! because TOML keeps NaN and infinities (JSON turns them into `null`), so a
-//! non-finite number is stored and rejected by validation naming its field,
-//! exactly as from a file.
+//! The scenario lives once, behind `Arc<Mutex<..>>`, as a [`Doc`]: the
+//! typed [`Scenario`] and its parsed document (the `toml::Value` it
+//! serialises to), kept side by side. `s.gains` is a [`PyScenarioTable`]
+//! holding that root and the path `gains`.
+//!
+//! - A read (`s.gains.k1`, `s.sim.ts_s`) walks the document to the key and
+//!   converts that one value: nothing is serialised or copied (the document
+//!   is serialised once, at the first read after a change).
+//! - An assignment (`s.gains.k1 = [6, 6]`) replaces the value at
+//!   `gains.k1` in a copy of the document and deserialises it, so that it is
+//!   type-checked by the scenario's own schema (serde) and an assignment
+//!   through any chain of views changes the scenario itself; the document is
+//!   then dropped and rebuilt from the new scenario at the next read, so a
+//!   read always shows what the scenario holds (`s.gains.k1 = [6, 6]` reads
+//!   back as floats, a default as its value).
+//!
+//! The document is TOML rather than JSON because TOML keeps NaN and
+//! infinities (JSON turns them into `null`), so a non-finite number is
+//! stored and rejected by validation naming its field, exactly as from a
+//! file.
 //!
 //! What comes back from an attribute:
 //!
@@ -41,7 +52,33 @@ use toml::Value;
 use crate::convert;
 use crate::error::{Error, Result};
 
-type Shared = Arc<Mutex<Scenario>>;
+/// A scenario and its parsed document.
+struct Doc {
+    scenario: Scenario,
+    /// `toml::Value::try_from(&scenario)`, built at the first read after a
+    /// change (`None` until then).
+    value: Option<Value>,
+}
+
+impl Doc {
+    fn new(scenario: Scenario) -> Self {
+        Self {
+            scenario,
+            value: None,
+        }
+    }
+
+    /// The document of the scenario as it is now.
+    fn value(&mut self) -> Result<&Value> {
+        let v = match self.value.take() {
+            Some(v) => v,
+            None => to_value(&self.scenario)?,
+        };
+        Ok(self.value.insert(v))
+    }
+}
+
+type Shared = Arc<Mutex<Doc>>;
 
 /// One step of a path into the scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,7 +108,7 @@ fn joined(path: &[Key], key: Key) -> Vec<Key> {
     p
 }
 
-fn lock(root: &Shared) -> MutexGuard<'_, Scenario> {
+fn lock(root: &Shared) -> MutexGuard<'_, Doc> {
     // Nothing panics while the lock is held; a poisoned lock still holds a
     // whole scenario (every change is a single assignment).
     root.lock().unwrap_or_else(PoisonError::into_inner)
@@ -110,17 +147,25 @@ fn gone(path: &[Key]) -> Error {
     ))
 }
 
-/// The value at `path` (a snapshot).
+/// The value at `path` (a copy of that value alone).
 fn get_value(root: &Shared, path: &[Key]) -> Result<Value> {
-    let v = to_value(&lock(root))?;
-    node(&v, path).cloned().ok_or_else(|| gone(path))
+    with_value(root, path, |v| Ok(v.clone()))
+}
+
+/// `f` of the value at `path`, read in place under the lock (no copy). `f`
+/// must not create Python objects: a garbage collection they trigger could
+/// run a finaliser that reads this scenario, and the lock is not reentrant.
+fn with_value<R>(root: &Shared, path: &[Key], f: impl FnOnce(&Value) -> Result<R>) -> Result<R> {
+    let mut guard = lock(root);
+    let v = guard.value()?;
+    f(node(v, path).ok_or_else(|| gone(path))?)
 }
 
 /// Replaces (or with `None` removes) the value at `path + key`, then
 /// deserialises the scenario back, which type-checks the change.
 fn set_value(root: &Shared, path: &[Key], key: Key, value: Option<Value>) -> Result<()> {
     let mut guard = lock(root);
-    let mut v = to_value(&guard)?;
+    let mut v = guard.value()?.clone();
     let target = node_mut(&mut v, path).ok_or_else(|| gone(path))?;
     let full = path_str(&joined(path, key.clone()));
     match (target, &key, value) {
@@ -155,7 +200,9 @@ fn set_value(root: &Shared, path: &[Key], key: Key, value: Option<Value>) -> Res
             reason: e.reason,
         })
     })?;
-    *guard = new;
+    // The document is rebuilt from `new` at the next read: it shows what
+    // the scenario holds, not what was assigned (`6` reads back as `6.0`).
+    *guard = Doc::new(new);
     Ok(())
 }
 
@@ -254,7 +301,7 @@ fn from_python(obj: &Bound<'_, PyAny>, what: &str) -> Result<Option<Value>> {
         return get_value(&t.root, &t.path).map(Some);
     }
     if let Ok(s) = obj.cast::<PyScenario>() {
-        return to_value(&lock(&s.get().inner)).map(Some);
+        return get_value(&s.get().inner, &[]).map(Some);
     }
     if obj.is_instance_of::<PyBool>() {
         return Ok(Some(Value::Boolean(obj.extract()?)));
@@ -316,35 +363,34 @@ fn from_python(obj: &Bound<'_, PyAny>, what: &str) -> Result<Option<Value>> {
 }
 
 fn keys(root: &Shared, path: &[Key]) -> Result<Vec<String>> {
-    match get_value(root, path)? {
+    with_value(root, path, |v| match v {
         Value::Table(t) => Ok(t.keys().cloned().collect()),
         _ => Ok(Vec::new()),
-    }
+    })
 }
 
-/// `getattr` on the table at `path`.
+/// `getattr` on the table at `path`: a copy of that one value (a number,
+/// an array, a table), converted once the lock is released.
 fn get_key(py: Python<'_>, root: &Shared, path: &[Key], name: &str) -> Result<Py<PyAny>> {
-    let v = get_value(root, path)?;
-    let child = match &v {
-        Value::Table(t) => t.get(name),
-        _ => None,
-    };
+    let child = with_value(root, path, |v| match v {
+        Value::Table(t) => Ok(t
+            .get(name)
+            .cloned()
+            .ok_or_else(|| t.keys().cloned().collect::<Vec<_>>().join(", "))),
+        _ => Ok(Err(String::new())),
+    })?;
     match child {
-        Some(c) => Ok(to_python(
+        Ok(c) => Ok(to_python(
             py,
             root,
             joined(path, Key::Field(name.into())),
-            c,
+            &c,
         )?),
-        None => {
+        Err(known) => {
             let where_ = if path.is_empty() {
                 "the scenario".to_string()
             } else {
                 format!("`{}`", path_str(path))
-            };
-            let known = match &v {
-                Value::Table(t) => t.keys().cloned().collect::<Vec<_>>().join(", "),
-                _ => String::new(),
             };
             Err(Error::Attribute(format!(
                 "{where_} has no key `{name}` (keys: {known})"
@@ -443,13 +489,13 @@ impl PyScenario {
     /// A new Python scenario owning `s`.
     pub(crate) fn new(s: Scenario) -> Self {
         Self {
-            inner: Arc::new(Mutex::new(s)),
+            inner: Arc::new(Mutex::new(Doc::new(s))),
         }
     }
 
     /// A copy of the scenario as it is now.
     pub(crate) fn snapshot(&self) -> Scenario {
-        lock(&self.inner).clone()
+        lock(&self.inner).scenario.clone()
     }
 }
 
@@ -540,7 +586,7 @@ impl PyScenario {
     /// Returns:
     ///     str: TOML text.
     fn to_toml(&self) -> String {
-        lock(&self.inner).to_toml()
+        lock(&self.inner).scenario.to_toml()
     }
 
     /// Checks every rule of the scenario, in the order the Rust
@@ -559,7 +605,7 @@ impl PyScenario {
     /// The number of joints n (the length of ``arm.link_length_m``).
     #[getter]
     fn n_joints(&self) -> usize {
-        lock(&self.inner).joints()
+        lock(&self.inner).scenario.joints()
     }
 
     /// The scenario as plain Python data (nested dicts and lists).
@@ -567,7 +613,7 @@ impl PyScenario {
     /// Returns:
     ///     dict[str, Any]: a copy; changing it does not change the scenario.
     fn to_dict(&self, py: Python<'_>) -> Result<Py<PyAny>> {
-        Ok(plain(py, &to_value(&lock(&self.inner))?)?)
+        Ok(plain(py, &get_value(&self.inner, &[])?)?)
     }
 
     /// The top-level keys (the TOML tables and keys).
@@ -632,14 +678,14 @@ impl PyScenario {
             // Copy the other one first: it may share this lock (`s == s`).
             Ok(o) => {
                 let other = o.get().snapshot();
-                *lock(&self.inner) == other
+                lock(&self.inner).scenario == other
             }
             Err(_) => false,
         }
     }
 
     fn __repr__(&self) -> String {
-        let s = lock(&self.inner);
+        let s = &lock(&self.inner).scenario;
         format!("<hydro.Scenario '{}': {} joints>", s.name, s.joints())
     }
 }
@@ -759,10 +805,10 @@ pub struct PyScenarioTableList {
 
 impl PyScenarioTableList {
     fn len(&self) -> Result<usize> {
-        match get_value(&self.root, &self.path)? {
+        with_value(&self.root, &self.path, |v| match v {
             Value::Array(a) => Ok(a.len()),
             _ => Err(gone(&self.path)),
-        }
+        })
     }
 
     fn index(&self, i: isize) -> Result<usize> {

@@ -87,6 +87,21 @@ def test_views_are_live_and_never_copies(paper) -> None:
     assert len(joints) == 2
 
 
+def test_a_read_does_not_reserialise_the_scenario(paper) -> None:
+    """Issue 14: a read walks the scenario's parsed document to its key (the
+    document is built once per change); it used to serialise the whole
+    scenario on every attribute access (50-150 us a read, several times
+    `to_toml`)."""
+    import timeit
+
+    assert paper.sim.ts_s == 1e-4  # the first read builds the document
+    read = min(timeit.repeat(lambda: paper.sim.ts_s, number=200, repeat=5))
+    whole = min(timeit.repeat(paper.to_toml, number=200, repeat=5))
+    assert read < whole / 2, (read, whole)
+    paper.sim.ts_s = 2e-4  # and a change is seen by the next read
+    assert paper.sim.ts_s == 2e-4
+
+
 def test_a_whole_table_can_be_replaced(paper) -> None:
     rotary = paper.hydraulics.joint[1].to_dict()
     paper.hydraulics.joint[0] = rotary
