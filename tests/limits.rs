@@ -334,7 +334,7 @@ fn mass_kg_negative_zero_is_refused() {
     // Old: -0.0 passed `>= 0` (refused at the base only by the end-stop
     // check, with a message about `physics.stop_damping`).
     let e = paper_with("mass_kg = [8.0, 4.0]", "mass_kg = [-0.0, 4.0]").unwrap_err();
-    assert_eq!(e.field, "arm.mass_kg", "{e}");
+    assert_eq!(e.field, "arm.mass_kg[0]", "{e}");
     assert!(e.reason.contains("-0.0"), "{e}");
 }
 
