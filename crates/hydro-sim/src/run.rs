@@ -51,16 +51,26 @@ use hydro_core::{
 use std::marker::PhantomData;
 use std::ops::ControlFlow;
 
-/// Sampling and duration of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Sampling and duration of a run; a scenario's `[sim]` table, whose keys
+/// are these fields (the rules are checked by `Scenario::build`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SimConfig {
-    /// Controller sample period T_s (s).
+    /// Controller sample period T_s (s): positive, at most the duration, and
+    /// T_s · max(k1, k2, k3, kr2, κ) ≤ 1 ([`crate::limits::MAX_RATE_TS`]).
     pub ts_s: f64,
-    /// Fixed RK4 steps per sample.
+    /// Fixed RK4 sub-steps per sample: 1 to 10 000
+    /// ([`crate::limits::MAX_SUBSTEPS`]); the run takes (duration / T_s) ×
+    /// substeps plant steps, at most 1e10 ([`crate::limits::MAX_PLANT_STEPS`]).
     pub substeps: u32,
     /// Duration T (s).
     pub duration_s: f64,
-    /// Record every k-th sample (metrics use every sample).
+    /// Record every k-th sample (at least 1; metrics use every sample). The
+    /// recording is reserved before the run: (duration / T_s /
+    /// record_every + 1) rows × (1 + n ×
+    /// [`SIGNALS`](crate::record::SIGNALS)`.len()`) values × 8 bytes, at most 256 MiB
+    /// ([`crate::limits::MAX_RECORDING_BYTES`]); the error says the smallest
+    /// record_every that fits.
     pub record_every: u32,
 }
 

@@ -327,7 +327,7 @@ pub struct PpfSpec {
     pub mu0: f64,
     /// μ∞.
     pub mu_inf: f64,
-    /// κ (1/s); κ · T_s ≤ 1, as for the gains' rates (see [`SimSpec::ts_s`]).
+    /// κ (1/s); κ · T_s ≤ 1, as for the gains' rates (see [`SimConfig::ts_s`]).
     pub kappa: f64,
     /// δ per joint.
     pub delta_low: Vec<f64>,
@@ -539,27 +539,6 @@ pub struct InitialSpec {
     pub p2_pa: Vec<f64>,
 }
 
-/// `[sim]`: sampling and duration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimSpec {
-    /// Controller sample period T_s (s): positive, at most the duration, and
-    /// T_s · max(k1, k2, k3, kr2, κ) ≤ 1 ([`crate::limits::MAX_RATE_TS`]).
-    pub ts_s: f64,
-    /// RK4 sub-steps per sample: 1 to 10 000
-    /// ([`crate::limits::MAX_SUBSTEPS`]); the run takes (duration / T_s) ×
-    /// substeps plant steps, at most 1e10 ([`crate::limits::MAX_PLANT_STEPS`]).
-    pub substeps: u32,
-    /// Duration (s).
-    pub duration_s: f64,
-    /// Record every k-th sample (at least 1). The recording is reserved
-    /// before the run: (duration / T_s / record_every + 1) rows × (1 + n ×
-    /// [`SIGNALS`](crate::record::SIGNALS)`.len()`) values × 8 bytes, at most 256 MiB
-    /// ([`crate::limits::MAX_RECORDING_BYTES`]); the error says the smallest
-    /// record_every that fits.
-    pub record_every: u32,
-}
-
 /// `[acceleration]` `estimator`: where α̇2 takes the joint acceleration
 /// from (SPEC.md 2.6, `hydro_core::acceleration`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -743,8 +722,8 @@ pub struct Scenario {
     pub disturbance: DisturbanceSpec,
     /// Initial state.
     pub initial: InitialSpec,
-    /// Sampling.
-    pub sim: SimSpec,
+    /// Sampling (`[sim]`, straight into the runner's type).
+    pub sim: SimConfig,
     /// The acceleration estimate inside α̇2 (optional table).
     #[serde(default)]
     pub acceleration: AccelerationSpec,
@@ -1270,12 +1249,7 @@ impl Scenario {
                 ),
             ));
         }
-        let sim = SimConfig {
-            ts_s: s.ts_s,
-            substeps: s.substeps,
-            duration_s: s.duration_s,
-            record_every: s.record_every,
-        };
+        let sim = *s;
 
         // The arm's inertia at q(0) as a stop sees it (the other joints
         // free: 1/(M⁻¹)_ii) sets the end stops' contact frequency.
@@ -1859,6 +1833,8 @@ mod tests {
                 paper.replace("substeps = 1\n", "substeps = 1.5\n"),
                 "sim.substeps",
             ),
+            // `[sim]` is `run::SimConfig` itself: its unknown keys are refused too.
+            (paper.replace("[sim]", "[sim]\nts = 1e-4"), "sim.ts"),
         ];
         for (text, field) in &cases {
             assert_ne!(text, &paper, "{field}: the edit did not apply");
