@@ -792,12 +792,18 @@ fn scenario_supply_range_inverted() {
 fn scenario_actuator_parameter_not_positive() {
     assert_scen(
         scen_err(|s| s.hydraulics.joint[1].displacement_m3_per_rad = Some(0.0)),
-        "hydraulics.joint[1].area_1_m2",
+        "hydraulics.joint[1].displacement_m3_per_rad",
         "positive",
     );
     assert_scen(
+        scen_err(|s| s.hydraulics.joint[0].area_2_m2 = Some(-1e-4)),
+        "hydraulics.joint[0].area_2_m2",
+        "positive",
+    );
+    // The file's key (it was `leakage`, the core field's name).
+    assert_scen(
         scen_err(|s| s.hydraulics.joint[0].leakage_m5_per_ns = -1.0),
-        "hydraulics.joint[0].leakage",
+        "hydraulics.joint[0].leakage_m5_per_ns",
         "negative",
     );
     // One actuator's rule, checked by `HydraulicJoint::validate`, names its

@@ -21,9 +21,10 @@
 //!
 //! A core rule that fails on one joint ([`ConfigError::InJoint`], and the
 //! range checks that name their joint) is reported at that joint's key:
-//! `hydraulics.joint[1].area_1_m2` for an actuator's parameter (the core
-//! checks one [`HydraulicJoint`] with `HydraulicJoint::validate` and adds
-//! its index with [`ConfigError::in_joint`]), and at the array's element
+//! `hydraulics.joint[1].displacement_m3_per_rad` for an actuator's parameter
+//! (checked one [`HydraulicJoint`] at a time with `HydraulicJoint::validate`,
+//! whose field is mapped to its `[[hydraulics.joint]]` key for the
+//! actuator's kind), and at the array's element
 //! for any other per-joint value (`gains.kr2[1]`), as the length and
 //! finiteness checks name it.
 
@@ -90,22 +91,6 @@ impl ScenarioError {
 
     fn from_config(e: ConfigError) -> Self {
         let field = match (e.field(), e) {
-            // One actuator's parameter (`HydraulicJoint::validate`, its joint
-            // added by `ConfigError::in_joint`): the key of its
-            // `[[hydraulics.joint]]` table.
-            (f, ConfigError::InJoint { joint, .. })
-                if f.starts_with("hydraulics.") && f != "hydraulics.q_range" =>
-            {
-                let key = f
-                    .trim_start_matches("hydraulics.")
-                    .trim_start_matches("cylinder.");
-                let key = match key {
-                    "area_1" => "area_1_m2",
-                    "area_2" => "area_2_m2",
-                    other => other,
-                };
-                format!("hydraulics.joint[{joint}].{key}")
-            }
             ("valve_limit_v", _) => "valve.limit_v".to_string(),
             ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => {
                 "rbf.joint.half_span".to_string()
@@ -855,6 +840,21 @@ impl<const N: usize> Setup<N> {
             has_network: variant != hydro_core::Variant::Rise,
             supply_acceleration: self.controller.acceleration == AccelerationEstimator::Measured,
         }
+    }
+}
+
+/// The `[[hydraulics.joint]]` key (see [`JointSpec`]) of the
+/// [`HydraulicJoint`] field that `HydraulicJoint::validate` names: a rotary
+/// actuator's `area_1 = area_2` is its `displacement_m3_per_rad`.
+fn joint_key(field: &'static str, actuator: Actuator<f64>) -> &'static str {
+    match (field, actuator) {
+        ("hydraulics.area_1" | "hydraulics.area_2", Actuator::Rotary) => "displacement_m3_per_rad",
+        ("hydraulics.area_1", _) => "area_1_m2",
+        ("hydraulics.area_2", _) => "area_2_m2",
+        ("hydraulics.leakage", _) => "leakage_m5_per_ns",
+        (f, _) => f
+            .trim_start_matches("hydraulics.")
+            .trim_start_matches("cylinder."),
     }
 }
 
@@ -1789,9 +1789,10 @@ impl Scenario {
                 leakage: j.leakage_m5_per_ns,
                 valve_gain: j.valve_gain,
             };
-            joint
-                .validate()
-                .map_err(|e| ScenarioError::from_config(e.in_joint(i)))?;
+            joint.validate().map_err(|e| {
+                let key = joint_key(e.field(), actuator);
+                ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), e.rule())
+            })?;
             joints.push(joint);
         }
         let joints: [HydraulicJoint<f64>; N] = joints
