@@ -54,25 +54,25 @@ fn err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
 fn validation_errors_name_the_field() {
     let cases: Vec<(ScenarioError, &str)> = vec![
         (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
-        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2"),
+        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2[1]"),
         (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
         (err(|s| s.ppf.mu0 = 0.01), "ppf.mu_inf"),
         (err(|s| s.ppf.mu_inf = 0.9), "ppf.mu_inf"),
-        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up"),
+        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up[0]"),
         (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
         (
             err(|s| s.rbf.joint[0].half_span[2] = 0.0),
             "rbf.joint[0].half_span",
         ),
-        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v"),
+        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v[0]"),
         (err(|s| s.sim.ts_s = 0.0), "sim.ts_s"),
         (err(|s| s.sim.substeps = 0), "sim.substeps"),
         (err(|s| s.sim.record_every = 0), "sim.record_every"),
         (err(|s| s.nominal.factor = -0.6), "nominal.factor"),
-        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg"),
+        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg[1]"),
         (
             err(|s| s.arm.friction.alpha2[0] = -1.0),
-            "arm.friction.alpha2",
+            "arm.friction.alpha2[0]",
         ),
         (err(|s| s.arm.q_min_rad[0] = 2.0), "arm.q_min_rad[0]"),
         (
