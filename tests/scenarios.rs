@@ -54,25 +54,25 @@ fn err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
 fn validation_errors_name_the_field() {
     let cases: Vec<(ScenarioError, &str)> = vec![
         (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
-        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2"),
+        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2[1]"),
         (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
         (err(|s| s.ppf.mu0 = 0.01), "ppf.mu_inf"),
         (err(|s| s.ppf.mu_inf = 0.9), "ppf.mu_inf"),
-        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up"),
+        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up[0]"),
         (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
         (
             err(|s| s.rbf.joint[0].half_span[2] = 0.0),
             "rbf.joint[0].half_span",
         ),
-        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v"),
+        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v[0]"),
         (err(|s| s.sim.ts_s = 0.0), "sim.ts_s"),
         (err(|s| s.sim.substeps = 0), "sim.substeps"),
         (err(|s| s.sim.record_every = 0), "sim.record_every"),
         (err(|s| s.nominal.factor = -0.6), "nominal.factor"),
-        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg"),
+        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg[1]"),
         (
             err(|s| s.arm.friction.alpha2[0] = -1.0),
-            "arm.friction.alpha2",
+            "arm.friction.alpha2[0]",
         ),
         (err(|s| s.arm.q_min_rad[0] = 2.0), "arm.q_min_rad[0]"),
         (
@@ -230,4 +230,42 @@ fn heavy_arm_with_the_paper_gains_diverges() {
     let at_s = latch.step as f64 * s.sim.ts_s;
     println!("ideal plant: latched at {at_s:.3} s ({})", latch.reason);
     assert!(at_s < 3.0, "ideal plant: latched only at {at_s} s");
+}
+
+/// Every entry point that dispatches on the joint count (through
+/// `hydro_sim::with_joints!`) refuses an unsupported count with the one
+/// error of `ScenarioError::unsupported_joints`, naming `arm.link_length_m`.
+#[test]
+fn unsupported_joint_count_is_one_error_everywhere() {
+    let mut s = Scenario::paper();
+    s.arm.link_length_m = vec![0.5; 4];
+    let want = ScenarioError::unsupported_joints(4);
+    assert_eq!(want.field, "arm.link_length_m");
+    assert_eq!(
+        want.reason,
+        "4 joints: supported joint counts are 1, 2, 3 and 6"
+    );
+    assert_eq!(s.validate().unwrap_err(), want);
+    match run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).err() {
+        Some(StudyError::Scenario(e)) => assert_eq!(e, want),
+        _ => panic!("run_scenario: expected the joint-count error"),
+    }
+    let gains = hydro::sim::gains::check_scenario(&s, &Default::default());
+    assert_eq!(gains.err(), Some(want.clone()));
+    let adv = hydro::sim::adversarial::adversarial(&s, 1);
+    assert_eq!(adv.err(), Some(want.clone()));
+    let faults = hydro::sim::faults::fault_table(&s, 1, 1);
+    assert_eq!(faults.err(), Some(want.clone()));
+    let long = hydro::sim::robustness::long_run(&s, 1.0, 0.5, None);
+    assert_eq!(long.err(), Some(want));
+    // Supported counts are exactly the macro's.
+    for n in [1, 2, 3, 6] {
+        assert_eq!(hydro::sim::with_joints!(n, N => N), Ok(n));
+    }
+    for n in [0, 4, 5, 7] {
+        assert_eq!(
+            hydro::sim::with_joints!(n, N => N),
+            Err(ScenarioError::unsupported_joints(n))
+        );
+    }
 }

@@ -131,13 +131,7 @@ pub(crate) fn simulate_callable(
     f: &Bound<'_, PyAny>,
     method: Method,
 ) -> Result<SimulationResult> {
-    match s.joints() {
-        1 => run::<1>(py, s, f, method),
-        2 => run::<2>(py, s, f, method),
-        3 => run::<3>(py, s, f, method),
-        6 => run::<6>(py, s, f, method),
-        _ => Err(crate::error::unsupported(s)),
-    }
+    hydro_sim::with_joints!(s.joints(), N => run::<N>(py, s, f, method)).map_err(Error::Scenario)?
 }
 
 fn run<const N: usize>(

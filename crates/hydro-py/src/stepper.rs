@@ -308,13 +308,10 @@ impl PySimulator {
         duration_s: Option<f64>,
     ) -> Result<Self> {
         let q = q0.as_deref();
-        let inner: Box<dyn Stepper> = match s.joints() {
-            1 => Box::new(Owned::<1>::new(s, variant, q, duration_s)?),
-            2 => Box::new(Owned::<2>::new(s, variant, q, duration_s)?),
-            3 => Box::new(Owned::<3>::new(s, variant, q, duration_s)?),
-            6 => Box::new(Owned::<6>::new(s, variant, q, duration_s)?),
-            _ => return Err(crate::error::unsupported(s)),
-        };
+        let inner: Box<dyn Stepper> = hydro_sim::with_joints!(s.joints(), N => {
+            Box::new(Owned::<N>::new(s, variant, q, duration_s)?) as Box<dyn Stepper>
+        })
+        .map_err(Error::Scenario)?;
         Ok(Self {
             inner,
             args: (s.clone(), variant, q0, duration_s),
@@ -595,12 +592,8 @@ pub(crate) fn simulate_computed_torque(
         })?;
         Ok((out, start.elapsed().as_secs_f64()))
     }
-    let (out, wall_s) = py.detach(|| match s.joints() {
-        1 => run::<1>(s, method),
-        2 => run::<2>(s, method),
-        3 => run::<3>(s, method),
-        6 => run::<6>(s, method),
-        _ => Err(crate::error::unsupported(s)),
+    let (out, wall_s) = py.detach(|| {
+        hydro_sim::with_joints!(s.joints(), N => run::<N>(s, method)).map_err(Error::Scenario)?
     })?;
     Ok(SimulationResult::from_named(
         py,
