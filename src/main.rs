@@ -18,9 +18,10 @@
 use clap::{Parser, Subcommand};
 use hydro::core::Variant;
 use hydro::sim::gains::{check_scenario, CheckOptions};
+use hydro::sim::physics::PlantModel;
 use hydro::sim::robustness::{self, McConfig};
 use hydro::sim::run::Method;
-use hydro::sim::scenario::{EstimatorKind, PlantModelKind, Scenario};
+use hydro::sim::scenario::{EstimatorKind, Scenario};
 use hydro::sim::study::{self, ControllerRun};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -51,13 +52,13 @@ struct Law {
     clamp_alone: bool,
     /// The plant model, overriding the scenario's `[physics] model`: physical (entrained-air bulk modulus, relief valves, end stops) or ideal (the paper's plant (8); the limits are still detected and reported).
     #[arg(long, value_parser = parse_plant)]
-    plant: Option<PlantModelKind>,
+    plant: Option<PlantModel>,
 }
 
-fn parse_plant(s: &str) -> Result<PlantModelKind, String> {
+fn parse_plant(s: &str) -> Result<PlantModel, String> {
     match s {
-        "physical" => Ok(PlantModelKind::Physical),
-        "ideal" => Ok(PlantModelKind::Ideal),
+        "physical" => Ok(PlantModel::Physical),
+        "ideal" => Ok(PlantModel::Ideal),
         _ => Err(format!("unknown plant `{s}`: expected physical or ideal")),
     }
 }
@@ -330,8 +331,8 @@ fn publish(
 /// the physical one).
 fn note_plant(scenario: &Scenario) {
     let plant = match scenario.physics.model {
-        PlantModelKind::Physical => "physical (cavitation floor, relief valves, end stops; --plant ideal for the paper's (8))",
-        PlantModelKind::Ideal => "ideal (the paper's (8); the physical limits are detected, not enforced)",
+        PlantModel::Physical => "physical (cavitation floor, relief valves, end stops; --plant ideal for the paper's (8))",
+        PlantModel::Ideal => "ideal (the paper's (8); the physical limits are detected, not enforced)",
     };
     eprintln!("hydro: plant: {plant}");
 }

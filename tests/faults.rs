@@ -5,9 +5,10 @@
 
 use hydro::core::Variant;
 use hydro::sim::faults::{fault_table_setup, standard_faults};
+use hydro::sim::physics::PlantModel;
 use hydro::sim::robustness::{monte_carlo_run, McConfig};
 use hydro::sim::run::{simulate, Method};
-use hydro::sim::scenario::{EstimatorKind, PlantModelKind, Scenario};
+use hydro::sim::scenario::{EstimatorKind, Scenario};
 
 /// Every standard fault at t = 4 s on the paper scenario: the command stays
 /// within ±10 V and the plant finite; the flags say what happened; every
@@ -22,10 +23,10 @@ use hydro::sim::scenario::{EstimatorKind, PlantModelKind, Scenario};
 /// before the physical plant.
 #[test]
 fn faults_at_4_s() {
-    for model in [PlantModelKind::Physical, PlantModelKind::Ideal] {
+    for model in [PlantModel::Physical, PlantModel::Ideal] {
         let mut s = Scenario::paper();
         s.physics.model = model;
-        faults_at_4_s_on(&s, model == PlantModelKind::Ideal);
+        faults_at_4_s_on(&s, model == PlantModel::Ideal);
     }
 }
 

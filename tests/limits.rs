@@ -392,7 +392,7 @@ fn ts_0_5_s_is_refused() {
     // The bound is what the error says: just under it passes this rule.
     let e = refused(|s| {
         s.sim.ts_s = 1.0 / 55.0 * 1.001;
-        s.physics.model = hydro::sim::scenario::PlantModelKind::Ideal;
+        s.physics.model = hydro::sim::physics::PlantModel::Ideal;
     });
     assert_eq!(e.field, "sim.ts_s", "{e}");
 }

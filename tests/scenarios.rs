@@ -223,7 +223,7 @@ fn heavy_arm_with_the_paper_gains_diverges() {
     }
     // On the ideal plant (8), as before the physical plant: the saturation
     // criterion latches joint 2 at 2.28 s.
-    s.physics.model = hydro::sim::scenario::PlantModelKind::Ideal;
+    s.physics.model = hydro::sim::physics::PlantModel::Ideal;
     s.sim.duration_s = 4.0;
     let r = run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
     let latch = r.output.latch.expect("latched on the ideal plant");

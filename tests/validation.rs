@@ -1145,7 +1145,7 @@ fn scenario_physics_review_rules() {
     assert!(e.reason.contains("sim.substeps"), "{e}");
     // The ideal plant only detects the stops: nothing for RK4 to resolve.
     ok(|p| {
-        p.model = hydro::sim::scenario::PlantModelKind::Ideal;
+        p.model = hydro::sim::physics::PlantModel::Ideal;
         p.stop_stiffness = Some(vec![1e9, 1e11]);
     });
     // ... and an overdamped one: the fast root (c = 4e3: below 1.5; 5e3: 1.81).

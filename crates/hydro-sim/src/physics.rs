@@ -105,13 +105,19 @@ pub const CAVITATION_BAND: f64 = 0.1;
 /// is held constant (see the module docs).
 pub const FLOOR_EPSILON: f64 = 1e-3;
 
-/// Which plant the simulator integrates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which plant the simulator integrates: the scenario's `[physics] model`,
+/// `"physical"` (the default) or `"ideal"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum PlantModel {
-    /// (8) with a constant βe and no limits: the paper's plant, exactly.
-    Ideal,
-    /// (P1)–(P4): the entrained-air bulk modulus, relief valves and end stops.
+    /// (P1)–(P4): the entrained-air bulk modulus, relief valves and end
+    /// stops (the default; listed first, as the error of an unknown model
+    /// names the variants in this order).
+    #[default]
     Physical,
+    /// (8) with a constant βe and no limits: the paper's plant, exactly
+    /// (the limits are still detected).
+    Ideal,
 }
 
 impl PlantModel {

@@ -598,17 +598,6 @@ impl Default for AccelerationSpec {
     }
 }
 
-/// `[physics]` `model`: which plant is integrated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantModelKind {
-    /// The entrained-air bulk modulus, relief valves and end stops (the default).
-    #[default]
-    Physical,
-    /// The paper's plant (8): constant βe, no limits (they are still detected).
-    Ideal,
-}
-
 /// `[physics]`: the plant's physical limits ([`crate::physics`]). Every key
 /// is optional; per-joint keys are arrays with one entry per joint, in the
 /// actuator's coordinate (m for a cylinder, rad for a rotary actuator).
@@ -617,7 +606,7 @@ pub enum PlantModelKind {
 pub struct PhysicsSpec {
     /// `"physical"` (the default) or `"ideal"`.
     #[serde(default)]
-    pub model: PlantModelKind,
+    pub model: PlantModel,
     /// p_atm, the absolute pressure of gauge zero (Pa); default 101 325.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub atmospheric_pa: Option<f64>,
@@ -1668,7 +1657,7 @@ impl Scenario {
             };
             let omega_h = root * step;
             // (The ideal plant only detects the limits: nothing to resolve.)
-            let integrated = p.model == PlantModelKind::Physical;
+            let integrated = p.model == PlantModel::Physical;
             if integrated && omega_h > MAX_STOP_OMEGA_H {
                 let key = if disc < 0.0 {
                     "stop_stiffness"
@@ -1707,10 +1696,7 @@ impl Scenario {
             };
         }
         Ok(Physics {
-            model: match p.model {
-                PlantModelKind::Physical => PlantModel::Physical,
-                PlantModelKind::Ideal => PlantModel::Ideal,
-            },
+            model: p.model,
             fluid,
             joints,
         })

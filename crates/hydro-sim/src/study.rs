@@ -105,10 +105,7 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
             )
         })
         .collect();
-    let plant = match scenario.physics.model {
-        crate::scenario::PlantModelKind::Physical => "physical",
-        crate::scenario::PlantModelKind::Ideal => "ideal",
-    };
+    let plant = scenario.physics.model.name();
     let mut doc = json!({ "scenario": scenario.name, "plant": plant, "controllers": controllers });
     let claims = claims_json(runs);
     if !claims.is_null() {
