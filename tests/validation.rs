@@ -439,7 +439,7 @@ fn core_arm_parameters_invalid() {
     a.friction.beta2[0] = -10.0;
     assert_eq!(
         a.validate(),
-        Err(ConfigError::Negative("friction.beta2").in_joint(0))
+        Err(ConfigError::Negative("arm.friction.beta2").in_joint(0))
     );
 }
 

@@ -137,14 +137,17 @@ impl<T: Real, const N: usize> Friction<T, N> {
     /// Checks that every coefficient is finite and non-negative.
     ///
     /// # Errors
-    /// [`ConfigError::NonFinite`] or [`ConfigError::Negative`] naming the coefficient.
+    /// [`ConfigError::NonFinite`] or [`ConfigError::Negative`] naming the
+    /// coefficient by its path in a [`PlanarArmConfig`](crate::PlanarArmConfig)
+    /// (`arm.friction.alpha1`, as the arm names its own fields `arm.mass_kg`),
+    /// which is also its key in a scenario file.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check::all_non_negative(&self.alpha1, "friction.alpha1")?;
-        check::all_non_negative(&self.alpha2, "friction.alpha2")?;
-        check::all_non_negative(&self.alpha3, "friction.alpha3")?;
-        check::all_non_negative(&self.beta1, "friction.beta1")?;
-        check::all_non_negative(&self.beta2, "friction.beta2")?;
-        check::all_non_negative(&self.beta3, "friction.beta3")
+        check::all_non_negative(&self.alpha1, "arm.friction.alpha1")?;
+        check::all_non_negative(&self.alpha2, "arm.friction.alpha2")?;
+        check::all_non_negative(&self.alpha3, "arm.friction.alpha3")?;
+        check::all_non_negative(&self.beta1, "arm.friction.beta1")?;
+        check::all_non_negative(&self.beta2, "arm.friction.beta2")?;
+        check::all_non_negative(&self.beta3, "arm.friction.beta3")
     }
 
     /// The same law with the levels α1, α2, α3 multiplied by `factor` (the

@@ -96,7 +96,6 @@ impl ScenarioError {
                 "rbf.joint.half_span".to_string()
             }
             ("rbf.count", _) => "rbf.joint".to_string(),
-            (f, _) if f.starts_with("friction.") => format!("arm.{f}"),
             ("initial_state.q", _) => "initial.q_rad".to_string(),
             ("supervisor.q_min_rad" | "supervisor.q_max_rad", _) => "arm.q_min_rad".to_string(),
             (f, _) if f.starts_with("supervisor.") => {

@@ -659,7 +659,7 @@ pub(crate) mod tests {
         p.friction.alpha3[0] = -1.0;
         assert_eq!(
             p.validate(),
-            Err(ConfigError::Negative("friction.alpha3").in_joint(0))
+            Err(ConfigError::Negative("arm.friction.alpha3").in_joint(0))
         );
     }
 }
