@@ -8,7 +8,7 @@
 # HYDRO_BASE_BIN=path uses an already built `hydro` of BASE instead of
 # building it; HYDRO_COMPARE_DIR=dir keeps the outputs there.
 #
-# For each of the shipped scenarios (paper, heavy, excavator) and each
+# For each of the shipped scenarios (scenario::SHIPPED) and each
 # controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
 # ideal), plus the adaptive integrator and the clamp-alone controller on the
 # paper scenario, it runs `hydro run` with both builds and compares every
@@ -50,8 +50,33 @@ else
   HEAD_BIN=$(build "" "")
 fi
 
+# The shipped scenarios' names: scenario::SHIPPED of a revision ('' = the
+# working tree); before that table existed, the three shipped then.
+shipped_names() {
+  local src
+  if [ -n "$1" ]; then src=$(git show "$1:crates/hydro-sim/src/scenario.rs"); else src=$(cat crates/hydro-sim/src/scenario.rs); fi
+  python3 -c '
+import re, sys
+src = sys.stdin.read()
+m = re.search(r"pub const SHIPPED[^=]*=\s*&\[(.*?)\n\];", src, re.S)
+names = re.findall(r"\(\s*\"([a-z0-9_-]+)\",\s*include_str!", m.group(1)) if m else []
+print(" ".join(names) or "paper heavy excavator")' <<<"$src"
+}
+base_names=" $(shipped_names "$(git rev-parse "$BASE")") "
+head_names=" $(shipped_names "$HEAD_REV") "
+missing=0
+for s in $base_names; do
+  if [[ "$head_names" != *" $s "* ]]; then
+    echo "DIFFERS: scenario $s is shipped by the base, not by the head"
+    missing=1
+  fi
+done
 cases=()
-for s in paper heavy excavator; do
+for s in $head_names; do
+  if [[ "$base_names" != *" $s "* ]]; then
+    echo "new in head, not compared: scenario $s"
+    continue
+  fi
   for c in ppf-rise-nn rise-nn rise; do
     for p in physical ideal; do
       cases+=("$s|$c|--plant $p")
@@ -88,7 +113,7 @@ PY
   esac
 }
 
-fail=0
+fail=$missing
 n=0
 for case in "${cases[@]}"; do
   IFS='|' read -r s c extra <<<"$case"

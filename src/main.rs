@@ -81,7 +81,7 @@ enum Command {
     },
     /// Run one controller on a scenario.
     Run {
-        /// Scenario file (TOML); `paper`, `heavy` and `excavator` name the shipped ones.
+        /// Scenario file (TOML), or the name of a shipped scenario (`hydro_sim::scenario::SHIPPED`: paper, heavy, excavator).
         #[arg(long)]
         scenario: String,
         /// Controller: ppf-rise-nn, rise-nn or rise.
@@ -98,7 +98,7 @@ enum Command {
     },
     /// Check the Theorem's conditions (Λ of (58), step-1 margin, (51)–(52), Remark 1) for a scenario's gains.
     CheckGains {
-        /// Scenario file (TOML); `paper`, `heavy` and `excavator` name the shipped ones.
+        /// Scenario file (TOML), or the name of a shipped scenario (`hydro_sim::scenario::SHIPPED`: paper, heavy, excavator).
         #[arg(long)]
         scenario: String,
         /// Envelope margin m: ρ over λ within m of the bounds (0 < m < 1).
@@ -270,11 +270,9 @@ fn load_with(name: &str, law: Law) -> Result<Scenario, String> {
 /// The shipped scenario `name` or the file at that path, with the
 /// estimator overridden when `estimator` is given.
 fn load(name: &str, estimator: Option<EstimatorKind>) -> Result<Scenario, String> {
-    let mut s = match name {
-        "paper" => Scenario::paper(),
-        "heavy" => Scenario::heavy(),
-        "excavator" => Scenario::excavator(),
-        path => Scenario::from_file(Path::new(path)).map_err(|e| e.to_string())?,
+    let mut s = match Scenario::shipped(name) {
+        Some(s) => s,
+        None => Scenario::from_file(Path::new(name)).map_err(|e| e.to_string())?,
     };
     if let Some(kind) = estimator {
         s.set_estimator(kind);

@@ -44,7 +44,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use hydro_sim::scenario::{Scenario, ScenarioError};
+use hydro_sim::scenario::{Scenario, ScenarioError, SHIPPED};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use toml::Value;
@@ -499,7 +499,7 @@ impl PyScenario {
     }
 }
 
-const SCENARIO_METHODS: [&str; 11] = [
+const SCENARIO_METHODS: [&str; 13] = [
     "copy",
     "excavator",
     "from_toml",
@@ -508,6 +508,8 @@ const SCENARIO_METHODS: [&str; 11] = [
     "keys",
     "n_joints",
     "paper",
+    "shipped",
+    "shipped_names",
     "to_dict",
     "to_toml",
     "validate",
@@ -515,6 +517,36 @@ const SCENARIO_METHODS: [&str; 11] = [
 
 #[pymethods]
 impl PyScenario {
+    /// A shipped scenario by name (one of :meth:`shipped_names`, the names
+    /// ``hydro --scenario`` takes), embedded in the package.
+    ///
+    /// Args:
+    ///     name: e.g. ``"paper"``, ``"heavy"``, ``"excavator"``.
+    ///
+    /// Returns:
+    ///     Scenario: a new scenario.
+    ///
+    /// Raises:
+    ///     ValueError: no shipped scenario has that name.
+    #[staticmethod]
+    fn shipped(name: &str) -> Result<Self> {
+        Scenario::shipped(name).map(Self::new).ok_or_else(|| {
+            Error::Value(format!(
+                "no shipped scenario `{name}` (shipped: {})",
+                Self::shipped_names().join(", ")
+            ))
+        })
+    }
+
+    /// The names of the shipped scenarios, in order.
+    ///
+    /// Returns:
+    ///     list[str]: e.g. ``["paper", "heavy", "excavator"]``.
+    #[staticmethod]
+    fn shipped_names() -> Vec<&'static str> {
+        SHIPPED.iter().map(|(n, _)| *n).collect()
+    }
+
     /// The paper's Section V scenario (set L, the paper's gains verbatim),
     /// embedded in the package.
     ///

@@ -36,6 +36,18 @@ def test_scenario_excavator_exists_in_python() -> None:
     assert c.n_joints == p.n_joints == 3
 
 
+def test_shipped_scenarios_by_name_equal_their_files() -> None:
+    names = hydro.Scenario.shipped_names()
+    assert names[:3] == ["paper", "heavy", "excavator"]
+    files = {p.stem: p for p in (REPO / "scenarios").glob("*.toml")}
+    for name in names:
+        s = hydro.Scenario.shipped(name)
+        assert s == hydro.Scenario.from_toml(files[s.name]), name
+    assert hydro.Scenario.shipped("paper") == hydro.Scenario.paper()
+    with pytest.raises(ValueError, match="no shipped scenario `nope` \\(shipped: paper, heavy"):
+        hydro.Scenario.shipped("nope")
+
+
 # ---- controller= in Controller, as in simulate ----
 
 

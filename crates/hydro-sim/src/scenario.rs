@@ -47,12 +47,28 @@ use std::path::Path;
 /// Node capacity per joint of the simulator's networks (the paper's H1 = 27).
 pub const NODES: usize = 27;
 
-/// The shipped paper scenario (set L, the paper's gains verbatim).
-pub const PAPER_TOML: &str = include_str!("../scenarios/paper_2dof.toml");
-/// The shipped heavy-arm scenario (set H, gains scaled at torque level).
-pub const HEAVY_TOML: &str = include_str!("../scenarios/heavy_2dof.toml");
-/// The shipped 3-DOF excavator scenario (boom, arm, bucket on cylinders).
-pub const EXCAVATOR_TOML: &str = include_str!("../scenarios/excavator_3dof.toml");
+/// The shipped scenarios: (name, the TOML text of its file under
+/// `crates/hydro-sim/scenarios/`), the names `hydro --scenario NAME`,
+/// Python's `Scenario.shipped(name)` and `scripts/compare_outputs.sh`
+/// take. A new shipped scenario is its file plus one line here.
+pub const SHIPPED: &[(&str, &str)] = &[
+    // Set L, the paper's gains verbatim.
+    ("paper", include_str!("../scenarios/paper_2dof.toml")),
+    // Set H, gains scaled at torque level.
+    ("heavy", include_str!("../scenarios/heavy_2dof.toml")),
+    // 3 DOF: boom, arm, bucket on cylinders.
+    (
+        "excavator",
+        include_str!("../scenarios/excavator_3dof.toml"),
+    ),
+];
+
+/// The shipped paper scenario's text ([`SHIPPED`]'s `paper`).
+pub const PAPER_TOML: &str = SHIPPED[0].1;
+/// The shipped heavy-arm scenario's text ([`SHIPPED`]'s `heavy`).
+pub const HEAVY_TOML: &str = SHIPPED[1].1;
+/// The shipped 3-DOF excavator scenario's text ([`SHIPPED`]'s `excavator`).
+pub const EXCAVATOR_TOML: &str = SHIPPED[2].1;
 
 /// A scenario that failed to load or validate.
 #[derive(Debug, Clone, PartialEq)]
@@ -964,6 +980,20 @@ impl Scenario {
     /// The scenario as TOML text (without the shipped files' comments).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))
+    }
+
+    /// The shipped scenario `name` ([`SHIPPED`]), or `None`.
+    ///
+    /// ```
+    /// use hydro_sim::scenario::{Scenario, SHIPPED};
+    /// for (name, _) in SHIPPED {
+    ///     assert_eq!(Scenario::shipped(name).unwrap().joints() > 0, true);
+    /// }
+    /// assert!(Scenario::shipped("nope").is_none());
+    /// ```
+    pub fn shipped(name: &str) -> Option<Self> {
+        let (_, text) = SHIPPED.iter().find(|(n, _)| *n == name)?;
+        Some(Self::from_toml_str(text).unwrap_or_else(|e| unreachable!("shipped scenario: {e}")))
     }
 
     /// The paper scenario (set L, default).
