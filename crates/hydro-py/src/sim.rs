@@ -649,8 +649,10 @@ fn finish(
 ///         of a scenario TOML file (validated here).
 ///     controller (str | Callable | None): ``"ppf-rise-nn"`` (default),
 ///         ``"rise-nn"`` or ``"rise"``; ``"computed-torque"``: the second
-///         plant and law, computed torque (Kp = 400 1/s², Kd = 40 1/s, on the
-///         scenario's nominal model, torques clipped to ±500 N·m) driving
+///         plant and law, computed torque (Kp = 1e4 1/s², Kd = 200 1/s, on
+///         the scenario's nominal model, torques clipped to ±1e5 N·m; no
+///         disturbance rejection, so the paper's τ1 leaves 29 / 83 mrad on
+///         the light arm) driving
 ///         the scenario's true arm on ideal joint torques (no hydraulics:
 ///         ``u`` is the torque in N·m, ``p1``, ``p2`` are zero and
 ///         ``final_state`` is ``[q, dq]``); or a callable

@@ -544,9 +544,12 @@ impl PySimulator {
 /// The name of the computed-torque runs.
 pub(crate) const COMPUTED_TORQUE: &str = "computed-torque";
 
-/// Computed torque's gains: Kp = 400 1/s², Kd = 40 1/s (ë + 40 ė + 400 e
-/// = 0: a double pole at −20 rad/s), and the torque limit (N·m).
-const CT_GAINS: (f64, f64, f64) = (400.0, 40.0, 500.0);
+/// Computed torque's gains: Kp = 10⁴ 1/s², Kd = 200 1/s (ë + 200 ė +
+/// 10⁴ e = 0: a double pole at −100 rad/s, ω T_s = 0.01 at the shipped
+/// T_s), and the torque limit (N·m). On a nominal model of 60 % the law
+/// leaves about (0.4 (G + Tf) + τ1)/(0.6 M Kp) as tracking error: stiff
+/// gains keep that to a few mrad on the shipped arms.
+const CT_GAINS: (f64, f64, f64) = (1e4, 200.0, 1e5);
 
 /// `simulate(s, controller="computed-torque")`: computed torque on the
 /// scenario's nominal model driving the rigid arm (the scenario's true

@@ -98,12 +98,11 @@ def test_computed_torque_on_the_rigid_arm_tracks(short) -> None:
     # The rigid arm has no chambers: pressures are zero.
     assert not r.p1.any() and not r.p2.any()
     # The second plant and law through the same loop: the rigid arm's
-    # state [q, dq], torques within the law's ±500 N·m, the lumped
-    # uncertainty Δd of (28) against the nominal model. (How well it
-    # tracks is tests/generic_loop.rs's subject, on the exact model.)
+    # state [q, dq], torques within the law's ±1e5 N·m, the lumped
+    # uncertainty Δd of (28) against the nominal model.
     assert r.final_state.shape == (4,)
     np.testing.assert_array_equal(r.final_state[:2], r.q[-1])
-    assert np.all(np.isfinite(r.q)) and np.abs(r.u).max() <= 500.0
+    assert np.all(np.isfinite(r.q)) and np.abs(r.u).max() <= 1e5
     np.testing.assert_array_equal(r.e[0], r.q[0] - r.qd[0])
     for j in r.metrics["joints"]:
         assert j["delta_rms"] > 1.0 and j["nn_rms_err"] is None
@@ -112,6 +111,21 @@ def test_computed_torque_on_the_rigid_arm_tracks(short) -> None:
     assert back.controller == "computed-torque"
     assert r.units["z1_1"] == "rad"  # no PPF transform
     np.testing.assert_array_equal(r.qd, hydro.simulate(s, "rise").qd)  # the same reference
+
+
+def test_computed_torque_tracks_the_shipped_arms_to_mrad() -> None:
+    # 20 s runs on the 60 % nominal model. Late max |e| measured: heavy
+    # 1.6 / 3.4 mrad; paper without τ1 2.3 / 5.1 mrad. With τ1 = [150 sin t,
+    # 80 sin 2t] N·m the light paper arm is off by 29 / 83 mrad: the law
+    # has no disturbance rejection (that is RISE-NN's job).
+    def late(s: hydro.Scenario) -> float:
+        r = hydro.simulate(s, controller="computed-torque")
+        return float(np.abs(r.e[r.t.size // 2 :]).max())
+
+    assert late(hydro.Scenario.heavy()) < 0.02
+    s = hydro.Scenario.paper()
+    s.disturbance.tau1.amplitude = [0.0, 0.0]
+    assert late(s) < 0.02
 
 
 def test_a_copy_continues_the_run_bit_for_bit(short) -> None:
