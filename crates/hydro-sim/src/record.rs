@@ -9,7 +9,7 @@
 //! it: [`Recording`]'s storage and [`Recording::signal`], the loop's
 //! recording step ([`Recording::push`]), the CSV writer and reader
 //! ([`Recording::to_csv`], [`Recording::from_csv`]) and its units
-//! ([`unit`]), the resource limits ([`values_per_row`]), and the Python
+//! ([`unit()`]), the resource limits ([`values_per_row`]), and the Python
 //! bindings (`hydro.SIGNALS`, `SimulationResult`'s attributes, its pickled
 //! state, `units` and `to_pandas`). **Adding a signal is one edit: a line in
 //! the `signals!` invocation below** (the Python stub `_hydro.pyi` must then
