@@ -40,57 +40,10 @@ fn sim() -> SimConfig {
     }
 }
 
-#[test]
-fn computed_torque_on_the_exact_model_converges() {
+/// Computed torque (Kp 400, Kd 40, ±500 N·m) on `nominal` driving the
+/// true arm on ideal torques from q(0) = `q0` at rest, along (71).
+fn computed_torque_run(nominal: PlanarArm<f64, 2>, q0: Vector2<f64>) -> hydro::sim::run::RunOutput {
     let arm = true_arm();
-    let plant = TorqueArm {
-        arm,
-        tau1: Sinusoid::zero(),
-    };
-    let r = trajectory();
-    let env = envelope();
-    let ct = ComputedTorque::new(
-        arm,
-        SVector::repeat(400.0),
-        SVector::repeat(40.0),
-        SVector::repeat(500.0),
-    )
-    .unwrap();
-    let l = Loop {
-        plant: &plant,
-        nominal: &arm,
-        trajectory: &r,
-        envelope: &env,
-        x0: JointState {
-            q: Vector2::new(1.05, 0.15),
-            dq: Vector2::zeros(),
-        },
-        sim: sim(),
-        method: Method::Rk4,
-        supply_acceleration: false,
-    };
-    let out = simulate(&l, &ct, None).expect("finite");
-    assert_eq!(out.recording.len(), 1001);
-    for (i, m) in out.metrics.iter().enumerate() {
-        // e(0) = 0.05 rad decays with ë + 40 ė + 400 e = 0.
-        assert!(m.max_abs_e >= 0.049, "joint {i}: max |e| {}", m.max_abs_e);
-        assert!(
-            m.max_abs_e_late < 1e-3,
-            "joint {i}: late max |e| {}",
-            m.max_abs_e_late
-        );
-        assert!(m.nn_rms_err.is_none());
-        // The exact model: no lumped uncertainty.
-        assert_eq!(m.delta_rms, 0.0, "joint {i}");
-    }
-}
-
-#[test]
-fn computed_torque_on_the_nominal_model_stays_bounded_and_sees_delta() {
-    // 60 % of the true masses and friction: the law tracks with a bounded
-    // error, and Δd of (28) is the true-minus-nominal inverse dynamics.
-    let arm = true_arm();
-    let nominal = paper::nominal_arm::<f64>();
     let plant = TorqueArm {
         arm,
         tau1: Sinusoid::zero(),
@@ -110,14 +63,39 @@ fn computed_torque_on_the_nominal_model_stays_bounded_and_sees_delta() {
         trajectory: &r,
         envelope: &env,
         x0: JointState {
-            q: r.value(0.0),
+            q: q0,
             dq: Vector2::zeros(),
         },
         sim: sim(),
         method: Method::Rk4,
         supply_acceleration: false,
     };
-    let out = simulate(&l, &ct, None).expect("finite");
+    simulate(&l, &ct, None).expect("finite")
+}
+
+#[test]
+fn computed_torque_on_the_exact_model_converges() {
+    let out = computed_torque_run(true_arm(), Vector2::new(1.05, 0.15));
+    assert_eq!(out.recording.len(), 1001);
+    for (i, m) in out.metrics.iter().enumerate() {
+        // e(0) = 0.05 rad decays with ë + 40 ė + 400 e = 0.
+        assert!(m.max_abs_e >= 0.049, "joint {i}: max |e| {}", m.max_abs_e);
+        assert!(
+            m.max_abs_e_late < 1e-3,
+            "joint {i}: late max |e| {}",
+            m.max_abs_e_late
+        );
+        assert!(m.nn_rms_err.is_none());
+        // The exact model: no lumped uncertainty.
+        assert_eq!(m.delta_rms, 0.0, "joint {i}");
+    }
+}
+
+#[test]
+fn computed_torque_on_the_nominal_model_stays_bounded_and_sees_delta() {
+    // 60 % of the true masses and friction: the law tracks with a bounded
+    // error, and Δd of (28) is the true-minus-nominal inverse dynamics.
+    let out = computed_torque_run(paper::nominal_arm::<f64>(), trajectory().value(0.0));
     for (i, m) in out.metrics.iter().enumerate() {
         assert!(
             m.max_abs_e_late < 0.2,
