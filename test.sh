@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every check of the project: formatting, clippy, all Rust tests (the
 # closed-loop tests are optimised by [profile.test]), the examples and docs,
-# the no_std cross-build, and, once the bindings exist, the Python tests and
+# the no_std cross-build, the fast f64 math's agreement with the library's
+# (scripts/fast_math_agreement.sh), and, once the bindings exist, the Python tests and
 # the install check of the wheel and sdist (scripts/check_install.sh).
 # Usage: ./test.sh            (from the repository root)
 set -euo pipefail
@@ -26,6 +27,12 @@ cargo build -p hydro-rise-core --no-default-features --target thumbv7em-none-eab
 
 step "firmware example (embedded/, thumbv7em-none-eabihf, release)"
 (cd embedded && cargo build --release --quiet)
+
+step "cargo test -p hydro-rise-core --features f64-libm (the library's f64 math)"
+cargo test -p hydro-rise-core --features f64-libm --lib
+
+step "fast f64 math against the library's: every shipped run within 1e-9 rad (scripts/fast_math_agreement.sh)"
+scripts/fast_math_agreement.sh
 
 step "cargo doc (broken intra-doc links denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet

@@ -6,7 +6,15 @@
 #   BASE  commit to compare against (default: HEAD~1)
 #   HEAD  commit under test (default: the working tree, built as it is)
 # HYDRO_BASE_BIN=path uses an already built `hydro` of BASE instead of
-# building it; HYDRO_COMPARE_DIR=dir keeps the outputs there.
+# building it; HYDRO_COMPARE_DIR=dir keeps the outputs there;
+# HYDRO_HEAD_FEATURES=f64-libm builds the working tree with those cargo
+# features (in target/features/, beside the default build), e.g. the
+# library's f64 math, which the base revisions before issue 15 used.
+# HYDRO_TOLERANCE_RAD=tol compares numerically instead of byte for byte
+# (scripts/fast_math_agreement.sh): every CSV's joint angles q and errors
+# e must agree within tol (rad); the largest difference of every other
+# column and of metrics.json is reported, not gated; figures and stdout
+# are not compared.
 #
 # For each of the shipped scenarios (scenario::SHIPPED) and each
 # controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
@@ -27,6 +35,12 @@ mkdir -p "$WORK/out/base" "$WORK/out/head"
 build() { # build <rev or ""> <dir>: prints the path of its release `hydro`
   local rev=$1 dir=$2
   if [ -z "$rev" ]; then
+    if [ -n "${HYDRO_HEAD_FEATURES:-}" ]; then
+      cargo build --release --quiet --bin hydro --features "$HYDRO_HEAD_FEATURES" \
+        --target-dir "$ROOT/target/features" >&2
+      echo "$ROOT/target/features/release/hydro"
+      return
+    fi
     cargo build --release --quiet --bin hydro >&2
     echo "$ROOT/target/release/hydro"
     return
@@ -89,7 +103,79 @@ cases+=("heavy|ppf-rise-nn|--estimator nominal")
 
 # Byte comparison, except for what differs between any two runs: the wall
 # times (`wall_s` in JSON, "(2.54 s)" in the stdout) and the output paths.
+TOL=${HYDRO_TOLERANCE_RAD:-}
+REPORT="$WORK/tolerance.txt"
+: >"$REPORT"
+# Numerical comparison (tolerance mode): exit 1 if a q or e column differs
+# by more than TOL; one line per file with its largest differences.
+near() {
+  python3 - "$1" "$2" "$TOL" "$REPORT" <<'PY'
+import csv, json, math, sys
+a_path, b_path, tol, report = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
+def flat(v, key=""):
+    if isinstance(v, dict):
+        for k, x in v.items():
+            if k != "wall_s":
+                yield from flat(x, f"{key}.{k}" if key else k)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            yield from flat(x, f"{key}[{i}]")
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        yield key, float(v)
+    else:
+        yield key, v
+worst = {}
+gated = 0.0
+ok = True
+if a_path.endswith(".json"):
+    a, b = (dict(flat(json.load(open(p)))) for p in (a_path, b_path))
+    if a.keys() != b.keys():
+        ok = False
+    for k in a.keys() & b.keys():
+        x, y = a[k], b[k]
+        if isinstance(x, float) and isinstance(y, float):
+            if math.isfinite(x) and math.isfinite(y):
+                worst[k] = abs(x - y) / max(abs(x), abs(y), 1e-300)
+            elif not (x == y or (math.isnan(x) and math.isnan(y))):
+                worst[k] = math.inf
+        elif x != y:
+            worst[k] = math.inf
+    unit = "relative"
+else:
+    ra, rb = csv.reader(open(a_path)), csv.reader(open(b_path))
+    ha, hb = next(ra), next(rb)
+    rows_a, rows_b = list(ra), list(rb)
+    if ha != hb or len(rows_a) != len(rows_b):
+        ok = False
+    for ya, yb in zip(rows_a, rows_b):
+        for name, x, y in zip(ha, ya, yb):
+            x, y = float(x), float(y)
+            d = abs(x - y) if x != y else 0.0
+            if math.isnan(x) and math.isnan(y):
+                d = 0.0
+            elif math.isnan(d):
+                d = math.inf
+            worst[name] = max(worst.get(name, 0.0), d)
+            if name.split("_")[0] in ("q", "e"):
+                gated = max(gated, d)
+    unit = "absolute"
+    if gated > tol:
+        ok = False
+top = sorted(worst.items(), key=lambda kv: -kv[1])[:3]
+with open(report, "a") as f:
+    f.write(f"{a_path.split('/out/base/')[-1]}: max |dq|,|de| = {gated:.2e} rad; largest {unit}: "
+            + ", ".join(f"{k} {v:.1e}" for k, v in top) + ("" if ok else "  <-- FAILS") + "\n")
+sys.exit(0 if ok else 1)
+PY
+}
+
 same() {
+  if [ -n "$TOL" ]; then
+    case "$1" in
+      *.csv | *.json) near "$1" "$2"; return ;;
+      *) return 0 ;;
+    esac
+  fi
   case "$1" in
     *.json)
       python3 - "$1" "$2" <<'PY'
@@ -156,6 +242,16 @@ for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WO
   fi
 done
 
+if [ -n "$TOL" ]; then
+  cat "$REPORT"
+  worst=$(python3 -c 'import re,sys; print(max([float(x) for x in re.findall(r"max \|dq\|,\|de\| = (\S+) rad", open(sys.argv[1]).read())] or [0.0]))' "$REPORT")
+  if [ "$fail" = 0 ]; then
+    echo "within $TOL rad: max |dq|, |de| = $worst rad over ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
+  else
+    echo "outputs differ beyond $TOL rad (files in $WORK/out; report above)"
+  fi
+  exit "$fail"
+fi
 if [ "$fail" = 0 ]; then
   echo "identical: $n files over ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
 else

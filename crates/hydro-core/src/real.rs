@@ -8,7 +8,11 @@
 //! the controller calls every step, [`exp`], [`tanh`], [`sin_cos`] and
 //! [`sqrt`]: for `f32` they are [`crate::f32math`]'s single-precision
 //! routines (libm computes `expf` and `sinf` in double precision, software
-//! arithmetic on a Cortex-M4F), for `f64` they are std/libm's. [`exp`] is
+//! arithmetic on a Cortex-M4F); for `f64`, [`exp`], [`tanh`] and [`sin_cos`]
+//! are [`crate::f64math`]'s (within 1, 2 and 1 ulp of the library's, see
+//! there) and [`sqrt`] is the hardware square root, or, with the feature
+//! `f64-libm`, all four are std/libm's (the build whose results equal the
+//! library's bit for bit). [`exp`] is
 //! μ(t) (16), the activations (30) and the relaxed barrier's continuation
 //! beyond its threshold ([`crate::ppc`]); there is no other exponential on
 //! the step (the envelope restart that had one is gone). The step's `ln`,
@@ -63,15 +67,24 @@ impl Real for f32 {
 impl Real for f64 {
     #[inline(always)]
     fn exp_step(self) -> Self {
-        nalgebra::ComplexField::exp(self)
+        #[cfg(not(feature = "f64-libm"))]
+        return crate::f64math::exp(self);
+        #[cfg(feature = "f64-libm")]
+        return nalgebra::ComplexField::exp(self);
     }
     #[inline(always)]
     fn tanh_step(self) -> Self {
-        nalgebra::ComplexField::tanh(self)
+        #[cfg(not(feature = "f64-libm"))]
+        return crate::f64math::tanh(self);
+        #[cfg(feature = "f64-libm")]
+        return nalgebra::ComplexField::tanh(self);
     }
     #[inline(always)]
     fn sin_cos_step(self) -> (Self, Self) {
-        nalgebra::ComplexField::sin_cos(self)
+        #[cfg(not(feature = "f64-libm"))]
+        return crate::f64math::sin_cos(self);
+        #[cfg(feature = "f64-libm")]
+        return nalgebra::ComplexField::sin_cos(self);
     }
     #[inline(always)]
     fn sqrt_step(self) -> Self {
@@ -79,7 +92,8 @@ impl Real for f64 {
     }
 }
 
-/// e^x on the controller's path: single precision for f32, std/libm for f64.
+/// e^x on the controller's path: [`crate::f32math`] for f32,
+/// [`crate::f64math`] for f64 (std/libm with the feature `f64-libm`).
 ///
 /// ```
 /// assert_eq!(hydro_core::real::exp(0.0_f32), 1.0);

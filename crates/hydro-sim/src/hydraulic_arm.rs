@@ -20,6 +20,7 @@
 //! ([`crate::physics`]). [`PlantModel::Ideal`] is the paper's plant above,
 //! bit for bit.
 
+use crate::integrate::RK4_STAGE_TIMES;
 use crate::physics::{LimitState, Physics, PlantModel};
 use crate::plant::{JointPlant, OdeState, Plant};
 use crate::reference::Sinusoid;
@@ -163,7 +164,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// with the end stops' torques under the physical model.
     pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
         let kin = self.hydraulics.kinematics(&x.q);
-        self.acceleration_with(&kin, t, x)
+        self.acceleration_with(&kin, &self.disturbance.tau1.value(t), x)
     }
 
     /// The end stops' joint torques Ja F of (P4) (zero under the ideal model).
@@ -187,16 +188,16 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau
     }
 
+    /// q̈ of (1) with τ1 given (its value at the state's time).
     fn acceleration_with(
         &self,
         kin: &Kinematics<f64, N>,
-        t: f64,
+        tau1: &SVector<f64, N>,
         x: &ArmState<N>,
     ) -> SVector<f64, N> {
         // (1), (11). A non-positive-definite M (impossible for a valid arm)
         // gives NaN, which the runner reports as a non-finite state.
-        let torque = kin.ja.component_mul(&self.load_force(x)) - self.disturbance.tau1.value(t)
-            + self.stop_torque(kin, x);
+        let torque = kin.ja.component_mul(&self.load_force(x)) - tau1 + self.stop_torque(kin, x);
         self.arm
             .forward_dynamics(&x.q, &x.dq, &torque)
             .unwrap_or(SVector::repeat(f64::NAN))
@@ -211,10 +212,21 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         x: &ArmState<N>,
         u: &SVector<f64, N>,
     ) -> (SVector<f64, N>, SVector<f64, N>) {
+        self.pressure_rates_with(kin, &self.disturbance.tau2.value(t), x, u)
+    }
+
+    /// [`pressure_rates`](Self::pressure_rates) with τ2 given (its value at
+    /// the state's time).
+    fn pressure_rates_with(
+        &self,
+        kin: &Kinematics<f64, N>,
+        tau2: &SVector<f64, N>,
+        x: &ArmState<N>,
+        u: &SVector<f64, N>,
+    ) -> (SVector<f64, N>, SVector<f64, N>) {
         let h = &self.hydraulics;
-        let tau2 = self.disturbance.tau2.value(t);
         if self.physics.model == PlantModel::Ideal {
-            return h.pressure_rates_with(kin, &x.dq, &x.p1, &x.p2, u, &tau2); // (8)–(10)
+            return h.pressure_rates_with(kin, &x.dq, &x.p1, &x.p2, u, tau2); // (8)–(10)
         }
         let (q1, q2) = h.valve_flows(u, &x.p1, &x.p2); // (9)–(10)
         let beta_l = h.supply.bulk_modulus_pa;
@@ -252,22 +264,48 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     }
 }
 
-impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
-    type State = ArmState<N>;
-    type Input = SVector<f64, N>;
-    type Output = Measurement<f64, N>;
-
-    fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
+impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
+    /// ẋ of (1) and (8) or (P2) with the disturbances' values τ1, τ2 at the
+    /// state's time given.
+    fn derivative_with(
+        &self,
+        tau1: &SVector<f64, N>,
+        tau2: &SVector<f64, N>,
+        x: &ArmState<N>,
+        u: &SVector<f64, N>,
+    ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
         let kin = self.hydraulics.kinematics(&x.q);
-        let ddq = self.acceleration_with(&kin, t, x);
-        let (dp1, dp2) = self.pressure_rates(&kin, t, x, u); // (8) or (P2)
+        let ddq = self.acceleration_with(&kin, tau1, x);
+        let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u); // (8) or (P2)
         ArmState {
             q: x.dq,
             dq: ddq,
             p1: dp1,
             p2: dp2,
         }
+    }
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
+    type State = ArmState<N>;
+    type Input = SVector<f64, N>;
+    type Output = Measurement<f64, N>;
+
+    fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
+        let d = &self.disturbance;
+        self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u)
+    }
+
+    /// τ1 and τ2 at t, t + h/2 and t + h from one sin_cos per joint for t and
+    /// one for h/2 ([`Sinusoid::at_rk4_times`]).
+    fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
+        let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
+        let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
+        crate::integrate::rk4(t, x, h, |s, _, x| {
+            let at = RK4_STAGE_TIMES[s & 3];
+            self.derivative_with(&tau1[at], &tau2[at], x, u)
+        })
     }
 
     fn output(&self, _t: f64, x: &ArmState<N>) -> Measurement<f64, N> {

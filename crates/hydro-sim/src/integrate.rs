@@ -28,16 +28,29 @@ pub struct Rk4;
 
 impl Integrator for Rk4 {
     fn step<P: Plant>(&self, p: &P, t: f64, x: &P::State, u: &P::Input, h: f64) -> P::State {
-        let k1 = p.derivative(t, x, u);
-        let k2 = p.derivative(t + h / 2.0, &x.add_scaled(h / 2.0, &k1), u);
-        let k3 = p.derivative(t + h / 2.0, &x.add_scaled(h / 2.0, &k2), u);
-        let k4 = p.derivative(t + h, &x.add_scaled(h, &k3), u);
-        // x + h/6 (k1 + 2 k2 + 2 k3 + k4), accumulated without a temporary sum type.
-        x.add_scaled(h / 6.0, &k1)
-            .add_scaled(h / 3.0, &k2)
-            .add_scaled(h / 3.0, &k3)
-            .add_scaled(h / 6.0, &k4)
+        p.rk4_step(t, x, u, h)
     }
+}
+
+/// The stage times of [`rk4`] as indices into (t, t + h/2, t + h): stages 2
+/// and 3 share t + h/2.
+pub const RK4_STAGE_TIMES: [usize; 4] = [0, 1, 1, 2];
+
+/// One classical RK4 step from `t` to `t + h`: x + h/6 (k1 + 2 k2 + 2 k3 + k4)
+/// with k_s = f(s, t_s, x_s), s = 0..4, at t_s = t, t + h/2, t + h/2, t + h.
+/// `f` receives the stage index so that a plant can evaluate its time signals
+/// once per distinct time ([`RK4_STAGE_TIMES`], [`Plant::rk4_step`]).
+#[inline(always)]
+pub fn rk4<S: OdeState>(t: f64, x: &S, h: f64, mut f: impl FnMut(usize, f64, &S) -> S) -> S {
+    let k1 = f(0, t, x);
+    let k2 = f(1, t + h / 2.0, &x.add_scaled(h / 2.0, &k1));
+    let k3 = f(2, t + h / 2.0, &x.add_scaled(h / 2.0, &k2));
+    let k4 = f(3, t + h, &x.add_scaled(h, &k3));
+    // x + h/6 (k1 + 2 k2 + 2 k3 + k4), accumulated without a temporary sum type.
+    x.add_scaled(h / 6.0, &k1)
+        .add_scaled(h / 3.0, &k2)
+        .add_scaled(h / 3.0, &k3)
+        .add_scaled(h / 6.0, &k4)
 }
 
 /// Adaptive Dormand–Prince 5(4) with per-component absolute tolerance and

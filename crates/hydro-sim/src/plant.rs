@@ -37,6 +37,15 @@ pub trait Plant {
     type Output: Copy;
     /// ẋ = f(t, x, u).
     fn derivative(&self, t: f64, x: &Self::State, u: &Self::Input) -> Self::State;
+    /// One classical RK4 step from `t` to `t + h` with `u` held
+    /// ([`crate::integrate::rk4`] of [`derivative`](Self::derivative)). A
+    /// plant whose derivative depends on time through signals it can
+    /// evaluate for the three stage times at once overrides it (the
+    /// hydraulic arm's disturbances: one sin_cos per frequency and step
+    /// instead of four); the step's arithmetic is otherwise the same.
+    fn rk4_step(&self, t: f64, x: &Self::State, u: &Self::Input, h: f64) -> Self::State {
+        crate::integrate::rk4(t, x, h, |_, t, x| self.derivative(t, x, u))
+    }
     /// y = h(t, x).
     fn output(&self, t: f64, x: &Self::State) -> Self::Output;
 }

@@ -2,6 +2,7 @@
 //! (Assumption 2) and sinusoidal disturbances.
 
 use hydro_core::na::SVector;
+use hydro_core::real::sin_cos;
 use hydro_core::Reference;
 
 /// Per joint `amplitude · sin(omega · t + phase) + offset`.
@@ -35,16 +36,50 @@ impl<const N: usize> Sinusoid<N> {
     /// The value at `t`.
     pub fn value(&self, t: f64) -> SVector<f64, N> {
         SVector::from_fn(|i, _| {
-            self.amplitude[i] * (self.omega[i] * t + self.phase[i]).sin() + self.offset[i]
+            self.amplitude[i] * sin_cos(self.omega[i] * t + self.phase[i]).0 + self.offset[i]
         })
+    }
+
+    /// The values at t, t + h/2 and t + h (an RK4 step's stage times).
+    ///
+    /// By angle addition from sin_cos(ω t + φ) and sin_cos(ω h/2): with
+    /// (s, c) the former and (σ, γ) the latter, sin at t + h/2 is s γ + c σ
+    /// and at t + h it is s (1 − 2σ²) + 2 c σ γ; two sin_cos per joint
+    /// instead of three. They differ from the direct evaluation by at most
+    /// (4 + 2 |ω t + φ|) ε |amplitude| (ε = 2⁻⁵², the direct one's rounding
+    /// of its argument ω (t + h) + φ included; tested).
+    /// With the feature `f64-libm` the three values are evaluated directly
+    /// (the library's results bit for bit).
+    pub fn at_rk4_times(&self, t: f64, h: f64) -> [SVector<f64, N>; 3] {
+        #[cfg(feature = "f64-libm")]
+        return [self.value(t), self.value(t + h / 2.0), self.value(t + h)];
+        #[cfg(not(feature = "f64-libm"))]
+        {
+            let mut v = [self.offset; 3];
+            #[allow(
+                clippy::needless_range_loop,
+                reason = "i indexes the four parameters and the three values"
+            )]
+            for i in 0..N {
+                let (s, c) = sin_cos(self.omega[i] * t + self.phase[i]);
+                let (sd, cd) = sin_cos(self.omega[i] * (h / 2.0));
+                let (s2d, c2d) = (2.0 * sd * cd, 1.0 - 2.0 * sd * sd);
+                let a = self.amplitude[i];
+                v[0][i] += a * s;
+                v[1][i] += a * (s * cd + c * sd);
+                v[2][i] += a * (s * c2d + c * s2d);
+            }
+            v
+        }
     }
 
     /// The value and its first three derivatives at `t`, as a [`Reference`].
     pub fn reference(&self, t: f64) -> Reference<f64, N> {
-        let (s, c): (SVector<f64, N>, SVector<f64, N>) = (
-            SVector::from_fn(|i, _| (self.omega[i] * t + self.phase[i]).sin()),
-            SVector::from_fn(|i, _| (self.omega[i] * t + self.phase[i]).cos()),
-        );
+        let mut s = SVector::<f64, N>::zeros();
+        let mut c = SVector::<f64, N>::zeros();
+        for i in 0..N {
+            (s[i], c[i]) = sin_cos(self.omega[i] * t + self.phase[i]);
+        }
         let a = self.amplitude;
         let w = self.omega;
         Reference {
@@ -71,7 +106,7 @@ impl<const N: usize> Sinusoid<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hydro_core::na::Vector2;
+    use hydro_core::na::{Vector1, Vector2};
 
     #[test]
     fn derivatives_match_finite_differences() {
@@ -90,5 +125,32 @@ mod tests {
             assert!(((p.ddq - m.ddq) / (2.0 * h) - c.dddq).abs().max() < 1e-8);
             assert!((s.value(t) - c.q).abs().max() < 1e-15);
         }
+    }
+    /// The rotated stage values against the direct ones: within
+    /// (4 + 2 |ω t + φ|) ε |a| over frequencies, phases, long times and steps.
+    #[test]
+    fn rk4_times_by_angle_addition_match_direct_values() {
+        let mut worst = 0.0_f64; // in units of the bound
+        for (k, w) in [0.1, 1.2, 2.0, 7.5, 40.0].into_iter().enumerate() {
+            let s = Sinusoid::<1> {
+                amplitude: Vector1::new(150.0 / (k as f64 + 1.0)),
+                omega: Vector1::new(w),
+                phase: Vector1::new(0.3 * k as f64),
+                offset: Vector1::new(0.5),
+            };
+            for h in [1e-5, 1e-4, 1e-3] {
+                for j in 0..20_000 {
+                    let t = j as f64 * 0.0173 + (j % 7) as f64 * 400.0;
+                    let v = s.at_rk4_times(t, h);
+                    let bound = (4.0 + 2.0 * (w * (t + h) + s.phase[0]).abs())
+                        * f64::EPSILON
+                        * s.amplitude[0];
+                    for (got, at) in v.iter().zip([t, t + h / 2.0, t + h]) {
+                        worst = worst.max((got[0] - s.value(at)[0]).abs() / bound);
+                    }
+                }
+            }
+        }
+        assert!(worst <= 1.0, "{worst} of the bound");
     }
 }
