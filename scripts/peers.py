@@ -39,13 +39,16 @@ run is (peer / hydro), and max |q_peer − q_hydro| over the peer's run, at
 hydro's recorded samples (1 kHz; sample times checked equal). The RK4 peers
 must agree with hydro to --tol (1e-9 rad); the scalar peers also check that
 the run stays where their law is hydro's `--clamp-alone` law (inside the
-envelope, valve unsaturated). Exit status 1 if a check fails.
+envelope, valve unsaturated). Also printed: one evaluation of the plant's
+right-hand side as scalar math and as NumPy arrays (numpy_peer.py's, the
+same equations), the measurement behind the scalar peer's choice.
+Exit status 1 if a check fails.
 
 Usage (needs numpy, scipy, numba, control and the release binary):
     python3 -m venv .venv && .venv/bin/pip install numpy scipy numba control
     cargo build --release --bin hydro
     .venv/bin/python scripts/peers.py [--repeats 5] [--slow-repeats 1]
-        [--numpy-duration 2] [--ivp-duration 0.2] [--control-duration 0.02]
+        [--numpy-duration 2] [--ivp-duration 1] [--control-duration 0.1]
     .venv/bin/python scripts/peers.py --quick   # 0.5 s simulated, 1 run each: a smoke test
 """
 from __future__ import annotations
@@ -55,7 +58,6 @@ import os
 import pathlib
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -136,9 +138,9 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated seconds of hydro, the scalar Python and the Numba peer (default: the scenario's)")
     ap.add_argument("--numpy-duration", type=float, default=2.0, help="simulated s of the NumPy-array peer (2)")
-    ap.add_argument("--ivp-duration", type=float, default=0.2, help="simulated s of each solve_ivp peer (0.2)")
+    ap.add_argument("--ivp-duration", type=float, default=1.0, help="simulated s of each solve_ivp peer (1)")
     ap.add_argument("--ivp-methods", default="RK45", help="solve_ivp methods, comma-separated (RK45)")
-    ap.add_argument("--control-duration", type=float, default=0.02, help="simulated s of python-control (0.02)")
+    ap.add_argument("--control-duration", type=float, default=0.1, help="simulated s of python-control (0.1)")
     ap.add_argument("--rtol", type=float, default=1e-8, help="solve_ivp / python-control rtol (1e-8)")
     ap.add_argument("--tol", type=float, default=1e-9, help="max |q_peer - q_hydro| allowed for RK4 peers (1e-9 rad)")
     ap.add_argument("--quick", action="store_true",
@@ -186,6 +188,15 @@ def main() -> int:
         wall, lam_u = timed(lambda: py_loop(K, every, [0.0] * 46, [0.0] * 27, [0.0] * 8, out))
         walls.append(wall)
     add(Row("Python, scalar math (RK4)", full, walls, np.array(out).reshape(-1, 2), True, lam_u=lam_u))
+    # Scalars against small arrays on identical equations: the plant's right-hand side both ways.
+    x_arr, u_arr, n_eval = np.array(x_init), np.array([0.5, -0.5]), 20000
+    w_scalar, _ = timed(lambda: [py_deriv(*x_init, 0.5, -0.5, *py_dist(0.1)) for _ in range(n_eval)])
+    array_peer = Peer(s)
+    w_array, _ = timed(lambda: [array_peer.deriv(0.1, x_arr, u_arr) for _ in range(n_eval)])
+    rhs_note = (f"plant right-hand side, one evaluation (the same equations): scalar math "
+                f"{w_scalar / n_eval * 1e6:.1f} µs, NumPy arrays (numpy_peer.Peer.deriv) "
+                f"{w_array / n_eval * 1e6:.1f} µs")
+    print(f"  {rhs_note}")
 
     # NumPy arrays: numpy_peer.py's Peer through scipy_peer.simulate (bit-identical to Peer.run).
     loads.append(load_avg())
@@ -272,6 +283,7 @@ def main() -> int:
           f"hydro's median wall ({hydro_wall:.3f} s, process start-up and CSV output included)")
     print(f"max|dq|: max over joints and hydro's recorded samples of |q_peer - q_hydro|; RK4 peers held to "
           f"{args.tol:g} rad")
+    print(rhs_note)
     print(f"load average at end {load_avg()}; whole script {time.perf_counter() - t_start:.0f} s; "
           f"{'all checks passed' if ok else 'A CHECK FAILED'}")
     return 0 if ok else 1
