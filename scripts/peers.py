@@ -61,7 +61,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import control as ct
 import numba
@@ -87,7 +87,7 @@ class Row:
     rk4: bool  # held to --tol
     note: str = ""
     lam_u: tuple[float, float] | None = None  # max |λ|/δ, max |u|/limit
-    max_dq: float = field(default=float("nan"))
+    max_dq: float = float("nan")
 
 
 def cpu_name() -> str:
