@@ -12,7 +12,12 @@ version's PPF-RISE-NN law (the nominal-model acceleration inside α̇2, no
 supervisor), a 10 kHz controller with zero-order hold. The peers:
 
 - hydro: the release binary above as a process, outputs included (its
-  CSV is where the peers' q is compared), median of --repeats runs;
+  CSV is where the peers' q is compared), median of --repeats runs
+  (`--scenario paper` is the same file: the same CSV, byte for byte);
+- hydro.simulate, if the Python bindings are installed (pip install
+  ./crates/hydro-py): the same run in-process, recorded in memory, no
+  files; the three flags become scenario keys (RUN_FLAGS_AS_KEYS); its q
+  must equal the CLI's to --tol; median of --repeats runs;
 - Python, scalar math (`peer_loop.py`): the loop written for speed in plain
   CPython, floats and `math` (faster than small NumPy arrays for two
   joints: compare the next row), hydro's algorithm (analytic α̇2, the grid
@@ -35,7 +40,8 @@ Printed: the CPU (/proc/cpuinfo), the load average before the run and at
 the start of each peer, the versions; per peer the simulated duration, the
 walls of every run, their median, the median per full run (extrapolated
 where the peer ran shorter, marked so), how many times faster hydro's full
-run is (peer / hydro), and max |q_peer − q_hydro| over the peer's run, at
+run is (peer / hydro: against `hydro run`, and against hydro.simulate
+where it ran), and max |q_peer − q_hydro| over the peer's run, at
 hydro's recorded samples (1 kHz; sample times checked equal). The RK4 peers
 must agree with hydro to --tol (1e-9 rad); the scalar peers also check that
 the run stays where their law is hydro's `--clamp-alone` law (inside the
@@ -129,6 +135,34 @@ def sampled(control: Callable, step: Step, x_init: tuple[float, ...], ts: float,
     return time.perf_counter() - t0, np.array(qs)
 
 
+# The `hydro run` flags --estimator nominal --clamp-alone --plant ideal as scenario keys (src/main.rs
+# load_with, Scenario::set_clamp_alone), for hydro.simulate: (old line, new line or None to drop it).
+RUN_FLAGS_AS_KEYS = (
+    ('estimator = "observer"', 'estimator = "nominal"'),
+    ("bandwidth_rad_s = [300.0, 300.0]", None),
+    ('edge = "relaxed"', 'edge = "clamp"'),
+    ("relax_margin = 0.2", None),
+    ('anti_windup = "back-calculation"', 'anti_windup = "hold"'),
+    ("anti_windup_s = 0.05", None),
+    ("supervisor = true", "supervisor = false"),
+    ('model = "physical"', 'model = "ideal"'),
+)
+
+
+def with_run_flags(text: str) -> str:
+    """The scenario text with RUN_FLAGS_AS_KEYS applied (each key's line must occur once)."""
+    lines = text.splitlines()
+    for old, new in RUN_FLAGS_AS_KEYS:
+        hits = [i for i, line in enumerate(lines) if line.split("#")[0].strip() == old]
+        if len(hits) != 1:
+            raise ValueError(f"the scenario has {len(hits)} lines `{old}`, expected 1")
+        if new is None:
+            del lines[hits[0]]
+        else:
+            lines[hits[0]] = new
+    return "\n".join(lines) + "\n"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default=str(ROOT / "crates" / "hydro-sim" / "scenarios" / "paper_2dof.toml"))
@@ -178,6 +212,24 @@ def main() -> int:
         raise AssertionError("hydro's recorded samples are not t = r * record_every * Ts, r = 0 .. K / record_every")
     q_hydro = rec[:, 1:]
     add(Row("hydro run (process, CSV)", full, [r[0] for r in runs], q_hydro, False))
+
+    # hydro.simulate, in-process and without files, if the bindings are installed.
+    try:
+        import hydro
+    except ImportError:
+        print("  hydro.simulate: the bindings are not installed (pip install ./crates/hydro-py), row skipped")
+    else:
+        text = with_run_flags(scenario.read_text())
+        if args.duration is not None:
+            text = text.replace("duration_s = 20.0", f"duration_s = {full}")
+        sc = hydro.Scenario.from_toml_str(text)
+        loads.append(load_avg())
+        walls, res = [], None
+        for _ in range(args.repeats):
+            wall, res = timed(lambda: hydro.simulate(sc, "ppf-rise-nn"))
+            walls.append(wall)
+        add(Row("hydro.simulate (in-process, no files)", full, walls, np.asarray(res.q), True,
+                f"its own wall_s {res.wall_s:.3f} s"))
 
     # Scalar Python.
     loads.append(load_avg())
@@ -258,8 +310,9 @@ def main() -> int:
 
     # The table.
     hydro_wall = statistics.median(rows[0].walls)
-    print(f"\n{'peer':<36} {'sim s':>6} {'runs':>4} {'median s':>9} {f'per {full:g} s':>11} "
-          f"{'peer/hydro':>10} {'max|dq| rad':>11}  load at start, notes")
+    in_process = [statistics.median(row.walls) for row in rows if row.name.startswith("hydro.simulate")]
+    print(f"\n{'peer':<37} {'sim s':>6} {'runs':>4} {'median s':>9} {f'per {full:g} s':>11} "
+          f"{'/hydro run':>10} {'/simulate':>9} {'max|dq| rad':>11}  load at start, notes")
     ok = True
     for row, ld in zip(rows, loads):
         med = statistics.median(row.walls)
@@ -277,10 +330,12 @@ def main() -> int:
             ok = False
             notes.append(f"FAIL: above {args.tol:g} rad")
         dq = "reference" if row is rows[0] else f"{row.max_dq:.2e}"
-        print(f"{row.name:<36} {row.duration:>6g} {len(row.walls):>4} {med:>9.3f} {per_full:>10.3f}{extrap} "
-              f"{per_full / hydro_wall:>10.2f} {dq:>11}  {'; '.join(notes)}")
-    print(f"* extrapolated linearly from the peer's shorter run; peer/hydro: the peer's median per {full:g} s over "
-          f"hydro's median wall ({hydro_wall:.3f} s, process start-up and CSV output included)")
+        ratio2 = f"{per_full / in_process[0]:>9.2f}" if in_process else f"{'-':>9}"
+        print(f"{row.name:<37} {row.duration:>6g} {len(row.walls):>4} {med:>9.3f} {per_full:>10.3f}{extrap} "
+              f"{per_full / hydro_wall:>10.2f} {ratio2} {dq:>11}  {'; '.join(notes)}")
+    print(f"* extrapolated linearly from the peer's shorter run; /hydro run: the peer's median per {full:g} s over "
+          f"the median wall of `hydro run` ({hydro_wall:.3f} s, process start-up and CSV output included), i.e. how "
+          f"many times faster hydro is; /simulate: the same over hydro.simulate's median (in-process, no files)")
     print(f"max|dq|: max over joints and hydro's recorded samples of |q_peer - q_hydro|; RK4 peers held to "
           f"{args.tol:g} rad")
     print(rhs_note)
