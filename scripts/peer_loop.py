@@ -16,13 +16,17 @@ at dt = Ts per sample. Written for speed in two ways:
   and the grid network's Gaussians factored per axis, h = g_q g_q̇ g_q̈
   (9 exponentials per joint instead of 27 or 19, as hydro_core::rbf does);
   the disturbances, functions of t only, are evaluated once per RK4 node
-  time (t, t + Ts/2, t + Ts).
+  time (t, t + Ts/2, t + Ts). Per sample: 19 exp, 36 tanh, 52 sin/cos,
+  27 sqrt, 2 log (controller 19, 12, 16, 7, 2; four plant evaluations 24
+  tanh, 24 sin/cos, 20 sqrt; the disturbances 12 sin).
 
-`make_loop(scenario, jit)` builds the functions. With `jit` the identity it
-returns plain Python; with `numba.njit` it returns the Numba port of the very
-same source: `control` and `deriv` compiled with `inline="always"` into the
-one jitted `loop`, which runs the whole simulation in one call (the closure
-constants become compile-time constants of the compiled code).
+`make_loop(scenario, jit_helper, jit_loop)` builds the functions. With both
+the identity it returns plain Python (give it lists as buffers); with
+`numba.njit(inline="always")` and `numba.njit` the Numba port of the very
+same source (give it NumPy arrays): `control`, `deriv` and `disturbances`
+inlined into the one jitted `loop`, which runs the whole simulation in one
+call (the closure constants become compile-time constants of the compiled
+code).
 
 The peer implements neither SPEC.md 2.6's clamp at the envelope's edge nor
 its integrals held while the valve saturates (hydro's `--clamp-alone`):
@@ -42,13 +46,13 @@ def make_loop(s: dict, jit_helper: Jit, jit_loop: Jit) -> tuple[Callable, Callab
                                                                  tuple[float, ...]]:
     """(control, deriv, disturbances, loop, x_init) for scenario `s`.
 
-    control(t, x0..x7, w, zeta, st, first) -> (u1, u2, max |λ|/δ): the controller at
-        sample time t (w: the 46 weights, zeta: a 27-float work buffer, st: 8 floats,
+    control(t, x0..x7, w, zeta, st, first) -> (u1, u2, max |λ|/δ, max |u|/limit): the
+        controller at sample time t (w: the 46 weights, zeta: a 27-float work buffer, st: 8 floats,
         rise1, rise2, z2(0), z3(0), all zero at the start, updated in place; first:
         t is the first sample, which sets z2(0) and z3(0)).
     deriv(x0..x7, u1, u2, tq1, tq2, dist1, dist2) -> 8-tuple: the plant's right-hand
         side, given the disturbances (72) (tq) and (73) (dist) at the current time.
-    disturbances(t) -> (tau1_1, tau1_2, dist_1, dist_2).
+    disturbances(t) -> (tq1, tq2, dist1, dist2).
     loop(K, every, w, zeta, st, out) -> (max |λ|/δ, max |u|/limit): K samples from
         x_init, q written to out every `every` samples (out[2 r], out[2 r + 1] at
         t = r·every·Ts).
