@@ -68,6 +68,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import control as ct
 import numba
@@ -80,6 +81,7 @@ from numpy_peer import ROOT, Peer, load  # noqa: E402
 from peer_loop import make_loop  # noqa: E402
 from scipy_peer import ATOL, rk4_step, run_hydro, simulate  # noqa: E402
 
+T = TypeVar("T")
 # A plant step over one sample period with u held: (t, x, u1, u2, h) -> x(t + h).
 Step = Callable[[float, list, float, float, float], list]
 
@@ -113,7 +115,7 @@ def load_avg() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def timed(f: Callable[[], object]) -> tuple[float, object]:
+def timed(f: Callable[[], T]) -> tuple[float, T]:
     t0 = time.perf_counter()
     r = f()
     return time.perf_counter() - t0, r
@@ -224,12 +226,10 @@ def main() -> int:
             text = text.replace("duration_s = 20.0", f"duration_s = {full}")
         sc = hydro.Scenario.from_toml_str(text)
         loads.append(load_avg())
-        walls, res = [], None
-        for _ in range(args.repeats):
-            wall, res = timed(lambda: hydro.simulate(sc, "ppf-rise-nn"))
-            walls.append(wall)
-        add(Row("hydro.simulate (in-process, no files)", full, walls, np.asarray(res.q), True,
-                f"its own wall_s {res.wall_s:.3f} s"))
+        sims = [timed(lambda: hydro.simulate(sc, "ppf-rise-nn")) for _ in range(args.repeats)]
+        res = sims[-1][1]
+        add(Row("hydro.simulate (in-process, no files)", full, [w for w, _ in sims], np.asarray(res.q), True,
+                f"its own wall_s {res.wall_s:.3f} s (last run)"))
 
     # Scalar Python.
     loads.append(load_avg())
