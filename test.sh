@@ -52,6 +52,9 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
   # HYDRO_CLI: the parity test requires that binary (fails, not skips).
   HYDRO_CLI="$PWD/target/release/hydro" "$PY" -m pytest -q crates/hydro-py/tests
 
+  step "peers smoke test: the RK4 peers agree with hydro to 1e-9 rad (scripts/peers.py --quick)"
+  "$PY" scripts/peers.py --quick
+
   # The published artefacts as a user gets them: the manylinux2014 wheel into
   # a fresh venv without Rust, the sdist built by pip in another, the README
   # example in each (3-4 min on a warm target/, README "Packaging").
