@@ -88,6 +88,59 @@ pub trait Controller<T: Real, const N: usize> {
     }
 }
 
+/// Clips a law's raw command to its limits, the last step of every law
+/// without a saturation path of its own (PD, computed torque, a Python
+/// callable law; PPF-RISE-NN saturates inside its own update):
+///
+/// ```text
+/// every u_raw,i finite:  u_i = clamp(u_raw,i, −limit_i, limit_i),
+///                        SATURATED on joint i iff |u_raw,i| > limit_i
+/// some u_raw,i not:      u = 0 (the safe command), NONFINITE_INTERNAL,
+///                        SATURATED on no joint
+/// ```
+///
+/// A command with one non-finite component is unusable as a whole (it
+/// came from an overflow or a NaN in the law), so every joint gets the safe
+/// command, and no joint reports saturation: nothing was clipped.
+/// `SATURATED` is set or cleared on every joint and `NONFINITE_INTERNAL`
+/// only added; the other flags are left as they are. `limit` must be
+/// positive (the laws validate it); the function never panics.
+///
+/// ```
+/// use hydro_core::{clip_command, na::Vector2, Flags, JointFlags, StepFlags};
+/// let limit = Vector2::new(5.0, 5.0);
+/// let mut f = Flags::<2>::default();
+/// let u = clip_command(&Vector2::new(7.0, -1.0), &limit, &mut f);
+/// assert_eq!(u, Vector2::new(5.0, -1.0));
+/// assert!(f.saturated(0) && !f.saturated(1));
+/// let u = clip_command(&Vector2::new(f64::INFINITY, -1.0), &limit, &mut f);
+/// assert_eq!(u, Vector2::zeros());
+/// assert!(f.step.contains(StepFlags::NONFINITE_INTERNAL));
+/// assert!(!f.any_joint(JointFlags::SATURATED));
+/// ```
+pub fn clip_command<T: Real, const N: usize>(
+    u_raw: &SVector<T, N>,
+    limit: &SVector<T, N>,
+    flags: &mut Flags<N>,
+) -> SVector<T, N> {
+    let finite = u_raw.iter().all(|x| x.is_finite());
+    let mut u: SVector<T, N> = SVector::zeros();
+    for ((ui, f), (raw, lim)) in u
+        .iter_mut()
+        .zip(flags.joint.iter_mut())
+        .zip(u_raw.iter().zip(limit.iter()))
+    {
+        if finite {
+            *ui = clamp(*raw, -*lim, *lim);
+        }
+        f.set(JointFlags::SATURATED, finite && raw.abs() > *lim);
+    }
+    if !finite {
+        flags.step |= StepFlags::NONFINITE_INTERNAL;
+    }
+    u
+}
+
 /// A joint-space PD law on the valve, u = −kp e − kd ė (saturated): the
 /// simplest baseline, and the second implementation of [`Controller`].
 ///
@@ -180,22 +233,7 @@ impl<T: Real, const N: usize> Controller<T, N> for PdController<T, N> {
         }
         let e = m.q - r.q;
         let u_unsat = -self.kp.component_mul(&e) - self.kd.component_mul(&(m.dq - r.dq));
-        let mut u = SVector::zeros();
-        for i in 0..N {
-            let lim = self.limit[i];
-            u[i] = clamp(u_unsat[i], -lim, lim);
-            telemetry.flags.joint[i].set(
-                JointFlags::SATURATED,
-                u_unsat[i].abs() > lim || !u_unsat[i].is_finite(),
-            );
-        }
-        if !u_unsat.iter().all(|x| x.is_finite()) {
-            telemetry.flags.step |= StepFlags::NONFINITE_INTERNAL;
-            for j in telemetry.flags.joint.iter_mut() {
-                j.remove(JointFlags::SATURATED);
-            }
-            u = SVector::zeros();
-        }
+        let u = clip_command(&u_unsat, &self.limit, &mut telemetry.flags);
         telemetry.e = e;
         telemetry.u_unsat = u_unsat;
         Command { u, telemetry }
@@ -266,5 +304,35 @@ mod tests {
             .flags
             .step
             .contains(StepFlags::NONFINITE_INPUT));
+    }
+
+    #[test]
+    fn clip_command_clamps_flags_and_falls_back_on_a_non_finite_command() {
+        let limit = Vector2::new(5.0, 2.0);
+        // A stale SATURATED and an unrelated step flag: the first is
+        // recomputed on every joint, the second kept.
+        let mut f = Flags::<2>::default();
+        f.joint[1] |= JointFlags::SATURATED;
+        f.step |= StepFlags::NONFINITE_INPUT;
+        let u = clip_command(&Vector2::new(-6.0, 2.0), &limit, &mut f);
+        assert_eq!(u, Vector2::new(-5.0, 2.0));
+        assert!(f.saturated(0) && !f.saturated(1), "{f:?}");
+        assert!(!f.step.contains(StepFlags::NONFINITE_INTERNAL));
+        assert!(f.step.contains(StepFlags::NONFINITE_INPUT));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let mut f = Flags::<2>::default();
+            let u = clip_command(&Vector2::new(9.0, bad), &limit, &mut f);
+            assert_eq!(u, Vector2::zeros(), "{bad}");
+            assert!(f.step.contains(StepFlags::NONFINITE_INTERNAL), "{bad}");
+            assert!(!f.any_joint(JointFlags::SATURATED), "{bad}: {f:?}");
+        }
+        // f32 as on the firmware.
+        let mut f = Flags::<1>::default();
+        let u = clip_command(
+            &nalgebra::Vector1::new(3.5f32),
+            &nalgebra::Vector1::new(1.0f32),
+            &mut f,
+        );
+        assert_eq!((u[0], f.saturated(0)), (1.0, true));
     }
 }

@@ -46,7 +46,7 @@ pub use backstepping::{
     AntiWindup, BacksteppingController, Compensator, ControllerConfig, ControllerState,
     ErrorTransform, Gains, Variant,
 };
-pub use control::{Controller, PdController, PdTelemetry, Telemetry};
+pub use control::{clip_command, Controller, PdController, PdTelemetry, Telemetry};
 pub use dynamics::{ArmDynamics, Friction};
 pub use error::{ConfigError, JointRule};
 pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};

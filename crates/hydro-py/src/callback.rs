@@ -6,9 +6,9 @@
 //! with t_k (s) and the measurement and reference as float64 arrays of
 //! shape (n,) (rad, rad/s, Pa, Pa, rad, rad/s, rad/s²); `fn` returns the
 //! valve command u_k (V), n numbers (a sequence or an array), which is
-//! held over [t_k, t_k+1), clipped to ±`valve.limit_v` (the saturation
-//! the metrics count). The metrics and the record are those of any run,
-//! measured against the scenario's PPF envelope; the telemetry is PD's
+//! held over [t_k, t_k+1), clipped to ±`valve.limit_v` by
+//! `hydro_core::clip_command` (the saturation the metrics count). The
+//! metrics and the record are those of any run, measured against the scenario's PPF envelope; the telemetry is PD's
 //! ([`PdTelemetry`]: e, the unclipped command, the saturation flags), so
 //! z1 = e, ρ = 1 and Δ̂d, z2, z3 are zero. The cost per sample is in
 //! `simulate`'s docstring (`scripts/callable_cost.py` measures it).
@@ -17,7 +17,9 @@ use std::cell::RefCell;
 use std::time::Instant;
 
 use hydro_sim::hydro_core::na::SVector;
-use hydro_sim::hydro_core::{Command, Controller, JointFlags, Measurement, PdTelemetry, Reference};
+use hydro_sim::hydro_core::{
+    clip_command, Command, Controller, Measurement, PdTelemetry, Reference,
+};
 use hydro_sim::run::{Law, Method, NoHooks, SimError, Simulator};
 use hydro_sim::scenario::Scenario;
 use numpy::PyArray1;
@@ -101,14 +103,8 @@ impl<const N: usize> Controller<f64, N> for PyLaw<'_, N> {
         }
         match self.call(t, m, r) {
             Ok(v) => {
-                for ((ui, f), (vi, lim)) in u
-                    .iter_mut()
-                    .zip(telemetry.flags.joint.iter_mut())
-                    .zip(v.iter().zip(self.limit.iter()))
-                {
-                    *ui = vi.clamp(-lim, *lim);
-                    f.set(JointFlags::SATURATED, vi.abs() > *lim);
-                }
+                // `call` refused a non-finite command, so this only clips.
+                u = clip_command(&v, &self.limit, &mut telemetry.flags);
                 telemetry.u_unsat = v;
             }
             Err(e) => *self.error.borrow_mut() = Some(e),

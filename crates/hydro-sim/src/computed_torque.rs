@@ -4,8 +4,11 @@
 //! ```text
 //! e = q − qd,  ė = q̇ − q̇d,  v = q̈d − Kd ė − Kp e
 //! τ = M̂(q) v + Ĉ(q, q̇) q̇ + Ĝ(q) + T̂f(q̇)        (the nominal inverse dynamics)
-//! u = clamp(τ, −τ_max, τ_max)
+//! u = clamp(τ, −τ_max, τ_max)                    (hydro_core::clip_command)
 //! ```
+//!
+//! A non-finite τ gives the zero torque with `NONFINITE_INTERNAL` and no
+//! joint `SATURATED` ([`hydro_core::clip_command`]).
 //!
 //! On an exact model and without saturation the error obeys
 //! ë + Kd ė + Kp e = 0 between samples (up to the zero-order hold), which
@@ -14,7 +17,7 @@
 use crate::run::{Law, LawSignals};
 use hydro_core::na::SVector;
 use hydro_core::{
-    ArmDynamics, Command, ConfigError, Controller, Flags, JointFlags, Measurement, Reference,
+    clip_command, ArmDynamics, Command, ConfigError, Controller, Flags, Measurement, Reference,
     StepFlags, Telemetry,
 };
 
@@ -117,7 +120,7 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorq
 
     /// The law above; a non-finite measurement or reference gives a zero
     /// torque with `nonfinite_input`, a non-finite τ a zero torque with
-    /// `nonfinite_internal`. The telemetry carries e, ė and the
+    /// `nonfinite_internal` and no joint saturated. The telemetry carries e, ė and the
     /// unsaturated τ.
     fn update(
         &self,
@@ -139,19 +142,7 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorq
         let de = m.dq - r.dq;
         let v = r.ddq - self.kd.component_mul(&de) - self.kp.component_mul(&e);
         let tau = self.model.inverse_dynamics(&m.q, &m.dq, &v);
-        let mut u: SVector<f64, N> = SVector::zeros();
-        for ((ui, t), (lim, f)) in u
-            .iter_mut()
-            .zip(tau.iter())
-            .zip(self.limit.iter().zip(telemetry.flags.joint.iter_mut()))
-        {
-            *ui = t.clamp(-lim, *lim);
-            f.set(JointFlags::SATURATED, t.abs() > *lim);
-        }
-        if !tau.iter().all(|x| x.is_finite()) {
-            telemetry.flags.step |= StepFlags::NONFINITE_INTERNAL;
-            u = SVector::zeros();
-        }
+        let u = clip_command(&tau, &self.limit, &mut telemetry.flags);
         telemetry.e = e;
         telemetry.de = de;
         telemetry.tau_unsat = tau;
@@ -162,5 +153,61 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Controller<f64, N> for ComputedTorq
 impl<B: ArmDynamics<f64, N>, const N: usize> Law<N> for ComputedTorque<B, N> {
     fn has_network(&self) -> bool {
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hydro_core::na::Vector2;
+    use hydro_core::{paper, JointFlags};
+
+    fn sample(q: [f64; 2]) -> (Measurement<f64, 2>, Reference<f64, 2>) {
+        let z = Vector2::zeros();
+        let m = Measurement {
+            q: Vector2::from(q),
+            dq: z,
+            p1: z,
+            p2: z,
+        };
+        (m, Reference::constant(z))
+    }
+
+    #[test]
+    fn an_infinite_torque_gives_zero_torque_and_no_saturation() {
+        // Kp = 1e308 on joint 1: Kp e overflows, so v and τ = M̂ v + … are
+        // ±∞ on both joints.
+        let law = ComputedTorque::new(
+            paper::nominal_arm::<f64>(),
+            Vector2::new(1e308, 0.0),
+            Vector2::zeros(),
+            Vector2::repeat(100.0),
+        )
+        .unwrap();
+        let (m, r) = sample([10.0, 0.0]);
+        let cmd = law.update(&mut (), &m, &r, 0.0, 1e-3);
+        assert!(cmd.telemetry.tau_unsat.iter().any(|t| t.is_infinite()));
+        assert_eq!(cmd.u, Vector2::zeros());
+        let f = cmd.telemetry.flags;
+        assert!(f.step.contains(StepFlags::NONFINITE_INTERNAL) && f.is_safe_command());
+        assert!(!f.any_joint(JointFlags::SATURATED), "{f:?}");
+    }
+
+    #[test]
+    fn a_finite_torque_is_clipped_per_joint() {
+        let law = ComputedTorque::new(
+            paper::nominal_arm::<f64>(),
+            Vector2::repeat(1e4),
+            Vector2::repeat(200.0),
+            Vector2::new(1.0, 1e9),
+        )
+        .unwrap();
+        let (m, r) = sample([0.1, 0.1]);
+        let cmd = law.update(&mut (), &m, &r, 0.0, 1e-3);
+        let tau = cmd.telemetry.tau_unsat;
+        assert!(tau[0].abs() > 1.0 && tau[1].abs() < 1e9, "{tau:?}");
+        assert_eq!(cmd.u, Vector2::new(tau[0].signum(), tau[1]));
+        assert!(cmd.telemetry.saturated(0) && !cmd.telemetry.saturated(1));
+        assert!(!cmd.telemetry.flags.is_safe_command());
     }
 }
