@@ -3,7 +3,9 @@
 //! - `hydro paper --out DIR`: the paper's three-controller comparison on the
 //!   paper scenario (in parallel): metrics table, `metrics.json`, one CSV per
 //!   controller and the figures (SVG) of Figs. 3–9, all directly in DIR.
-//! - `hydro run --scenario FILE --controller NAME --out DIR`: one controller.
+//! - `hydro run --scenario FILE --controller NAME --out DIR`: one controller
+//!   (any law of `hydro_sim::laws::LAWS`, computed torque on the torque arm
+//!   included).
 //! - `hydro check-gains --scenario FILE`: the Theorem's conditions for the
 //!   scenario's gains (`run` and `paper` print a warning when they fail).
 //! - `hydro long-run --scenario paper --hours 1`: PPF-RISE-NN for hours of
@@ -18,11 +20,13 @@
 use clap::{Parser, Subcommand};
 use hydro::core::Variant;
 use hydro::sim::gains::{check_scenario, CheckOptions};
+use hydro::sim::laws::{self, Entry};
 use hydro::sim::physics::PlantModel;
+use hydro::sim::plant::PlantKind;
 use hydro::sim::robustness::{self, McConfig};
-use hydro::sim::run::Method;
+use hydro::sim::run::{Method, RunOutput};
 use hydro::sim::scenario::{EstimatorKind, Scenario};
-use hydro::sim::study::{self, ControllerRun};
+use hydro::sim::study;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -84,9 +88,9 @@ enum Command {
         /// Scenario file (TOML), or the name of a shipped scenario (`hydro_sim::scenario::SHIPPED`: paper, heavy, excavator).
         #[arg(long)]
         scenario: String,
-        /// Controller: ppf-rise-nn, rise-nn or rise.
-        #[arg(long, default_value = "ppf-rise-nn", value_parser = parse_variant)]
-        controller: Variant,
+        /// Controller, a law of `hydro_sim::laws::LAWS`: ppf-rise-nn, rise-nn, rise (the hydraulic arm) or computed-torque (the scenario's arm on ideal joint torques).
+        #[arg(long, default_value = "ppf-rise-nn", value_parser = parse_law)]
+        controller: &'static Entry,
         /// Output directory (created if missing).
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -244,9 +248,22 @@ fn warn_gains(scenario: &Scenario) {
     }
 }
 
-fn parse_variant(s: &str) -> Result<Variant, String> {
-    Variant::from_name(s)
-        .ok_or_else(|| format!("unknown controller `{s}`: expected ppf-rise-nn, rise-nn or rise"))
+fn parse_law(s: &str) -> Result<&'static Entry, String> {
+    laws::get(s).ok_or_else(|| laws::unknown(s))
+}
+
+/// Refuses the hydraulic arm's options for a law on another plant.
+fn check_law_options(controller: &Entry, law: Law) -> Result<(), String> {
+    if controller.plant != PlantKind::HydraulicArm
+        && (law.estimator.is_some() || law.clamp_alone || law.plant.is_some())
+    {
+        return Err(format!(
+            "--estimator, --clamp-alone and --plant configure the hydraulic arm's laws; `{}` drives the {} plant",
+            controller.name,
+            controller.plant.name()
+        ));
+    }
+    Ok(())
 }
 
 fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
@@ -335,9 +352,15 @@ fn note_plant(scenario: &Scenario) {
     eprintln!("hydro: plant: {plant}");
 }
 
-fn print_table(runs: &[ControllerRun]) {
+/// A run as the table and the outputs show it: its controller's name and
+/// its output.
+type Shown<'a> = (&'a str, &'a RunOutput);
+
+fn print_table(runs: &[Shown<'_>]) {
+    // 12 wide (the paper's names), wider for a longer name.
+    let w = runs.iter().map(|(name, _)| name.len()).fold(12, usize::max);
     println!(
-        "{:<12} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
+        "{:<w$} {:>5} {:>11} {:>11} {:>11} {:>9} {:>10} {:>8} {:>8}",
         "controller",
         "joint",
         "max|e|",
@@ -348,14 +371,14 @@ fn print_table(runs: &[ControllerRun]) {
         "max|u|",
         "sat. s"
     );
-    for r in runs {
-        for (j, m) in r.output.metrics.iter().enumerate() {
+    for (name, output) in runs {
+        for (j, m) in output.metrics.iter().enumerate() {
             let first = m
                 .first_violation_s
                 .map_or_else(|| "kept".to_string(), |t| format!("{t:.3} s"));
             println!(
-                "{:<12} {:>5} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>10} {:>8.3} {:>8.4}",
-                r.variant.name(),
+                "{:<w$} {:>5} {:>11.4e} {:>11.4e} {:>11.4e} {:>9.3} {:>10} {:>8.3} {:>8.4}",
+                name,
                 j + 1,
                 m.max_abs_e,
                 m.max_abs_e_late,
@@ -368,12 +391,12 @@ fn print_table(runs: &[ControllerRun]) {
         }
     }
     // A run at a physical limit is never shown as simply fine.
-    for r in runs {
-        for (j, m) in r.output.metrics.iter().enumerate() {
+    for (name, output) in runs {
+        for (j, m) in output.metrics.iter().enumerate() {
             if m.at_limits() {
                 println!(
                     "{} joint {}: at a physical limit: {:.4} s at the cavitation floor, {:.4} s at relief, {:.4} s on an end stop (deepest {:.3e}), {:.4} s outside the joint range",
-                    r.variant.name(),
+                    name,
                     j + 1,
                     m.cavitation_s,
                     m.relief_s,
@@ -386,25 +409,23 @@ fn print_table(runs: &[ControllerRun]) {
     }
 }
 
+/// Writes `metrics.json` (the document `json`), one CSV per run and, if
+/// asked for, the paper's figures into `out`.
 fn write_outputs(
     out: &Path,
-    scenario: &Scenario,
-    runs: &[ControllerRun],
+    json: &serde_json::Value,
+    runs: &[Shown<'_>],
     figures: bool,
 ) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let json = study::metrics_json(scenario, runs);
-    write(&out.join("metrics.json"), &to_json!(&json)?)?;
-    for r in runs {
-        write(
-            &out.join(format!("{}.csv", r.variant.name())),
-            &r.output.recording.to_csv(),
-        )?;
+    write(&out.join("metrics.json"), &to_json!(json)?)?;
+    for (name, output) in runs {
+        write(&out.join(format!("{name}.csv")), &output.recording.to_csv())?;
     }
     if figures {
         let pairs: Vec<(&str, &hydro::sim::record::Recording)> = runs
             .iter()
-            .map(|r| (r.variant.name(), &r.output.recording))
+            .map(|(name, output)| (*name, &output.recording))
             .collect();
         hydro::sim::plot::write_paper_figures(out, &pairs).map_err(|e| format!("figures: {e}"))?;
     }
@@ -430,8 +451,11 @@ fn main() -> ExitCode {
             let start = Instant::now();
             let runs =
                 study::compare(&scenario, &Variant::ALL, Method::Rk4).map_err(|e| e.to_string())?;
-            print_table(&runs);
-            write_outputs(&out, &scenario, &runs, !no_figures)?;
+            let shown: Vec<Shown<'_>> =
+                runs.iter().map(|r| (r.variant.name(), &r.output)).collect();
+            print_table(&shown);
+            let json = study::metrics_json(&scenario, &runs);
+            write_outputs(&out, &json, &shown, !no_figures)?;
             eprintln!(
                 "wrote {} ({:.2} s)",
                 out.display(),
@@ -450,10 +474,19 @@ fn main() -> ExitCode {
                 hydro::sim::limits::check_rtol("--adaptive-rtol", rtol)
                     .map_err(|e| format!("--adaptive-rtol: {}", e.reason))?;
             }
+            check_law_options(controller, law)?;
             let scenario = load_with(&scenario, law)?;
             check_out_dir(&out)?;
-            warn_gains(&scenario);
-            note_plant(&scenario);
+            if controller.plant == PlantKind::HydraulicArm {
+                warn_gains(&scenario);
+                note_plant(&scenario);
+            } else {
+                eprintln!(
+                    "hydro: plant: {} (the scenario's arm on ideal joint torques, no hydraulics; u in {})",
+                    controller.plant.name(),
+                    controller.plant.input_unit()
+                );
+            }
             let method = adaptive_rtol.map_or(Method::Rk4, |rtol| Method::DormandPrince { rtol });
             let tty = std::io::stderr().is_terminal();
             let mut last = -1i64;
@@ -461,18 +494,18 @@ fn main() -> ExitCode {
                 let pct = (f * 100.0) as i64;
                 if tty && pct / 5 != last / 5 {
                     last = pct;
-                    eprint!("\r{} {:>3} %", controller.name(), pct);
+                    eprint!("\r{} {:>3} %", controller.name, pct);
                 }
                 std::ops::ControlFlow::Continue(())
             };
-            let run = study::run_scenario(&scenario, controller, method, Some(&mut progress));
+            let run = controller.simulate(&scenario, method, Some(&mut progress));
             if tty {
                 eprintln!();
             }
             let run = run.map_err(|e| e.to_string())?;
-            let runs = [run];
-            print_table(&runs);
-            write_outputs(&out, &scenario, &runs, false)?;
+            let shown = [(controller.name, &run.output)];
+            print_table(&shown);
+            write_outputs(&out, &run.metrics_json(&scenario), &shown, false)?;
             Ok(())
         })(),
         Command::CheckGains {

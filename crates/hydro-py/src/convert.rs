@@ -168,11 +168,22 @@ pub(crate) fn read_only<'py>(arr: Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAn
     Ok(arr)
 }
 
-/// A controller name (`ppf-rise-nn`, `rise-nn`, `rise`).
+/// One of the paper's controller names (`ppf-rise-nn`, `rise-nn`, `rise`):
+/// what `hydro.Controller` and `hydro.Simulator` run.
+///
+/// # Errors
+/// [`Error::UnknownVariant`] for any other name (its message says when the
+/// name is a law on another plant).
+pub(crate) fn variant(name: &str) -> Result<hydro_sim::hydro_core::Variant> {
+    hydro_sim::hydro_core::Variant::from_name(name)
+        .ok_or_else(|| Error::UnknownVariant(name.to_string()))
+}
+
+/// A law of the registry, `hydro_sim::laws::LAWS` (what `hydro.simulate`
+/// runs by name).
 ///
 /// # Errors
 /// [`Error::UnknownController`] for any other name.
-pub(crate) fn variant(name: &str) -> Result<hydro_sim::hydro_core::Variant> {
-    hydro_sim::hydro_core::Variant::from_name(name)
-        .ok_or_else(|| Error::UnknownController(name.to_string()))
+pub(crate) fn law(name: &str) -> Result<&'static hydro_sim::laws::Entry> {
+    hydro_sim::laws::get(name).ok_or_else(|| Error::UnknownController(name.to_string()))
 }

@@ -61,8 +61,11 @@ pub(crate) enum Error {
         scenario: Box<Scenario>,
         controller: String,
     },
-    /// `controller=`/`kind=` names no controller.
+    /// `controller=` names no law of `hydro_sim::laws::LAWS`.
     UnknownController(String),
+    /// `controller=`/`kind=` of `hydro.Controller` or `hydro.Simulator`
+    /// names none of the paper's three controllers.
+    UnknownVariant(String),
     /// An array argument has the wrong shape.
     Shape {
         arg: &'static str,
@@ -111,13 +114,13 @@ impl Error {
     }
 
     /// The error of a study run (`run_scenario`).
-    pub(crate) fn from_study(e: StudyError, scenario: &Scenario, controller: Variant) -> Self {
+    pub(crate) fn from_study(e: StudyError, scenario: &Scenario, controller: &str) -> Self {
         match e {
             StudyError::Scenario(e) => Error::Scenario(e),
             StudyError::Simulation(failure) => Error::Simulation {
                 failure,
                 scenario: Box::new(scenario.clone()),
-                controller: controller.name().to_string(),
+                controller: controller.to_string(),
             },
         }
     }
@@ -181,10 +184,19 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
             ];
             with_attrs(py, SimulationError::new_err(msg), attrs)
         }
-        Error::UnknownController(name) => PyValueError::new_err(format!(
-            "unknown controller `{name}`: expected one of {}",
-            Variant::ALL.map(Variant::name).join(", ")
-        )),
+        Error::UnknownController(name) => PyValueError::new_err(hydro_sim::laws::unknown(&name)),
+        Error::UnknownVariant(name) => PyValueError::new_err(match hydro_sim::laws::get(&name) {
+            Some(law) => format!(
+                "controller `{name}` drives the {}: this runs the paper's controllers only ({}); \
+                 hydro.simulate runs every law",
+                law.plant.name(),
+                Variant::ALL.map(Variant::name).join(", ")
+            ),
+            None => format!(
+                "unknown controller `{name}`: expected one of {}",
+                Variant::ALL.map(Variant::name).join(", ")
+            ),
+        }),
         Error::Shape { arg, want, got } => PyValueError::new_err(format!(
             "{arg}: expected shape {}, got {}",
             shape_str(&want),

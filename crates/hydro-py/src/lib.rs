@@ -10,8 +10,8 @@
 //! | Python | Rust |
 //! |---|---|
 //! | `hydro.Scenario` | [`hydro_sim::scenario::Scenario`] behind a shared lock |
-//! | `hydro.simulate`, `hydro.simulate_many` | [`hydro_sim::study::run_scenario`], GIL released |
-//! | `hydro.simulate(s, controller=fn)`, `controller="computed-torque"` | `Simulator` with a Python law (GIL held); `ComputedTorque` on `TorqueArm` |
+//! | `hydro.simulate`, `hydro.simulate_many`, `hydro.LAWS` | the laws of [`hydro_sim::laws::LAWS`] by name (the paper's three, computed torque on the torque arm), GIL released |
+//! | `hydro.simulate(s, controller=fn)` | `Simulator` with a Python law (GIL held) |
 //! | `hydro.SimulationResult` | [`hydro_sim::run::RunOutput`] as NumPy arrays + `metrics.json` entry |
 //! | `hydro.Simulator` | [`hydro_sim::run::Simulator`] one sample per call, [`hydro_sim::run::Suspended`] between calls |
 //! | `hydro.Controller` | `BacksteppingController` + its state, N ∈ {1, 2, 3, 6} |
@@ -132,10 +132,13 @@ fn _hydro(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", py.get_type::<error::ConfigError>())?;
     m.add("SimulationError", py.get_type::<error::SimulationError>())?;
     m.add("SIGNALS", PyTuple::new(py, hydro_sim::record::SIGNALS)?)?;
+    // The paper's three (what `Controller` and `Simulator` run), and every
+    // law `simulate` runs by name.
     m.add(
         "CONTROLLERS",
         PyTuple::new(py, hydro_sim::hydro_core::Variant::ALL.map(|v| v.name()))?,
     )?;
+    m.add("LAWS", PyTuple::new(py, hydro_sim::laws::NAMES)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

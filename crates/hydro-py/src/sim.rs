@@ -1,5 +1,6 @@
 //! `hydro.simulate`, `hydro.simulate_many` and `hydro.SimulationResult`:
-//! bulk runs of `hydro_sim::study::run_scenario` with the GIL released.
+//! bulk runs of the laws of `hydro_sim::laws::LAWS` (by name) with the GIL
+//! released.
 //!
 //! The result owns the recording as NumPy arrays (time as the first axis,
 //! the recording's row-major buffers handed over without a copy) and the
@@ -12,11 +13,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use hydro_sim::hydro_core::ErrorTransform;
-use hydro_sim::hydro_core::Variant;
+use hydro_sim::laws::{Entry, LawRun};
+use hydro_sim::plant::PlantKind;
 use hydro_sim::record::{Signal, Unit, Width, SIGNALS, TABLE};
 use hydro_sim::run::{Method, RunOutput, SimError};
 use hydro_sim::scenario::Scenario;
-use hydro_sim::study::{controller_json, run_scenario, ControllerRun, StudyError};
+use hydro_sim::study::{controller_json, StudyError};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -68,6 +70,8 @@ pub struct SimulationResult {
     signals: Vec<Py<PyAny>>,
     /// The controller's error transform (for the units).
     transform: ErrorTransform,
+    /// The plant the controller drove (for the units and the state's size).
+    plant: PlantKind,
     /// The run's entry of ``metrics.json`` (handed out as a deep copy).
     metrics: Py<PyAny>,
     /// The controller's name.
@@ -92,10 +96,17 @@ pub struct SimulationResult {
     at_limits: bool,
 }
 
-/// The error transform of the controller named `name` (a paper variant, or
-/// a callable's, which has none).
-fn transform_of(name: &str) -> ErrorTransform {
-    convert::variant(name).map_or(ErrorTransform::Identity, |v| v.switches().0)
+/// The plant and error transform of the controller named `name`: its
+/// entry of `hydro_sim::laws::LAWS`, or a callable's (the hydraulic arm,
+/// no transform).
+///
+/// # Errors
+/// [`Error::UnknownController`] for a name that is neither.
+fn law_of(name: &str) -> Result<(PlantKind, ErrorTransform)> {
+    if name == crate::callback::NAME {
+        return Ok((PlantKind::HydraulicArm, ErrorTransform::Identity));
+    }
+    convert::law(name).map(|l| (l.plant, l.transform))
 }
 
 /// The read-only array of signal `s` from its row-major buffer `v`.
@@ -125,6 +136,14 @@ pub(crate) fn add_signal_properties(cls: &Bound<'_, pyo3::types::PyType>) -> PyR
         )?;
         let units = match s.unit {
             Unit::Fixed(u) => u.to_string(),
+            Unit::Input => {
+                let on = |p: PlantKind| format!("{} on the {}", p.input_unit(), p.name());
+                format!(
+                    "{}; {}",
+                    on(PlantKind::HydraulicArm),
+                    on(PlantKind::TorqueArm)
+                )
+            }
             Unit::Transform { ppf, identity } => format!("{ppf}; {identity} for the baselines"),
             Unit::Force { linear, rotary } => format!("{linear}; {rotary} for a rotary actuator"),
         };
@@ -161,19 +180,9 @@ fn frozen2(py: Python<'_>, v: Vec<f64>, n: usize) -> PyResult<Py<PyArray2<f64>>>
 }
 
 impl SimulationResult {
-    /// Converts a finished (or partial) run, taking its buffers.
-    pub(crate) fn from_output(
-        py: Python<'_>,
-        scenario: &Scenario,
-        variant: Variant,
-        output: RunOutput,
-        wall_s: f64,
-    ) -> PyResult<Self> {
-        Self::from_named(py, scenario, variant.name(), output, wall_s)
-    }
-
-    /// [`from_output`](Self::from_output) for the controller named `name`
-    /// (a paper variant's name, or `python` for a callable).
+    /// Converts a finished (or partial) run of the controller named `name`
+    /// (a law of `hydro_sim::laws::LAWS`, or `python` for a callable),
+    /// taking its buffers.
     pub(crate) fn from_named(
         py: Python<'_>,
         scenario: &Scenario,
@@ -200,7 +209,7 @@ impl SimulationResult {
         } else {
             output.recording.n
         };
-        let transform = transform_of(name);
+        let (plant, transform) = law_of(name)?;
         let signals = TABLE
             .iter()
             .zip(output.recording.into_columns())
@@ -209,6 +218,7 @@ impl SimulationResult {
         Ok(Self {
             signals,
             transform,
+            plant,
             metrics,
             controller: name.to_string(),
             scenario: scenario.clone(),
@@ -228,8 +238,8 @@ impl SimulationResult {
         }
     }
 
-    fn from_run(py: Python<'_>, scenario: &Scenario, run: ControllerRun) -> PyResult<Self> {
-        Self::from_output(py, scenario, run.variant, run.output, run.wall_s)
+    fn from_run(py: Python<'_>, scenario: &Scenario, run: LawRun) -> PyResult<Self> {
+        Self::from_named(py, scenario, run.law.name, run.output, run.wall_s)
     }
 }
 
@@ -350,24 +360,13 @@ impl SimulationResult {
             signals.push(frozen_signal(py, s, v, n)?);
         }
         let controller = scalar::<String>(state, "controller", "a str")?;
-        let controller = if [crate::callback::NAME, crate::stepper::COMPUTED_TORQUE]
-            .contains(&controller.as_str())
-        {
-            controller
-        } else {
-            convert::variant(&controller)?.name().to_string()
-        };
-        let transform = transform_of(&controller);
-        // [q, dq, p1, p2], or [q, dq] for the rigid arm.
-        let want = if controller == crate::stepper::COMPUTED_TORQUE {
-            2
-        } else {
-            4
-        };
-        let (final_state, _) = restored(state, "final_state", &[Some(want * n)])?;
+        let (plant, transform) = law_of(&controller)?;
+        // [q, dq, p1, p2], or [q, dq] for the torque arm.
+        let (final_state, _) = restored(state, "final_state", &[Some(plant.state_len(n))])?;
         Ok(Self {
             signals,
             transform,
+            plant,
             metrics: py
                 .import("copy")?
                 .call_method1("deepcopy", (metrics,))?
@@ -438,14 +437,16 @@ impl SimulationResult {
     }
 
     /// The unit of every column of :meth:`to_pandas` (and of ``hydro run``'s
-    /// CSV): ``{"t": "s", "q_1": "rad", ..., "z3_n": "N"}``; ``z3_i`` is in
-    /// N·m for a rotary actuator, and the baselines (no PPF: z1 = e, ρ = 1)
-    /// have ``z1`` in rad, ``z2`` in rad/s and ``rho`` in 1.
+    /// CSV): ``{"t": "s", "q_1": "rad", ..., "z3_n": "N"}``; ``u_i`` is in V
+    /// on the hydraulic arm and in N·m on the torque arm
+    /// (``"computed-torque"``), ``z3_i`` in N·m for a rotary actuator, and
+    /// the laws without PPF (z1 = e, ρ = 1) have ``z1`` in rad, ``z2`` in
+    /// rad/s and ``rho`` in 1.
     #[getter]
     fn units<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
         for s in TABLE {
-            let unit = |rotary| s.unit.get(rotary, self.transform);
+            let unit = |rotary| s.unit.get(self.plant, rotary, self.transform);
             match s.width {
                 Width::Scalar => out.set_item(s.name, unit(false))?,
                 Width::Joint => {
@@ -472,7 +473,8 @@ impl SimulationResult {
         self.get(py, "q").getattr("T")
     }
 
-    /// The input u (V) in python-control's layout: shape (n, K), a view of ``u.T``.
+    /// The input u (V; N·m on the torque arm) in python-control's layout:
+    /// shape (n, K), a view of ``u.T``.
     #[getter]
     fn inputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.get(py, "u").getattr("T")
@@ -610,8 +612,8 @@ pub(crate) fn interrupted(py: Python<'_>, err: PyErr, partial: Bound<'_, PyAny>)
 fn result_or_partial<'py>(
     py: Python<'py>,
     scenario: &Scenario,
-    variant: Variant,
-    r: Option<std::result::Result<ControllerRun, StudyError>>,
+    law: &Entry,
+    r: Option<std::result::Result<LawRun, StudyError>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     Ok(match r {
         None => py.None().into_bound(py),
@@ -619,10 +621,10 @@ fn result_or_partial<'py>(
             .into_bound(py)
             .into_any(),
         Some(Err(StudyError::Simulation(f))) if matches!(f.error, SimError::Interrupted { .. }) => {
-            let r = SimulationResult::from_output(py, scenario, variant, f.partial, f64::NAN)?;
+            let r = SimulationResult::from_named(py, scenario, law.name, f.partial, f64::NAN)?;
             Py::new(py, r)?.into_bound(py).into_any()
         }
-        Some(Err(e)) => PyErr::from(Error::from_study(e, scenario, variant))
+        Some(Err(e)) => PyErr::from(Error::from_study(e, scenario, law.name))
             .into_value(py)
             .into_bound(py)
             .into_any(),
@@ -632,12 +634,12 @@ fn result_or_partial<'py>(
 fn finish(
     py: Python<'_>,
     scenario: &Scenario,
-    variant: Variant,
-    r: std::result::Result<ControllerRun, StudyError>,
+    law: &Entry,
+    r: std::result::Result<LawRun, StudyError>,
 ) -> Result<SimulationResult> {
     match r {
         Ok(run) => Ok(SimulationResult::from_run(py, scenario, run)?),
-        Err(e) => Err(Error::from_study(e, scenario, variant)),
+        Err(e) => Err(Error::from_study(e, scenario, law.name)),
     }
 }
 
@@ -647,8 +649,9 @@ fn finish(
 /// Args:
 ///     scenario (Scenario | str | os.PathLike): the experiment, or the path
 ///         of a scenario TOML file (validated here).
-///     controller (str | Callable | None): ``"ppf-rise-nn"`` (default),
-///         ``"rise-nn"`` or ``"rise"``; ``"computed-torque"``: the second
+///     controller (str | Callable | None): a law of :data:`LAWS` by name:
+///         ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"`` on the
+///         hydraulic arm; ``"computed-torque"``: the second
 ///         plant and law, computed torque (Kp = 1e4 1/s², Kd = 200 1/s, on
 ///         the scenario's nominal model, torques clipped to ±1e5 N·m; no
 ///         disturbance rejection, so the paper's τ1 leaves 29 / 83 mrad on
@@ -725,11 +728,7 @@ pub(crate) fn simulate(
             }
         },
     };
-    if name == crate::stepper::COMPUTED_TORQUE {
-        let s = scenario_arg(py, scenario, "scenario")?;
-        return crate::stepper::simulate_computed_torque(py, &s, method);
-    }
-    let variant = convert::variant(&name)?;
+    let law = convert::law(&name)?;
     let s = scenario_arg(py, scenario, "scenario")?;
     // Ctrl-C: the run re-attaches every SIGNAL_CHECK to run the signal
     // handlers; an exception from one stops it, with the partial result.
@@ -748,12 +747,12 @@ pub(crate) fn simulate(
             }
         }
     };
-    let r = py.detach(|| run_scenario(&s, variant, method, Some(&mut progress)));
+    let r = py.detach(|| law.simulate(&s, method, Some(&mut progress)));
     if let Some(err) = signal {
-        let partial = result_or_partial(py, &s, variant, Some(r))?;
+        let partial = result_or_partial(py, &s, law, Some(r))?;
         return Err(interrupted(py, err, partial));
     }
-    finish(py, &s, variant, r)
+    finish(py, &s, law, r)
 }
 
 /// Runs one controller on many scenarios in parallel (a Monte-Carlo
@@ -763,7 +762,8 @@ pub(crate) fn simulate(
 /// Args:
 ///     scenarios (Iterable[Scenario | str | os.PathLike]): the experiments,
 ///         or paths of scenario TOML files (all read before any run starts).
-///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
+///     controller (str): a law of :data:`LAWS`, as for :func:`simulate`
+///         (``"ppf-rise-nn"`` by default).
 ///     threads (int | None): worker threads, at least 1; default: all cores.
 ///     adaptive_rtol (float | None): as for :func:`simulate`.
 ///     return_exceptions (bool): if true, a failed run's exception
@@ -803,7 +803,7 @@ pub(crate) fn simulate_many<'py>(
     adaptive_rtol: Option<f64>,
     return_exceptions: bool,
 ) -> Result<Bound<'py, PyList>> {
-    let variant = convert::variant(controller)?;
+    let law = convert::law(controller)?;
     let method = method(adaptive_rtol)?;
     let threads = threads.map(thread_count).transpose()?;
     // A file that cannot be read or validated fails before any run, or
@@ -834,7 +834,7 @@ pub(crate) fn simulate_many<'py>(
     let stop = AtomicBool::new(false);
     let running = AtomicBool::new(true);
     let mut signal: Option<PyErr> = None;
-    let mut slots: Vec<Option<std::result::Result<ControllerRun, StudyError>>> = Vec::new();
+    let mut slots: Vec<Option<std::result::Result<LawRun, StudyError>>> = Vec::new();
     py.detach(|| {
         let main = std::thread::current();
         std::thread::scope(|scope| {
@@ -850,12 +850,7 @@ pub(crate) fn simulate_many<'py>(
                             ControlFlow::Continue(())
                         }
                     };
-                    Some(run_scenario(
-                        &batch[i],
-                        variant,
-                        method,
-                        Some(&mut progress),
-                    ))
+                    Some(law.simulate(&batch[i], method, Some(&mut progress)))
                 });
                 running.store(false, Ordering::Release);
                 main.unpark();
@@ -892,11 +887,11 @@ pub(crate) fn simulate_many<'py>(
             .ok_or_else(|| Error::Internal("a batch run is missing".into()))?;
         let r = slot;
         if signal.is_some() {
-            out.append(result_or_partial(py, s, variant, r)?)?;
+            out.append(result_or_partial(py, s, law, r)?)?;
             continue;
         }
         let r = r.ok_or_else(|| Error::Internal("a batch run did not finish".into()))?;
-        match finish(py, s, variant, r) {
+        match finish(py, s, law, r) {
             Ok(res) => out.append(Py::new(py, res)?)?,
             Err(e) if return_exceptions => out.append(PyErr::from(e).into_value(py))?,
             Err(e) => return Err(e),

@@ -1,7 +1,9 @@
 //! `hydro.Simulator`: the closed loop of `hydro run` one sample at a time
 //! (hydro-sim's [`Simulator`], the loop every run uses), for the Gym
-//! environment and for callers that act between samples; and the second
-//! plant and law reachable from `simulate(s, controller="computed-torque")`.
+//! environment and for callers that act between samples. It steps the
+//! paper's three controllers on the hydraulic arm; the other laws of
+//! `hydro_sim::laws::LAWS` (computed torque on the torque arm) run whole
+//! through `simulate`.
 //!
 //! Between calls the run is a [`Suspended`] value (owned, no borrows); each
 //! call resumes it with the parts this object owns (setup, envelope,
@@ -10,7 +12,6 @@
 
 use std::time::Instant;
 
-use hydro_sim::computed_torque::ComputedTorque;
 use hydro_sim::hydraulic_arm::{ArmState, HydraulicArm};
 use hydro_sim::hydro_core::na::SVector;
 use hydro_sim::hydro_core::{
@@ -18,9 +19,8 @@ use hydro_sim::hydro_core::{
 };
 use hydro_sim::plant::JointPlant;
 use hydro_sim::reference::Sinusoid;
-use hydro_sim::run::{simulate, Loop, Method, NoHooks, RunOutput, SimError, Simulator, Suspended};
+use hydro_sim::run::{Method, NoHooks, RunOutput, SimError, Simulator, Suspended};
 use hydro_sim::scenario::{Scenario, Setup, NODES};
-use hydro_sim::torque_arm::{JointState, TorqueArm};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -258,14 +258,17 @@ impl<const N: usize> Stepper for Owned<N> {
 ///
 /// Args:
 ///     scenario (Scenario | str | os.PathLike): the experiment.
-///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or ``"rise"``.
+///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or
+///         ``"rise"`` (the laws of :data:`LAWS` on the hydraulic arm;
+///         :func:`simulate` runs the others).
 ///     q0 (Sequence[float] | None): initial joint angles (rad) instead of
 ///         the scenario's (the pressures keep the scenario's static balance).
 ///     duration_s (float | None): the run's length instead of ``sim.duration_s``.
 ///
 /// Raises:
 ///     ConfigError: the scenario is invalid.
-///     ValueError: ``controller`` names no controller, or a bad ``q0`` or
+///     ValueError: ``controller`` names none of the three (the message
+///         says when it is a law on another plant), or a bad ``q0`` or
 ///         ``duration_s``.
 ///
 /// Example:
@@ -539,70 +542,4 @@ impl PySimulator {
             ),
         }
     }
-}
-
-/// The name of the computed-torque runs.
-pub(crate) const COMPUTED_TORQUE: &str = "computed-torque";
-
-/// Computed torque's gains: Kp = 10⁴ 1/s², Kd = 200 1/s (ë + 200 ė +
-/// 10⁴ e = 0: a double pole at −100 rad/s, ω T_s = 0.01 at the shipped
-/// T_s), and the torque limit (N·m). On a nominal model of 60 % the law
-/// leaves about (0.4 (G + Tf) + τ1)/(0.6 M Kp) as tracking error: stiff
-/// gains keep that to a few mrad on the shipped arms.
-const CT_GAINS: (f64, f64, f64) = (1e4, 200.0, 1e5);
-
-/// `simulate(s, controller="computed-torque")`: computed torque on the
-/// scenario's nominal model driving the rigid arm (the scenario's true
-/// arm) on ideal joint torques, through the same loop as every run.
-pub(crate) fn simulate_computed_torque(
-    py: Python<'_>,
-    s: &Scenario,
-    method: Method,
-) -> Result<SimulationResult> {
-    fn run<const N: usize>(s: &Scenario, method: Method) -> Result<(RunOutput, f64)> {
-        let setup = s.build::<N>()?;
-        let (_, envelope) = setup.controller_and_envelope(Variant::Rise);
-        let plant = TorqueArm {
-            arm: setup.plant.arm,
-            tau1: setup.plant.disturbance.tau1,
-        };
-        let (kp, kd, limit) = CT_GAINS;
-        let law = ComputedTorque::new(
-            setup.nominal,
-            SVector::repeat(kp),
-            SVector::repeat(kd),
-            SVector::repeat(limit),
-        )
-        .map_err(|e| Error::Internal(format!("computed torque: {e}")))?;
-        let l = Loop {
-            plant: &plant,
-            nominal: &setup.nominal,
-            trajectory: &setup.trajectory,
-            envelope: &envelope,
-            x0: JointState {
-                q: setup.x0.q,
-                dq: setup.x0.dq,
-            },
-            sim: setup.sim,
-            method,
-            supply_acceleration: false,
-        };
-        let start = Instant::now();
-        let out = simulate(&l, &law, None).map_err(|failure| Error::Simulation {
-            failure,
-            scenario: Box::new(s.clone()),
-            controller: COMPUTED_TORQUE.to_string(),
-        })?;
-        Ok((out, start.elapsed().as_secs_f64()))
-    }
-    let (out, wall_s) = py.detach(|| {
-        hydro_sim::with_joints!(s.joints(), N => run::<N>(s, method)).map_err(Error::Scenario)?
-    })?;
-    Ok(SimulationResult::from_named(
-        py,
-        s,
-        COMPUTED_TORQUE,
-        out,
-        wall_s,
-    )?)
 }

@@ -113,6 +113,9 @@ def test_unknown_controller_kind(paper) -> None:
         with pytest.raises(ValueError, match="unknown controller `pid`") as info:
             call()
         assert not isinstance(info.value, hydro.ConfigError)
+    # simulate runs every law of the registry, and says so.
+    with pytest.raises(ValueError, match=", ".join(hydro.LAWS)):
+        hydro.simulate(paper, "pid")
 
 
 def test_bad_arguments(paper) -> None:

@@ -15,6 +15,9 @@ def test_exports() -> None:
     for name in hydro.__all__:
         assert getattr(hydro, name) is getattr(ext, name)
     assert hydro.CONTROLLERS == ("ppf-rise-nn", "rise-nn", "rise")
+    # Every law simulate runs by name (hydro-sim's laws::LAWS): the paper's
+    # three first, then computed torque on the torque arm.
+    assert hydro.LAWS == hydro.CONTROLLERS + ("computed-torque",)
     assert hydro.__version__.count(".") == 2
 
 

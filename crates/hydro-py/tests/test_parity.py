@@ -29,8 +29,9 @@ def run_cli(out, kind: str):
 
 @pytest.fixture(scope="module")
 def cli_runs(tmp_path_factory):
-    """The CLI's output directory for each controller."""
-    return {kind: run_cli(tmp_path_factory.mktemp(f"cli-{kind}"), kind) for kind in hydro.CONTROLLERS}
+    """The CLI's output directory for each law (computed torque included:
+    the CLI and Python read the one registry)."""
+    return {kind: run_cli(tmp_path_factory.mktemp(f"cli-{kind}"), kind) for kind in hydro.LAWS}
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,7 @@ def assert_csv_is_the_result(path, r) -> None:
         assert np.array_equal(bits(csv[:, 1 + 2 * i : 3 + 2 * i]), bits(getattr(r, name))), name
 
 
-@pytest.mark.parametrize("kind", hydro.CONTROLLERS)
+@pytest.mark.parametrize("kind", hydro.LAWS)
 def test_simulate_equals_the_cli_csv_to_the_last_bit(cli_runs, kind) -> None:
     # The reference is the CLI's file, not a second call of simulate: a
     # difference between the two front ends (scenario loading, defaults,

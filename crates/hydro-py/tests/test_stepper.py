@@ -113,6 +113,49 @@ def test_computed_torque_on_the_rigid_arm_tracks(short) -> None:
     np.testing.assert_array_equal(r.qd, hydro.simulate(s, "rise").qd)  # the same reference
 
 
+def test_the_command_unit_is_the_plants(short) -> None:
+    # u is a joint torque on the torque arm, a valve voltage on the
+    # hydraulic arm: the unit comes from the law's plant (laws::LAWS), and
+    # survives a pickle round trip.
+    s = short.copy()
+    s.sim.duration_s = 0.05
+    ct = hydro.simulate(s, controller="computed-torque")
+    hyd = {k: hydro.simulate(s, k) for k in hydro.CONTROLLERS}
+    hyd["python"] = hydro.simulate(s, lambda t, q, dq, p1, p2, qd, dqd, ddqd: np.zeros(2))
+    for j in (1, 2):
+        assert ct.units[f"u_{j}"] == "N·m"
+        assert pickle.loads(pickle.dumps(ct)).units[f"u_{j}"] == "N·m"
+        for name, r in hyd.items():
+            assert r.units[f"u_{j}"] == "V", name
+    # Only the command's unit depends on the plant.
+    rise = hyd["rise"].units
+    assert {k: v for k, v in ct.units.items() if not k.startswith("u_")} == {
+        k: v for k, v in rise.items() if not k.startswith("u_")
+    }
+    assert "N·m on the torque-arm" in hydro.SimulationResult.u.__doc__
+
+
+def test_computed_torque_runs_in_batches_but_not_in_the_stepper(short) -> None:
+    s = short.copy()
+    s.sim.duration_s = 0.05
+    one = hydro.simulate(s, "computed-torque")
+    (many,) = hydro.simulate_many([s], controller="computed-torque")
+    assert many.controller == "computed-torque"
+    np.testing.assert_array_equal(bits(many.q), bits(one.q))
+    np.testing.assert_array_equal(bits(many.final_state), bits(one.final_state))
+    # hydro.Simulator and hydro.Controller step the paper's laws only, and
+    # say why for a law on another plant.
+    for make in (lambda: hydro.Simulator(s, "computed-torque"), lambda: hydro.Controller(s, "computed-torque")):
+        with pytest.raises(ValueError, match="drives the torque-arm"):
+            make()
+    # A pickled result of computed torque must hold its plant's state, [q, dq].
+    _, (state,) = one.__reduce__()
+    bad = dict(state)
+    bad["final_state"] = np.zeros(8)
+    with pytest.raises(ValueError, match="final_state"):
+        hydro.SimulationResult._from_state(bad)
+
+
 def test_computed_torque_tracks_the_shipped_arms_to_mrad() -> None:
     # 20 s runs on the 60 % nominal model. Late max |e| measured: heavy
     # 1.6 / 3.4 mrad; paper without τ1 2.3 / 5.1 mrad. With τ1 = [150 sin t,

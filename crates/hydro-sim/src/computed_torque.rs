@@ -13,13 +13,27 @@
 //! On an exact model and without saturation the error obeys
 //! ë + Kd ė + Kp e = 0 between samples (up to the zero-order hold), which
 //! is exponentially stable for Kp, Kd > 0.
+//!
+//! # From a scenario
+//! [`run_scenario`] (the `computed-torque` entry of [`crate::laws::LAWS`]:
+//! `hydro run --controller computed-torque`, Python's
+//! `simulate(s, "computed-torque")`) runs the law with [`GAINS`] on the
+//! scenario's nominal model, driving [`TorqueArm`] (the scenario's true arm
+//! and its disturbance torque τ1, without the hydraulics) from the
+//! scenario's q(0), q̇(0) along its reference, through the loop of every
+//! run ([`crate::run::simulate`]); the metrics are measured against the
+//! scenario's PPF envelope.
 
-use crate::run::{Law, LawSignals};
+use crate::run::{simulate, Law, LawSignals, Loop, Method, Progress, RunOutput};
+use crate::scenario::Scenario;
+use crate::study::StudyError;
+use crate::torque_arm::{JointState, TorqueArm};
 use hydro_core::na::SVector;
 use hydro_core::{
     clip_command, ArmDynamics, Command, ConfigError, Controller, Flags, Measurement, Reference,
     StepFlags, Telemetry,
 };
+use std::time::Instant;
 
 /// The telemetry of [`ComputedTorque`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,6 +170,67 @@ impl<B: ArmDynamics<f64, N>, const N: usize> Law<N> for ComputedTorque<B, N> {
     }
 }
 
+/// The gains of [`run_scenario`], the same on every joint: Kp = 10⁴ 1/s²,
+/// Kd = 200 1/s (ë + 200 ė + 10⁴ e = 0: a double pole at −100 rad/s,
+/// ω T_s = 0.01 at the shipped T_s), and the torque limit 10⁵ N·m. On a
+/// nominal model of 60 % the law leaves about (0.4 (G + Tf) + τ1)/(0.6 M
+/// Kp) as tracking error: stiff gains keep that to a few mrad on the
+/// shipped arms (τ1 aside: the law has no disturbance rejection).
+pub const GAINS: (f64, f64, f64) = (1e4, 200.0, 1e5);
+
+/// Runs computed torque with [`GAINS`] on `scenario` (see the module
+/// docs); returns the run and the wall time of the simulation alone (s).
+/// `progress` as for [`crate::run::simulate`].
+///
+/// # Errors
+/// [`StudyError::Scenario`] for an invalid scenario,
+/// [`StudyError::Simulation`] (with the partial run) if the run fails.
+pub fn run_scenario(
+    scenario: &Scenario,
+    method: Method,
+    progress: Progress<'_>,
+) -> Result<(RunOutput, f64), StudyError> {
+    crate::with_joints!(scenario.joints(), N => run_n::<N>(scenario, method, progress))?
+}
+
+fn run_n<const N: usize>(
+    scenario: &Scenario,
+    method: Method,
+    progress: Progress<'_>,
+) -> Result<(RunOutput, f64), StudyError> {
+    let setup = scenario.build::<N>()?;
+    let (_, envelope) = setup.controller_and_envelope(hydro_core::Variant::Rise);
+    let plant = TorqueArm {
+        arm: setup.plant.arm,
+        tau1: setup.plant.disturbance.tau1,
+    };
+    let (kp, kd, limit) = GAINS;
+    // Constant, valid gains: `new` cannot fail (a test checks it).
+    let law = ComputedTorque::new(
+        setup.nominal,
+        SVector::repeat(kp),
+        SVector::repeat(kd),
+        SVector::repeat(limit),
+    )
+    .unwrap_or_else(|e| unreachable!("computed torque's gains: {e}"));
+    let l = Loop {
+        plant: &plant,
+        nominal: &setup.nominal,
+        trajectory: &setup.trajectory,
+        envelope: &envelope,
+        x0: JointState {
+            q: setup.x0.q,
+            dq: setup.x0.dq,
+        },
+        sim: setup.sim,
+        method,
+        supply_acceleration: false,
+    };
+    let start = Instant::now();
+    let out = simulate(&l, &law, progress).map_err(StudyError::Simulation)?;
+    Ok((out, start.elapsed().as_secs_f64()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,6 +246,13 @@ mod tests {
             p2: z,
         };
         (m, Reference::constant(z))
+    }
+
+    #[test]
+    fn the_scenario_gains_are_valid() {
+        let (kp, kd, limit) = GAINS;
+        let v = |x| Vector2::repeat(x);
+        assert!(ComputedTorque::new(paper::nominal_arm::<f64>(), v(kp), v(kd), v(limit)).is_ok());
     }
 
     #[test]

@@ -281,6 +281,8 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 }
 
 impl<A: ArmDynamics<f64, N>, const N: usize> JointPlant<N> for HydraulicArm<A, N> {
+    const KIND: crate::plant::PlantKind = crate::plant::PlantKind::HydraulicArm;
+
     fn q(x: &ArmState<N>) -> SVector<f64, N> {
         x.q
     }

@@ -6,6 +6,8 @@
 //!   pressure dynamics + disturbances), SPEC.md section 1;
 //! - [`torque_arm`], [`computed_torque`]: the rigid arm on ideal joint
 //!   torques and its computed-torque law;
+//! - [`laws`]: the control laws a scenario runs by name (the CLI's and
+//!   Python's one registry);
 //! - [`plant`]: the plant interfaces the integrators and the loop run;
 //! - [`integrate`]: Euler, RK4, adaptive Dormand–Prince 5(4);
 //! - [`run`]: the generic closed loop, its stepping simulator and its
@@ -30,6 +32,7 @@ pub mod faults;
 pub mod gains;
 pub mod hydraulic_arm;
 pub mod integrate;
+pub mod laws;
 pub mod limits;
 pub mod metrics;
 pub mod physics;

@@ -54,6 +54,55 @@ impl OdeState for f64 {
     }
 }
 
+/// Which plant a [`JointPlant`] is: what its input is, and so the unit of
+/// the command `u` (and of anything else whose unit depends on the plant,
+/// see [`crate::record::Unit::Input`]) and the size of its state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PlantKind {
+    /// The hydraulic manipulator ([`crate::hydraulic_arm::HydraulicArm`]):
+    /// input the valve voltages (V), state [q, q̇, P1, P2].
+    HydraulicArm,
+    /// The rigid arm on ideal joint torques
+    /// ([`crate::torque_arm::TorqueArm`]): input the torques (N·m), state
+    /// [q, q̇].
+    TorqueArm,
+}
+
+impl PlantKind {
+    /// Its name: `hydraulic-arm` or `torque-arm`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::HydraulicArm => "hydraulic-arm",
+            PlantKind::TorqueArm => "torque-arm",
+        }
+    }
+
+    /// The unit of its input u: `V` (valve command) or `N·m` (joint torque).
+    pub fn input_unit(self) -> &'static str {
+        match self {
+            PlantKind::HydraulicArm => "V",
+            PlantKind::TorqueArm => "N·m",
+        }
+    }
+
+    /// What its input is, in words (`valve command`, `joint torque`).
+    pub fn input_name(self) -> &'static str {
+        match self {
+            PlantKind::HydraulicArm => "valve command",
+            PlantKind::TorqueArm => "joint torque",
+        }
+    }
+
+    /// The number of values of its flat state ([`JointPlant::to_flat`]) for
+    /// `n` joints: 4n ([q, q̇, P1, P2]) or 2n ([q, q̇]).
+    pub fn state_len(self, n: usize) -> usize {
+        match self {
+            PlantKind::HydraulicArm => 4 * n,
+            PlantKind::TorqueArm => 2 * n,
+        }
+    }
+}
+
 /// A plant with n joints that the closed loop of [`crate::run`] can run:
 /// input n numbers held over a sample (valve voltages, torques), output
 /// a [`Measurement`] (chamber pressures zero for a plant without them).
@@ -64,6 +113,9 @@ impl OdeState for f64 {
 pub trait JointPlant<const N: usize>:
     Plant<Input = SVector<f64, N>, Output = Measurement<f64, N>>
 {
+    /// Which plant this is (the unit of its input, the size of its state).
+    const KIND: PlantKind;
+
     /// The joint angles q of a state (rad).
     fn q(x: &Self::State) -> SVector<f64, N>;
 

@@ -9,7 +9,8 @@
 //! it: [`Recording`]'s storage and [`Recording::signal`], the loop's
 //! recording step ([`Recording::push`]), the CSV writer and reader
 //! ([`Recording::to_csv`], [`Recording::from_csv`]) and its units
-//! ([`unit()`]), the resource limits ([`values_per_row`]), and the Python
+//! ([`unit()`]: a signal's unit may depend on the plant, the law's error
+//! transform and the actuator, see [`Unit`]), the resource limits ([`values_per_row`]), and the Python
 //! bindings (`hydro.SIGNALS`, `SimulationResult`'s attributes, its pickled
 //! state, `units` and `to_pandas`). **Adding a signal is one edit: a line in
 //! the `signals!` invocation below** (the Python stub `_hydro.pyi` must then
@@ -20,6 +21,7 @@
 use hydro_core::na::SVector;
 use hydro_core::{ErrorTransform, Reference};
 
+use crate::plant::PlantKind;
 use crate::run::LawSignals;
 
 /// How many values a signal has per sample.
@@ -41,8 +43,8 @@ impl Width {
     }
 }
 
-/// The unit of a signal, which may depend on the controller's error
-/// transform or on the actuator.
+/// The unit of a signal, which may depend on the plant, on the
+/// controller's error transform or on the actuator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unit {
     /// The same unit everywhere.
@@ -54,6 +56,9 @@ pub enum Unit {
         /// With the identity transform (the baselines).
         identity: &'static str,
     },
+    /// The plant's input ([`PlantKind::input_unit`]): V for the
+    /// hydraulic arm's valves, N·m for the torque arm.
+    Input,
     /// A force on a cylinder, a torque on a rotary actuator.
     Force {
         /// Cylinder.
@@ -64,11 +69,12 @@ pub enum Unit {
 }
 
 impl Unit {
-    /// The unit for a joint with a cylinder (`rotary = false`) or a rotary
-    /// actuator, under `transform`.
-    pub fn get(self, rotary: bool, transform: ErrorTransform) -> &'static str {
+    /// The unit on `plant` for a joint with a cylinder (`rotary = false`)
+    /// or a rotary actuator, under `transform`.
+    pub fn get(self, plant: PlantKind, rotary: bool, transform: ErrorTransform) -> &'static str {
         match self {
             Unit::Fixed(u) => u,
+            Unit::Input => plant.input_unit(),
             Unit::Transform { ppf, identity } => {
                 if transform == ErrorTransform::Ppf {
                     ppf
@@ -172,7 +178,7 @@ macro_rules! signals {
     };
 }
 
-use Unit::{Fixed, Force, Transform};
+use Unit::{Fixed, Force, Input, Transform};
 
 signals! {
     t: Scalar, Fixed("s"), "time", |f| f.t;
@@ -184,7 +190,7 @@ signals! {
     e: Joint, Fixed("rad"), "tracking error q − q_d (15)", |f| f.e;
     env_lo: Joint, Fixed("rad"), "lower envelope bound −δ μ(t) (17)", |f| f.env.0;
     env_hi: Joint, Fixed("rad"), "upper envelope bound δ̄ μ(t) (17)", |f| f.env.1;
-    u: Joint, Fixed("V"), "valve command", |f| f.u;
+    u: Joint, Input, "the command: valve voltage on the hydraulic arm, joint torque on the torque arm", |f| f.u;
     p1: Joint, Fixed("Pa"), "chamber-1 pressure", |f| f.p.0;
     p2: Joint, Fixed("Pa"), "chamber-2 pressure", |f| f.p.1;
     delta_hat: Joint, Fixed("N·m"), "network output Δ̂d (29) (0 without a network)", |f| f.telemetry.delta_hat();
@@ -211,19 +217,28 @@ pub fn signal(name: &str) -> Option<&'static Signal> {
     TABLE.iter().find(|s| s.name == name)
 }
 
-/// The unit of a recorded signal (one of [`SIGNALS`]) for a joint with a
-/// cylinder (`rotary = false`) or a rotary actuator, under the
-/// controller's error transform; `None` for an unknown name.
+/// The unit of a recorded signal (one of [`SIGNALS`]) on `plant` for a
+/// joint with a cylinder (`rotary = false`) or a rotary actuator, under
+/// the controller's error transform; `None` for an unknown name. A law's
+/// plant and transform are its [`crate::laws::Entry`]'s.
 ///
 /// ```
 /// use hydro_sim::hydro_core::ErrorTransform::{Identity, Ppf};
+/// use hydro_sim::plant::PlantKind::{HydraulicArm, TorqueArm};
 /// use hydro_sim::record::{unit, SIGNALS};
-/// assert!(SIGNALS.iter().all(|s| unit(s, false, Ppf).is_some()));
-/// assert_eq!(unit("z3", true, Ppf), Some("N·m"));
-/// assert_eq!(unit("z1", false, Identity), Some("rad"));
+/// assert!(SIGNALS.iter().all(|s| unit(s, HydraulicArm, false, Ppf).is_some()));
+/// assert_eq!(unit("z3", HydraulicArm, true, Ppf), Some("N·m"));
+/// assert_eq!(unit("z1", HydraulicArm, false, Identity), Some("rad"));
+/// assert_eq!(unit("u", HydraulicArm, false, Ppf), Some("V"));
+/// assert_eq!(unit("u", TorqueArm, false, Identity), Some("N·m"));
 /// ```
-pub fn unit(name: &str, rotary: bool, transform: ErrorTransform) -> Option<&'static str> {
-    signal(name).map(|s| s.unit.get(rotary, transform))
+pub fn unit(
+    name: &str,
+    plant: PlantKind,
+    rotary: bool,
+    transform: ErrorTransform,
+) -> Option<&'static str> {
+    signal(name).map(|s| s.unit.get(plant, rotary, transform))
 }
 
 /// The number of `f64` values one recorded sample holds for `n` joints.
@@ -462,6 +477,30 @@ mod tests {
             assert!(!s.doc.is_empty(), "{} undocumented", s.name);
         }
         assert_eq!(values_per_row(3), 1 + 3 * (TABLE.len() - 1));
+    }
+
+    #[test]
+    fn the_command_unit_is_the_plants_input_unit() {
+        use crate::laws::get;
+        let of = |law: &str| {
+            let e = get(law).unwrap();
+            unit("u", e.plant, false, e.transform)
+        };
+        assert_eq!(of("ppf-rise-nn"), Some("V"));
+        assert_eq!(of("rise"), Some("V"));
+        assert_eq!(of("computed-torque"), Some("N·m"));
+        // Every other signal's unit does not depend on the plant.
+        for s in TABLE.iter().filter(|s| s.name != "u") {
+            for rotary in [false, true] {
+                let on = |p| s.unit.get(p, rotary, ErrorTransform::Identity);
+                assert_eq!(
+                    on(PlantKind::HydraulicArm),
+                    on(PlantKind::TorqueArm),
+                    "{}",
+                    s.name
+                );
+            }
+        }
     }
 
     #[test]

@@ -97,6 +97,8 @@ impl<A: ArmDynamics<f64, N>, const N: usize> TorqueArm<A, N> {
 }
 
 impl<A: ArmDynamics<f64, N>, const N: usize> JointPlant<N> for TorqueArm<A, N> {
+    const KIND: crate::plant::PlantKind = crate::plant::PlantKind::TorqueArm;
+
     fn q(x: &JointState<N>) -> SVector<f64, N> {
         x.q
     }

@@ -27,6 +27,7 @@ Example:
 
 from hydro._hydro import (
     CONTROLLERS,
+    LAWS,
     SIGNALS,
     ConfigError,
     Controller,
@@ -45,6 +46,7 @@ from hydro._hydro import (
 
 __all__ = [
     "CONTROLLERS",
+    "LAWS",
     "SIGNALS",
     "ConfigError",
     "Controller",

@@ -12,6 +12,7 @@ __all__ = [
     "CONTROLLERS",
     "ConfigError",
     "Controller",
+    "LAWS",
     "Plant",
     "SIGNALS",
     "Scenario",
@@ -33,6 +34,7 @@ SIGNALS: tuple[str, ...]
 #: path of a scenario TOML file.
 _ScenarioLike: TypeAlias = Union["Scenario", str, os.PathLike[str]]
 CONTROLLERS: tuple[str, ...]
+LAWS: tuple[str, ...]
 
 class ConfigError(ValueError):
     """A scenario that failed to load or validate."""
