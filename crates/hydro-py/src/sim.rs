@@ -482,15 +482,18 @@ impl SimulationResult {
 
     /// The plant state x = [q, dq, p1, p2] (rad, rad/s, Pa, Pa) in
     /// python-control's layout: shape (4n, K), row i·n + j = component i of
-    /// joint j, the layout of :attr:`final_state` (a new read-only array).
+    /// joint j, the layout of :attr:`final_state` (a new read-only array);
+    /// on the torque arm (``"computed-torque"``) x = [q, dq], shape (2n, K).
     #[getter]
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let parts = (
-            self.get(py, "q").getattr("T")?,
-            self.get(py, "dq").getattr("T")?,
-            self.get(py, "p1").getattr("T")?,
-            self.get(py, "p2").getattr("T")?,
-        );
+        let names: &[&str] = match self.plant {
+            PlantKind::HydraulicArm => &["q", "dq", "p1", "p2"],
+            PlantKind::TorqueArm => &["q", "dq"],
+        };
+        let parts = names
+            .iter()
+            .map(|n| self.get(py, n).getattr("T"))
+            .collect::<PyResult<Vec<_>>>()?;
         let a = py.import("numpy")?.call_method1("concatenate", (parts,))?;
         convert::read_only(a)
     }

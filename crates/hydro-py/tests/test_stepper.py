@@ -102,6 +102,9 @@ def test_computed_torque_on_the_rigid_arm_tracks(short) -> None:
     # uncertainty Δd of (28) against the nominal model.
     assert r.final_state.shape == (4,)
     np.testing.assert_array_equal(r.final_state[:2], r.q[-1])
+    # python-control's states are that state too: [q, dq], no chambers.
+    assert r.states.shape == (4, r.t.size)
+    np.testing.assert_array_equal(r.states[:, -1], r.final_state)
     assert np.all(np.isfinite(r.q)) and np.abs(r.u).max() <= 1e5
     np.testing.assert_array_equal(r.e[0], r.q[0] - r.qd[0])
     for j in r.metrics["joints"]:

@@ -17,7 +17,6 @@
 //! controllers are entries too (`hydro paper` still runs them through
 //! [`crate::study::compare`], which also measures the paper's claims).
 
-use crate::metrics::JointMetrics;
 use crate::plant::PlantKind;
 use crate::run::{Method, Progress, RunOutput};
 use crate::scenario::Scenario;
@@ -106,11 +105,6 @@ impl LawRun {
             "plant": self.law.plant_label(scenario),
             "controllers": { self.law.name: controller_json(&self.output, self.wall_s) },
         })
-    }
-
-    /// The per-joint metrics.
-    pub fn metrics(&self) -> &[JointMetrics] {
-        &self.output.metrics
     }
 }
 
