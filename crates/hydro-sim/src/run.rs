@@ -471,6 +471,16 @@ impl<P: JointPlant<N>, H: Hooks<S, N, P::State, D>, S, D, const N: usize> Plant
         dx
     }
 
+    /// The plant's own step (its stage sharing, [`Plant::rk4_step`]) while
+    /// the hooks cannot push; the stages of [`derivative`](Self::derivative)
+    /// otherwise.
+    fn rk4_step(&self, t: f64, x: &P::State, u: &SVector<f64, N>, h: f64) -> P::State {
+        if !self.hooks.has_torque() {
+            return self.plant.rk4_step(t, x, u, h);
+        }
+        crate::integrate::rk4(t, x, h, |_, t, x| self.derivative(t, x, u))
+    }
+
     fn output(&self, t: f64, x: &P::State) -> Measurement<f64, N> {
         self.plant.output(t, x)
     }
