@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every figure of BENCHMARKS.md in one session, side by side on this machine:
 # criterion benches, host instruction counts, the firmware report, the
-# command-line timings, the NumPy and SciPy peers and the Python overhead.
+# command-line timings, the NumPy and SciPy peers, the Python overhead, all
+# peers side by side (scripts/peers.py) and one sample's breakdown.
 # Outputs go to $1 (default: bench-out/), one text file per step.
 #
 # Needs: the venv of .ci/run (.venv, with the bindings installed by
@@ -26,3 +27,6 @@ else
   echo "(no scipy in $scipy_py: SciPy peer skipped)"
 fi
 step "Python overhead";        "$py" scripts/bench_python.py | tee "$out/python.txt"
+# Pinned to one core: the two cores of the measuring machine differ by 1.6×.
+step "peers (one core)";       taskset -c 0 "$py" scripts/peers.py --numpy-duration 2 --ivp-methods RK45,DOP853 --ivp-duration 1 --control-duration 0.1 | tee "$out/peers.txt"
+step "one sample's breakdown"; scripts/sample_breakdown.sh | tee "$out/breakdown.txt"
