@@ -28,8 +28,8 @@ cargo build -p hydro-rise-core --no-default-features --target thumbv7em-none-eab
 step "firmware example (embedded/, thumbv7em-none-eabihf, release)"
 (cd embedded && cargo build --release --quiet)
 
-step "cargo test -p hydro-rise-core --features f64-libm (the library's f64 math)"
-cargo test -p hydro-rise-core --features f64-libm --lib
+step "cargo test -p hydro-rise-core -p hydro-rise-sim --features f64-libm (the library's f64 math)"
+cargo test -p hydro-rise-core -p hydro-rise-sim --features f64-libm --lib
 
 step "fast f64 math against the library's: every shipped run within 1e-9 rad (scripts/fast_math_agreement.sh)"
 scripts/fast_math_agreement.sh

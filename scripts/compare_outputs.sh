@@ -13,8 +13,9 @@
 # HYDRO_TOLERANCE_RAD=tol compares numerically instead of byte for byte
 # (scripts/fast_math_agreement.sh): every CSV's joint angles q and errors
 # e must agree within tol (rad); the largest difference of every other
-# column and of metrics.json is reported, not gated; figures and stdout
-# are not compared.
+# column and of metrics.json is reported, not gated (NaN on both sides
+# counts as agreement); stdout (the printed metrics and the exit status)
+# must still be equal; figures are not compared.
 #
 # For each of the shipped scenarios (scenario::SHIPPED) and each
 # controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
@@ -173,7 +174,8 @@ same() {
   if [ -n "$TOL" ]; then
     case "$1" in
       *.csv | *.json) near "$1" "$2"; return ;;
-      *) return 0 ;;
+      *.svg) return 0 ;; # figures: drawn from the CSVs compared above
+      *) ;; # stdout (the printed metrics table, the exit status): as below
     esac
   fi
   case "$1" in
@@ -209,8 +211,10 @@ for case in "${cases[@]}"; do
     [ "$side" = head ] && bin=$HEAD_BIN
     rm -rf "$WORK/out/$side/$tag"
     # shellcheck disable=SC2086
+    rc=0
     "$bin" run --scenario "$s" --controller "$c" $extra --out "$WORK/out/$side/$tag" \
-      >"$WORK/out/$side/$tag.stdout" 2>"$WORK/out/$side/$tag.stderr" || true
+      >"$WORK/out/$side/$tag.stdout" 2>"$WORK/out/$side/$tag.stderr" || rc=$?
+    echo "exit status $rc" >>"$WORK/out/$side/$tag.stdout"
   done
   for f in "$WORK/out/base/$tag"/* "$WORK/out/base/$tag.stdout"; do
     g=${f/\/base\//\/head\/}
@@ -230,7 +234,9 @@ for side in base head; do
   bin=$BASE_BIN
   [ "$side" = head ] && bin=$HEAD_BIN
   rm -rf "$WORK/out/$side/paper-cmd"
-  "$bin" paper --out "$WORK/out/$side/paper-cmd" >"$WORK/out/$side/paper-cmd.stdout" 2>&1 || true
+  rc=0
+  "$bin" paper --out "$WORK/out/$side/paper-cmd" >"$WORK/out/$side/paper-cmd.stdout" 2>&1 || rc=$?
+  echo "exit status $rc" >>"$WORK/out/$side/paper-cmd.stdout"
 done
 for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WORK/out/base/paper-cmd"/*.svg "$WORK/out/base/paper-cmd.stdout"; do
   [ -e "$f" ] || continue
@@ -242,6 +248,11 @@ for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WO
   fi
 done
 
+if [ "$(ls "$WORK/out/base/paper-cmd" 2>/dev/null | wc -l)" != "$(ls "$WORK/out/head/paper-cmd" 2>/dev/null | wc -l)" ] ||
+  [ -z "$(ls "$WORK/out/base/paper-cmd" 2>/dev/null)" ]; then
+  echo "DIFFERS: hydro paper: the file lists differ or are empty"
+  fail=1
+fi
 if [ -n "$TOL" ]; then
   cat "$REPORT"
   worst=$(python3 -c 'import re,sys; print(max([float(x) for x in re.findall(r"max \|dq\|,\|de\| = (\S+) rad", open(sys.argv[1]).read())] or [0.0]))' "$REPORT")

@@ -92,6 +92,12 @@ impl Real for f64 {
     }
 }
 
+/// `true` when the f64 step functions are the library's (the feature
+/// `f64-libm` of this crate): code elsewhere that chooses between an exact
+/// and a fast evaluation (hydro-sim's disturbance stages) branches on this,
+/// so one feature decides for the whole build.
+pub const F64_LIBM: bool = cfg!(feature = "f64-libm");
+
 /// e^x on the controller's path: [`crate::f32math`] for f32,
 /// [`crate::f64math`] for f64 (std/libm with the feature `f64-libm`).
 ///

@@ -46,31 +46,30 @@ impl<const N: usize> Sinusoid<N> {
     /// (s, c) the former and (σ, γ) the latter, sin at t + h/2 is s γ + c σ
     /// and at t + h it is s (1 − 2σ²) + 2 c σ γ; two sin_cos per joint
     /// instead of three. They differ from the direct evaluation by at most
-    /// (4 + 2 |ω t + φ|) ε |amplitude| (ε = 2⁻⁵², the direct one's rounding
-    /// of its argument ω (t + h) + φ included; tested).
-    /// With the feature `f64-libm` the three values are evaluated directly
-    /// (the library's results bit for bit).
+    /// (4 + 2 |ω| (|t| + h) + |ω t + φ|) ε |amplitude| (ε = 2⁻⁵²): both
+    /// round ω t (or ω (t + h)) and the phase's sum, the direct one also
+    /// t + h (tested with negative ω and phases that cancel ω t). With
+    /// hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) the three
+    /// values are evaluated directly (the library's results bit for bit).
     pub fn at_rk4_times(&self, t: f64, h: f64) -> [SVector<f64, N>; 3] {
-        #[cfg(feature = "f64-libm")]
-        return [self.value(t), self.value(t + h / 2.0), self.value(t + h)];
-        #[cfg(not(feature = "f64-libm"))]
-        {
-            let mut v = [self.offset; 3];
-            #[allow(
-                clippy::needless_range_loop,
-                reason = "i indexes the four parameters and the three values"
-            )]
-            for i in 0..N {
-                let (s, c) = sin_cos(self.omega[i] * t + self.phase[i]);
-                let (sd, cd) = sin_cos(self.omega[i] * (h / 2.0));
-                let (s2d, c2d) = (2.0 * sd * cd, 1.0 - 2.0 * sd * sd);
-                let a = self.amplitude[i];
-                v[0][i] += a * s;
-                v[1][i] += a * (s * cd + c * sd);
-                v[2][i] += a * (s * c2d + c * s2d);
-            }
-            v
+        if hydro_core::real::F64_LIBM {
+            return [self.value(t), self.value(t + h / 2.0), self.value(t + h)];
         }
+        let mut v = [self.offset; 3];
+        #[allow(
+            clippy::needless_range_loop,
+            reason = "i indexes the four parameters and the three values"
+        )]
+        for i in 0..N {
+            let (s, c) = sin_cos(self.omega[i] * t + self.phase[i]);
+            let (sd, cd) = sin_cos(self.omega[i] * (h / 2.0));
+            let (s2d, c2d) = (2.0 * sd * cd, 1.0 - 2.0 * sd * sd);
+            let a = self.amplitude[i];
+            v[0][i] += a * s;
+            v[1][i] += a * (s * cd + c * sd);
+            v[2][i] += a * (s * c2d + c * s2d);
+        }
+        v
     }
 
     /// The value and its first three derivatives at `t`, as a [`Reference`].
@@ -127,30 +126,46 @@ mod tests {
         }
     }
     /// The rotated stage values against the direct ones: within
-    /// (4 + 2 |ω t + φ|) ε |a| over frequencies, phases, long times and steps.
+    /// (4 + 2 |ω| (|t| + h) + |ω t + φ|) ε |a| over frequencies of both
+    /// signs, phases that cancel ω t, long times and steps.
     #[test]
     fn rk4_times_by_angle_addition_match_direct_values() {
+        if hydro_core::real::F64_LIBM {
+            return; // the direct values themselves
+        }
         let mut worst = 0.0_f64; // in units of the bound
-        for (k, w) in [0.1, 1.2, 2.0, 7.5, 40.0].into_iter().enumerate() {
+        let mut check = |w: f64, phase: f64, amplitude: f64, t: f64, h: f64| {
             let s = Sinusoid::<1> {
-                amplitude: Vector1::new(150.0 / (k as f64 + 1.0)),
+                amplitude: Vector1::new(amplitude),
                 omega: Vector1::new(w),
-                phase: Vector1::new(0.3 * k as f64),
+                phase: Vector1::new(phase),
                 offset: Vector1::new(0.5),
             };
+            let v = s.at_rk4_times(t, h);
+            let bound = (4.0 + 2.0 * w.abs() * (t.abs() + h) + (w * t + phase).abs())
+                * f64::EPSILON
+                * amplitude.abs();
+            for (got, at) in v.iter().zip([t, t + h / 2.0, t + h]) {
+                let d = (got[0] - s.value(at)[0]).abs();
+                worst = worst.max(if bound > 0.0 { d / bound } else { d });
+            }
+        };
+        for (k, w) in [0.1, 1.2, 2.0, 7.5, 40.0, -2.4, -7.5, 1e3]
+            .into_iter()
+            .enumerate()
+        {
             for h in [1e-5, 1e-4, 1e-3] {
-                for j in 0..20_000 {
+                for j in 0..5_000 {
                     let t = j as f64 * 0.0173 + (j % 7) as f64 * 400.0;
-                    let v = s.at_rk4_times(t, h);
-                    let bound = (4.0 + 2.0 * (w * (t + h) + s.phase[0]).abs())
-                        * f64::EPSILON
-                        * s.amplitude[0];
-                    for (got, at) in v.iter().zip([t, t + h / 2.0, t + h]) {
-                        worst = worst.max((got[0] - s.value(at)[0]).abs() / bound);
-                    }
+                    let a = 150.0 / (k as f64 + 1.0);
+                    check(w, 0.3 * k as f64, a, t, h);
+                    check(w, 5.57 - 0.7 * k as f64, a, t, h);
+                    // A phase that cancels ω t (the review's worst case).
+                    check(w, -w * t.round(), a, t, h);
                 }
             }
         }
+        check(1.0, 0.0, 0.0, 3.0, 1e-4); // zero amplitude: the offset exactly
         assert!(worst <= 1.0, "{worst} of the bound");
     }
 }
