@@ -277,6 +277,17 @@ def main() -> int:
         return np.array(py_deriv(*x.tolist(), u1, u2, *py_dist(t)))
 
     # SciPy solve_ivp, one call per sample.
+    def per_sample_row(name: str, step: Callable[..., list], duration: float) -> None:
+        """A peer that integrates once per sample period with u held (`step`),
+        the scalar-Python controller at every sample, --slow-repeats runs over
+        `duration` (extrapolated to the full run)."""
+        loads.append(load_avg())
+        walls, q = [], np.empty((0, 2))
+        for _ in range(args.slow_repeats):
+            wall, q = sampled(py_control, step, x_init, ts, round(duration / ts), every)
+            walls.append(wall)
+        add(Row(name, duration, walls, q, False, f"rtol {args.rtol:g}"))
+
     for method in args.ivp_methods.split(","):
         def ivp_step(t: float, x: list, u1: float, u2: float, h: float, method: str = method) -> list:
             sol = solve_ivp(rhs, (t, t + h), x, method=method, args=(u1, u2), rtol=args.rtol, atol=ATOL)
@@ -284,12 +295,7 @@ def main() -> int:
                 raise RuntimeError(f"solve_ivp {method} failed at t = {t}: {sol.message}")
             return sol.y[:, -1].tolist()
 
-        loads.append(load_avg())
-        walls, q = [], np.empty((0, 2))
-        for _ in range(args.slow_repeats):
-            wall, q = sampled(py_control, ivp_step, x_init, ts, round(args.ivp_duration / ts), every)
-            walls.append(wall)
-        add(Row(f"SciPy solve_ivp {method} per sample", args.ivp_duration, walls, q, False, f"rtol {args.rtol:g}"))
+        per_sample_row(f"SciPy solve_ivp {method} per sample", ivp_step, args.ivp_duration)
 
     # python-control, one input_output_response per sample.
     plant = ct.nlsys(lambda t, x, u, params: rhs(t, x, u[0], u[1]), None, inputs=2, states=8, outputs=8,
@@ -301,12 +307,7 @@ def main() -> int:
                                         solve_ivp_kwargs={"rtol": args.rtol, "atol": ATOL})
         return resp.states[:, -1].tolist()
 
-    loads.append(load_avg())
-    walls, q = [], np.empty((0, 2))
-    for _ in range(args.slow_repeats):
-        wall, q = sampled(py_control, control_step, x_init, ts, round(args.control_duration / ts), every)
-        walls.append(wall)
-    add(Row("python-control RK45 per sample", args.control_duration, walls, q, False, f"rtol {args.rtol:g}"))
+    per_sample_row("python-control RK45 per sample", control_step, args.control_duration)
 
     # The table.
     hydro_wall = statistics.median(rows[0].walls)

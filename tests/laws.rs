@@ -25,18 +25,26 @@ fn tmp(name: &str) -> std::path::PathBuf {
     dir
 }
 
-#[test]
-fn hydro_run_computed_torque_writes_the_registry_run() {
-    let out = tmp("ct");
-    let (ok, err) = hydro(&[
+/// `hydro run --scenario paper --controller computed-torque --out OUT EXTRA…`.
+fn run_computed_torque(out: &std::path::Path, extra: &[&str]) -> (bool, String) {
+    let out = out.to_str().unwrap();
+    let mut args = vec![
         "run",
         "--scenario",
         "paper",
         "--controller",
         "computed-torque",
         "--out",
-        out.to_str().unwrap(),
-    ]);
+        out,
+    ];
+    args.extend_from_slice(extra);
+    hydro(&args)
+}
+
+#[test]
+fn hydro_run_computed_torque_writes_the_registry_run() {
+    let out = tmp("ct");
+    let (ok, err) = run_computed_torque(&out, &[]);
     assert!(ok, "{err}");
     assert!(err.contains("torque-arm"), "{err}");
     let mut files: Vec<String> = std::fs::read_dir(&out)
@@ -89,17 +97,7 @@ fn the_hydraulic_options_are_refused_for_the_torque_arm() {
         &["--estimator", "desired"],
     ] {
         let out = tmp("refused");
-        let mut args = vec![
-            "run",
-            "--scenario",
-            "paper",
-            "--controller",
-            "computed-torque",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(opt);
-        let (ok, err) = hydro(&args);
+        let (ok, err) = run_computed_torque(&out, opt);
         assert!(!ok, "{opt:?}");
         assert!(
             err.contains("drives the torque-arm plant"),
