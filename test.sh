@@ -48,6 +48,7 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
   "$PY" -m pip install --quiet "maturin>=1.9.4,<2"
   PATH="$("$PY" -c 'import sysconfig; print(sysconfig.get_path("scripts"))'):$PATH" \
     "$PY" -m pip install --quiet --no-build-isolation "./crates/hydro-py[test]"
+  "$PY" scripts/sync_stub.py --check
   "$PY" -m mypy.stubtest hydro._hydro --allowlist crates/hydro-py/stubtest-allowlist.txt
   # HYDRO_CLI: the parity test requires that binary (fails, not skips).
   HYDRO_CLI="$PWD/target/release/hydro" "$PY" -m pytest -q crates/hydro-py/tests
