@@ -14,7 +14,7 @@
 # (scripts/fast_math_agreement.sh): every CSV's joint angles q and errors
 # e must agree within tol (rad); the largest difference of every other
 # column and of metrics.json is reported, not gated (NaN on both sides
-# counts as agreement); stdout (the printed metrics and the exit status)
+# counts as agreement there; a NaN q or e fails); stdout (the printed metrics and the exit status)
 # must still be equal; figures are not compared.
 #
 # For each of the shipped scenarios (scenario::SHIPPED) and each
@@ -152,12 +152,14 @@ else:
         for name, x, y in zip(ha, ya, yb):
             x, y = float(x), float(y)
             d = abs(x - y) if x != y else 0.0
-            if math.isnan(x) and math.isnan(y):
+            tracked = name.split("_")[0] in ("q", "e")
+            if math.isnan(x) and math.isnan(y) and not tracked:
                 d = 0.0
             elif math.isnan(d):
+                # A NaN angle or error is a failed run, never an agreement.
                 d = math.inf
             worst[name] = max(worst.get(name, 0.0), d)
-            if name.split("_")[0] in ("q", "e"):
+            if tracked:
                 gated = max(gated, d)
     unit = "absolute"
     if gated > tol:
