@@ -188,7 +188,7 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
         Error::UnknownVariant(name) => PyValueError::new_err(match hydro_sim::laws::get(&name) {
             Some(law) => format!(
                 "controller `{name}` drives the {}: this runs the paper's controllers only ({}); \
-                 hydro.simulate runs every law",
+                 hydro.simulate and hydro.Simulator run every law",
                 law.plant.name(),
                 Variant::ALL.map(Variant::name).join(", ")
             ),

@@ -1,26 +1,11 @@
-//! `hydro.Simulator`: the closed loop of `hydro run` one sample at a time
-//! (hydro-sim's [`Simulator`], the loop every run uses), for the Gym
-//! environment and for callers that act between samples. It steps the
-//! paper's three controllers on the hydraulic arm; the other laws of
-//! `hydro_sim::laws::LAWS` (computed torque on the torque arm) run whole
-//! through `simulate`.
-//!
-//! Between calls the run is a [`Suspended`] value (owned, no borrows); each
-//! call resumes it with the parts this object owns (setup, envelope,
-//! controller), steps, and suspends it again: a move of the run state, no
-//! copy of the loop.
+//! `hydro.Simulator`: the closed loop of `hydro run` one sample at a time,
+//! for the Gym environment and for callers that act between samples: any
+//! law of `hydro_sim::laws::LAWS` on its plant, through hydro-sim's
+//! [`Stepping`] (the entry's `start`, the loop every run uses).
 
-use std::time::Instant;
-
-use hydro_sim::hydraulic_arm::{ArmState, HydraulicArm};
-use hydro_sim::hydro_core::na::SVector;
-use hydro_sim::hydro_core::{
-    BacksteppingController, Controller, PlanarArm, PrescribedPerformance, Variant,
-};
-use hydro_sim::plant::JointPlant;
-use hydro_sim::reference::Sinusoid;
-use hydro_sim::run::{Method, NoHooks, RunOutput, SimError, Simulator, Suspended};
-use hydro_sim::scenario::{Scenario, Setup, NODES};
+use hydro_sim::laws::Entry;
+use hydro_sim::scenario::Scenario;
+use hydro_sim::stepping::{StepError, Stepping};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -28,222 +13,32 @@ use crate::error::{Error, Result};
 use crate::scenario::scenario_arg;
 use crate::sim::SimulationResult;
 
-type Ppf<const N: usize> = BacksteppingController<f64, PlanarArm<f64, N>, N, NODES>;
-type PpfState<const N: usize> = <Ppf<N> as Controller<f64, N>>::State;
-type Arm<const N: usize> = HydraulicArm<PlanarArm<f64, N>, N>;
-type Sim<'a, 'h, const N: usize> = Simulator<
-    'a,
-    'h,
-    Arm<N>,
-    PlanarArm<f64, N>,
-    Sinusoid<N>,
-    PrescribedPerformance<f64, N>,
-    Ppf<N>,
-    NoHooks,
-    N,
->;
-
-/// One scenario's run with its parts, suspended between calls.
-struct Owned<const N: usize> {
-    setup: Setup<N>,
-    envelope: PrescribedPerformance<f64, N>,
-    controller: Ppf<N>,
-    run: Option<Suspended<ArmState<N>, PpfState<N>, N>>,
+/// A stepped run and what its errors name.
+struct Run {
+    inner: Box<dyn Stepping>,
     scenario: Scenario,
-    variant: Variant,
-    /// Wall time spent inside the loop so far (s).
-    wall_s: f64,
+    law: &'static Entry,
 }
 
-impl<const N: usize> Owned<N> {
-    fn new(
-        s: &Scenario,
-        variant: Variant,
-        q0: Option<&[f64]>,
-        duration_s: Option<f64>,
-    ) -> Result<Self> {
-        let mut setup = s.build::<N>()?;
-        if let Some(q0) = q0 {
-            if q0.len() != N || !q0.iter().all(|x| x.is_finite()) {
-                return Err(Error::Value(format!(
-                    "q0: expected {N} finite angles (rad), got {q0:?}"
-                )));
+impl Run {
+    /// `r`, with a [`StepError`] as the bindings' error.
+    fn map<T>(&self, r: std::result::Result<T, StepError>) -> Result<T> {
+        r.map_err(|e| match e {
+            StepError::Failed(failure) => Error::Simulation {
+                failure,
+                scenario: Box::new(self.scenario.clone()),
+                controller: self.law.name.to_string(),
+            },
+            StepError::Finished => {
+                Error::Value("the run has finished (result() was called, or it failed)".into())
             }
-            setup.x0.q = SVector::from_column_slice(q0);
-        }
-        if let Some(d) = duration_s {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(Error::Value(format!(
-                    "duration_s: expected a positive time, got {d}"
-                )));
-            }
-            let mut scenario = s.clone();
-            scenario.sim.duration_s = d;
-            // The recording is reserved up front: check its size as for a scenario.
-            scenario.validate()?;
-            setup.sim.duration_s = d;
-        }
-        let (controller, envelope) = setup.controller_and_envelope(variant);
-        let mut me = Self {
-            setup,
-            envelope,
-            controller,
-            run: None,
-            scenario: s.clone(),
-            variant,
-            wall_s: 0.0,
-        };
-        let l = me.setup.closed_loop(&me.envelope, Method::Rk4);
-        let mut hooks = NoHooks;
-        me.run = Some(Simulator::new(&l, &me.controller, &mut hooks).suspend());
-        Ok(me)
-    }
-
-    /// Resumes the run, applies `f`, suspends it again; a [`SimError`]
-    /// from `f` ends the run with its partial result.
-    fn with<T>(
-        &mut self,
-        f: impl FnOnce(&mut Sim<'_, '_, N>) -> std::result::Result<T, SimError>,
-    ) -> Result<T> {
-        let Self {
-            setup,
-            envelope,
-            controller,
-            run,
-            scenario,
-            variant,
-            wall_s,
-        } = self;
-        let s = run.take().ok_or_else(|| {
-            Error::Value("the run has finished (result() was called, or it failed)".into())
-        })?;
-        let start = Instant::now();
-        let l = setup.closed_loop(envelope, Method::Rk4);
-        let mut hooks = NoHooks;
-        let mut sim = Simulator::resume(&l, controller, &mut hooks, s);
-        let out = f(&mut sim);
-        *wall_s += start.elapsed().as_secs_f64();
-        match out {
-            Ok(v) => {
-                *run = Some(sim.suspend());
-                Ok(v)
-            }
-            Err(e) => Err(Error::Simulation {
-                failure: sim.fail(e),
-                scenario: Box::new(scenario.clone()),
-                controller: variant.name().to_string(),
-            }),
-        }
-    }
-}
-
-/// [`Owned`] for any joint count.
-trait Stepper: Send + Sync {
-    fn n(&self) -> usize;
-    fn name(&self) -> &'static str;
-    fn scenario(&self) -> &Scenario;
-    fn wall_s(&self) -> f64;
-    fn clock(&mut self) -> Result<(f64, u64, u64, bool)>;
-    fn state(&mut self) -> Result<Vec<f64>>;
-    fn input(&mut self) -> Result<Vec<f64>>;
-    fn reference(&mut self) -> Result<[Vec<f64>; 4]>;
-    fn sample(&mut self) -> Result<Vec<f64>>;
-    fn step(&mut self, u: Option<&[f64]>, residual: bool, samples: u64) -> Result<bool>;
-    fn advance_to(&mut self, t: f64) -> Result<()>;
-    fn finish(&mut self) -> Result<RunOutput>;
-}
-
-impl<const N: usize> Stepper for Owned<N> {
-    fn n(&self) -> usize {
-        N
-    }
-    fn name(&self) -> &'static str {
-        self.variant.name()
-    }
-    fn scenario(&self) -> &Scenario {
-        &self.scenario
-    }
-    fn wall_s(&self) -> f64 {
-        self.wall_s
-    }
-    fn clock(&mut self) -> Result<(f64, u64, u64, bool)> {
-        self.with(|s| Ok((s.time(), s.index(), s.last_index(), s.is_done())))
-    }
-    fn state(&mut self) -> Result<Vec<f64>> {
-        self.with(|s| Ok(<Arm<N> as JointPlant<N>>::to_flat(s.state())))
-    }
-    fn input(&mut self) -> Result<Vec<f64>> {
-        self.with(|s| Ok(s.input().as_slice().to_vec()))
-    }
-    fn reference(&mut self) -> Result<[Vec<f64>; 4]> {
-        self.with(|s| {
-            let r = s.reference();
-            Ok([r.q, r.dq, r.ddq, r.dddq].map(|v| v.as_slice().to_vec()))
+            StepError::Command(m) => Error::Value(m),
         })
     }
-    fn sample(&mut self) -> Result<Vec<f64>> {
-        self.with(|s| Ok(s.sample().as_slice().to_vec()))
-    }
-    fn step(&mut self, u: Option<&[f64]>, residual: bool, samples: u64) -> Result<bool> {
-        let u = match u {
-            Some(u) if u.len() != N || !u.iter().all(|x| x.is_finite()) => {
-                return Err(Error::Value(format!(
-                    "u: expected {N} finite valve commands (V), got {u:?}"
-                )))
-            }
-            Some(u) => Some(SVector::<f64, N>::from_column_slice(u)),
-            None => None,
-        };
-        let limit = self.setup.controller.valve_limit_v;
-        self.with(|s| {
-            for _ in 0..samples {
-                if s.is_done() {
-                    break;
-                }
-                if let Some(a) = u {
-                    let base = if residual {
-                        s.sample()
-                    } else {
-                        SVector::zeros()
-                    };
-                    let mut cmd = base + a;
-                    for (c, l) in cmd.iter_mut().zip(limit.iter()) {
-                        *c = c.clamp(-l, *l);
-                    }
-                    s.set_command(cmd);
-                }
-                s.integrate()?;
-                // The sample at the new time, so that it is taken (and
-                // recorded) once the last interval is integrated.
-                if s.index() == s.last_index() {
-                    s.sample();
-                }
-            }
-            Ok(!s.is_done())
-        })
-    }
-    fn advance_to(&mut self, t: f64) -> Result<()> {
-        self.with(|s| {
-            s.advance_to(t)?;
-            if s.index() == s.last_index() {
-                s.sample();
-            }
-            Ok(())
-        })
-    }
-    fn finish(&mut self) -> Result<RunOutput> {
-        let out = self.with(|s| {
-            s.sample();
-            Ok(())
-        });
-        out?;
-        let run = self
-            .run
-            .take()
-            .ok_or_else(|| Error::Value("the run has finished".into()))?;
-        let l = self.setup.closed_loop(&self.envelope, Method::Rk4);
-        let mut hooks = NoHooks;
-        Ok(Simulator::resume(&l, &self.controller, &mut hooks, run).finish())
+
+    fn clock(&mut self) -> Result<hydro_sim::stepping::Clock> {
+        let c = self.inner.clock();
+        self.map(c)
     }
 }
 
@@ -258,18 +53,17 @@ impl<const N: usize> Stepper for Owned<N> {
 ///
 /// Args:
 ///     scenario (Scenario | str | os.PathLike): the experiment.
-///     controller (str): ``"ppf-rise-nn"`` (default), ``"rise-nn"`` or
-///         ``"rise"`` (the laws of :data:`LAWS` on the hydraulic arm;
-///         :func:`simulate` runs the others).
+///     controller (str): a law of :data:`LAWS` (default ``"ppf-rise-nn"``),
+///         on its plant: the paper's three on the hydraulic arm,
+///         ``"computed-torque"`` on the torque arm.
 ///     q0 (Sequence[float] | None): initial joint angles (rad) instead of
 ///         the scenario's (the pressures keep the scenario's static balance).
 ///     duration_s (float | None): the run's length instead of ``sim.duration_s``.
 ///
 /// Raises:
-///     ConfigError: the scenario is invalid.
-///     ValueError: ``controller`` names none of the three (the message
-///         says when it is a law on another plant), or a bad ``q0`` or
-///         ``duration_s``.
+///     ConfigError: the scenario is invalid, or a bad ``q0`` (field
+///         ``q0``) or ``duration_s`` (field ``sim.duration_s``).
+///     ValueError: ``controller`` names no law of :data:`LAWS`.
 ///
 /// Example:
 ///     >>> sim = hydro.Simulator(hydro.Scenario.paper(), duration_s=0.01)
@@ -279,9 +73,10 @@ impl<const N: usize> Stepper for Owned<N> {
 ///     2
 #[pyclass(name = "Simulator", module = "hydro._hydro")]
 pub struct PySimulator {
-    inner: Box<dyn Stepper>,
-    /// The constructor's arguments (scenario, controller, q0, duration_s).
-    args: (Scenario, Variant, Option<Vec<f64>>, Option<f64>),
+    run: Run,
+    /// The constructor's arguments (q0, duration_s; the scenario and the
+    /// law are the run's).
+    args: (Option<Vec<f64>>, Option<f64>),
     /// Every call that advanced the run, in order: a copy (deepcopy,
     /// pickle) is the constructor and this replayed, the same loop on the
     /// same inputs, so it continues bit for bit.
@@ -306,18 +101,18 @@ enum Call {
 impl PySimulator {
     fn build(
         s: &Scenario,
-        variant: Variant,
+        law: &'static Entry,
         q0: Option<Vec<f64>>,
         duration_s: Option<f64>,
     ) -> Result<Self> {
-        let q = q0.as_deref();
-        let inner: Box<dyn Stepper> = hydro_sim::with_joints!(s.joints(), N => {
-            Box::new(Owned::<N>::new(s, variant, q, duration_s)?) as Box<dyn Stepper>
-        })
-        .map_err(Error::Scenario)?;
+        let inner = (law.start)(s, q0.as_deref(), duration_s)?;
         Ok(Self {
-            inner,
-            args: (s.clone(), variant, q0, duration_s),
+            run: Run {
+                inner,
+                scenario: s.clone(),
+                law,
+            },
+            args: (q0, duration_s),
             log: Vec::new(),
         })
     }
@@ -325,11 +120,16 @@ impl PySimulator {
     fn apply(&mut self, py: Python<'_>, call: &Call) -> Result<()> {
         match call {
             Call::Step(u, residual, samples) => {
-                self.inner.step(u.as_deref(), *residual, *samples)?;
+                let r = self.run.inner.step(u.as_deref(), *residual, *samples);
+                self.run.map(r)?;
             }
-            Call::AdvanceTo(t) => self.inner.advance_to(*t)?,
+            Call::AdvanceTo(t) => {
+                let r = self.run.inner.advance_to(*t);
+                self.run.map(r)?;
+            }
             Call::Sample(_) => {
-                self.inner.sample()?;
+                let r = self.run.inner.sample();
+                self.run.map(r)?;
             }
             Call::Finish(_) => {
                 self.result(py)?;
@@ -354,9 +154,9 @@ impl PySimulator {
         q0: Option<Vec<f64>>,
         duration_s: Option<f64>,
     ) -> Result<Self> {
-        let variant = crate::convert::variant(controller)?;
+        let law = crate::convert::law(controller)?;
         let s = scenario_arg(py, scenario, "scenario")?;
-        Self::build(&s, variant, q0, duration_s)
+        Self::build(&s, law, q0, duration_s)
     }
 
     /// Rebuilds a simulator from :meth:`__reduce__`'s state: constructs it
@@ -396,12 +196,15 @@ impl PySimulator {
     )> {
         let py = slf.py();
         let me = slf.borrow();
-        let (s, v, q0, d) = &me.args;
+        let (q0, d) = &me.args;
         Ok((
             slf.get_type().getattr("_replay")?,
             (
-                Py::new(py, crate::scenario::PyScenario::new(s.clone()))?,
-                v.name(),
+                Py::new(
+                    py,
+                    crate::scenario::PyScenario::new(me.run.scenario.clone()),
+                )?,
+                me.run.law.name,
                 q0.clone(),
                 *d,
                 me.log.clone(),
@@ -412,45 +215,49 @@ impl PySimulator {
     /// The number of joints n.
     #[getter]
     fn n_joints(&self) -> usize {
-        self.inner.n()
+        self.run.inner.joints()
     }
 
     /// The current time t_k (s).
     #[getter]
     fn t(&mut self) -> Result<f64> {
-        Ok(self.inner.clock()?.0)
+        Ok(self.run.clock()?.t)
     }
 
     /// The current sample index k.
     #[getter]
     fn index(&mut self) -> Result<u64> {
-        Ok(self.inner.clock()?.1)
+        Ok(self.run.clock()?.index)
     }
 
     /// The last sample index K = round(duration / T_s).
     #[getter]
     fn last_index(&mut self) -> Result<u64> {
-        Ok(self.inner.clock()?.2)
+        Ok(self.run.clock()?.last_index)
     }
 
     /// Whether the last sample was taken (no more :meth:`step`).
     #[getter]
     fn done(&mut self) -> Result<bool> {
-        Ok(self.inner.clock()?.3)
+        Ok(self.run.clock()?.done)
     }
 
-    /// The true plant state at t_k, ``[q, dq, p1, p2]`` (rad, rad/s, Pa,
-    /// Pa), shape (4n,) (a new array).
+    /// The true plant state at t_k (a new array): ``[q, dq, p1, p2]`` (rad,
+    /// rad/s, Pa, Pa), shape (4n,), on the hydraulic arm; ``[q, dq]``,
+    /// shape (2n,), on the torque arm (``"computed-torque"``).
     #[getter]
     fn state(&mut self, py: Python<'_>) -> Result<Py<PyArray1<f64>>> {
-        Ok(array(py, &self.inner.state()?))
+        let x = self.run.inner.state();
+        Ok(array(py, &self.run.map(x)?))
     }
 
     /// The command the plant received over the last interval
-    /// [t_k−1, t_k) (V), shape (n,); zeros at k = 0.
+    /// [t_k−1, t_k) in the plant's unit (V, or N·m on the torque arm),
+    /// shape (n,); zeros at k = 0.
     #[getter]
     fn input(&mut self, py: Python<'_>) -> Result<Py<PyArray1<f64>>> {
-        Ok(array(py, &self.inner.input()?))
+        let u = self.run.inner.input();
+        Ok(array(py, &self.run.map(u)?))
     }
 
     /// The reference at t_k: ``(qd, dqd, ddqd, dddqd)``, each shape (n,).
@@ -464,14 +271,17 @@ impl PySimulator {
         Py<PyArray1<f64>>,
         Py<PyArray1<f64>>,
     )> {
-        let [a, b, c, d] = self.inner.reference()?;
+        let r = self.run.inner.reference();
+        let [a, b, c, d] = self.run.map(r)?;
         Ok((array(py, &a), array(py, &b), array(py, &c), array(py, &d)))
     }
 
     /// Takes sample k if it was not taken (measure, control, metrics,
-    /// record) and returns the controller's command u_k (V), shape (n,).
+    /// record) and returns the controller's command u_k (V, or N·m on the
+    /// torque arm), shape (n,).
     fn sample(&mut self, py: Python<'_>) -> Result<Py<PyArray1<f64>>> {
-        let u = self.inner.sample()?;
+        let u = self.run.inner.sample();
+        let u = self.run.map(u)?;
         self.log.push(Call::Sample(true));
         Ok(array(py, &u))
     }
@@ -481,8 +291,10 @@ impl PySimulator {
     ///
     /// Args:
     ///     u (Sequence[float] | None): the command the plant receives over
-    ///         these samples (V), clipped to ±``valve.limit_v``; ``None``:
-    ///         the controller's own u_k.
+    ///         these samples, in its unit, clipped to the law's limit
+    ///         (±``valve.limit_v`` V on the hydraulic arm, computed torque's
+    ///         torque limit on the torque arm); ``None``: the controller's
+    ///         own u_k.
     ///     residual (bool): add ``u`` to the controller's u_k (then clip).
     ///     samples (int): how many samples.
     ///
@@ -492,9 +304,11 @@ impl PySimulator {
     /// Raises:
     ///     SimulationError: the plant state became non-finite (the run ends;
     ///         ``.partial`` has it up to there).
+    ///     ValueError: ``u`` is not n finite numbers.
     #[pyo3(signature = (u = None, *, residual = false, samples = 1))]
     fn step(&mut self, u: Option<Vec<f64>>, residual: bool, samples: u64) -> Result<bool> {
-        let more = self.inner.step(u.as_deref(), residual, samples)?;
+        let more = self.run.inner.step(u.as_deref(), residual, samples);
+        let more = self.run.map(more)?;
         self.log.push(Call::Step(u, residual, samples));
         Ok(more)
     }
@@ -505,7 +319,8 @@ impl PySimulator {
     /// Raises:
     ///     SimulationError: as :meth:`step`.
     fn advance_to(&mut self, t: f64) -> Result<()> {
-        self.inner.advance_to(t)?;
+        let r = self.run.inner.advance_to(t);
+        self.run.map(r)?;
         self.log.push(Call::AdvanceTo(t));
         Ok(())
     }
@@ -517,29 +332,26 @@ impl PySimulator {
     /// Returns:
     ///     SimulationResult: the run so far.
     fn result(&mut self, py: Python<'_>) -> Result<SimulationResult> {
-        let out = self.inner.finish()?;
+        let out = self.run.inner.finish();
+        let out = self.run.map(out)?;
         self.log.push(Call::Finish("result".into()));
         Ok(SimulationResult::from_named(
             py,
-            self.inner.scenario(),
-            self.inner.name(),
+            &self.run.scenario,
+            self.run.law.name,
             out,
-            self.inner.wall_s(),
+            self.run.inner.wall_s(),
         )?)
     }
 
     fn __repr__(&mut self) -> String {
-        match self.inner.clock() {
-            Ok((t, k, end, _)) => format!(
-                "<hydro.Simulator {} on '{}': sample {k} of {end}, t = {t} s>",
-                self.inner.name(),
-                self.inner.scenario().name
+        let (name, scenario) = (self.run.law.name, self.run.scenario.name.clone());
+        match self.run.clock() {
+            Ok(c) => format!(
+                "<hydro.Simulator {name} on '{scenario}': sample {} of {}, t = {} s>",
+                c.index, c.last_index, c.t
             ),
-            Err(_) => format!(
-                "<hydro.Simulator {} on '{}': finished>",
-                self.inner.name(),
-                self.inner.scenario().name
-            ),
+            Err(_) => format!("<hydro.Simulator {name} on '{scenario}': finished>"),
         }
     }
 }

@@ -138,7 +138,7 @@ def test_the_command_unit_is_the_plants(short) -> None:
     assert "N·m on the torque-arm" in hydro.SimulationResult.u.__doc__
 
 
-def test_computed_torque_runs_in_batches_but_not_in_the_stepper(short) -> None:
+def test_computed_torque_runs_in_batches_and_in_the_stepper(short) -> None:
     s = short.copy()
     s.sim.duration_s = 0.05
     one = hydro.simulate(s, "computed-torque")
@@ -146,11 +146,34 @@ def test_computed_torque_runs_in_batches_but_not_in_the_stepper(short) -> None:
     assert many.controller == "computed-torque"
     np.testing.assert_array_equal(bits(many.q), bits(one.q))
     np.testing.assert_array_equal(bits(many.final_state), bits(one.final_state))
-    # hydro.Simulator and hydro.Controller step the paper's laws only, and
-    # say why for a law on another plant.
-    for make in (lambda: hydro.Simulator(s, "computed-torque"), lambda: hydro.Controller(s, "computed-torque")):
-        with pytest.raises(ValueError, match="drives the torque-arm"):
-            make()
+    # hydro.Simulator steps any law of LAWS on its plant: to its end it is
+    # simulate's run bit for bit, its state is the torque arm's [q, dq].
+    sim = hydro.Simulator(s, "computed-torque")
+    assert sim.state.shape == (4,) and "computed-torque" in repr(sim)
+    while sim.step(samples=7):
+        pass
+    stepped = sim.result()
+    assert stepped.controller == "computed-torque"
+    for name in hydro.SIGNALS:
+        assert np.array_equal(bits(stepped.signal(name)), bits(one.signal(name))), name
+    np.testing.assert_array_equal(bits(stepped.final_state), bits(one.final_state))
+    assert stepped.units["u_1"] == "N·m"
+    # A caller's torque is clipped to the law's limit, not the valve's 10 V.
+    sim = hydro.Simulator(s, "computed-torque")
+    sim.step([1e9, -1e9])
+    assert np.all(np.abs(sim.input) > 10.0) and sim.input[0] == -sim.input[1]
+    with pytest.raises(ValueError, match="N·m"):
+        sim.step([1.0])
+    # A pickled stepper replays on the same law.
+    sim.step(samples=3)
+    back = pickle.loads(pickle.dumps(sim))
+    assert (back.index, repr(back)) == (sim.index, repr(sim))
+    np.testing.assert_array_equal(bits(back.state), bits(sim.state))
+    # hydro.Controller is the paper's controller alone, and says why not.
+    with pytest.raises(ValueError, match="drives the torque-arm"):
+        hydro.Controller(s, "computed-torque")
+    with pytest.raises(ValueError, match="expected one of"):
+        hydro.Simulator(s, "pid")
     # A pickled result of computed torque must hold its plant's state, [q, dq].
     _, (state,) = one.__reduce__()
     bad = dict(state)

@@ -24,14 +24,15 @@
 //! run ([`crate::run::simulate`]); the metrics are measured against the
 //! scenario's PPF envelope.
 
-use crate::run::{simulate, Law, LawSignals, Loop, Method, Progress, RunOutput};
-use crate::scenario::Scenario;
+use crate::run::{simulate, Law, LawSignals, Method, Progress, RunOutput};
+use crate::scenario::{Scenario, ScenarioError, Setup};
+use crate::stepping::{Parts, Stepping};
 use crate::study::StudyError;
 use crate::torque_arm::{JointState, TorqueArm};
 use hydro_core::na::SVector;
 use hydro_core::{
-    clip_command, ArmDynamics, Command, ConfigError, Controller, Flags, Measurement, Reference,
-    StepFlags, Telemetry,
+    clip_command, ArmDynamics, Command, ConfigError, Controller, Flags, Measurement, PlanarArm,
+    Reference, StepFlags, Telemetry,
 };
 use std::time::Instant;
 
@@ -193,17 +194,15 @@ pub fn run_scenario(
     crate::with_joints!(scenario.joints(), N => run_n::<N>(scenario, method, progress))?
 }
 
-fn run_n<const N: usize>(
-    scenario: &Scenario,
-    method: Method,
-    progress: Progress<'_>,
-) -> Result<(RunOutput, f64), StudyError> {
-    let setup = scenario.build::<N>()?;
+/// Computed torque's closed-loop parts on a scenario's setup: the torque
+/// arm of its true arm and τ1, the law on its nominal model with
+/// [`GAINS`], the scenario's trajectory, envelope (for the metrics), q(0),
+/// q̇(0) and sampling. The batch run ([`run_scenario`]) and the stepper
+/// ([`start`]) are made from it.
+pub fn parts<const N: usize>(
+    setup: &Setup<N>,
+) -> Parts<TorqueArm<PlanarArm<f64, N>, N>, ComputedTorque<PlanarArm<f64, N>, N>, N> {
     let (_, envelope) = setup.controller_and_envelope(hydro_core::Variant::Rise);
-    let plant = TorqueArm {
-        arm: setup.plant.arm,
-        tau1: setup.plant.disturbance.tau1,
-    };
     let (kp, kd, limit) = GAINS;
     // Constant, valid gains: `new` cannot fail (a test checks it).
     let law = ComputedTorque::new(
@@ -213,22 +212,50 @@ fn run_n<const N: usize>(
         SVector::repeat(limit),
     )
     .unwrap_or_else(|e| unreachable!("computed torque's gains: {e}"));
-    let l = Loop {
-        plant: &plant,
-        nominal: &setup.nominal,
-        trajectory: &setup.trajectory,
-        envelope: &envelope,
+    Parts {
+        plant: TorqueArm {
+            arm: setup.plant.arm,
+            tau1: setup.plant.disturbance.tau1,
+        },
+        nominal: setup.nominal,
+        trajectory: setup.trajectory,
+        envelope,
         x0: JointState {
             q: setup.x0.q,
             dq: setup.x0.dq,
         },
         sim: setup.sim,
-        method,
         supply_acceleration: false,
-    };
+        controller: law,
+        command_limit: SVector::repeat(limit),
+    }
+}
+
+fn run_n<const N: usize>(
+    scenario: &Scenario,
+    method: Method,
+    progress: Progress<'_>,
+) -> Result<(RunOutput, f64), StudyError> {
+    let parts = parts::<N>(&scenario.build::<N>()?);
+    let l = parts.closed_loop(method);
     let start = Instant::now();
-    let out = simulate(&l, &law, progress).map_err(StudyError::Simulation)?;
+    let out = simulate(&l, &parts.controller, progress).map_err(StudyError::Simulation)?;
     Ok((out, start.elapsed().as_secs_f64()))
+}
+
+/// Computed torque on `scenario`, one sample at a time (see
+/// [`crate::stepping::start`] for `q0` and `duration_s`).
+///
+/// # Errors
+/// As [`crate::stepping::start`].
+pub fn start(
+    scenario: &Scenario,
+    q0: Option<&[f64]>,
+    duration_s: Option<f64>,
+) -> Result<Box<dyn Stepping>, ScenarioError> {
+    crate::with_joints!(scenario.joints(), N => {
+        crate::stepping::start(scenario, q0, duration_s, parts::<N>)?
+    })
 }
 
 #[cfg(test)]

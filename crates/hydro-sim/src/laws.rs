@@ -17,16 +17,26 @@
 //! controllers are entries too (`hydro paper` still runs them through
 //! [`crate::study::compare`], which also measures the paper's claims).
 
+use crate::hydraulic_arm::HydraulicArm;
 use crate::plant::PlantKind;
 use crate::run::{Method, Progress, RunOutput};
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, ScenarioError, Setup, NODES};
+use crate::stepping::{Parts, Stepping};
 use crate::study::{controller_json, run_scenario, StudyError};
-use hydro_core::{ErrorTransform, Variant};
+use hydro_core::{
+    AccelerationEstimator, BacksteppingController, ErrorTransform, PlanarArm, Variant,
+};
 use serde_json::json;
 
 /// How an [`Entry`] runs on a scenario: the run and the wall time of the
 /// simulation alone (s). `progress` as for [`crate::run::simulate`].
 pub type Runner = fn(&Scenario, Method, Progress<'_>) -> Result<(RunOutput, f64), StudyError>;
+
+/// How an [`Entry`] starts on a scenario one sample at a time: its
+/// [`Stepping`] run, with the initial joint angles `q0` and the length
+/// `duration_s` instead of the scenario's (see [`crate::stepping::start`]).
+pub type Starter =
+    fn(&Scenario, Option<&[f64]>, Option<f64>) -> Result<Box<dyn Stepping>, ScenarioError>;
 
 /// One control law of [`LAWS`].
 #[derive(Debug, Clone, Copy)]
@@ -46,6 +56,10 @@ pub struct Entry {
     pub variant: Option<Variant>,
     /// How it runs.
     pub run: Runner,
+    /// How it runs one sample at a time (`hydro.Simulator`, the Gym
+    /// environment); stepped to its end it is [`run`](Self::run)'s run bit
+    /// for bit.
+    pub start: Starter,
 }
 
 impl Entry {
@@ -117,6 +131,65 @@ fn paper(
     run_scenario(scenario, variant, method, progress).map(|r| (r.output, r.wall_s))
 }
 
+/// A paper controller's closed-loop parts on a scenario's setup (the loop of
+/// [`Setup::closed_loop`] with the controller `variant`).
+pub fn paper_parts<const N: usize>(
+    setup: &Setup<N>,
+    variant: Variant,
+) -> Parts<
+    HydraulicArm<PlanarArm<f64, N>, N>,
+    BacksteppingController<f64, PlanarArm<f64, N>, N, NODES>,
+    N,
+> {
+    let (controller, envelope) = setup.controller_and_envelope(variant);
+    Parts {
+        plant: setup.plant,
+        nominal: setup.nominal,
+        trajectory: setup.trajectory,
+        envelope,
+        x0: setup.x0,
+        sim: setup.sim,
+        supply_acceleration: setup.controller.acceleration == AccelerationEstimator::Measured,
+        controller,
+        command_limit: setup.controller.valve_limit_v,
+    }
+}
+
+fn paper_start(
+    s: &Scenario,
+    variant: Variant,
+    q0: Option<&[f64]>,
+    d: Option<f64>,
+) -> Result<Box<dyn Stepping>, ScenarioError> {
+    crate::with_joints!(s.joints(), N => {
+        crate::stepping::start(s, q0, d, |setup: &Setup<N>| paper_parts(setup, variant))?
+    })
+}
+
+fn ppf_rise_nn_start(
+    s: &Scenario,
+    q0: Option<&[f64]>,
+    d: Option<f64>,
+) -> Result<Box<dyn Stepping>, ScenarioError> {
+    paper_start(s, Variant::PpfRiseNn, q0, d)
+}
+
+fn rise_nn_start(
+    s: &Scenario,
+    q0: Option<&[f64]>,
+    d: Option<f64>,
+) -> Result<Box<dyn Stepping>, ScenarioError> {
+    paper_start(s, Variant::RiseNn, q0, d)
+}
+
+fn rise_start(
+    s: &Scenario,
+    q0: Option<&[f64]>,
+    d: Option<f64>,
+) -> Result<Box<dyn Stepping>, ScenarioError> {
+    paper_start(s, Variant::Rise, q0, d)
+}
+
 fn ppf_rise_nn(s: &Scenario, m: Method, p: Progress<'_>) -> Result<(RunOutput, f64), StudyError> {
     paper(s, Variant::PpfRiseNn, m, p)
 }
@@ -140,6 +213,7 @@ pub const LAWS: &[Entry] = &[
         transform: ErrorTransform::Ppf,
         variant: Some(Variant::PpfRiseNn),
         run: ppf_rise_nn,
+        start: ppf_rise_nn_start,
     },
     Entry {
         name: "rise-nn",
@@ -149,6 +223,7 @@ pub const LAWS: &[Entry] = &[
         transform: ErrorTransform::Identity,
         variant: Some(Variant::RiseNn),
         run: rise_nn,
+        start: rise_nn_start,
     },
     Entry {
         name: "rise",
@@ -157,6 +232,7 @@ pub const LAWS: &[Entry] = &[
         transform: ErrorTransform::Identity,
         variant: Some(Variant::Rise),
         run: rise,
+        start: rise_start,
     },
     Entry {
         name: "computed-torque",
@@ -166,6 +242,7 @@ pub const LAWS: &[Entry] = &[
         transform: ErrorTransform::Identity,
         variant: None,
         run: crate::computed_torque::run_scenario,
+        start: crate::computed_torque::start,
     },
 ];
 
@@ -242,6 +319,55 @@ mod tests {
                 "physical"
             };
             assert_eq!(doc["plant"], plant, "{}", e.name);
+        }
+    }
+
+    #[test]
+    fn each_law_stepped_to_its_end_is_its_batch_run_bit_for_bit() {
+        let mut s = Scenario::heavy();
+        s.sim.duration_s = 0.02;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for e in LAWS {
+            let batch = e.simulate(&s, Method::Rk4, None).unwrap().output;
+            let mut run = (e.start)(&s, None, None).unwrap();
+            assert_eq!(run.joints(), 2);
+            assert_eq!(run.state().unwrap().len(), e.state_len(2), "{}", e.name);
+            while run.step(None, false, 3).unwrap() {}
+            let stepped = run.finish().unwrap();
+            for sig in crate::record::TABLE {
+                let (a, b) = (
+                    stepped.recording.signal(sig.name),
+                    batch.recording.signal(sig.name),
+                );
+                assert_eq!(a.map(bits), b.map(bits), "{} {}", e.name, sig.name);
+            }
+            assert_eq!(
+                bits(&stepped.final_state),
+                bits(&batch.final_state),
+                "{}",
+                e.name
+            );
+            assert_eq!(stepped.metrics, batch.metrics, "{}", e.name);
+            assert!(matches!(
+                run.clock(),
+                Err(crate::stepping::StepError::Finished)
+            ));
+        }
+    }
+
+    #[test]
+    fn a_start_checks_q0_and_the_duration() {
+        let s = Scenario::paper();
+        for e in LAWS {
+            let err = (e.start)(&s, Some(&[1.0]), None).err().unwrap();
+            assert_eq!(err.field, "q0", "{}", e.name);
+            let err = (e.start)(&s, None, Some(-1.0)).err().unwrap();
+            assert_eq!(err.field, "sim.duration_s", "{}", e.name);
+            let mut run = (e.start)(&s, Some(&[1.1, 0.3]), Some(0.01)).unwrap();
+            assert_eq!(&run.state().unwrap()[..2], &[1.1, 0.3], "{}", e.name);
+            assert_eq!(run.clock().unwrap().last_index, 100, "{}", e.name);
+            let bad = run.step(Some(&[f64::NAN, 0.0]), false, 1);
+            assert!(matches!(bad, Err(crate::stepping::StepError::Command(_))));
         }
     }
 

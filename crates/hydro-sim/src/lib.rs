@@ -43,5 +43,6 @@ pub mod reference;
 pub mod robustness;
 pub mod run;
 pub mod scenario;
+pub mod stepping;
 pub mod study;
 pub mod torque_arm;

@@ -99,6 +99,12 @@ impl ScenarioError {
         )
     }
 
+    /// The error of an argument given with a scenario (a run's `q0`, a
+    /// `duration_s` overriding `sim.duration_s`): `field` names it.
+    pub fn argument(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::new(field, reason)
+    }
+
     /// The same error attributed to `file`.
     pub fn in_file(mut self, file: impl Into<String>) -> Self {
         self.file = Some(file.into());
