@@ -25,7 +25,7 @@ use hydro::sim::physics::PlantModel;
 use hydro::sim::plant::PlantKind;
 use hydro::sim::robustness::{self, McConfig};
 use hydro::sim::run::{Method, RunOutput};
-use hydro::sim::scenario::{EstimatorKind, Scenario};
+use hydro::sim::scenario::{Scenario, ESTIMATORS};
 use hydro::sim::study;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -50,7 +50,7 @@ struct Cli {
 struct Law {
     /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
     #[arg(long, value_parser = parse_estimator)]
-    estimator: Option<EstimatorKind>,
+    estimator: Option<&'static str>,
     /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
     #[arg(long)]
     clamp_alone: bool,
@@ -116,7 +116,7 @@ enum Command {
         json: bool,
         /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
         #[arg(long, value_parser = parse_estimator)]
-        estimator: Option<EstimatorKind>,
+        estimator: Option<&'static str>,
     },
     /// Run PPF-RISE-NN for hours of simulated time (no NaN, weights, RISE drift, envelope use over time).
     LongRun {
@@ -239,7 +239,7 @@ fn warn_gains(scenario: &Scenario) {
         if !failures.is_empty() {
             eprintln!(
                 "hydro: warning: the gains of `{}` do not satisfy the Theorem's conditions (details: hydro check-gains):",
-                scenario.name
+                scenario.name()
             );
             for f in failures {
                 eprintln!("  - {f}");
@@ -266,9 +266,13 @@ fn check_law_options(controller: &Entry, law: Law) -> Result<(), String> {
     Ok(())
 }
 
-fn parse_estimator(s: &str) -> Result<EstimatorKind, String> {
-    EstimatorKind::from_name(s).ok_or_else(|| {
-        format!("unknown estimator `{s}`: expected nominal, desired, nominal-network, observer or oracle")
+fn parse_estimator(s: &str) -> Result<&'static str, String> {
+    ESTIMATORS.iter().copied().find(|&n| n == s).ok_or_else(|| {
+        let (last, rest) = ESTIMATORS.split_last().unwrap_or((&"", &[]));
+        format!(
+            "unknown estimator `{s}`: expected {} or {last}",
+            rest.join(", ")
+        )
     })
 }
 
@@ -279,20 +283,20 @@ fn load_with(name: &str, law: Law) -> Result<Scenario, String> {
         s.set_clamp_alone();
     }
     if let Some(model) = law.plant {
-        s.physics.model = model;
+        s.set_plant_model(model);
     }
     Ok(s)
 }
 
 /// The shipped scenario `name` or the file at that path, with the
 /// estimator overridden when `estimator` is given.
-fn load(name: &str, estimator: Option<EstimatorKind>) -> Result<Scenario, String> {
+fn load(name: &str, estimator: Option<&'static str>) -> Result<Scenario, String> {
     let mut s = match Scenario::shipped(name) {
         Some(s) => s,
         None => Scenario::from_file(Path::new(name)).map_err(|e| e.to_string())?,
     };
     if let Some(kind) = estimator {
-        s.set_estimator(kind);
+        s.set_estimator(kind).map_err(|e| e.to_string())?;
     }
     Ok(s)
 }
@@ -345,7 +349,7 @@ fn publish(
 /// Says on stderr which plant runs (a scenario without `[physics]` gets
 /// the physical one).
 fn note_plant(scenario: &Scenario) {
-    let plant = match scenario.physics.model {
+    let plant = match scenario.plant_model() {
         PlantModel::Physical => "physical (cavitation floor, relief valves, end stops; --plant ideal for the paper's (8))",
         PlantModel::Ideal => "ideal (the paper's (8); the physical limits are detected, not enforced)",
     };

@@ -63,10 +63,11 @@ use nalgebra::SVector;
 /// assert_eq!(obs.name(), "observer");
 /// assert!(obs.validate().is_ok());
 /// let bad = AccelerationEstimator::Observer { bandwidth_rad_s: Vector2::new(300.0, 0.0) };
-/// assert_eq!(bad.validate().unwrap_err().field(), "acceleration.bandwidth_rad_s");
+/// assert_eq!(bad.validate().unwrap_err().field(), "acceleration.observer.bandwidth_rad_s");
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum AccelerationEstimator<T: Real, const N: usize> {
     /// a0 = M0⁻¹(q) (Ja x3 − C0 q̇ − G0 − Tf0(q̇)): the nominal model under
     /// the measured load force (the first version's estimate). It leaves out
@@ -119,11 +120,11 @@ impl<T: Real, const N: usize> AccelerationEstimator<T, N> {
     /// Checks the observer's bandwidths are finite and positive.
     ///
     /// # Errors
-    /// `NonFinite` or `NonPositive("acceleration.bandwidth_rad_s")`.
+    /// `NonFinite` or `NonPositive("acceleration.observer.bandwidth_rad_s")`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         match self {
             AccelerationEstimator::Observer { bandwidth_rad_s } => {
-                check::all_positive(bandwidth_rad_s, "acceleration.bandwidth_rad_s")
+                check::all_positive(bandwidth_rad_s, "acceleration.observer.bandwidth_rad_s")
             }
             _ => Ok(()),
         }

@@ -136,6 +136,7 @@ pub const MAX_DT_S: f64 = 1.0;
 /// The diagonal gains of (33) and (45).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Gains<T: Real, const N: usize> {
     /// k1 (24), 1/s.
     pub k1: SVector<T, N>,
@@ -192,6 +193,7 @@ impl<T: Real, const N: usize> Gains<T, N> {
 /// The error transform switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum ErrorTransform {
     /// The prescribed performance transform (20)–(21).
     Ppf,
@@ -202,6 +204,7 @@ pub enum ErrorTransform {
 /// The compensator switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum Compensator {
     /// The RBF network (29) with the update law (34).
     Rbf,
@@ -260,6 +263,7 @@ impl Variant {
 /// `H` is the compile-time capacity of nodes per joint's network.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ControllerConfig<T: Real, const N: usize, const H: usize> {
     /// Gains of (33) and (45).
     pub gains: Gains<T, N>,
@@ -301,6 +305,7 @@ pub const WINDUP_EXCESS_CAP: f64 = 10.0;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum AntiWindup<T: Real> {
     /// Hold both integrals and the weights while the joint is saturated
     /// (the first version's rule: a wound-up state stays wound up).
@@ -372,7 +377,7 @@ impl<T: Real, const N: usize, const H: usize> ControllerConfig<T, N, H> {
         check::all_positive(&self.valve_limit_v, "valve_limit_v")?;
         self.acceleration.validate()?;
         if let AntiWindup::BackCalculation { time_s } = self.anti_windup {
-            check::positive(time_s, "anti_windup.time_s")?;
+            check::positive(time_s, "anti_windup.back-calculation.time_s")?;
         }
         self.supervisor.validate()
     }

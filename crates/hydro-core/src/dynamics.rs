@@ -105,6 +105,7 @@ pub trait ArmDynamics<T: Real, const N: usize> {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Friction<T: Real, const N: usize> {
     /// α1 (N·m): Stribeck level.
     pub alpha1: SVector<T, N>,

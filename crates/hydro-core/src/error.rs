@@ -60,11 +60,11 @@ pub enum ConfigError {
     ///
     /// ```
     /// use hydro_core::{ConfigError, JointRule};
-    /// let e = ConfigError::NonPositive("hydraulics.area_1").in_joint(1);
-    /// assert_eq!(e, ConfigError::InJoint { joint: 1, field: "hydraulics.area_1", rule: JointRule::NonPositive });
-    /// assert_eq!((e.field(), e.joint(), e.rule()), ("hydraulics.area_1", Some(1), "must be positive"));
+    /// let e = ConfigError::NonPositive("hydraulics.joints[].area_1").in_joint(1);
+    /// assert_eq!(e, ConfigError::InJoint { joint: 1, field: "hydraulics.joints[].area_1", rule: JointRule::NonPositive });
+    /// assert_eq!((e.field(), e.joint(), e.rule()), ("hydraulics.joints[].area_1", Some(1), "must be positive"));
     /// # #[cfg(feature = "std")]
-    /// assert_eq!(e.to_string(), "hydraulics.area_1: joint 2: must be positive");
+    /// assert_eq!(e.to_string(), "hydraulics.joints[].area_1: joint 2: must be positive");
     /// ```
     InJoint {
         /// Joint index (0-based; u16 keeps the error 12 bytes on a 32-bit

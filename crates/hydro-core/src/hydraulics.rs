@@ -27,6 +27,7 @@ use nalgebra::SVector;
 /// Geometry of a single-rod cylinder acting on a revolute joint (6)–(7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Cylinder<T: Real> {
     /// d_i1: distance from the joint axis to one mounting point (m).
     pub d1_m: T,
@@ -84,6 +85,7 @@ impl<T: Real> Cylinder<T> {
 /// How a joint is driven.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum Actuator<T: Real> {
     /// Single-rod cylinder with the given mounting geometry.
     Cylinder(Cylinder<T>),
@@ -140,6 +142,7 @@ pub struct Kinematics<T: Real, const N: usize> {
 /// One hydraulically driven joint: actuator, chambers, leakage and valve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct HydraulicJoint<T: Real> {
     /// Kinematics of the actuator.
     pub actuator: Actuator<T>,
@@ -163,21 +166,21 @@ impl<T: Real> HydraulicJoint<T> {
     /// θ0.
     ///
     /// # Errors
-    /// The first failing rule as a scalar error (`NonPositive("hydraulics.area_1")`);
+    /// The first failing rule as a scalar error (`NonPositive("hydraulics.joints[].area_1")`);
     /// the joint does not know its index: [`Hydraulics::validate`] and other
     /// callers add it with [`ConfigError::in_joint`].
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check::positive(self.area_1, "hydraulics.area_1")?;
-        check::positive(self.area_2, "hydraulics.area_2")?;
-        check::positive(self.dead_volume_1_m3, "hydraulics.dead_volume_1_m3")?;
-        check::positive(self.dead_volume_2_m3, "hydraulics.dead_volume_2_m3")?;
-        check::non_negative(self.leakage, "hydraulics.leakage")?;
-        check::positive(self.valve_gain, "hydraulics.valve_gain")?;
+        check::positive(self.area_1, "hydraulics.joints[].area_1")?;
+        check::positive(self.area_2, "hydraulics.joints[].area_2")?;
+        check::positive(self.dead_volume_1_m3, "hydraulics.joints[].dead_volume_1_m3")?;
+        check::positive(self.dead_volume_2_m3, "hydraulics.joints[].dead_volume_2_m3")?;
+        check::non_negative(self.leakage, "hydraulics.joints[].leakage")?;
+        check::positive(self.valve_gain, "hydraulics.joints[].valve_gain")?;
         if let Actuator::Cylinder(cyl) = self.actuator {
-            check::positive(cyl.d1_m, "hydraulics.cylinder.d1_m")?;
-            check::positive(cyl.d2_m, "hydraulics.cylinder.d2_m")?;
-            check::finite(cyl.d0_m, "hydraulics.cylinder.d0_m")?;
-            check::finite(cyl.theta0_rad, "hydraulics.cylinder.theta0_rad")?;
+            check::positive(cyl.d1_m, "hydraulics.joints[].actuator.cylinder.d1_m")?;
+            check::positive(cyl.d2_m, "hydraulics.joints[].actuator.cylinder.d2_m")?;
+            check::finite(cyl.d0_m, "hydraulics.joints[].actuator.cylinder.d0_m")?;
+            check::finite(cyl.theta0_rad, "hydraulics.joints[].actuator.cylinder.theta0_rad")?;
         }
         Ok(())
     }
@@ -186,6 +189,7 @@ impl<T: Real> HydraulicJoint<T> {
 /// Fluid and supply: βe, P_s, P_r.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Supply<T: Real> {
     /// Effective bulk modulus βe (Pa).
     pub bulk_modulus_pa: T,
@@ -198,6 +202,7 @@ pub struct Supply<T: Real> {
 /// The hydraulic side of an N-joint arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Hydraulics<T: Real, const N: usize> {
     /// Fluid and pressures.
     pub supply: Supply<T>,
@@ -244,11 +249,11 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
     /// the joint too.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let s = &self.supply;
-        check::positive(s.bulk_modulus_pa, "hydraulics.bulk_modulus_pa")?;
-        check::positive(s.supply_pressure_pa, "hydraulics.supply_pressure_pa")?;
-        check::non_negative(s.return_pressure_pa, "hydraulics.return_pressure_pa")?;
+        check::positive(s.bulk_modulus_pa, "hydraulics.supply.bulk_modulus_pa")?;
+        check::positive(s.supply_pressure_pa, "hydraulics.supply.supply_pressure_pa")?;
+        check::non_negative(s.return_pressure_pa, "hydraulics.supply.return_pressure_pa")?;
         if s.return_pressure_pa >= s.supply_pressure_pa {
-            return Err(ConfigError::InvertedRange("hydraulics.return_pressure_pa"));
+            return Err(ConfigError::InvertedRange("hydraulics.supply.return_pressure_pa"));
         }
         for (i, j) in self.joints.iter().enumerate() {
             j.validate().map_err(|e| e.in_joint(i))?;
@@ -654,13 +659,13 @@ pub(crate) mod tests {
         h.supply.return_pressure_pa = 10e6;
         assert_eq!(
             h.validate(),
-            Err(ConfigError::InvertedRange("hydraulics.return_pressure_pa"))
+            Err(ConfigError::InvertedRange("hydraulics.supply.return_pressure_pa"))
         );
         let mut h = paper_hydraulics_l();
         h.joints[1].valve_gain = 0.0;
         assert_eq!(
             h.validate(),
-            Err(ConfigError::NonPositive("hydraulics.valve_gain").in_joint(1))
+            Err(ConfigError::NonPositive("hydraulics.joints[].valve_gain").in_joint(1))
         );
         assert_eq!(
             h.validate()
@@ -672,7 +677,7 @@ pub(crate) mod tests {
         // One joint alone has no index: the container adds it.
         assert_eq!(
             h.joints[1].validate(),
-            Err(ConfigError::NonPositive("hydraulics.valve_gain"))
+            Err(ConfigError::NonPositive("hydraulics.joints[].valve_gain"))
         );
     }
 }

@@ -78,6 +78,7 @@ pub const RELAXED_MARGIN_MAX: f64 = 0.5;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum EdgePolicy<T: Real> {
     /// The relaxed barrier: (20) continued beyond |λ| = (1 − m) δ so that z1
     /// and ρ are finite, C² and of bounded slope for every error.
@@ -102,6 +103,7 @@ impl<T: Real> Default for EdgePolicy<T> {
 /// paper's names).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PpfConfig<T: Real, const N: usize> {
     /// μ0 = μ(0) (16).
     pub mu0: T,
@@ -113,7 +115,9 @@ pub struct PpfConfig<T: Real, const N: usize> {
     pub delta_low: SVector<T, N>,
     /// δ̄_i: upper envelope factor (17).
     pub delta_up: SVector<T, N>,
-    /// What the transform does at the envelope's edge (not in the paper).
+    /// What the transform does at the envelope's edge (not in the paper);
+    /// the relaxed barrier at [`RELAXED_MARGIN`] if a file leaves it out.
+    #[cfg_attr(feature = "serde", serde(default = "EdgePolicy::default"))]
     pub edge: EdgePolicy<T>,
 }
 
@@ -140,7 +144,7 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
     /// `NonFinite`, `NonPositive` or `InvertedRange("ppf.mu_inf")` when
     /// μ∞ ≥ μ0 (the final width, the lower bound, names the error: raising
     /// `mu_inf` to or above `mu0` is the usual way to get there);
-    /// `OutOfRange("ppf.relax_margin")` when m is outside its range.
+    /// `OutOfRange("ppf.edge.relaxed.margin")` when m is outside its range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.mu_inf, "ppf.mu_inf")?;
         check::positive(self.mu0, "ppf.mu0")?;
@@ -151,9 +155,9 @@ impl<T: Real, const N: usize> PpfConfig<T, N> {
             return Err(ConfigError::InvertedRange("ppf.mu_inf"));
         }
         if let EdgePolicy::Relaxed { margin } = self.edge {
-            check::positive(margin, "ppf.relax_margin")?;
+            check::positive(margin, "ppf.edge.relaxed.margin")?;
             if margin < c(RELAXED_MARGIN_MIN) || margin > c(RELAXED_MARGIN_MAX) {
-                return Err(ConfigError::OutOfRange("ppf.relax_margin"));
+                return Err(ConfigError::OutOfRange("ppf.edge.relaxed.margin"));
             }
         }
         Ok(())
@@ -649,12 +653,12 @@ mod tests {
         c.kappa = f64::INFINITY;
         assert_eq!(c.validate(), Err(ConfigError::NonFinite("ppf.kappa")));
         for (m, err) in [
-            (0.0, ConfigError::NonPositive("ppf.relax_margin")),
-            (1.0, ConfigError::OutOfRange("ppf.relax_margin")),
-            (0.6, ConfigError::OutOfRange("ppf.relax_margin")),
-            (5e-324, ConfigError::OutOfRange("ppf.relax_margin")),
-            (1e-12, ConfigError::OutOfRange("ppf.relax_margin")),
-            (f64::NAN, ConfigError::NonFinite("ppf.relax_margin")),
+            (0.0, ConfigError::NonPositive("ppf.edge.relaxed.margin")),
+            (1.0, ConfigError::OutOfRange("ppf.edge.relaxed.margin")),
+            (0.6, ConfigError::OutOfRange("ppf.edge.relaxed.margin")),
+            (5e-324, ConfigError::OutOfRange("ppf.edge.relaxed.margin")),
+            (1e-12, ConfigError::OutOfRange("ppf.edge.relaxed.margin")),
+            (f64::NAN, ConfigError::NonFinite("ppf.edge.relaxed.margin")),
         ] {
             let c = PpfConfig::<f64, 2> {
                 edge: EdgePolicy::Relaxed { margin: m },

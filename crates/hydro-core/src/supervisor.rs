@@ -139,6 +139,7 @@ impl LatchReason {
 /// What the controller commands once latched.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum SafeMode<T: Real, const N: usize> {
     /// u = 0 V on every joint.
     CloseValve,
@@ -180,10 +181,13 @@ impl<T: Real, const N: usize> SafeMode<T, N> {
 /// The supervisor's criteria and safe mode (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SupervisorConfig<T: Real, const N: usize> {
     /// Whether the supervisor acts at all.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::enabled"))]
     pub enabled: bool,
     /// e_max per joint (rad), positive (may be infinite: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::unbounded"))]
     pub max_error_rad: SVector<T, N>,
     /// The joint range (rad): q_min < q_max, either may be infinite.
     pub q_min_rad: SVector<T, N>,
@@ -191,27 +195,84 @@ pub struct SupervisorConfig<T: Real, const N: usize> {
     pub q_max_rad: SVector<T, N>,
     /// h_x ≥ 0: an exit counts, and a step is "well outside", once the use
     /// exceeds 1 + h_x.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::exit_margin"))]
     pub exit_margin: T,
     /// T_s (s), positive (infinite: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_stuck_s"))]
     pub max_stuck_s: T,
     /// T_o (s), positive (infinite: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_outside_s"))]
     pub max_outside_s: T,
     /// n_x in 1..=[`EXIT_CAPACITY`].
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_exits"))]
     pub max_exits: usize,
     /// W_x (s), positive.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::exit_window_s"))]
     pub exit_window_s: T,
     /// s_o in (0, 1] (1: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_outside_share"))]
     pub max_outside_share: T,
     /// W_o (s), positive.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::outside_window_s"))]
     pub outside_window_s: T,
     /// s_max in (0, 1] (1: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_saturated_share"))]
     pub max_saturated_share: T,
     /// W_s (s), positive.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::saturation_window_s"))]
     pub saturation_window_s: T,
     /// T_f (s), positive (infinite: off).
+    #[cfg_attr(feature = "serde", serde(default = "defaults::max_fault_s"))]
     pub max_fault_s: T,
     /// The command once latched.
+    #[cfg_attr(feature = "serde", serde(default = "defaults::safe_mode"))]
     pub safe_mode: SafeMode<T, N>,
+}
+
+/// The defaults of the fields a scenario file may leave out (the values of
+/// [`SupervisorConfig::default`]); the joint range has none.
+#[cfg(feature = "serde")]
+mod defaults {
+    use super::*;
+    pub(super) fn enabled() -> bool {
+        true
+    }
+    pub(super) fn unbounded<T: Real, const N: usize>() -> SVector<T, N> {
+        SVector::repeat(T::one() / T::zero())
+    }
+    pub(super) fn exit_margin<T: Real>() -> T {
+        c(EXIT_MARGIN)
+    }
+    pub(super) fn max_stuck_s<T: Real>() -> T {
+        c(MAX_STUCK_S)
+    }
+    pub(super) fn max_outside_s<T: Real>() -> T {
+        c(MAX_OUTSIDE_S)
+    }
+    pub(super) fn max_exits() -> usize {
+        MAX_EXITS
+    }
+    pub(super) fn exit_window_s<T: Real>() -> T {
+        c(EXIT_WINDOW_S)
+    }
+    pub(super) fn max_outside_share<T: Real>() -> T {
+        c(MAX_OUTSIDE_SHARE)
+    }
+    pub(super) fn outside_window_s<T: Real>() -> T {
+        c(OUTSIDE_WINDOW_S)
+    }
+    pub(super) fn max_saturated_share<T: Real>() -> T {
+        c(MAX_SATURATED_SHARE)
+    }
+    pub(super) fn saturation_window_s<T: Real>() -> T {
+        c(SATURATION_WINDOW_S)
+    }
+    pub(super) fn max_fault_s<T: Real>() -> T {
+        c(MAX_FAULT_S)
+    }
+    pub(super) fn safe_mode<T: Real, const N: usize>() -> SafeMode<T, N> {
+        SafeMode::CloseValve
+    }
 }
 
 /// Default h_x.
@@ -338,9 +399,9 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
             limit_v,
         } = &self.safe_mode
         {
-            check::all_non_negative(kp_v_per_rad, "supervisor.hold_kp_v_per_rad")?;
-            check::all_non_negative(kd_v_s_per_rad, "supervisor.hold_kd_v_s_per_rad")?;
-            check::all_positive(limit_v, "supervisor.hold_limit_v")?;
+            check::all_non_negative(kp_v_per_rad, "supervisor.safe_mode.hold-position.kp_v_per_rad")?;
+            check::all_non_negative(kd_v_s_per_rad, "supervisor.safe_mode.hold-position.kd_v_s_per_rad")?;
+            check::all_positive(limit_v, "supervisor.safe_mode.hold-position.limit_v")?;
         }
         Ok(())
     }

@@ -986,7 +986,7 @@ pub fn check_scenario(
         ..*opts
     };
     crate::with_joints!(scenario.joints(), N => {
-        check_setup(&scenario.name, &scenario.build::<N>()?, &opts)
+        check_setup(&scenario.name(), &scenario.build::<N>()?, &opts)
     })
 }
 
@@ -1315,36 +1315,36 @@ mod tests {
     /// units of 1/c N (c = 1e6: μN): the same physical system.
     fn in_force_units(s: &Scenario, c: f64) -> Scenario {
         let mut s = s.clone();
-        let scale = |v: &mut Vec<f64>, f: f64| v.iter_mut().for_each(|x| *x *= f);
-        let a = &mut s.arm;
-        scale(&mut a.mass_kg, c); // kg = N·s²/m
-        scale(&mut a.inertia_kgm2, c);
+        let f = s.config_mut::<2>().unwrap();
+        let a = &mut f.arm;
+        a.mass_kg *= c; // kg = N·s²/m
+        a.inertia_kgm2 *= c;
         a.payload_kg *= c;
-        scale(&mut a.friction.alpha1, c); // N·m
-        scale(&mut a.friction.alpha2, c);
-        scale(&mut a.friction.alpha3, c);
-        let h = &mut s.hydraulics;
-        h.bulk_modulus_pa *= c; // N/m²
-        h.supply_pressure_pa *= c;
-        h.return_pressure_pa *= c;
-        for j in &mut h.joint {
-            j.leakage_m5_per_ns /= c; // m⁵/(N·s)
+        a.friction.alpha1 *= c; // N·m
+        a.friction.alpha2 *= c;
+        a.friction.alpha3 *= c;
+        let h = &mut f.hydraulics;
+        h.supply.bulk_modulus_pa *= c; // N/m²
+        h.supply.supply_pressure_pa *= c;
+        h.supply.return_pressure_pa *= c;
+        for j in &mut h.joints {
+            j.leakage /= c; // m⁵/(N·s)
             j.valve_gain /= c.sqrt(); // m³/(s·V·√Pa)
         }
-        let g = &mut s.gains;
+        let g = &mut f.gains;
         for v in [&mut g.ks, &mut g.kr1, &mut g.beta1, &mut g.beta2] {
-            scale(v, c);
+            *v *= c;
         }
-        let r = &mut s.rbf;
+        let r = &mut f.rbf;
         for v in [&mut r.gamma, &mut r.w_min, &mut r.w_max, &mut r.w_dot_max] {
-            scale(v, c);
+            *v *= c;
         }
-        for d in [&mut s.disturbance.tau1, &mut s.disturbance.tau2] {
-            scale(&mut d.amplitude, c);
-            scale(&mut d.offset, c);
+        for d in [&mut f.disturbance.tau1, &mut f.disturbance.tau2] {
+            d.amplitude *= c;
+            d.offset *= c;
         }
-        scale(&mut s.initial.p2_pa, c);
-        let p = &mut s.physics;
+        f.initial.p2_pa *= c;
+        let p = &mut f.physics;
         for v in [&mut p.atmospheric_pa, &mut p.vapour_pressure_pa]
             .into_iter()
             .flatten()
@@ -1355,7 +1355,7 @@ mod tests {
             .into_iter()
             .flatten()
         {
-            scale(v, c); // N/m², N/m, N·s/m
+            *v *= c; // N/m², N/m, N·s/m
         }
         s
     }
@@ -1379,12 +1379,12 @@ mod tests {
         let run0 =
             crate::study::run_scenario(&base, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
         let mut short = base.clone();
-        short.sim.duration_s = 2.0;
+        short.sim_mut().duration_s = 2.0;
         // A stronger gain set that passes more conditions, to compare
         // verdicts of both signs.
         let mut strong = base.clone();
-        strong.gains.beta1 = vec![2e4, 1.0];
-        strong.gains.beta2 = vec![2e4, 2e4];
+        strong.set("gains.beta1", [2e4, 1.0]).unwrap();
+        strong.set("gains.beta2", [2e4, 2e4]).unwrap();
         let s0 = check_scenario(&strong, &QUICK).unwrap();
         for c in [1e6, 1e-3] {
             let scaled = in_force_units(&base, c);
@@ -1440,7 +1440,7 @@ mod tests {
         );
         assert_eq!(r.lambda[0].varpi, r.lemma2[0].varsigma5);
         let mut fast = Scenario::paper();
-        fast.rbf.gamma = vec![3000.0, 25.0]; // ς5 ≈ 1.26e4 > k2² kr1 = 1e4
+        fast.set("rbf.gamma", [3000.0, 25.0]).unwrap(); // ς5 ≈ 1.26e4 > k2² kr1 = 1e4
         let r = check_scenario(&fast, &QUICK).unwrap();
         assert!(!r.lambda[0].holds && r.lambda[1].holds);
         assert!(r.lambda[0].weights.is_none());
@@ -1471,8 +1471,8 @@ mod tests {
     #[test]
     fn condition_51_has_the_right_derivative_order_and_only_unlearnable_tau1() {
         let mut s = Scenario::paper();
-        s.disturbance.tau1.omega_rad_s = vec![3.0, 2.0];
-        s.sim.duration_s = 20.0;
+        s.set("disturbance.tau1.omega_rad_s", [3.0, 2.0]).unwrap();
+        s.sim_mut().duration_s = 20.0;
         let r = check_scenario(&s, &QUICK).unwrap();
         let c = &r.condition_51[0];
         assert!(!c.tau1_learnable);
@@ -1506,14 +1506,14 @@ mod tests {
             ..QUICK
         };
         let mut nominal = Scenario::paper();
-        nominal.set_estimator(crate::scenario::EstimatorKind::Nominal);
+        nominal.set_estimator("nominal").unwrap();
         let r = check_scenario(&nominal, &full).unwrap();
         for (c, at_least) in r.condition_52.iter().zip([30.0, 10.0]) {
             assert_eq!(c.basis, Basis::Estimate);
             assert!(c.delta3 > at_least * c.delta3_tau2, "{c:?}");
         }
         let mut oracle = Scenario::paper();
-        oracle.set_estimator(crate::scenario::EstimatorKind::Oracle);
+        oracle.set_estimator("oracle").unwrap();
         let r = check_scenario(&oracle, &full).unwrap();
         assert_eq!(r.estimator, "oracle");
         for c in &r.condition_52 {

@@ -102,7 +102,8 @@ impl<const N: usize> OdeState for ArmState<N> {
 }
 
 /// Disturbances τ1 (torque, (1)) and τ2 (actuator force rate, (14)).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Disturbance<const N: usize> {
     /// τ1(t), N·m (72).
     pub tau1: Sinusoid<N>,

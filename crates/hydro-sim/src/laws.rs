@@ -92,7 +92,7 @@ impl Entry {
     /// (`physical`, `ideal`) for the hydraulic arm, `torque-arm` otherwise.
     pub fn plant_label(&self, scenario: &Scenario) -> &'static str {
         match self.plant {
-            PlantKind::HydraulicArm => scenario.physics.model.name(),
+            PlantKind::HydraulicArm => scenario.plant_model().name(),
             PlantKind::TorqueArm => self.plant.name(),
         }
     }
@@ -115,7 +115,7 @@ impl LawRun {
     /// `{"scenario": name, "plant": ..., "controllers": {name: {...}}}`.
     pub fn metrics_json(&self, scenario: &Scenario) -> serde_json::Value {
         json!({
-            "scenario": scenario.name,
+            "scenario": scenario.name(),
             "plant": self.law.plant_label(scenario),
             "controllers": { self.law.name: controller_json(&self.output, self.wall_s) },
         })
@@ -306,7 +306,7 @@ mod tests {
     #[test]
     fn each_law_runs_its_plant_through_the_registry() {
         let mut s = Scenario::paper();
-        s.sim.duration_s = 0.01;
+        s.sim_mut().duration_s = 0.01;
         for e in LAWS {
             let run = e.simulate(&s, Method::Rk4, None).unwrap();
             assert_eq!(run.output.final_state.len(), e.state_len(2), "{}", e.name);
@@ -325,7 +325,7 @@ mod tests {
     #[test]
     fn each_law_stepped_to_its_end_is_its_batch_run_bit_for_bit() {
         let mut s = Scenario::heavy();
-        s.sim.duration_s = 0.02;
+        s.sim_mut().duration_s = 0.02;
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for e in LAWS {
             let batch = e.simulate(&s, Method::Rk4, None).unwrap().output;
@@ -374,7 +374,7 @@ mod tests {
     #[test]
     fn a_paper_entry_runs_exactly_the_paper_controller() {
         let mut s = Scenario::paper();
-        s.sim.duration_s = 0.05;
+        s.sim_mut().duration_s = 0.05;
         let a = get("rise-nn")
             .unwrap()
             .simulate(&s, Method::Rk4, None)

@@ -9,13 +9,20 @@ use hydro_core::Reference;
 ///
 /// The paper's trajectory (71) is amplitude [0.4, 0.2], omega [1.2, 2],
 /// phase 0, offset [1, 0.2]; its disturbances (72)–(73) are sinusoids too.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// In a scenario file its keys are `amplitude`, `omega_rad_s`, `phase_rad`
+/// and `offset` (the amplitude's and offset's unit is the signal's: rad for
+/// a trajectory, N·m for τ1, N/s or N·m/s for τ2).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Sinusoid<const N: usize> {
     /// Amplitude per joint.
     pub amplitude: SVector<f64, N>,
     /// Angular frequency per joint (rad/s).
+    #[serde(rename = "omega_rad_s")]
     pub omega: SVector<f64, N>,
     /// Phase per joint (rad).
+    #[serde(rename = "phase_rad")]
     pub phase: SVector<f64, N>,
     /// Offset per joint.
     pub offset: SVector<f64, N>,

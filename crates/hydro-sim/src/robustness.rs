@@ -537,7 +537,7 @@ fn check_long_run(
         field: format!("long_run.{field}"),
         reason,
     };
-    let sim = &scenario.sim;
+    let sim = scenario.sim();
     if !(sim.ts_s > 0.0 && sim.ts_s.is_finite()) {
         return scenario.validate();
     }
@@ -598,7 +598,7 @@ pub fn long_run(
     }
     check_long_run(scenario, duration_s, window_s)?;
     crate::with_joints!(scenario.joints(), N => {
-        long_run_setup(&scenario.name, &scenario.build::<N>()?, duration_s, window_s, progress)
+        long_run_setup(&scenario.name(), &scenario.build::<N>()?, duration_s, window_s, progress)
     })
 }
 
@@ -1187,7 +1187,7 @@ pub fn monte_carlo(
     check_config(cfg)?;
     let scenario = &at_study_step(scenario, cfg)?;
     crate::with_joints!(scenario.joints(), N => {
-        monte_carlo_setup(&scenario.name, &scenario.build::<N>()?, cfg, progress)
+        monte_carlo_setup(&scenario.name(), &scenario.build::<N>()?, cfg, progress)
     })
 }
 
@@ -1197,9 +1197,9 @@ pub fn monte_carlo(
 /// names the study's setting.
 fn at_study_step(scenario: &Scenario, cfg: &McConfig) -> Result<Scenario, ScenarioError> {
     let mut s = scenario.clone();
-    s.sim.ts_s = cfg.ts_s;
-    s.sim.substeps = cfg.substeps;
-    s.sim.duration_s = s.sim.duration_s.max(cfg.ts_s);
+    s.sim_mut().ts_s = cfg.ts_s;
+    s.sim_mut().substeps = cfg.substeps;
+    s.sim_mut().duration_s = s.sim().duration_s.max(cfg.ts_s);
     s.validate().map_err(|e| ScenarioError {
         reason: format!(
             "{} (at the study's --ts-s {} and --substeps {})",

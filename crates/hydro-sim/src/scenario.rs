@@ -9,9 +9,19 @@
 //! ([`Scenario::paper`], [`Scenario::heavy`], [`Scenario::excavator`]) so
 //! that they work from any directory.
 //!
-//! The schema mirrors hydro-core's configuration types; per-joint values are
-//! arrays with one entry per joint, and the number of joints n is the length
-//! of `arm.link_length_m`.
+//! **One schema.** A file deserialises straight into [`Config<N>`], whose
+//! tables are hydro-core's configuration types themselves ([`PlanarArmConfig`],
+//! [`Hydraulics`], [`Gains`], [`PpfConfig`], [`SupervisorConfig`],
+//! [`AccelerationEstimator`], [`AntiWindup`]) and the simulator's
+//! ([`Sinusoid`], [`Disturbance`], [`SimConfig`]): a TOML key is the
+//! type's field, per-joint values are arrays of n entries, an enum is its
+//! variant's kebab-case name (`edge = "clamp"`) or a table of it
+//! (`edge = { relaxed = { margin = 0.2 } }`). The number of joints n is the
+//! length of `arm.link_length_m`; [`Scenario`] holds the `Config<N>` of that
+//! n. What the core types do not hold is the scenario's own: the nominal
+//! model's factor ([`Nominal`]), the network's grids ([`Rbf`]), the initial
+//! state ([`Initial`]) and the physical limits ([`PhysicsSpec`]). Keys of
+//! the first format are refused with where they went.
 //!
 //! The simulator is compiled for n ∈ [`SUPPORTED_JOINTS`] (1, 2, 3, 6);
 //! [`with_joints!`](crate::with_joints) is the one dispatch from the run-time
@@ -19,14 +29,10 @@
 //! and the Python bindings, and the one place that refuses another n
 //! ([`ScenarioError::unsupported_joints`]).
 //!
-//! A core rule that fails on one joint ([`ConfigError::InJoint`], and the
-//! range checks that name their joint) is reported at that joint's key:
-//! `hydraulics.joint[1].displacement_m3_per_rad` for an actuator's parameter
-//! (checked one [`HydraulicJoint`] at a time with `HydraulicJoint::validate`,
-//! whose field is mapped to its `[[hydraulics.joint]]` key for the
-//! actuator's kind), and at the array's element
-//! for any other per-joint value (`gains.kr2[1]`), as the length and
-//! finiteness checks name it.
+//! Errors name the TOML path: a per-joint value by its element
+//! (`gains.kr2[1]`), a key of a per-joint table by the table's index
+//! (`hydraulics.joints[1].area_1`: the core's `hydraulics.joints[].area_1`
+//! with the joint of [`ConfigError::InJoint`]).
 
 use crate::hydraulic_arm::{ArmState, Disturbance, HydraulicArm};
 use crate::physics::{
@@ -35,10 +41,11 @@ use crate::physics::{
 use crate::reference::Sinusoid;
 use crate::run::{HydraulicLoop, Loop, Method, SimConfig};
 use hydro_core::na::{SVector, Vector3};
+use hydro_core::PlanarArm;
 use hydro_core::{
     AccelerationEstimator, Actuator, AntiWindup, Compensator, ConfigError, ControllerConfig,
-    Cylinder, EdgePolicy, ErrorTransform, Friction, Gains, HydraulicJoint, Hydraulics, PlanarArm,
-    PlanarArmConfig, PpfConfig, RbfConfig, RbfLayout, SafeMode, SupervisorConfig, Supply,
+    EdgePolicy, ErrorTransform, Gains, Hydraulics, PlanarArmConfig, PpfConfig, RbfConfig,
+    RbfLayout, SafeMode, SupervisorConfig,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -75,7 +82,7 @@ pub const EXCAVATOR_TOML: &str = SHIPPED[2].1;
 pub struct ScenarioError {
     /// The file, when the scenario came from one.
     pub file: Option<String>,
-    /// The offending field as a TOML path (`gains.k1`, `hydraulics.joint[0].area_1_m2`).
+    /// The offending field as a TOML path (`gains.k1`, `hydraulics.joints[0].area_1`).
     pub field: String,
     /// The rule that was broken.
     pub reason: String,
@@ -111,31 +118,21 @@ impl ScenarioError {
         self
     }
 
+    /// A core rule's error at its TOML path: the core names a field by its
+    /// path in the scenario's tables, `[]` for the element of a per-joint
+    /// table (filled with the joint); a per-joint value of an array is named
+    /// by its element (`gains.k2[0]`), as the schema's checks name it.
     fn from_config(e: ConfigError) -> Self {
-        let field = match (e.field(), e) {
-            ("valve_limit_v", _) => "valve.limit_v".to_string(),
-            ("rbf.widths" | "rbf.centres" | "rbf.half_span", _) => {
-                "rbf.joint.half_span".to_string()
-            }
-            ("rbf.count", _) => "rbf.joint".to_string(),
-            ("initial_state.q", _) => "initial.q_rad".to_string(),
-            ("supervisor.q_min_rad" | "supervisor.q_max_rad", _) => "arm.q_min_rad".to_string(),
-            (f, _) if f.starts_with("supervisor.") => {
-                format!("safety.{}", f.trim_start_matches("supervisor."))
-            }
-            ("hydraulics.chamber_volume" | "hydraulics.jacobian", _) => match e.joint() {
-                Some(j) => format!("hydraulics.joint[{j}]"),
-                None => "hydraulics.joint".to_string(),
-            },
-            (f, _) => f.to_string(),
-        };
-        // A per-joint rule of any other array names its element, as the
-        // length and finiteness checks do (`gains.k2[0]`).
         let field = match e {
-            ConfigError::InJoint { joint, .. } if !field.contains('[') => {
-                format!("{field}[{joint}]")
-            }
-            _ => field,
+            // Rules of the scenario's own tables.
+            ConfigError::InitialErrorOutsideEnvelope { joint } => format!("initial.q_rad[{joint}]"),
+            ConfigError::ChamberVolumeNotPositive { joint }
+            | ConfigError::JacobianVanishes { joint } => format!("hydraulics.joints[{joint}]"),
+            _ => match e.joint() {
+                Some(j) if e.field().contains("[]") => e.field().replacen("[]", &format!("[{j}]"), 1),
+                Some(j) => format!("{}[{j}]", e.field()),
+                None => e.field().to_string(),
+            },
         };
         // The rule alone ("lower bound must be below upper bound") does not
         // say what the other bound is.
@@ -162,7 +159,7 @@ impl std::error::Error for ScenarioError {}
 /// path and the key for a missing one (`gains.k2`); an element of a
 /// per-joint array is reported as the array (`gains.k1`, as validation
 /// names it), a table of an array of tables by its index
-/// (`hydraulics.joint[1].valve_gain`).
+/// (`hydraulics.joints[1].valve_gain`).
 fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
     use serde_path_to_error::Segment;
     let mut field = String::new();
@@ -198,286 +195,42 @@ fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
     }
 }
 
-/// `[arm]`: the rigid arm (true parameters).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ArmSpec {
-    /// Link lengths L_k (m).
-    pub link_length_m: Vec<f64>,
-    /// Centre-of-gravity distances Lc_k (m).
-    pub com_distance_m: Vec<f64>,
-    /// Link masses (kg).
-    pub mass_kg: Vec<f64>,
-    /// Link inertias about the centre of gravity (kg·m²).
-    pub inertia_kgm2: Vec<f64>,
-    /// Tip payload (kg).
-    pub payload_kg: f64,
-    /// Gravity (m/s²).
-    pub gravity_mps2: f64,
-    /// Joint range used to check the chamber volumes (rad).
-    pub q_min_rad: Vec<f64>,
-    /// Upper end of the joint range (rad).
-    pub q_max_rad: Vec<f64>,
-    /// `[arm.friction]`: (2).
-    pub friction: FrictionSpec,
-}
-
-/// `[arm.friction]`: per-joint coefficients of (2).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FrictionSpec {
-    /// α1 (N·m).
-    pub alpha1: Vec<f64>,
-    /// α2 (N·m).
-    pub alpha2: Vec<f64>,
-    /// α3 (N·m·s/rad).
-    pub alpha3: Vec<f64>,
-    /// β1 (s/rad).
-    pub beta1: Vec<f64>,
-    /// β2 (s/rad).
-    pub beta2: Vec<f64>,
-    /// β3 (s/rad).
-    pub beta3: Vec<f64>,
-}
 
 /// `[nominal]`: the controller's model of the arm.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct NominalSpec {
+pub struct Nominal {
     /// Masses, inertias, payload and friction levels of the nominal model
     /// are this fraction of the true ones (Section V: 0.6). Must lie in
     /// [0.1, 10] ([`crate::limits::NOMINAL_FACTOR_RANGE`]).
     pub factor: f64,
 }
 
-/// `[hydraulics]`: supply and actuators.
+/// `[rbf]`: the network's update law (34)–(36) and its node grids. The
+/// gains and bounds are [`RbfConfig`]'s fields; the layout is given as one
+/// grid per joint (SPEC.md 2.3), from which [`RbfLayout::grid`] builds the
+/// nodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HydraulicsSpec {
-    /// βe (Pa).
-    pub bulk_modulus_pa: f64,
-    /// P_s (Pa).
-    pub supply_pressure_pa: f64,
-    /// P_r (Pa).
-    pub return_pressure_pa: f64,
-    /// `[[hydraulics.joint]]`, one per joint.
-    pub joint: Vec<JointSpec>,
-}
-
-/// `[[hydraulics.joint]]`: one actuator. `actuator = "cylinder"` needs the
-/// mounting geometry and both areas; `actuator = "rotary"` needs
-/// `displacement_m3_per_rad`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointSpec {
-    /// `"cylinder"` or `"rotary"`.
-    pub actuator: String,
-    /// d_i1 (m), cylinder only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub d1_m: Option<f64>,
-    /// d_i2 (m), cylinder only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub d2_m: Option<f64>,
-    /// d_i0 (m), cylinder only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub d0_m: Option<f64>,
-    /// θ_i0 (rad), cylinder only; default 0.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub theta0_rad: Option<f64>,
-    /// A_i1 (m²), cylinder only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub area_1_m2: Option<f64>,
-    /// A_i2 (m²), cylinder only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub area_2_m2: Option<f64>,
-    /// D_i (m³/rad), rotary only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub displacement_m3_per_rad: Option<f64>,
-    /// V_0i1 (m³).
-    pub dead_volume_1_m3: f64,
-    /// V_0i2 (m³).
-    pub dead_volume_2_m3: f64,
-    /// C_ti (m⁵/(N·s)).
-    pub leakage_m5_per_ns: f64,
-    /// k_it (m³/(s·V·√Pa)).
-    pub valve_gain: f64,
-}
-
-/// `[gains]`: per-joint diagonal gains of (33), (45).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GainsSpec {
-    /// k1 (1/s).
-    pub k1: Vec<f64>,
-    /// k2 (1/s).
-    pub k2: Vec<f64>,
-    /// k3 (1/s).
-    pub k3: Vec<f64>,
-    /// ks (N·m·s).
-    pub ks: Vec<f64>,
-    /// kr1 (N·m·s).
-    pub kr1: Vec<f64>,
-    /// kr2 (1/s).
-    pub kr2: Vec<f64>,
-    /// β1 (N·m/s: the integrand of (33) is at torque level times ρ).
-    pub beta1: Vec<f64>,
-    /// β2 (N/s², N·m/s² for a rotary actuator: the integrand of (45) is at ẋ3 level).
-    pub beta2: Vec<f64>,
-}
-
-/// `[ppf]`: (16)–(17).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PpfSpec {
-    /// μ0.
-    pub mu0: f64,
-    /// μ∞.
-    pub mu_inf: f64,
-    /// κ (1/s); κ · T_s ≤ 1, as for the gains' rates (see [`SimConfig::ts_s`]).
-    pub kappa: f64,
-    /// δ per joint.
-    pub delta_low: Vec<f64>,
-    /// δ̄ per joint.
-    pub delta_up: Vec<f64>,
-    /// What the transform does at the envelope's edge (not in the paper):
-    /// `"relaxed"` (the default: the relaxed barrier of `hydro_core::ppc`)
-    /// or `"clamp"` (SPEC.md 2.6's clamp, the joint's adaptation held).
-    #[serde(default)]
-    pub edge: EdgeKind,
-    /// m ∈ (0, 1): the relaxed barrier starts at |λ| = (1 − m) δ; optional,
-    /// `hydro_core::ppc::RELAXED_MARGIN`; `relaxed` only.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub relax_margin: Option<f64>,
-    /// Replaced by `edge` (the restart policy was removed): rejected with a
-    /// message that says so.
-    #[serde(default, skip_serializing)]
-    pub restart: Option<toml::Value>,
-    /// Replaced by `edge` (rejected).
-    #[serde(default, skip_serializing)]
-    pub restart_lambda: Option<toml::Value>,
-    /// Replaced by `edge` (rejected).
-    #[serde(default, skip_serializing)]
-    pub restart_kappa: Option<toml::Value>,
-}
-
-/// `[ppf]` `edge`: see `hydro_core::ppc::EdgePolicy`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EdgeKind {
-    /// The relaxed barrier (default).
-    #[default]
-    Relaxed,
-    /// SPEC.md 2.6's clamp.
-    Clamp,
-}
-
-/// `[safety]` `anti_windup`: see `hydro_core::AntiWindup`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AntiWindupKind {
-    /// Back-calculation with `anti_windup_s` (default).
-    #[default]
-    BackCalculation,
-    /// Hold the integrals while saturated (the first version's).
-    Hold,
-}
-
-/// `[safety]` `safe_mode`: see `hydro_core::SafeMode`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SafeModeKind {
-    /// u = 0 (default).
-    #[default]
-    CloseValve,
-    /// Hold the position at the latch.
-    Hold,
-}
-
-/// `[safety]`: what the controller does beyond the paper's law at a
-/// saturated valve and when the envelope cannot be regained (optional; every
-/// key optional; the defaults are hydro-core's, see
-/// `hydro_core::supervisor`). The supervisor's joint range is the arm's
-/// `q_min_rad`/`q_max_rad`.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SafetySpec {
-    /// `"back-calculation"` or `"hold"`.
-    #[serde(default)]
-    pub anti_windup: AntiWindupKind,
-    /// T_aw (s) of the back-calculation.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub anti_windup_s: Option<f64>,
-    /// The supervisor on (default) or off.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub supervisor: Option<bool>,
-    /// e_max per joint (rad); default none (the criterion off).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_error_rad: Option<Vec<f64>>,
-    /// h_x: an exit counts, and a step is well outside, above use 1 + h_x.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exit_margin: Option<f64>,
-    /// T_s (s): stuck outside without progress.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_stuck_s: Option<f64>,
-    /// T_o (s): outside without a break.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_outside_s: Option<f64>,
-    /// n_x.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_exits: Option<usize>,
-    /// W_x (s).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exit_window_s: Option<f64>,
-    /// s_o: the share of time well outside.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_outside_share: Option<f64>,
-    /// W_o (s).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub outside_window_s: Option<f64>,
-    /// s_max: the share of time saturated while outside.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_saturated_share: Option<f64>,
-    /// W_s (s).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub saturation_window_s: Option<f64>,
-    /// T_f (s): safe commands (input faults) without a break.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_fault_s: Option<f64>,
-    /// `"hold"` or `"close-valve"`.
-    #[serde(default)]
-    pub safe_mode: SafeModeKind,
-    /// k_p of the hold (V/rad) per joint.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hold_kp_v_per_rad: Option<Vec<f64>>,
-    /// k_d of the hold (V·s/rad) per joint.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hold_kd_v_s_per_rad: Option<Vec<f64>>,
-    /// The hold's command limit (V) per joint.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub hold_limit_v: Option<Vec<f64>>,
-}
-
-/// `[rbf]`: network layout and update law (29)–(36).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RbfSpec {
+pub struct Rbf<const N: usize> {
     /// Γ_i (Γ_i = gamma_i I).
-    pub gamma: Vec<f64>,
+    pub gamma: SVector<f64, N>,
     /// W_min per joint.
-    pub w_min: Vec<f64>,
+    pub w_min: SVector<f64, N>,
     /// W_max per joint.
-    pub w_max: Vec<f64>,
+    pub w_max: SVector<f64, N>,
     /// Ẇ_M per joint.
-    pub w_dot_max: Vec<f64>,
-    /// `[[rbf.joint]]`: the node grid of each joint (SPEC.md 2.3).
-    pub joint: Vec<RbfJointSpec>,
+    pub w_dot_max: SVector<f64, N>,
+    /// `[[rbf.grid]]`: the node grid of each joint, one table per joint.
+    pub grid: Vec<RbfGrid>,
 }
 
-/// `[[rbf.joint]]`: a 3×3×3 grid over `centre ± half_span` in
-/// (q_d, q̇_d, q̈_d), without its 8 corners if `drop_corners`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// `[[rbf.grid]]`: a 3×3×3 grid over `centre ± half_span` in
+/// (q_d, q̇_d, q̈_d), without its 8 corners if `drop_corners`, every width
+/// the mean half-span ([`RbfLayout::grid`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RbfJointSpec {
+pub struct RbfGrid {
     /// Centre of the box (rad, rad/s, rad/s²).
     pub centre: [f64; 3],
     /// Half-spans of the box.
@@ -486,145 +239,64 @@ pub struct RbfJointSpec {
     pub drop_corners: bool,
 }
 
-/// `[valve]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ValveSpec {
-    /// Command limit per joint (V).
-    pub limit_v: Vec<f64>,
-}
-
-/// `[trajectory]`: x1d = amplitude sin(omega t + phase) + offset (71).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrajectorySpec {
-    /// Amplitude (rad).
-    pub amplitude_rad: Vec<f64>,
-    /// Angular frequency (rad/s).
-    pub omega_rad_s: Vec<f64>,
-    /// Phase (rad).
-    pub phase_rad: Vec<f64>,
-    /// Offset (rad).
-    pub offset_rad: Vec<f64>,
-}
-
-/// A sinusoidal disturbance, amplitude sin(omega t + phase) + offset.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SineSpec {
-    /// Amplitude.
-    pub amplitude: Vec<f64>,
-    /// Angular frequency (rad/s).
-    pub omega_rad_s: Vec<f64>,
-    /// Phase (rad).
-    pub phase_rad: Vec<f64>,
-    /// Offset.
-    pub offset: Vec<f64>,
-}
-
-/// `[disturbance]`: τ1 (72) and τ2 (73).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DisturbanceSpec {
-    /// τ1 (N·m).
-    pub tau1: SineSpec,
-    /// τ2 (N/s for cylinders, N·m/s for rotary actuators).
-    pub tau2: SineSpec,
-}
-
 /// `[initial]`: the state at t = 0. The chamber-1 pressures are computed
 /// from the static balance at `q_rad` (gravity and τ1(0)).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct InitialSpec {
+pub struct Initial<const N: usize> {
     /// q(0) (rad).
-    pub q_rad: Vec<f64>,
+    pub q_rad: SVector<f64, N>,
     /// q̇(0) (rad/s).
-    pub dq_rad_s: Vec<f64>,
+    pub dq_rad_s: SVector<f64, N>,
     /// P2(0) (Pa).
-    pub p2_pa: Vec<f64>,
+    pub p2_pa: SVector<f64, N>,
 }
 
-/// `[acceleration]` `estimator`: where α̇2 takes the joint acceleration
-/// from (SPEC.md 2.6, `hydro_core::acceleration`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EstimatorKind {
-    /// The nominal model under the measured load force (the first version's).
-    Nominal,
-    /// The desired acceleration ẍ1d.
-    Desired,
-    /// The nominal model plus the network's Δ̂d.
-    NominalNetwork,
-    /// The nominal model corrected by a disturbance observer (`bandwidth_rad_s`).
-    Observer,
-    /// Simulation only, **not realizable**: the runner hands the controller
-    /// the plant's true q̈ (a diagnostic of what a perfect estimate would give).
-    Oracle,
+/// The default observer bandwidth (rad/s), every joint
+/// ([`hydro_core::acceleration::DEFAULT_BANDWIDTH_RAD_S`]).
+pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 =
+    hydro_core::acceleration::DEFAULT_BANDWIDTH_RAD_S;
+
+/// The acceleration estimators by the names the command line and the
+/// studies use (`--estimator NAME`): `nominal`, `desired`,
+/// `nominal-network`, `observer` (ℓ = [`DEFAULT_OBSERVER_BANDWIDTH_RAD_S`]
+/// on every joint) and `oracle`, the simulator's name for
+/// [`AccelerationEstimator::Measured`] (the runner hands the controller the
+/// plant's true q̈: a diagnostic, not realizable). A scenario file names
+/// them by the core type's own (kebab-case) names: `"measured"` for the
+/// oracle.
+pub fn estimator<const N: usize>(name: &str) -> Option<AccelerationEstimator<f64, N>> {
+    Some(match name {
+        "nominal" => AccelerationEstimator::Nominal,
+        "desired" => AccelerationEstimator::Desired,
+        "nominal-network" => AccelerationEstimator::NominalNetwork,
+        "observer" => AccelerationEstimator::Observer {
+            bandwidth_rad_s: SVector::repeat(DEFAULT_OBSERVER_BANDWIDTH_RAD_S),
+        },
+        "oracle" => AccelerationEstimator::Measured,
+        _ => return None,
+    })
 }
 
-impl EstimatorKind {
-    /// Every kind, in the order of the documentation.
-    pub const ALL: [EstimatorKind; 5] = [
-        EstimatorKind::Nominal,
-        EstimatorKind::Desired,
-        EstimatorKind::NominalNetwork,
-        EstimatorKind::Observer,
-        EstimatorKind::Oracle,
-    ];
+/// The names [`estimator`] takes, in the order of the documentation.
+pub const ESTIMATORS: [&str; 5] = ["nominal", "desired", "nominal-network", "observer", "oracle"];
 
-    /// The name in scenario files: `nominal`, `desired`, `nominal-network`,
-    /// `observer`, `oracle`.
-    pub fn name(self) -> &'static str {
-        match self {
-            EstimatorKind::Nominal => "nominal",
-            EstimatorKind::Desired => "desired",
-            EstimatorKind::NominalNetwork => "nominal-network",
-            EstimatorKind::Observer => "observer",
-            EstimatorKind::Oracle => "oracle",
-        }
-    }
-
-    /// Parses a name of [`name`](Self::name).
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == name)
+/// The name of `a` in [`ESTIMATORS`] (`oracle` for `Measured`).
+pub fn estimator_name<const N: usize>(a: &AccelerationEstimator<f64, N>) -> &'static str {
+    match a {
+        AccelerationEstimator::Measured => "oracle",
+        other => other.name(),
     }
 }
 
-/// The default estimator of a scenario without an `[acceleration]` table.
-pub const DEFAULT_ESTIMATOR: EstimatorKind = EstimatorKind::Observer;
-
-/// The default observer bandwidth (rad/s), every joint.
-pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 300.0;
-
-/// `[acceleration]`: the joint-acceleration estimate inside α̇2 (optional;
-/// the default is [`DEFAULT_ESTIMATOR`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AccelerationSpec {
-    /// Which estimator.
-    pub estimator: EstimatorKind,
-    /// Observer bandwidth ℓ per joint (rad/s), `observer` only; optional,
-    /// [`DEFAULT_OBSERVER_BANDWIDTH_RAD_S`] on every joint.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bandwidth_rad_s: Option<Vec<f64>>,
-}
-
-impl Default for AccelerationSpec {
-    fn default() -> Self {
-        Self {
-            estimator: DEFAULT_ESTIMATOR,
-            bandwidth_rad_s: None,
-        }
-    }
-}
-
-/// `[physics]`: the plant's physical limits ([`crate::physics`]). Every key
+/// `[physics]`: the plant's physical limits ([`crate::physics`]), from
+/// which [`Physics`] is computed (the defaults depend on the supply
+/// pressure, the joint range, the actuators and the plant step). Every key
 /// is optional; per-joint keys are arrays with one entry per joint, in the
 /// actuator's coordinate (m for a cylinder, rad for a rotary actuator).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
-pub struct PhysicsSpec {
+pub struct PhysicsSpec<const N: usize> {
     /// `"physical"` (the default) or `"ideal"`.
     #[serde(default)]
     pub model: PlantModel,
@@ -634,7 +306,7 @@ pub struct PhysicsSpec {
     /// p_v, the absolute vapour pressure (Pa); default [`DEFAULT_VAPOUR_PA`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vapour_pressure_pa: Option<f64>,
-    /// α, free air per volume of liquid at p_atm; default [`DEFAULT_ENTRAINED_AIR`].
+    /// α0, the free air per volume of liquid at p_atm; default [`DEFAULT_ENTRAINED_AIR`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub entrained_air: Option<f64>,
     /// n, the air's polytropic index in [1, 1.4]; default 1.4.
@@ -643,7 +315,7 @@ pub struct PhysicsSpec {
     /// p_cr, the relief setting of both chambers (Pa, gauge); default
     /// [`DEFAULT_RELIEF_FACTOR`] × P_s.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub relief_pa: Option<Vec<f64>>,
+    pub relief_pa: Option<SVector<f64, N>>,
     /// The relief's pressure override at the servo valve's rated flow, as a
     /// fraction of the setting (sets Gr); default 0.1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -652,16 +324,16 @@ pub struct PhysicsSpec {
     /// widened by [`DEFAULT_STOP_MARGIN`] of its travel (for a cylinder at
     /// most halfway to its toggle point).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stop_lower: Option<Vec<f64>>,
+    pub stop_lower: Option<SVector<f64, N>>,
     /// x_hi, the upper end stops; default as `stop_lower`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stop_upper: Option<Vec<f64>>,
+    pub stop_upper: Option<SVector<f64, N>>,
     /// k, the stops' stiffness (N/m, N·m/rad); default 1e9 N/m, 1e7 N·m/rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stop_stiffness: Option<Vec<f64>>,
+    pub stop_stiffness: Option<SVector<f64, N>>,
     /// c, the stops' damping (N·s/m, N·m·s/rad); default 3e5 N·s/m, 3e3 N·m·s/rad.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stop_damping: Option<Vec<f64>>,
+    pub stop_damping: Option<SVector<f64, N>>,
 }
 
 /// Default absolute vapour pressure (Pa).
@@ -685,10 +357,23 @@ pub const MAX_STOP_OMEGA_H: f64 = 1.5;
 /// actuator's travel over that range.
 pub const DEFAULT_STOP_MARGIN: f64 = 0.1;
 
-/// A whole scenario (the TOML file's schema).
+/// A scenario for `N` joints: the TOML file's schema. Each table is a core
+/// (or simulator) configuration type deserialised as it is, its keys the
+/// type's fields: `[arm]` is [`PlanarArmConfig`], `[hydraulics]`
+/// [`Hydraulics`], `[gains]` [`Gains`], `[ppf]` [`PpfConfig`],
+/// `[supervisor]` [`SupervisorConfig`], `acceleration` an
+/// [`AccelerationEstimator`], `anti_windup` an [`AntiWindup`],
+/// `[trajectory]` and `[disturbance]` [`Sinusoid`]s, `[sim]` [`SimConfig`];
+/// the controller's [`ControllerConfig`] is assembled from them. Only what
+/// the core types do not hold is the scenario's own: the nominal model's
+/// factor, the network's grids, the initial state and the physical limits.
+///
+/// The joint range is the supervisor's `q_min_rad`/`q_max_rad` (required:
+/// the chamber volumes, the trajectory, q(0) and the end stops are checked
+/// against it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Scenario {
+pub struct Config<const N: usize> {
     /// Short name (used in outputs): 1 to 256 characters, no control
     /// characters (NUL, escapes, newlines) and no bidirectional formatting
     /// characters (U+202A–U+202E, U+2066–U+2069, U+200E/F, U+061C), which
@@ -697,37 +382,106 @@ pub struct Scenario {
     /// One-paragraph description.
     #[serde(default)]
     pub description: String,
+    /// The valves' command limit per joint (V).
+    pub valve_limit_v: SVector<f64, N>,
+    /// The joint-acceleration estimate inside α̇2 (SPEC.md 2.6); default the
+    /// observer at [`DEFAULT_OBSERVER_BANDWIDTH_RAD_S`].
+    #[serde(default)]
+    pub acceleration: AccelerationEstimator<f64, N>,
+    /// What a saturated valve does to the RISE integrals; default the
+    /// back-calculation with T_aw = 0.05 s.
+    #[serde(default)]
+    pub anti_windup: AntiWindup<f64>,
     /// The true arm.
-    pub arm: ArmSpec,
+    pub arm: PlanarArmConfig<f64, N>,
     /// The nominal model.
-    pub nominal: NominalSpec,
-    /// Actuators and supply.
-    pub hydraulics: HydraulicsSpec,
-    /// Gains.
-    pub gains: GainsSpec,
-    /// Prescribed performance.
-    pub ppf: PpfSpec,
-    /// Network.
-    pub rbf: RbfSpec,
-    /// Valve.
-    pub valve: ValveSpec,
-    /// Desired trajectory.
-    pub trajectory: TrajectorySpec,
-    /// Disturbances.
-    pub disturbance: DisturbanceSpec,
-    /// Initial state.
-    pub initial: InitialSpec,
-    /// Sampling (`[sim]`, straight into the runner's type).
+    pub nominal: Nominal,
+    /// Supply and actuators (the plant's and the controller's).
+    pub hydraulics: Hydraulics<f64, N>,
+    /// Gains of (33) and (45).
+    pub gains: Gains<f64, N>,
+    /// Prescribed performance (16)–(17) and the envelope's edge.
+    pub ppf: PpfConfig<f64, N>,
+    /// The network.
+    pub rbf: Rbf<N>,
+    /// The joint range and the supervisor (every other key optional,
+    /// hydro-core's defaults).
+    pub supervisor: SupervisorConfig<f64, N>,
+    /// The desired trajectory x1d (71) (rad).
+    pub trajectory: Sinusoid<N>,
+    /// τ1 (72) and τ2 (73).
+    pub disturbance: Disturbance<N>,
+    /// The state at t = 0.
+    pub initial: Initial<N>,
+    /// Sampling.
     pub sim: SimConfig,
-    /// The acceleration estimate inside α̇2 (optional table).
-    #[serde(default)]
-    pub acceleration: AccelerationSpec,
-    /// Anti-windup and the supervisor (optional table).
-    #[serde(default)]
-    pub safety: SafetySpec,
     /// The plant's physical limits (optional table).
     #[serde(default)]
-    pub physics: PhysicsSpec,
+    pub physics: PhysicsSpec<N>,
+}
+
+/// A scenario for any supported joint count ([`SUPPORTED_JOINTS`]): a
+/// [`Config`] for the count its file gives (the length of
+/// `arm.link_length_m`). Read its tables with [`config`](Self::config) for
+/// a known count, or [`get`](Self::get)/[`set`](Self::set) by TOML path for
+/// any.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario(Joints);
+
+#[derive(Debug, Clone, PartialEq)]
+enum Joints {
+    One(Box<Config<1>>),
+    Two(Box<Config<2>>),
+    Three(Box<Config<3>>),
+    Six(Box<Config<6>>),
+}
+
+/// `$body` with `$c` bound to the scenario's config (`&Config<N>` or
+/// `&mut Config<N>`), for every joint count.
+macro_rules! each {
+    ($joints:expr, $c:ident => $body:expr) => {
+        match $joints {
+            Joints::One($c) => $body,
+            Joints::Two($c) => $body,
+            Joints::Three($c) => $body,
+            Joints::Six($c) => $body,
+        }
+    };
+}
+
+impl<const N: usize> TryFrom<Config<N>> for Scenario {
+    type Error = ScenarioError;
+
+    /// The scenario of `config`.
+    ///
+    /// # Errors
+    /// [`ScenarioError::unsupported_joints`] for `N` outside [`SUPPORTED_JOINTS`].
+    fn try_from(config: Config<N>) -> Result<Self, ScenarioError> {
+        let any: Box<dyn std::any::Any> = Box::new(config);
+        let joints = match N {
+            1 => any.downcast::<Config<1>>().map(Joints::One),
+            2 => any.downcast::<Config<2>>().map(Joints::Two),
+            3 => any.downcast::<Config<3>>().map(Joints::Three),
+            6 => any.downcast::<Config<6>>().map(Joints::Six),
+            n => return Err(ScenarioError::unsupported_joints(n)),
+        };
+        joints
+            .map(Scenario)
+            .map_err(|_| ScenarioError::unsupported_joints(N))
+    }
+}
+
+impl Serialize for Scenario {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        each!(&self.0, c => c.serialize(s))
+    }
+}
+
+impl<'de> Deserialize<'de> for Scenario {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let value = toml::Value::deserialize(d)?;
+        Scenario::from_toml_value(value).map_err(serde::de::Error::custom)
+    }
 }
 
 /// The joint counts the simulator is compiled for (the `N` of
@@ -851,44 +605,23 @@ impl<const N: usize> Setup<N> {
     }
 }
 
-/// The `[[hydraulics.joint]]` key (see [`JointSpec`]) of the
-/// [`HydraulicJoint`] field that `HydraulicJoint::validate` names: a rotary
-/// actuator's `area_1 = area_2` is its `displacement_m3_per_rad`.
-fn joint_key(field: &'static str, actuator: Actuator<f64>) -> &'static str {
-    match (field, actuator) {
-        ("hydraulics.area_1" | "hydraulics.area_2", Actuator::Rotary) => "displacement_m3_per_rad",
-        ("hydraulics.area_1", _) => "area_1_m2",
-        ("hydraulics.area_2", _) => "area_2_m2",
-        ("hydraulics.leakage", _) => "leakage_m5_per_ns",
-        (f, _) => f
-            .trim_start_matches("hydraulics.")
-            .trim_start_matches("cylinder."),
-    }
-}
 
-fn vector<const N: usize>(v: &[f64], field: &str) -> Result<SVector<f64, N>, ScenarioError> {
-    if v.len() != N {
-        return Err(ScenarioError::new(
-            field,
-            format!("expected {N} values (one per joint), got {}", v.len()),
-        ));
-    }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(ScenarioError::new(
+/// Checks that every value of `v` is finite, naming the element (`field[i]`).
+fn finite<const N: usize>(v: &SVector<f64, N>, field: &str) -> Result<(), ScenarioError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(ScenarioError::new(
             format!("{field}[{i}]"),
             "must be finite",
-        ));
+        )),
+        None => Ok(()),
     }
-    Ok(SVector::from_column_slice(v))
 }
 
-fn sine<const N: usize>(s: &SineSpec, field: &str) -> Result<Sinusoid<N>, ScenarioError> {
-    Ok(Sinusoid {
-        amplitude: vector(&s.amplitude, &format!("{field}.amplitude"))?,
-        omega: vector(&s.omega_rad_s, &format!("{field}.omega_rad_s"))?,
-        phase: vector(&s.phase_rad, &format!("{field}.phase_rad"))?,
-        offset: vector(&s.offset, &format!("{field}.offset"))?,
-    })
+fn finite_sine<const N: usize>(s: &Sinusoid<N>, field: &str) -> Result<(), ScenarioError> {
+    finite(&s.amplitude, &format!("{field}.amplitude"))?;
+    finite(&s.omega, &format!("{field}.omega_rad_s"))?;
+    finite(&s.phase, &format!("{field}.phase_rad"))?;
+    finite(&s.offset, &format!("{field}.offset"))
 }
 
 fn positive(x: f64, field: &str) -> Result<(), ScenarioError> {
@@ -901,14 +634,100 @@ fn positive(x: f64, field: &str) -> Result<(), ScenarioError> {
     }
 }
 
+/// Keys of the first scenario format (before the tables were the core
+/// types) and where their values went: a file that still has one is told.
+const RETIRED: &[(&str, &str)] = &[
+    ("arm.q_min_rad", "the joint range is `supervisor.q_min_rad`"),
+    ("arm.q_max_rad", "the joint range is `supervisor.q_max_rad`"),
+    ("hydraulics.bulk_modulus_pa", "now `hydraulics.supply.bulk_modulus_pa`"),
+    ("hydraulics.supply_pressure_pa", "now `hydraulics.supply.supply_pressure_pa`"),
+    ("hydraulics.return_pressure_pa", "now `hydraulics.supply.return_pressure_pa`"),
+    ("hydraulics.joint", "now `[[hydraulics.joints]]`: `actuator = \"rotary\"` or `actuator = { cylinder = { d1_m, d2_m, d0_m, theta0_rad } }`, `area_1`, `area_2` (m², or the displacement in m³/rad of a rotary actuator), `leakage`"),
+    ("valve", "now the top-level key `valve_limit_v`"),
+    ("safety", "now `anti_windup` (\"hold\" or { back-calculation = { time_s } }) and `[supervisor]`"),
+    ("rbf.joint", "now `[[rbf.grid]]`"),
+    ("ppf.relax_margin", "now `ppf.edge = { relaxed = { margin = ... } }`"),
+    ("ppf.restart", "the restart policy was replaced by `ppf.edge` (\"clamp\" or { relaxed = { margin } }, the default)"),
+    ("ppf.restart_lambda", "the restart policy was replaced by `ppf.edge`"),
+    ("ppf.restart_kappa", "the restart policy was replaced by `ppf.edge`"),
+    ("trajectory.amplitude_rad", "now `trajectory.amplitude`"),
+    ("trajectory.offset_rad", "now `trajectory.offset`"),
+    ("acceleration.estimator", "now `acceleration = \"name\"`, or `[acceleration.observer]` with `bandwidth_rad_s`"),
+];
+
+fn retired(doc: &toml::Value) -> Result<(), ScenarioError> {
+    for (path, hint) in RETIRED {
+        if lookup(doc, path).is_some() {
+            return Err(ScenarioError::new(
+                *path,
+                format!("a key of the first scenario format: {hint} (docs/scenarios.md)"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The value at a dotted TOML path (`gains.k1`, `hydraulics.joints[1].area_1`).
+fn lookup<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
+    let mut v = v;
+    for part in path.split('.') {
+        let (key, index) = match part.split_once('[') {
+            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        v = v.as_table()?.get(key)?;
+        if let Some(i) = index {
+            v = v.as_array()?.get(i)?;
+        }
+    }
+    Some(v)
+}
+
+fn lookup_mut<'a>(v: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
+    let mut v = v;
+    for part in path.split('.') {
+        let (key, index) = match part.split_once('[') {
+            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        v = v.as_table_mut()?.get_mut(key)?;
+        if let Some(i) = index {
+            v = v.as_array_mut()?.get_mut(i)?;
+        }
+    }
+    Some(v)
+}
+
+/// The joint count of a scenario document: the length of
+/// `arm.link_length_m`; 2 when it is missing or not an array, so that the
+/// schema reports it.
+fn joint_count(doc: &toml::Value) -> usize {
+    lookup(doc, "arm.link_length_m")
+        .and_then(toml::Value::as_array)
+        .map_or(2, Vec::len)
+}
+
+/// The reason of a schema error: serde's message, with a per-joint array
+/// or table list of the wrong length said in joints.
+fn schema_reason<const N: usize>(message: &str) -> String {
+    let message = message.trim();
+    match message
+        .strip_prefix("invalid length ")
+        .and_then(|m| m.split_once(", expected"))
+    {
+        Some((got, _)) => format!("expected {N} values (one per joint), got {got}"),
+        None => message.to_string(),
+    }
+}
+
 impl Scenario {
     /// Parses TOML text (no validation beyond the schema: see [`validate`](Self::validate)).
     ///
     /// # Errors
     /// A [`ScenarioError`] naming the field that is missing, unknown or
     /// malformed by its full TOML path (`gains.foo`, not `foo`;
-    /// `hydraulics.joint[1].valve_gain`), or `(toml)` for a syntax error or a
-    /// text longer than
+    /// `hydraulics.joints[1].valve_gain`), a key of the first format with
+    /// where it went, or `(toml)` for a syntax error or a text longer than
     /// [`MAX_SCENARIO_FILE_BYTES`](crate::limits::MAX_SCENARIO_FILE_BYTES);
     /// the reason ends with the line.
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
@@ -931,13 +750,19 @@ impl Scenario {
                 })
                 .unwrap_or_default()
         };
-        let doc = toml::de::Deserializer::parse(text).map_err(|e| {
+        let syntax = |e: toml::de::Error| {
             ScenarioError::new("(toml)", format!("{}{}", e.message().trim(), line(&e)))
-        })?;
-        serde_path_to_error::deserialize(doc).map_err(|e| {
-            let field = schema_field(e.path(), e.inner().message());
-            let reason = format!("{}{}", e.inner().message().trim(), line(e.inner()));
-            ScenarioError::new(field, reason)
+        };
+        let doc: toml::Value = toml::from_str(text).map_err(syntax)?;
+        retired(&doc)?;
+        crate::with_joints!(joint_count(&doc), N => {
+            let de = toml::de::Deserializer::parse(text).map_err(syntax)?;
+            let config: Config<N> = serde_path_to_error::deserialize(de).map_err(|e| {
+                let field = schema_field(e.path(), e.inner().message());
+                let reason = format!("{}{}", schema_reason::<N>(e.inner().message()), line(e.inner()));
+                ScenarioError::new(field, reason)
+            })?;
+            Scenario::try_from(config)?
         })
     }
 
@@ -947,9 +772,13 @@ impl Scenario {
     /// # Errors
     /// As [`from_toml_str`](Self::from_toml_str), without the line.
     pub fn from_toml_value(value: toml::Value) -> Result<Self, ScenarioError> {
-        serde_path_to_error::deserialize(value).map_err(|e| {
-            let field = schema_field(e.path(), e.inner().message());
-            ScenarioError::new(field, e.inner().message().trim())
+        retired(&value)?;
+        crate::with_joints!(joint_count(&value), N => {
+            let config: Config<N> = serde_path_to_error::deserialize(value).map_err(|e| {
+                let field = schema_field(e.path(), e.inner().message());
+                ScenarioError::new(field, schema_reason::<N>(e.inner().message()))
+            })?;
+            Scenario::try_from(config)?
         })
     }
 
@@ -988,6 +817,92 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# serialisation failed: {e}\n"))
     }
 
+    /// The scenario as a TOML document (the value [`from_toml_value`](Self::from_toml_value) reads).
+    pub fn to_value(&self) -> toml::Value {
+        toml::Value::try_from(self).unwrap_or_else(|e| unreachable!("a scenario serialises: {e}"))
+    }
+
+    /// The value at a TOML path (`gains.k1`, `hydraulics.joints[1].area_1`),
+    /// if the scenario has one there.
+    ///
+    /// ```
+    /// let s = hydro_sim::scenario::Scenario::paper();
+    /// assert_eq!(s.get("gains.k1"), Some(toml::Value::try_from([5.0, 5.0]).unwrap()));
+    /// assert!(s.get("gains.k9").is_none());
+    /// ```
+    pub fn get(&self, path: &str) -> Option<toml::Value> {
+        lookup(&self.to_value(), path).cloned()
+    }
+
+    /// Sets the value at a TOML path (the key must exist; an optional key of
+    /// a table that exists is added), checked against the schema at once; the
+    /// rules of [`validate`](Self::validate) are not.
+    ///
+    /// ```
+    /// let mut s = hydro_sim::scenario::Scenario::paper();
+    /// s.set("gains.k1", [6.0, 6.0]).unwrap();
+    /// assert_eq!(s.config::<2>().unwrap().gains.k1[0], 6.0);
+    /// assert_eq!(s.set("gains.k1", [6.0]).unwrap_err().field, "gains.k1");
+    /// assert_eq!(s.set("gains.k9", 1.0).unwrap_err().field, "gains.k9");
+    /// ```
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] at `path` if the value does not serialise, the
+    /// path's table does not exist, or the scenario it makes does not
+    /// deserialise (then `self` is unchanged).
+    pub fn set(&mut self, path: &str, value: impl Serialize) -> Result<(), ScenarioError> {
+        let value = toml::Value::try_from(value)
+            .map_err(|e| ScenarioError::new(path, format!("not a TOML value: {e}")))?;
+        let mut doc = self.to_value();
+        let (parent, key) = match path.rsplit_once('.') {
+            Some((p, k)) => (lookup_mut(&mut doc, p), k),
+            None => (Some(&mut doc), path),
+        };
+        let table = parent
+            .and_then(toml::Value::as_table_mut)
+            .ok_or_else(|| ScenarioError::new(path, "no such table in the scenario"))?;
+        match key.split_once('[') {
+            Some((k, rest)) => {
+                let i: usize = rest
+                    .trim_end_matches(']')
+                    .parse()
+                    .map_err(|_| ScenarioError::new(path, "not an index"))?;
+                let slot = table
+                    .get_mut(k)
+                    .and_then(toml::Value::as_array_mut)
+                    .and_then(|a| a.get_mut(i))
+                    .ok_or_else(|| ScenarioError::new(path, "no such element"))?;
+                *slot = value;
+            }
+            None => {
+                table.insert(key.to_string(), value);
+            }
+        }
+        *self = Self::from_toml_value(doc)?;
+        Ok(())
+    }
+
+    /// Removes the value at a TOML path (an optional key back to its
+    /// default); as [`set`](Self::set).
+    ///
+    /// # Errors
+    /// As [`set`](Self::set).
+    pub fn remove(&mut self, path: &str) -> Result<(), ScenarioError> {
+        let mut doc = self.to_value();
+        let (parent, key) = match path.rsplit_once('.') {
+            Some((p, k)) => (lookup_mut(&mut doc, p), k),
+            None => (Some(&mut doc), path),
+        };
+        let table = parent
+            .and_then(toml::Value::as_table_mut)
+            .ok_or_else(|| ScenarioError::new(path, "no such table in the scenario"))?;
+        if table.remove(key).is_none() {
+            return Err(ScenarioError::new(path, "no such key"));
+        }
+        *self = Self::from_toml_value(doc)?;
+        Ok(())
+    }
+
     /// The shipped scenario `name` ([`SHIPPED`]), or `None`.
     ///
     /// ```
@@ -1018,29 +933,92 @@ impl Scenario {
             .unwrap_or_else(|e| unreachable!("shipped scenario: {e}"))
     }
 
-    /// Selects the acceleration estimator `kind` (SPEC.md 2.6), keeping the
-    /// observer's bandwidths only for the observer.
-    pub fn set_estimator(&mut self, kind: EstimatorKind) {
-        self.acceleration.estimator = kind;
-        if kind != EstimatorKind::Observer {
-            self.acceleration.bandwidth_rad_s = None;
-        }
+    /// The scenario's tables for `N` joints, if it has `N`.
+    pub fn config<const N: usize>(&self) -> Option<&Config<N>> {
+        each!(&self.0, c => (c.as_ref() as &dyn std::any::Any).downcast_ref::<Config<N>>())
     }
 
-    /// Selects SPEC.md 2.6's policies alone: `ppf.edge = "clamp"`,
-    /// `safety.anti_windup = "hold"`, `safety.supervisor = false` (see
-    /// [`Setup::clamp_alone`]).
-    pub fn set_clamp_alone(&mut self) {
-        self.ppf.edge = EdgeKind::Clamp;
-        self.ppf.relax_margin = None;
-        self.safety.anti_windup = AntiWindupKind::Hold;
-        self.safety.anti_windup_s = None;
-        self.safety.supervisor = Some(false);
+    /// The scenario's tables for `N` joints, mutable, if it has `N`.
+    pub fn config_mut<const N: usize>(&mut self) -> Option<&mut Config<N>> {
+        each!(&mut self.0, c => (c.as_mut() as &mut dyn std::any::Any).downcast_mut::<Config<N>>())
     }
 
     /// Number of joints n (length of `arm.link_length_m`).
     pub fn joints(&self) -> usize {
-        self.arm.link_length_m.len()
+        each!(&self.0, c => c.arm.link_length_m.len())
+    }
+
+    /// The short name.
+    pub fn name(&self) -> &str {
+        each!(&self.0, c => &c.name)
+    }
+
+    /// The description.
+    pub fn description(&self) -> &str {
+        each!(&self.0, c => &c.description)
+    }
+
+    /// Sampling.
+    pub fn sim(&self) -> &SimConfig {
+        each!(&self.0, c => &c.sim)
+    }
+
+    /// Sampling, mutable.
+    pub fn sim_mut(&mut self) -> &mut SimConfig {
+        each!(&mut self.0, c => &mut c.sim)
+    }
+
+    /// The plant model (`[physics] model`).
+    pub fn plant_model(&self) -> PlantModel {
+        each!(&self.0, c => c.physics.model)
+    }
+
+    /// Selects the plant model.
+    pub fn set_plant_model(&mut self, model: PlantModel) {
+        each!(&mut self.0, c => c.physics.model = model)
+    }
+
+    /// The actuator of each joint.
+    pub fn actuators(&self) -> Vec<Actuator<f64>> {
+        each!(&self.0, c => c.hydraulics.joints.iter().map(|j| j.actuator).collect())
+    }
+
+    /// The acceleration estimator's name in [`ESTIMATORS`].
+    pub fn estimator_name(&self) -> &'static str {
+        each!(&self.0, c => estimator_name(&c.acceleration))
+    }
+
+    /// Selects the acceleration estimator `name` of [`ESTIMATORS`]
+    /// (SPEC.md 2.6); the observer keeps the scenario's bandwidths if it
+    /// has the observer already.
+    ///
+    /// # Errors
+    /// At field `acceleration` for a name not in [`ESTIMATORS`].
+    pub fn set_estimator(&mut self, name: &str) -> Result<(), ScenarioError> {
+        each!(&mut self.0, c => {
+            let keep = name == "observer"
+                && matches!(c.acceleration, AccelerationEstimator::Observer { .. });
+            if !keep {
+                c.acceleration = estimator(name).ok_or_else(|| {
+                    ScenarioError::new(
+                        "acceleration",
+                        format!("unknown estimator `{name}`: expected one of {}", ESTIMATORS.join(", ")),
+                    )
+                })?;
+            }
+        });
+        Ok(())
+    }
+
+    /// Selects SPEC.md 2.6's policies alone: `ppf.edge = "clamp"`,
+    /// `anti_windup = "hold"`, `supervisor.enabled = false` (see
+    /// [`Setup::clamp_alone`]).
+    pub fn set_clamp_alone(&mut self) {
+        each!(&mut self.0, c => {
+            c.ppf.edge = EdgePolicy::Clamp;
+            c.anti_windup = AntiWindup::Hold;
+            c.supervisor.enabled = false;
+        })
     }
 
     /// Validates everything, for the scenario's own joint count.
@@ -1048,63 +1026,77 @@ impl Scenario {
     /// # Errors
     /// The first failing rule, naming the field.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        crate::with_joints!(self.joints(), N => self.build::<N>().map(|_| ()))?
+        each!(&self.0, c => c.build().map(|_| ()))
     }
 
-    /// Converts and validates for `N` joints.
-    ///
-    /// Checks, in order: array lengths and finiteness, the arm, the nominal
-    /// factor, the hydraulics (positive chamber volumes and a J_a of one
-    /// sign over the joint range), gains, PPF, network, valve limit, the
-    /// trajectory inside the joint range, sampling (T_s ≤ duration), the
-    /// initial state inside the joint range, the initial pressures inside
-    /// [P_r, P_s] and Remark 1 on the initial state.
+    /// Converts and validates for `N` joints (see [`Config::build`]).
     ///
     /// # Errors
-    /// The first failing rule, naming the field.
+    /// The first failing rule, naming the field; at `arm.link_length_m` if
+    /// the scenario has another joint count.
     pub fn build<const N: usize>(&self) -> Result<Setup<N>, ScenarioError> {
+        self.config::<N>()
+            .ok_or_else(|| {
+                ScenarioError::new(
+                    "arm.link_length_m",
+                    format!("the scenario has {} joints, not {N}", self.joints()),
+                )
+            })?
+            .build()
+    }
+}
+
+impl<const N: usize> Config<N> {
+    /// Validates and builds the typed, validated parts of the run.
+    ///
+    /// Checks, in order: the name, the arm, the joint range, the nominal
+    /// factor, the hydraulics (positive chamber volumes and a J_a of one
+    /// sign over the joint range), the controller (gains, PPF, network,
+    /// valve limit, estimator, anti-windup, supervisor), the trajectory
+    /// inside the joint range, sampling (T_s ≤ duration, T_s against the
+    /// law's rates), the physical limits, the initial state inside the
+    /// joint range, the initial pressures inside [P_r, P_s] and Remark 1 on
+    /// the initial state.
+    ///
+    /// # Errors
+    /// The first failing rule, naming the field by its TOML path.
+    pub fn build(&self) -> Result<Setup<N>, ScenarioError> {
         crate::limits::check_name(&self.name)?;
-        let a = &self.arm;
-        let f = &a.friction;
-        let arm_cfg = PlanarArmConfig {
-            link_length_m: vector(&a.link_length_m, "arm.link_length_m")?,
-            com_distance_m: vector(&a.com_distance_m, "arm.com_distance_m")?,
-            mass_kg: vector(&a.mass_kg, "arm.mass_kg")?,
-            inertia_kgm2: vector(&a.inertia_kgm2, "arm.inertia_kgm2")?,
-            payload_kg: a.payload_kg,
-            gravity_mps2: a.gravity_mps2,
-            friction: Friction {
-                alpha1: vector(&f.alpha1, "arm.friction.alpha1")?,
-                alpha2: vector(&f.alpha2, "arm.friction.alpha2")?,
-                alpha3: vector(&f.alpha3, "arm.friction.alpha3")?,
-                beta1: vector(&f.beta1, "arm.friction.beta1")?,
-                beta2: vector(&f.beta2, "arm.friction.beta2")?,
-                beta3: vector(&f.beta3, "arm.friction.beta3")?,
-            },
-        };
+        let arm_cfg = self.arm;
         let arm = arm_cfg.build().map_err(ScenarioError::from_config)?;
-        let q_min: SVector<f64, N> = vector(&a.q_min_rad, "arm.q_min_rad")?;
-        let q_max: SVector<f64, N> = vector(&a.q_max_rad, "arm.q_max_rad")?;
+        let (q_min, q_max) = (self.supervisor.q_min_rad, self.supervisor.q_max_rad);
+        finite(&q_min, "supervisor.q_min_rad")?;
+        finite(&q_max, "supervisor.q_max_rad")?;
         if let Some(i) = (0..N).find(|&i| q_min[i] >= q_max[i]) {
             return Err(ScenarioError::new(
-                format!("arm.q_min_rad[{i}]"),
-                "must be below arm.q_max_rad",
+                format!("supervisor.q_min_rad[{i}]"),
+                "must be below supervisor.q_max_rad",
             ));
         }
-        positive(self.nominal.factor, "nominal.factor")?;
+        let factor = self.nominal.factor;
+        positive(factor, "nominal.factor")?;
         let (lo, hi) = crate::limits::NOMINAL_FACTOR_RANGE;
-        if !(lo..=hi).contains(&self.nominal.factor) {
+        if !(lo..=hi).contains(&factor) {
             return Err(ScenarioError::new(
                 "nominal.factor",
-                format!("{} is outside [{lo}, {hi}]: a nominal model off by more than an order of magnitude leaves the robust terms a lumped uncertainty larger than the dynamics (docs/limits.md)", self.nominal.factor),
+                format!("{factor} is outside [{lo}, {hi}]: a nominal model off by more than an order of magnitude leaves the robust terms a lumped uncertainty larger than the dynamics (docs/limits.md)"),
             ));
         }
         let nominal = arm_cfg
-            .scaled(self.nominal.factor)
+            .scaled(factor)
             .build()
             .map_err(ScenarioError::from_config)?;
 
-        let hydraulics = self.hydraulics_for::<N>()?;
+        let hydraulics = self.hydraulics;
+        hydraulics.validate().map_err(ScenarioError::from_config)?;
+        for (i, j) in hydraulics.joints.iter().enumerate() {
+            if j.actuator == Actuator::Rotary && j.area_1 != j.area_2 {
+                return Err(ScenarioError::new(
+                    format!("hydraulics.joints[{i}].area_2"),
+                    "a rotary actuator's area_1 and area_2 are its displacement D (m³/rad): they must be equal",
+                ));
+            }
+        }
         // Chamber volumes must stay positive over the joint range (sampled finely).
         for k in 0..=200 {
             let q = q_min + (q_max - q_min) * (k as f64 / 200.0);
@@ -1112,7 +1104,7 @@ impl Scenario {
             for i in 0..N {
                 if !(v1[i] > 0.0 && v2[i] > 0.0) {
                     return Err(ScenarioError::new(
-                        format!("hydraulics.joint[{i}]"),
+                        format!("hydraulics.joints[{i}]"),
                         format!(
                             "chamber volume not positive at q = {:.4} rad inside the joint range (V1 = {:.3e}, V2 = {:.3e} m³)",
                             q[i], v1[i], v2[i]
@@ -1121,60 +1113,17 @@ impl Scenario {
                 }
             }
         }
-
         // J_a must keep one sign over the range (α2 of (33) divides by ρ Ja).
         hydraulics
             .validate_range(&q_min, &q_max)
             .map_err(ScenarioError::from_config)?;
 
-        let g = &self.gains;
-        let gains = Gains {
-            k1: vector(&g.k1, "gains.k1")?,
-            k2: vector(&g.k2, "gains.k2")?,
-            k3: vector(&g.k3, "gains.k3")?,
-            ks: vector(&g.ks, "gains.ks")?,
-            kr1: vector(&g.kr1, "gains.kr1")?,
-            kr2: vector(&g.kr2, "gains.kr2")?,
-            beta1: vector(&g.beta1, "gains.beta1")?,
-            beta2: vector(&g.beta2, "gains.beta2")?,
-        };
         let p = &self.ppf;
-        let ppf = PpfConfig {
-            mu0: p.mu0,
-            mu_inf: p.mu_inf,
-            kappa: p.kappa,
-            delta_low: vector(&p.delta_low, "ppf.delta_low")?,
-            delta_up: vector(&p.delta_up, "ppf.delta_up")?,
-            edge: match p.edge {
-                EdgeKind::Relaxed => EdgePolicy::Relaxed {
-                    margin: p.relax_margin.unwrap_or(hydro_core::ppc::RELAXED_MARGIN),
-                },
-                EdgeKind::Clamp => EdgePolicy::Clamp,
-            },
-        };
-        for (v, key) in [
-            (&p.restart, "ppf.restart"),
-            (&p.restart_lambda, "ppf.restart_lambda"),
-            (&p.restart_kappa, "ppf.restart_kappa"),
-        ] {
-            if v.is_some() {
-                return Err(ScenarioError::new(
-                    key,
-                    "the restart policy was replaced by `ppf.edge` (\"relaxed\", the default, or \"clamp\") and `ppf.relax_margin`",
-                ));
-            }
-        }
-        if p.edge == EdgeKind::Clamp && p.relax_margin.is_some() {
-            return Err(ScenarioError::new(
-                "ppf.relax_margin",
-                "not used by the `clamp` edge policy",
-            ));
-        }
         let r = &self.rbf;
-        if r.joint.len() != N {
+        if r.grid.len() != N {
             return Err(ScenarioError::new(
-                "rbf.joint",
-                format!("expected {N} [[rbf.joint]] tables, got {}", r.joint.len()),
+                "rbf.grid",
+                format!("expected {N} [[rbf.grid]] tables (one per joint), got {}", r.grid.len()),
             ));
         }
         let mut layout = [RbfLayout {
@@ -1182,57 +1131,61 @@ impl Scenario {
             centres: hydro_core::na::SMatrix::zeros(),
             widths: SVector::zeros(),
         }; N];
-        for (i, (l, spec)) in layout.iter_mut().zip(&r.joint).enumerate() {
+        for (i, (l, g)) in layout.iter_mut().zip(&r.grid).enumerate() {
             *l = RbfLayout::grid(
-                Vector3::from(spec.centre),
-                Vector3::from(spec.half_span),
-                spec.drop_corners,
+                Vector3::from(g.centre),
+                Vector3::from(g.half_span),
+                g.drop_corners,
             )
-            .map_err(|e| ScenarioError::new(format!("rbf.joint[{i}].half_span"), e.rule()))?;
+            .map_err(|e| {
+                let key = if e.field() == "rbf.centres" { "centre" } else { "half_span" };
+                ScenarioError::new(format!("rbf.grid[{i}].{key}"), e.rule())
+            })?;
         }
         let rbf = RbfConfig {
             layout,
-            gamma: vector(&r.gamma, "rbf.gamma")?,
-            w_min: vector(&r.w_min, "rbf.w_min")?,
-            w_max: vector(&r.w_max, "rbf.w_max")?,
-            w_dot_max: vector(&r.w_dot_max, "rbf.w_dot_max")?,
+            gamma: r.gamma,
+            w_min: r.w_min,
+            w_max: r.w_max,
+            w_dot_max: r.w_dot_max,
         };
-        let valve_limit: SVector<f64, N> = vector(&self.valve.limit_v, "valve.limit_v")?;
         let controller = ControllerConfig {
-            gains,
+            gains: self.gains,
             transform: ErrorTransform::Ppf,
             compensator: Compensator::Rbf,
-            ppf,
+            ppf: *p,
             rbf,
             hydraulics,
-            valve_limit_v: valve_limit,
-            acceleration: self.acceleration_for::<N>()?,
-            anti_windup: AntiWindup::default(),
-            supervisor: SupervisorConfig::default(),
+            valve_limit_v: self.valve_limit_v,
+            acceleration: self.acceleration,
+            anti_windup: self.anti_windup,
+            supervisor: self.supervisor,
         };
-        let controller = self.safety_for::<N>(controller, &q_min, &q_max)?;
         controller.validate().map_err(ScenarioError::from_config)?;
+        if let SafeMode::HoldPosition { limit_v, .. } = &self.supervisor.safe_mode {
+            if let Some(i) = (0..N).find(|&i| limit_v[i] > self.valve_limit_v[i]) {
+                return Err(ScenarioError::new(
+                    format!("supervisor.safe_mode.hold-position.limit_v[{i}]"),
+                    "must not exceed the valve limit (valve_limit_v)",
+                ));
+            }
+        }
 
-        let trajectory = Sinusoid {
-            amplitude: vector(&self.trajectory.amplitude_rad, "trajectory.amplitude_rad")?,
-            omega: vector(&self.trajectory.omega_rad_s, "trajectory.omega_rad_s")?,
-            phase: vector(&self.trajectory.phase_rad, "trajectory.phase_rad")?,
-            offset: vector(&self.trajectory.offset_rad, "trajectory.offset_rad")?,
-        };
+        let trajectory = self.trajectory;
+        finite_sine(&trajectory, "trajectory")?;
         let (traj_lo, traj_hi) = trajectory.range();
         if let Some(i) = (0..N).find(|&i| traj_lo[i] < q_min[i] || traj_hi[i] > q_max[i]) {
             return Err(ScenarioError::new(
-                format!("trajectory.offset_rad[{i}]"),
+                format!("trajectory.offset[{i}]"),
                 format!(
-                    "the trajectory spans [{:.4}, {:.4}] rad, outside the joint range [{:.4}, {:.4}] rad of arm.q_min_rad/q_max_rad",
+                    "the trajectory spans [{:.4}, {:.4}] rad, outside the joint range [{:.4}, {:.4}] rad of supervisor.q_min_rad/q_max_rad",
                     traj_lo[i], traj_hi[i], q_min[i], q_max[i]
                 ),
             ));
         }
-        let disturbance = Disturbance {
-            tau1: sine(&self.disturbance.tau1, "disturbance.tau1")?,
-            tau2: sine(&self.disturbance.tau2, "disturbance.tau2")?,
-        };
+        let disturbance = self.disturbance;
+        finite_sine(&disturbance.tau1, "disturbance.tau1")?;
+        finite_sine(&disturbance.tau2, "disturbance.tau2")?;
         let s = &self.sim;
         positive(s.ts_s, "sim.ts_s")?;
         positive(s.duration_s, "sim.duration_s")?;
@@ -1244,6 +1197,7 @@ impl Scenario {
         }
         crate::limits::check_run("sim", s.ts_s, s.substeps, s.duration_s, s.record_every, N)?;
         // T_s against the law's fastest rate (forward Euler; docs/limits.md).
+        let g = &self.gains;
         let rates = [
             (&g.k1, "gains.k1"),
             (&g.k2, "gains.k2"),
@@ -1273,10 +1227,13 @@ impl Scenario {
         }
         let sim = *s;
 
+        let init = &self.initial;
+        finite(&init.q_rad, "initial.q_rad")?;
+        finite(&init.dq_rad_s, "initial.dq_rad_s")?;
+        finite(&init.p2_pa, "initial.p2_pa")?;
         // The arm's inertia at q(0) as a stop sees it (the other joints
         // free: 1/(M⁻¹)_ii) sets the end stops' contact frequency.
-        let q_start: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
-        let mass = hydro_core::ArmDynamics::mass_matrix(&arm, &q_start);
+        let mass = hydro_core::ArmDynamics::mass_matrix(&arm, &init.q_rad);
         // A valid arm's M is positive definite; the diagonal is the fallback.
         let inertia = match mass.try_inverse() {
             Some(m_inv) => SVector::from_fn(|i, _| 1.0 / m_inv[(i, i)]),
@@ -1284,26 +1241,24 @@ impl Scenario {
         };
         let h = s.ts_s / f64::from(s.substeps);
         let physics =
-            self.physics_for::<N>(&hydraulics, &valve_limit, (&q_min, &q_max), (&inertia, h))?;
+            self.physics_for(&hydraulics, &self.valve_limit_v, (&q_min, &q_max), (&inertia, h))?;
         let plant = HydraulicArm {
             arm,
             hydraulics,
             disturbance,
             physics,
         };
-        let q0: SVector<f64, N> = vector(&self.initial.q_rad, "initial.q_rad")?;
-        let dq0: SVector<f64, N> = vector(&self.initial.dq_rad_s, "initial.dq_rad_s")?;
+        let (q0, dq0, p2) = (init.q_rad, init.dq_rad_s, init.p2_pa);
         if let Some(i) = (0..N).find(|&i| !(q0[i] >= q_min[i] && q0[i] <= q_max[i])) {
             return Err(ScenarioError::new(
                 format!("initial.q_rad[{i}]"),
-                "must lie inside the joint range arm.q_min_rad..arm.q_max_rad",
+                "must lie inside the joint range supervisor.q_min_rad..supervisor.q_max_rad",
             ));
         }
-        let p2: SVector<f64, N> = vector(&self.initial.p2_pa, "initial.p2_pa")?;
         let p1 = plant.static_pressures(&q0, &p2, 0.0);
         let (pr, ps) = (
-            self.hydraulics.return_pressure_pa,
-            self.hydraulics.supply_pressure_pa,
+            hydraulics.supply.return_pressure_pa,
+            hydraulics.supply.supply_pressure_pa,
         );
         for i in 0..N {
             if !(p2[i] >= pr && p2[i] <= ps) {
@@ -1344,163 +1299,7 @@ impl Scenario {
         })
     }
 
-    /// The `[safety]` table applied to `c` (the supervisor's range: the arm's).
-    fn safety_for<const N: usize>(
-        &self,
-        mut c: ControllerConfig<f64, N, NODES>,
-        q_min: &SVector<f64, N>,
-        q_max: &SVector<f64, N>,
-    ) -> Result<ControllerConfig<f64, N, NODES>, ScenarioError> {
-        let f = &self.safety;
-        if f.anti_windup == AntiWindupKind::Hold && f.anti_windup_s.is_some() {
-            return Err(ScenarioError::new(
-                "safety.anti_windup_s",
-                "not used by the `hold` anti-windup",
-            ));
-        }
-        c.anti_windup = match f.anti_windup {
-            AntiWindupKind::Hold => AntiWindup::Hold,
-            AntiWindupKind::BackCalculation => AntiWindup::BackCalculation {
-                time_s: f
-                    .anti_windup_s
-                    .unwrap_or(hydro_core::backstepping::ANTI_WINDUP_S),
-            },
-        };
-        let hold_default = SafeMode::hold_for_envelope(&c.ppf, &c.valve_limit_v);
-        let sup = &mut c.supervisor;
-        sup.enabled = f.supervisor.unwrap_or(true);
-        sup.q_min_rad = *q_min;
-        sup.q_max_rad = *q_max;
-        if let Some(v) = &f.max_error_rad {
-            sup.max_error_rad = vector(v, "safety.max_error_rad")?;
-        }
-        let scalar = |v: Option<f64>, field: &str, into: &mut f64| -> Result<(), ScenarioError> {
-            if let Some(x) = v {
-                if x.is_nan() {
-                    return Err(ScenarioError::new(field, "must not be NaN"));
-                }
-                *into = x;
-            }
-            Ok(())
-        };
-        scalar(f.exit_margin, "safety.exit_margin", &mut sup.exit_margin)?;
-        scalar(f.max_stuck_s, "safety.max_stuck_s", &mut sup.max_stuck_s)?;
-        scalar(
-            f.max_outside_share,
-            "safety.max_outside_share",
-            &mut sup.max_outside_share,
-        )?;
-        scalar(
-            f.outside_window_s,
-            "safety.outside_window_s",
-            &mut sup.outside_window_s,
-        )?;
-        scalar(f.max_fault_s, "safety.max_fault_s", &mut sup.max_fault_s)?;
-        scalar(
-            f.max_outside_s,
-            "safety.max_outside_s",
-            &mut sup.max_outside_s,
-        )?;
-        scalar(
-            f.exit_window_s,
-            "safety.exit_window_s",
-            &mut sup.exit_window_s,
-        )?;
-        scalar(
-            f.max_saturated_share,
-            "safety.max_saturated_share",
-            &mut sup.max_saturated_share,
-        )?;
-        scalar(
-            f.saturation_window_s,
-            "safety.saturation_window_s",
-            &mut sup.saturation_window_s,
-        )?;
-        if let Some(n) = f.max_exits {
-            sup.max_exits = n;
-        }
-        let hold_keys = f.hold_kp_v_per_rad.is_some()
-            || f.hold_kd_v_s_per_rad.is_some()
-            || f.hold_limit_v.is_some();
-        sup.safe_mode = match f.safe_mode {
-            SafeModeKind::CloseValve if hold_keys => {
-                return Err(ScenarioError::new(
-                    "safety.hold_kp_v_per_rad",
-                    "the hold gains are not used by the `close-valve` safe mode",
-                ))
-            }
-            SafeModeKind::CloseValve => SafeMode::CloseValve,
-            SafeModeKind::Hold => {
-                let SafeMode::HoldPosition {
-                    kp_v_per_rad,
-                    kd_v_s_per_rad,
-                    limit_v,
-                } = hold_default
-                else {
-                    unreachable!("hold_for_envelope builds a hold")
-                };
-                SafeMode::HoldPosition {
-                    kp_v_per_rad: match &f.hold_kp_v_per_rad {
-                        Some(v) => vector(v, "safety.hold_kp_v_per_rad")?,
-                        None => kp_v_per_rad,
-                    },
-                    kd_v_s_per_rad: match &f.hold_kd_v_s_per_rad {
-                        Some(v) => vector(v, "safety.hold_kd_v_s_per_rad")?,
-                        None => kd_v_s_per_rad,
-                    },
-                    limit_v: match &f.hold_limit_v {
-                        Some(v) => vector(v, "safety.hold_limit_v")?,
-                        None => limit_v,
-                    },
-                }
-            }
-        };
-        if let SafeMode::HoldPosition { limit_v, .. } = &sup.safe_mode {
-            if let Some(i) =
-                (0..N).find(|&i| c.valve_limit_v[i] > 0.0 && limit_v[i] > c.valve_limit_v[i])
-            {
-                return Err(ScenarioError::new(
-                    format!("safety.hold_limit_v[{i}]"),
-                    "must not exceed the valve limit (valve.limit_v)",
-                ));
-            }
-        }
-        Ok(c)
-    }
-
-    fn acceleration_for<const N: usize>(
-        &self,
-    ) -> Result<AccelerationEstimator<f64, N>, ScenarioError> {
-        let a = &self.acceleration;
-        if a.estimator != EstimatorKind::Observer && a.bandwidth_rad_s.is_some() {
-            return Err(ScenarioError::new(
-                "acceleration.bandwidth_rad_s",
-                format!("not used by the `{}` estimator", a.estimator.name()),
-            ));
-        }
-        Ok(match a.estimator {
-            EstimatorKind::Nominal => AccelerationEstimator::Nominal,
-            EstimatorKind::Desired => AccelerationEstimator::Desired,
-            EstimatorKind::NominalNetwork => AccelerationEstimator::NominalNetwork,
-            EstimatorKind::Oracle => AccelerationEstimator::Measured,
-            EstimatorKind::Observer => {
-                let bandwidth_rad_s = match &a.bandwidth_rad_s {
-                    Some(v) => vector(v, "acceleration.bandwidth_rad_s")?,
-                    None => SVector::repeat(DEFAULT_OBSERVER_BANDWIDTH_RAD_S),
-                };
-                let est = AccelerationEstimator::Observer { bandwidth_rad_s };
-                est.validate().map_err(ScenarioError::from_config)?;
-                est
-            }
-        })
-    }
-
-    /// The `[physics]` table for `N` joints, every value checked by name.
-    ///
-    /// `range` is the joint range; `contact` the diagonal of the arm's mass
-    /// matrix at q(0) and the plant's RK4 step, which bound the end stops'
-    /// stiffness (RK4 must resolve the contact oscillation).
-    fn physics_for<const N: usize>(
+    fn physics_for(
         &self,
         h: &Hydraulics<f64, N>,
         valve_limit: &SVector<f64, N>,
@@ -1553,7 +1352,10 @@ impl Scenario {
         }
         let (ps, pr) = (h.supply.supply_pressure_pa, h.supply.return_pressure_pa);
         let relief: SVector<f64, N> = match &p.relief_pa {
-            Some(v) => vector(v, "physics.relief_pa")?,
+            Some(v) => {
+                finite(v, "physics.relief_pa")?;
+                *v
+            }
             None => SVector::repeat(DEFAULT_RELIEF_FACTOR * ps),
         };
         if let Some(i) = (0..N).find(|&i| relief[i] <= ps) {
@@ -1570,13 +1372,13 @@ impl Scenario {
                 "must be at most 1 (100 % of the setting)",
             ));
         }
-        let per_joint = |v: &Option<Vec<f64>>,
+        let per_joint = |v: &Option<SVector<f64, N>>,
                          key: &str,
                          cyl: f64,
                          rot: f64|
          -> Result<SVector<f64, N>, ScenarioError> {
             match v {
-                Some(v) => vector(v, &format!("physics.{key}")),
+                Some(v) => finite(v, &format!("physics.{key}")).map(|()| *v),
                 None => Ok(SVector::from_fn(|i, _| match h.joints[i].actuator {
                     Actuator::Cylinder(_) => cyl,
                     Actuator::Rotary => rot,
@@ -1623,11 +1425,17 @@ impl Scenario {
             };
             let margin = DEFAULT_STOP_MARGIN * (x_hi - x_lo);
             let lower = match &p.stop_lower {
-                Some(v) => vector::<N>(v, "physics.stop_lower")?[i],
+                Some(v) => {
+                    finite(v, "physics.stop_lower")?;
+                    v[i]
+                }
                 None => (x_lo - margin).max(0.5 * (x_lo + g_lo)),
             };
             let upper = match &p.stop_upper {
-                Some(v) => vector::<N>(v, "physics.stop_upper")?[i],
+                Some(v) => {
+                    finite(v, "physics.stop_upper")?;
+                    v[i]
+                }
                 None => (x_hi + margin).min(0.5 * (x_hi + g_hi)),
             };
             if lower >= x_lo {
@@ -1735,99 +1543,6 @@ impl Scenario {
         })
     }
 
-    fn hydraulics_for<const N: usize>(&self) -> Result<Hydraulics<f64, N>, ScenarioError> {
-        let h = &self.hydraulics;
-        if h.joint.len() != N {
-            return Err(ScenarioError::new(
-                "hydraulics.joint",
-                format!(
-                    "expected {N} [[hydraulics.joint]] tables, got {}",
-                    h.joint.len()
-                ),
-            ));
-        }
-        let need = |v: Option<f64>, i: usize, key: &str| {
-            v.ok_or_else(|| ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), "missing"))
-        };
-        let forbid = |v: Option<f64>, i: usize, key: &str, kind: &str| match v {
-            Some(_) => Err(ScenarioError::new(
-                format!("hydraulics.joint[{i}].{key}"),
-                format!("not used by a {kind} actuator"),
-            )),
-            None => Ok(()),
-        };
-        let mut joints = Vec::with_capacity(N);
-        for (i, j) in h.joint.iter().enumerate() {
-            let (actuator, a1, a2) = match j.actuator.as_str() {
-                "cylinder" => {
-                    forbid(
-                        j.displacement_m3_per_rad,
-                        i,
-                        "displacement_m3_per_rad",
-                        "cylinder",
-                    )?;
-                    let cyl = Cylinder {
-                        d1_m: need(j.d1_m, i, "d1_m")?,
-                        d2_m: need(j.d2_m, i, "d2_m")?,
-                        d0_m: need(j.d0_m, i, "d0_m")?,
-                        theta0_rad: j.theta0_rad.unwrap_or(0.0),
-                    };
-                    (
-                        Actuator::Cylinder(cyl),
-                        need(j.area_1_m2, i, "area_1_m2")?,
-                        need(j.area_2_m2, i, "area_2_m2")?,
-                    )
-                }
-                "rotary" => {
-                    for (v, key) in [
-                        (j.d1_m, "d1_m"),
-                        (j.d2_m, "d2_m"),
-                        (j.d0_m, "d0_m"),
-                        (j.theta0_rad, "theta0_rad"),
-                        (j.area_1_m2, "area_1_m2"),
-                        (j.area_2_m2, "area_2_m2"),
-                    ] {
-                        forbid(v, i, key, "rotary")?;
-                    }
-                    let d = need(j.displacement_m3_per_rad, i, "displacement_m3_per_rad")?;
-                    (Actuator::Rotary, d, d)
-                }
-                other => {
-                    return Err(ScenarioError::new(
-                        format!("hydraulics.joint[{i}].actuator"),
-                        format!("`{other}`: expected \"cylinder\" or \"rotary\""),
-                    ))
-                }
-            };
-            let joint = HydraulicJoint {
-                actuator,
-                area_1: a1,
-                area_2: a2,
-                dead_volume_1_m3: j.dead_volume_1_m3,
-                dead_volume_2_m3: j.dead_volume_2_m3,
-                leakage: j.leakage_m5_per_ns,
-                valve_gain: j.valve_gain,
-            };
-            joint.validate().map_err(|e| {
-                let key = joint_key(e.field(), actuator);
-                ScenarioError::new(format!("hydraulics.joint[{i}].{key}"), e.rule())
-            })?;
-            joints.push(joint);
-        }
-        let joints: [HydraulicJoint<f64>; N] = joints
-            .try_into()
-            .map_err(|_| ScenarioError::new("hydraulics.joint", "joint count mismatch"))?;
-        let hydraulics = Hydraulics {
-            supply: Supply {
-                bulk_modulus_pa: h.bulk_modulus_pa,
-                supply_pressure_pa: h.supply_pressure_pa,
-                return_pressure_pa: h.return_pressure_pa,
-            },
-            joints,
-        };
-        hydraulics.validate().map_err(ScenarioError::from_config)?;
-        Ok(hydraulics)
-    }
 }
 
 #[cfg(test)]
@@ -1864,16 +1579,16 @@ mod tests {
         }
         // A key of the second table of an array of tables: its index too.
         let mut v: toml::Value = toml::from_str(&paper).unwrap();
-        v["hydraulics"]["joint"][1]
+        v["hydraulics"]["joints"][1]
             .as_table_mut()
             .unwrap()
             .insert("bogus".into(), toml::Value::Float(1.0));
         let e = Scenario::from_toml_value(v.clone()).unwrap_err();
-        assert_eq!(e.field, "hydraulics.joint[1].bogus", "{e}");
+        assert_eq!(e.field, "hydraulics.joints[1].bogus", "{e}");
         let text = toml::to_string(&v).unwrap();
         assert_eq!(
             Scenario::from_toml_str(&text).unwrap_err().field,
-            "hydraulics.joint[1].bogus"
+            "hydraulics.joints[1].bogus"
         );
         // A syntax error has no field.
         assert_eq!(

@@ -363,7 +363,7 @@ where
         }
         // The recording is reserved up front: check its size as for a scenario.
         let mut s = scenario.clone();
-        s.sim.duration_s = d;
+        s.sim_mut().duration_s = d;
         s.validate()?;
         setup.sim.duration_s = d;
     }

@@ -40,6 +40,7 @@ use nalgebra::{SMatrix, SVector};
 /// Physical parameters of an N-link planar arm (plain data, SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PlanarArmConfig<T: Real, const N: usize> {
     /// Link lengths L_k (m).
     pub link_length_m: SVector<T, N>,
