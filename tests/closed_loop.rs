@@ -6,7 +6,7 @@
 use hydro::core::Variant;
 use hydro::sim::metrics::JointMetrics;
 use hydro::sim::run::Method;
-use hydro::sim::scenario::{EstimatorKind, Scenario};
+use hydro::sim::scenario::Scenario;
 use hydro::sim::study::{compare, ControllerRun};
 use std::sync::OnceLock;
 
@@ -26,8 +26,10 @@ fn runs(which: &str) -> &'static [ControllerRun] {
         "heavy" => Scenario::heavy(),
         _ => Scenario::excavator(),
     };
-    if let Some(kind) = EstimatorKind::from_name(estimator) {
-        scenario.set_estimator(kind);
+    if !estimator.is_empty() {
+        scenario
+            .set_estimator(estimator)
+            .expect("a name of scenario::ESTIMATORS");
     }
     let r: &'static [ControllerRun] = Box::leak(
         compare(&scenario, &Variant::ALL, Method::Rk4)
@@ -284,8 +286,8 @@ fn default_sampling_is_converged() {
     // Halving Ts and dt together changes late max|e| by < 5 % (SPEC: required).
     let base = Scenario::paper();
     let mut fine = base.clone();
-    fine.sim.ts_s /= 2.0;
-    fine.sim.record_every *= 2;
+    fine.sim_mut().ts_s /= 2.0;
+    fine.sim_mut().record_every *= 2;
     for v in Variant::ALL {
         let (a, b) = (
             late_max(&base, v, Method::Rk4),

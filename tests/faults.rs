@@ -8,7 +8,7 @@ use hydro::sim::faults::{fault_table_setup, standard_faults};
 use hydro::sim::physics::PlantModel;
 use hydro::sim::robustness::{monte_carlo_run, McConfig};
 use hydro::sim::run::{simulate, Method};
-use hydro::sim::scenario::{EstimatorKind, Scenario};
+use hydro::sim::scenario::Scenario;
 
 /// Every standard fault at t = 4 s on the paper scenario: the command stays
 /// within ±10 V and the plant finite; the flags say what happened; every
@@ -25,7 +25,7 @@ use hydro::sim::scenario::{EstimatorKind, Scenario};
 fn faults_at_4_s() {
     for model in [PlantModel::Physical, PlantModel::Ideal] {
         let mut s = Scenario::paper();
-        s.physics.model = model;
+        s.set_plant_model(model);
         faults_at_4_s_on(&s, model == PlantModel::Ideal);
     }
 }
@@ -97,7 +97,7 @@ fn edge_parts_change_nothing_inside_the_threshold() {
                 if clamp {
                     s.set_clamp_alone();
                 }
-                s.sim.record_every = 1;
+                s.sim_mut().record_every = 1;
                 let setup = s.build::<2>().unwrap();
                 let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
                 let l = setup.closed_loop(&envelope, Method::Rk4);
@@ -105,7 +105,7 @@ fn edge_parts_change_nothing_inside_the_threshold() {
             })
             .collect();
         let (edge, clamp) = (&runs[0], &runs[1]);
-        let name = &scenario.name;
+        let name = scenario.name();
         assert!(
             edge.metrics.iter().all(|m| m.max_envelope_use
                 < 1.0 - hydro::core::ppc::RELAXED_MARGIN
@@ -144,9 +144,9 @@ fn the_runaway_ends_tracking_or_latched_safe() {
         seed: 1,
         ..McConfig::default()
     };
-    let run = |estimator: EstimatorKind, clamp: bool| {
+    let run = |estimator: &str, clamp: bool| {
         let mut s = Scenario::heavy();
-        s.set_estimator(estimator);
+        s.set_estimator(estimator).unwrap();
         if clamp {
             s.set_clamp_alone();
         }
@@ -154,7 +154,7 @@ fn the_runaway_ends_tracking_or_latched_safe() {
         let envelope = setup.controller.ppf.mu_inf * setup.controller.ppf.delta_up[0];
         (monte_carlo_run(&setup, &cfg, 81), envelope)
     };
-    let (clamp, envelope) = run(EstimatorKind::Nominal, true);
+    let (clamp, envelope) = run("nominal", true);
     let late = |r: &hydro::sim::robustness::McRun| r.late_max_abs_e;
     println!(
         "clamp alone: late max|e| {:.4}, runaway {}",
@@ -162,16 +162,16 @@ fn the_runaway_ends_tracking_or_latched_safe() {
         clamp.runaway
     );
     assert!(!clamp.runaway);
-    for estimator in [EstimatorKind::Nominal, EstimatorKind::Observer] {
+    for estimator in ["nominal", "observer"] {
         let (r, _) = run(estimator, false);
         println!(
             "{}: late max|e| {:.4}, latch {:?}, runaway {}",
-            estimator.name(),
+            estimator,
             late(&r),
             r.latch,
             r.runaway
         );
-        assert!(!r.runaway, "{}: ran away", estimator.name());
+        assert!(!r.runaway, "{estimator}: ran away");
         if r.latch.is_some() {
             assert!(
                 late(&clamp) > 2.0 * envelope,
@@ -210,11 +210,12 @@ fn no_start_inside_the_envelope_swings_out() {
         for share in [0.5, 0.9, 0.99, 0.999] {
             for sign in [-1.0, 1.0] {
                 let mut s = base.clone();
-                s.sim.duration_s = 3.0;
+                s.sim_mut().duration_s = 3.0;
                 let qd0 = [1.0, 0.2][joint];
                 // The other joint starts on its reference.
-                s.initial.q_rad = vec![1.0, 0.2];
-                s.initial.q_rad[joint] = qd0 + sign * share * bound;
+                let c = s.config_mut::<2>().unwrap();
+                c.initial.q_rad = [1.0, 0.2].into();
+                c.initial.q_rad[joint] = qd0 + sign * share * bound;
                 let Ok(setup) = s.build::<2>() else {
                     // A start that leaves the joint range or the static
                     // balance's pressure range is not a valid scenario.
@@ -267,7 +268,7 @@ fn max_effort(s: &Scenario, joint: usize, dir: f64) -> f64 {
         }
     }
     let mut s = s.clone();
-    s.sim.duration_s = 0.05;
+    s.sim_mut().duration_s = 0.05;
     let setup = s.build::<2>().expect("valid");
     let (ctrl, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
     let l = setup.closed_loop(&envelope, Method::Rk4);

@@ -56,7 +56,7 @@ fn hydro_run_computed_torque_writes_the_registry_run() {
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(doc["plant"], "torque-arm");
-    assert_eq!(doc["scenario"], Scenario::paper().name.as_str());
+    assert_eq!(doc["scenario"], Scenario::paper().name());
     assert_eq!(
         doc["controllers"]["computed-torque"]["joints"]
             .as_array()

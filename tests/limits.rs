@@ -7,7 +7,7 @@ use hydro::core::Variant;
 use hydro::sim::limits;
 use hydro::sim::robustness::{long_run, monte_carlo, monte_carlo_replay_scenario, McConfig};
 use hydro::sim::run::{Method, SimError};
-use hydro::sim::scenario::{Scenario, ScenarioError};
+use hydro::sim::scenario::{Config, Scenario, ScenarioError};
 use hydro::sim::study::{run_scenario, StudyError};
 use std::ops::ControlFlow;
 use std::path::Path;
@@ -19,6 +19,11 @@ fn refused(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
     let mut s = Scenario::paper();
     edit(&mut s);
     s.validate().expect_err("accepted")
+}
+
+/// The tables of a two-joint scenario.
+fn c2(s: &mut Scenario) -> &mut Config<2> {
+    s.config_mut::<2>().expect("a two-joint scenario")
 }
 
 /// The paper scenario with one line of its TOML replaced.
@@ -67,8 +72,8 @@ fn tmp(name: &str) -> std::path::PathBuf {
 fn duration_1e6_with_record_every_1_is_refused_naming_the_record_every_that_fits() {
     // Old: "memory allocation of 80000000008 bytes failed", abort (rc 134).
     let e = refused(|s| {
-        s.sim.duration_s = 1e6;
-        s.sim.record_every = 1;
+        s.sim_mut().duration_s = 1e6;
+        s.sim_mut().record_every = 1;
     });
     assert_eq!(e.field, "sim.record_every", "{e}");
     assert!(e.reason.contains("256 MiB"), "{e}");
@@ -80,10 +85,10 @@ fn duration_1e6_with_record_every_1_is_refused_naming_the_record_every_that_fits
         .unwrap_or_else(|| panic!("no record_every in `{e}`"));
     // The suggested record_every fits, one less does not.
     let mut s = Scenario::paper();
-    s.sim.duration_s = 1e6;
-    s.sim.record_every = need;
+    s.sim_mut().duration_s = 1e6;
+    s.sim_mut().record_every = need;
     s.validate().expect("the suggested record_every fits");
-    s.sim.record_every = need - 1;
+    s.sim_mut().record_every = need - 1;
     assert_eq!(s.validate().unwrap_err().field, "sim.record_every");
 }
 
@@ -144,16 +149,16 @@ fn study_ts_s_1e_300_is_refused() {
 #[test]
 fn substeps_4294967295_is_refused() {
     // Old: accepted, then the run hung (8.6e14 RK4 steps).
-    let e = refused(|s| s.sim.substeps = u32::MAX);
+    let e = refused(|s| s.sim_mut().substeps = u32::MAX);
     assert_eq!(e.field, "sim.substeps");
     assert!(e.reason.contains("10000"), "{e}");
-    let e = refused(|s| s.sim.substeps = limits::MAX_SUBSTEPS + 1);
+    let e = refused(|s| s.sim_mut().substeps = limits::MAX_SUBSTEPS + 1);
     assert_eq!(e.field, "sim.substeps");
     // The total: many samples times many sub-steps.
     let e = refused(|s| {
-        s.sim.substeps = 10_000;
-        s.sim.duration_s = 1000.0;
-        s.sim.record_every = 1000;
+        s.sim_mut().substeps = 10_000;
+        s.sim_mut().duration_s = 1000.0;
+        s.sim_mut().record_every = 1000;
     });
     assert_eq!(e.field, "sim.ts_s", "{e}");
     assert!(e.reason.contains("plant steps"), "{e}");
@@ -341,7 +346,7 @@ fn mass_kg_negative_zero_is_refused() {
 #[test]
 fn nominal_factor_1e_6_is_refused() {
     // Old: ran 0.59 rad off (max |e| of joint 1) without a warning.
-    let e = refused(|s| s.nominal.factor = 1e-6);
+    let e = refused(|s| c2(s).nominal.factor = 1e-6);
     assert_eq!(e.field, "nominal.factor");
     assert!(e.reason.contains("[0.1, 10]"), "{e}");
 }
@@ -351,13 +356,13 @@ fn nominal_factor_100_is_refused() {
     // Old: ran (0.66 rad off, saturated); at the time of the issue it went
     // non-finite.
     assert_eq!(
-        refused(|s| s.nominal.factor = 100.0).field,
+        refused(|s| c2(s).nominal.factor = 100.0).field,
         "nominal.factor"
     );
     // The ends of the range are accepted.
     for f in [0.1, 10.0] {
         let mut s = Scenario::paper();
-        s.nominal.factor = f;
+        c2(&mut s).nominal.factor = f;
         s.validate().unwrap_or_else(|e| panic!("factor {f}: {e}"));
     }
 }
@@ -366,7 +371,7 @@ fn nominal_factor_100_is_refused() {
 fn kappa_1e9_is_refused() {
     // Old: accepted; the envelope collapsed at once and the run went 1 rad
     // off (joint 2 outside its range for 4.8 s).
-    let e = refused(|s| s.ppf.kappa = 1e9);
+    let e = refused(|s| c2(s).ppf.kappa = 1e9);
     assert_eq!(e.field, "sim.ts_s");
     assert!(e.reason.contains("ppf.kappa"), "{e}");
 }
@@ -383,7 +388,7 @@ fn restart_kappa_1e9_is_refused() {
 fn ts_0_5_s_is_refused() {
     // Old: went non-finite; at the base refused only by the end-stop check
     // of the physical plant (`physics.stop_stiffness`).
-    let e = refused(|s| s.sim.ts_s = 0.5);
+    let e = refused(|s| s.sim_mut().ts_s = 0.5);
     assert_eq!(e.field, "sim.ts_s", "{e}");
     assert!(
         e.reason.contains("gains.kr2") && e.reason.contains("0.01818"),
@@ -391,8 +396,8 @@ fn ts_0_5_s_is_refused() {
     );
     // The bound is what the error says: just under it passes this rule.
     let e = refused(|s| {
-        s.sim.ts_s = 1.0 / 55.0 * 1.001;
-        s.physics.model = hydro::sim::physics::PlantModel::Ideal;
+        s.sim_mut().ts_s = 1.0 / 55.0 * 1.001;
+        s.set_plant_model(hydro::sim::physics::PlantModel::Ideal);
     });
     assert_eq!(e.field, "sim.ts_s", "{e}");
 }
@@ -400,7 +405,7 @@ fn ts_0_5_s_is_refused() {
 #[test]
 fn name_with_nul_is_refused() {
     // Old: printed raw (a NUL byte in the warning and the metrics).
-    let e = refused(|s| s.name = "evil\0name".into());
+    let e = refused(|s| c2(s).name = "evil\0name".into());
     assert_eq!(e.field, "name");
     assert!(e.reason.contains("U+0000"), "{e}");
     assert!(!e.to_string().contains('\0'), "the error escapes it");
@@ -410,14 +415,14 @@ fn name_with_nul_is_refused() {
 fn name_with_rtl_override_is_refused() {
     // Old: printed raw (U+202E reverses what a terminal shows after it).
     for c in ['\u{202E}', '\u{2066}', '\u{200F}', '\u{1b}', '\n'] {
-        let e = refused(|s| s.name = format!("paper{c}exe.toml"));
+        let e = refused(|s| c2(s).name = format!("paper{c}exe.toml"));
         assert_eq!(e.field, "name", "{c:?}");
         assert!(!e.to_string().contains(c));
     }
-    assert_eq!(refused(|s| s.name = String::new()).field, "name");
-    assert_eq!(refused(|s| s.name = "x".repeat(257)).field, "name");
+    assert_eq!(refused(|s| c2(s).name = String::new()).field, "name");
+    assert_eq!(refused(|s| c2(s).name = "x".repeat(257)).field, "name");
     let mut s = Scenario::paper();
-    s.name = "bras hydraulique 2 DDL — ε".into();
+    c2(&mut s).name = "bras hydraulique 2 DDL — ε".into();
     s.validate().expect("ordinary Unicode is fine");
 }
 
@@ -434,7 +439,7 @@ fn name_with_zero_width_or_format_characters_is_refused() {
         '\u{FFF9}',
         '\u{E0041}',
     ] {
-        let e = refused(|s| s.name = format!("pa{c}per"));
+        let e = refused(|s| c2(s).name = format!("pa{c}per"));
         assert_eq!(e.field, "name", "{c:?}");
     }
 }
@@ -511,7 +516,7 @@ fn adaptive_rtol_nan_or_0_is_refused() {
 #[test]
 fn shipped_scenarios_are_within_every_limit() {
     for s in [Scenario::paper(), Scenario::heavy(), Scenario::excavator()] {
-        s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name()));
     }
     // And the study's and long run's defaults.
     let cfg = McConfig::default();

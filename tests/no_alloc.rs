@@ -102,8 +102,8 @@ fn simulate_allocates_independently_of_the_run_length() {
     use hydro::sim::scenario::Scenario;
     let count = |duration: f64| {
         let mut s = Scenario::paper();
-        s.sim.duration_s = duration;
-        s.sim.record_every = 1_000_000; // record only the first sample
+        s.sim_mut().duration_s = duration;
+        s.sim_mut().record_every = 1_000_000; // record only the first sample
         let before = allocations();
         let r = hydro::sim::study::run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
         let n = allocations() - before;

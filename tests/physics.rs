@@ -179,7 +179,7 @@ fn a_torque_pulse_ends_on_the_stop() {
     use hydro::sim::robustness::{Fault, Faults, TimedFault};
     use hydro::sim::run::{simulate_with, Method};
     let mut s = Scenario::paper();
-    s.sim.duration_s = 6.0;
+    s.sim_mut().duration_s = 6.0;
     let setup = s.build::<2>().unwrap();
     let physics = setup.plant.physics;
     let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
@@ -266,32 +266,36 @@ fn monte_carlo_stays_inside_the_physical_limits() {
             let setting = physics.joints[i].relief.setting_pa;
             println!(
                 "{} joint {}: {} runs cavitating, {} at relief, {} on a stop; pressures {:.4} to {:.4} MPa (floor {:.4}, setting {:.1}); deepest {:.3e}",
-                s.name, j.joint, j.runs_cavitating, j.runs_relief, j.runs_end_stop,
+                s.name(), j.joint, j.runs_cavitating, j.runs_relief, j.runs_end_stop,
                 j.min_p_pa / 1e6, j.max_p_pa / 1e6, floor / 1e6, setting / 1e6, j.worst_penetration
             );
             assert!(
                 j.min_p_pa >= floor - FLOOR_TOLERANCE_PA,
                 "{}: {} below the floor",
-                s.name,
+                s.name(),
                 j.min_p_pa
             );
             assert!(
                 j.max_p_pa <= 1.14 * setting,
                 "{}: {} above the relief",
-                s.name,
+                s.name(),
                 j.max_p_pa
             );
             let stop = if i == 0 { 1e-3 } else { 1e-2 };
             assert!(
                 j.worst_penetration <= stop,
                 "{}: penetration {}",
-                s.name,
+                s.name(),
                 j.worst_penetration
             );
             cav += j.runs_cavitating;
             rel += j.runs_relief;
         }
-        assert!(cav > 0 && rel > 0, "{}: no run reached the limits", s.name);
+        assert!(
+            cav > 0 && rel > 0,
+            "{}: no run reached the limits",
+            s.name()
+        );
         assert_eq!(r.failed, 0);
     }
 }
@@ -313,7 +317,7 @@ fn the_stops_hold_within_the_contact_models_penetration() {
     use hydro::sim::scenario::MIN_ENTRAINED_AIR;
     let down = |_t: f64| SVector::from([-10.0, -10.0]);
     let least_air = |mut s: Scenario| {
-        s.physics.entrained_air = Some(MIN_ENTRAINED_AIR);
+        s.config_mut::<2>().unwrap().physics.entrained_air = Some(MIN_ENTRAINED_AIR);
         s
     };
     for s in [
@@ -365,17 +369,17 @@ fn the_stops_hold_within_the_contact_models_penetration() {
                     }
                 }
             }
-            println!("{} {label}: deepest penetration / bound per joint {worst:?}; lowest pressure {p_min:.4e} Pa", s.name);
+            println!("{} {label}: deepest penetration / bound per joint {worst:?}; lowest pressure {p_min:.4e} Pa", s.name());
             assert!(
                 worst.iter().any(|w| w.0 > 0.0),
                 "{} {label}: no stop hit",
-                s.name
+                s.name()
             );
             for (i, w) in worst.iter().enumerate() {
                 assert!(
                     w.0 <= w.1,
                     "{} {label} joint {}: {} past the bound {}",
-                    s.name,
+                    s.name(),
                     i + 1,
                     w.0,
                     w.1
@@ -384,7 +388,7 @@ fn the_stops_hold_within_the_contact_models_penetration() {
             assert!(
                 p_min >= ph.fluid.floor_pa() - FLOOR_TOLERANCE_PA,
                 "{} {label}: {p_min}",
-                s.name
+                s.name()
             );
         }
     }
@@ -432,7 +436,7 @@ fn dormand_prince_reports_a_non_finite_state_not_a_collapsed_step() {
         }
     }
     let mut s = Scenario::paper();
-    s.sim.duration_s = 0.1;
+    s.sim_mut().duration_s = 0.1;
     let setup = s.build::<2>().unwrap();
     let (controller, envelope) = setup.controller_and_envelope(Variant::PpfRiseNn);
     let l = setup.closed_loop(&envelope, Method::DormandPrince { rtol: 1e-9 });

@@ -69,14 +69,14 @@ fn short_monte_carlo_runs_and_is_reproducible() {
 fn monte_carlo_without_noise_or_mismatch_is_the_plain_run() {
     let s = {
         let mut s = Scenario::paper();
-        s.sim.duration_s = 1.0;
+        s.sim_mut().duration_s = 1.0;
         s
     };
     let cfg = McConfig {
         runs: 1,
         duration_s: 1.0,
-        ts_s: s.sim.ts_s,
-        substeps: s.sim.substeps,
+        ts_s: s.sim().ts_s,
+        substeps: s.sim().substeps,
         mismatch: 0.0,
         q_step_rad: 0.0,
         p_sigma_pa: 0.0,

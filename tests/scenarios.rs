@@ -3,7 +3,7 @@
 
 use hydro::core::{paper, Variant};
 use hydro::sim::run::Method;
-use hydro::sim::scenario::{Scenario, ScenarioError};
+use hydro::sim::scenario::{Config, Scenario, ScenarioError};
 use hydro::sim::study::{run_scenario, StudyError};
 use std::path::Path;
 
@@ -50,53 +50,86 @@ fn err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
     }
 }
 
+/// The tables of a two-joint scenario.
+fn c2(s: &mut Scenario) -> &mut Config<2> {
+    s.config_mut::<2>().expect("a two-joint scenario")
+}
+
+/// The error of setting the paper scenario's `path` to `value`: what the
+/// types cannot express (a per-joint array of the wrong length, a key
+/// removed, a value of the wrong type) is refused by the schema at once.
+/// (A macro: `Scenario::set` takes any `serde::Serialize`, a bound this
+/// package cannot name without a serde dependency.)
+macro_rules! set_err {
+    ($path:expr, $value:expr) => {{
+        let mut s = Scenario::paper();
+        let e = s.set($path, $value).expect_err("the schema accepted it");
+        assert_eq!(
+            s,
+            Scenario::paper(),
+            "{}: a refused set changed the scenario",
+            $path
+        );
+        e
+    }};
+}
+
 #[test]
 fn validation_errors_name_the_field() {
+    let mut removed = Scenario::paper();
+    let missing_area = removed
+        .remove("hydraulics.joints[0].area_1")
+        .expect_err("the schema accepted a joint without area_1");
+    assert_eq!(
+        removed,
+        Scenario::paper(),
+        "a refused remove changed the scenario"
+    );
     let cases: Vec<(ScenarioError, &str)> = vec![
-        (err(|s| s.gains.k1 = vec![5.0]), "gains.k1"),
-        (err(|s| s.gains.kr2[1] = -1.0), "gains.kr2[1]"),
-        (err(|s| s.gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
-        (err(|s| s.ppf.mu0 = 0.01), "ppf.mu_inf"),
-        (err(|s| s.ppf.mu_inf = 0.9), "ppf.mu_inf"),
-        (err(|s| s.ppf.delta_up[0] = 0.0), "ppf.delta_up[0]"),
-        (err(|s| s.rbf.w_min[1] = 500.0), "rbf.w_min"),
+        (set_err!("gains.k1", [5.0]), "gains.k1"),
+        (err(|s| c2(s).gains.kr2[1] = -1.0), "gains.kr2[1]"),
+        (err(|s| c2(s).gains.beta1[0] = f64::NAN), "gains.beta1[0]"),
+        (err(|s| c2(s).ppf.mu0 = 0.01), "ppf.mu_inf"),
+        (err(|s| c2(s).ppf.mu_inf = 0.9), "ppf.mu_inf"),
+        (err(|s| c2(s).ppf.delta_up[0] = 0.0), "ppf.delta_up[0]"),
+        (err(|s| c2(s).rbf.w_min[1] = 500.0), "rbf.w_min"),
         (
-            err(|s| s.rbf.joint[0].half_span[2] = 0.0),
-            "rbf.joint[0].half_span",
+            err(|s| c2(s).rbf.grid[0].half_span[2] = 0.0),
+            "rbf.grid[0].half_span",
         ),
-        (err(|s| s.valve.limit_v[0] = 0.0), "valve.limit_v[0]"),
-        (err(|s| s.sim.ts_s = 0.0), "sim.ts_s"),
-        (err(|s| s.sim.substeps = 0), "sim.substeps"),
-        (err(|s| s.sim.record_every = 0), "sim.record_every"),
-        (err(|s| s.nominal.factor = -0.6), "nominal.factor"),
-        (err(|s| s.arm.mass_kg[1] = -4.0), "arm.mass_kg[1]"),
+        (err(|s| c2(s).valve_limit_v[0] = 0.0), "valve_limit_v[0]"),
+        (err(|s| s.sim_mut().ts_s = 0.0), "sim.ts_s"),
+        (err(|s| s.sim_mut().substeps = 0), "sim.substeps"),
+        (err(|s| s.sim_mut().record_every = 0), "sim.record_every"),
+        (err(|s| c2(s).nominal.factor = -0.6), "nominal.factor"),
+        (err(|s| c2(s).arm.mass_kg[1] = -4.0), "arm.mass_kg[1]"),
         (
-            err(|s| s.arm.friction.alpha2[0] = -1.0),
+            err(|s| c2(s).arm.friction.alpha2[0] = -1.0),
             "arm.friction.alpha2[0]",
         ),
-        (err(|s| s.arm.q_min_rad[0] = 2.0), "arm.q_min_rad[0]"),
         (
-            err(|s| s.hydraulics.return_pressure_pa = 20e6),
-            "hydraulics.return_pressure_pa",
+            err(|s| c2(s).supervisor.q_min_rad[0] = 2.0),
+            "supervisor.q_min_rad[0]",
         ),
         (
-            err(|s| s.hydraulics.joint[1].valve_gain = 0.0),
-            "hydraulics.joint[1].valve_gain",
+            err(|s| c2(s).hydraulics.supply.return_pressure_pa = 20e6),
+            "hydraulics.supply.return_pressure_pa",
         ),
         (
-            err(|s| s.hydraulics.joint[0].area_1_m2 = None),
-            "hydraulics.joint[0].area_1_m2",
+            err(|s| c2(s).hydraulics.joints[1].valve_gain = 0.0),
+            "hydraulics.joints[1].valve_gain",
+        ),
+        (missing_area, "hydraulics.joints[0].area_1"),
+        (
+            set_err!("hydraulics.joints[1].actuator", "linear"),
+            "hydraulics.joints[1].actuator",
         ),
         (
-            err(|s| s.hydraulics.joint[1].actuator = "linear".into()),
-            "hydraulics.joint[1].actuator",
+            err(|s| c2(s).hydraulics.joints[0].dead_volume_2_m3 = 1e-5),
+            "hydraulics.joints[0]",
         ),
-        (
-            err(|s| s.hydraulics.joint[0].dead_volume_2_m3 = 1e-5),
-            "hydraulics.joint[0]",
-        ),
-        (err(|s| s.initial.q_rad[0] = 1.4), "initial.q_rad"),
-        (err(|s| s.initial.p2_pa[0] = 12e6), "initial.p2_pa[0]"),
+        (err(|s| c2(s).initial.q_rad[0] = 1.4), "initial.q_rad[0]"),
+        (err(|s| c2(s).initial.p2_pa[0] = 12e6), "initial.p2_pa[0]"),
     ];
     for (e, field) in cases {
         assert_eq!(e.field, field, "error `{e}` names the wrong field");
@@ -108,7 +141,7 @@ fn validation_errors_name_the_field() {
 /// what it must stay below.
 #[test]
 fn mu_inf_above_mu0_names_mu_inf() {
-    let e = err(|s| s.ppf.mu_inf = 0.9);
+    let e = err(|s| c2(s).ppf.mu_inf = 0.9);
     assert_eq!(e.field, "ppf.mu_inf", "{e}");
     assert!(e.reason.contains("ppf.mu0"), "{e}");
 }
@@ -148,7 +181,7 @@ fn toml_errors_name_file_field_and_line() {
 
 /// hydro-core's `paper` module (for firmware and doctests) holds the same
 /// numbers as `scenarios/paper_2dof.toml`, except the supervisor's joint
-/// range: the scenario's arm range (`[arm] q_min_rad`, `q_max_rad`), which
+/// range (`supervisor.q_min_rad`, `q_max_rad`, the scenario's joint range), which
 /// the paper does not give and the core module leaves open.
 #[test]
 fn core_paper_module_matches_the_scenario_file() {
@@ -171,7 +204,7 @@ fn initial_pressures_hold_the_arm_static() {
         let dx = setup
             .plant
             .derivative(0.0, &setup.x0, &hydro::core::na::Vector2::zeros());
-        assert!(dx.dq.abs().max() < 1e-9, "{}: q̈(0) = {}", s.name, dx.dq);
+        assert!(dx.dq.abs().max() < 1e-9, "{}: q̈(0) = {}", s.name(), dx.dq);
         assert_eq!(setup.x0.p2, hydro::core::na::Vector2::new(2e6, 3e6));
     }
 }
@@ -184,9 +217,10 @@ fn initial_pressures_hold_the_arm_static() {
 fn heavy_arm_with_the_paper_gains_diverges() {
     let light = Scenario::paper();
     let mut s = Scenario::heavy();
-    s.gains = light.gains.clone();
-    s.rbf.gamma = light.rbf.gamma.clone();
-    s.sim.duration_s = 8.0;
+    let paper = light.config::<2>().unwrap();
+    c2(&mut s).gains = paper.gains;
+    c2(&mut s).rbf.gamma = paper.rbf.gamma;
+    s.sim_mut().duration_s = 8.0;
     for v in Variant::ALL {
         match run_scenario(&s, v, Method::Rk4, None) {
             Err(StudyError::Simulation(f)) => println!("{}: diverged: {}", v.name(), f.error),
@@ -211,7 +245,7 @@ fn heavy_arm_with_the_paper_gains_diverges() {
                     // plant, whose negative pressures lent it authority,
                     // the saturation criterion latched joint 2 at 2.28 s).
                     let latch = r.output.latch.as_ref().expect("PPF-RISE-NN latched safe");
-                    let at_s = latch.step as f64 * s.sim.ts_s;
+                    let at_s = latch.step as f64 * s.sim().ts_s;
                     println!("latched at {at_s:.3} s");
                     assert!(at_s < 7.0, "latched only at {at_s} s");
                 } else {
@@ -223,41 +257,56 @@ fn heavy_arm_with_the_paper_gains_diverges() {
     }
     // On the ideal plant (8), as before the physical plant: the saturation
     // criterion latches joint 2 at 2.28 s.
-    s.physics.model = hydro::sim::physics::PlantModel::Ideal;
-    s.sim.duration_s = 4.0;
+    s.set_plant_model(hydro::sim::physics::PlantModel::Ideal);
+    s.sim_mut().duration_s = 4.0;
     let r = run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).unwrap();
     let latch = r.output.latch.expect("latched on the ideal plant");
-    let at_s = latch.step as f64 * s.sim.ts_s;
+    let at_s = latch.step as f64 * s.sim().ts_s;
     println!("ideal plant: latched at {at_s:.3} s ({})", latch.reason);
     assert!(at_s < 3.0, "ideal plant: latched only at {at_s} s");
 }
 
-/// Every entry point that dispatches on the joint count (through
-/// `hydro_sim::with_joints!`) refuses an unsupported count with the one
-/// error of `ScenarioError::unsupported_joints`, naming `arm.link_length_m`.
+/// Every way a joint count reaches the simulator refuses an unsupported
+/// count with the one error of `ScenarioError::unsupported_joints`, naming
+/// `arm.link_length_m`. A `Scenario` holds a `Config<N>` of a supported N
+/// only, so the count is refused where a scenario is made (text, file,
+/// TOML value, `set`) and the entry points that dispatch on it
+/// (`run_scenario`, `gains::check_scenario`, `adversarial`, `fault_table`,
+/// `long_run`) cannot be handed one.
 #[test]
 fn unsupported_joint_count_is_one_error_everywhere() {
-    let mut s = Scenario::paper();
-    s.arm.link_length_m = vec![0.5; 4];
     let want = ScenarioError::unsupported_joints(4);
     assert_eq!(want.field, "arm.link_length_m");
     assert_eq!(
         want.reason,
         "4 joints: supported joint counts are 1, 2, 3 and 6"
     );
-    assert_eq!(s.validate().unwrap_err(), want);
-    match run_scenario(&s, Variant::PpfRiseNn, Method::Rk4, None).err() {
-        Some(StudyError::Scenario(e)) => assert_eq!(e, want),
-        _ => panic!("run_scenario: expected the joint-count error"),
-    }
-    let gains = hydro::sim::gains::check_scenario(&s, &Default::default());
-    assert_eq!(gains.err(), Some(want.clone()));
-    let adv = hydro::sim::adversarial::adversarial(&s, 1);
-    assert_eq!(adv.err(), Some(want.clone()));
-    let faults = hydro::sim::faults::fault_table(&s, 1, 1);
-    assert_eq!(faults.err(), Some(want.clone()));
-    let long = hydro::sim::robustness::long_run(&s, 1.0, 0.5, None);
-    assert_eq!(long.err(), Some(want));
+    let mut s = Scenario::paper();
+    assert_eq!(s.set("arm.link_length_m", [0.5; 4]), Err(want.clone()));
+    assert_eq!(s, Scenario::paper(), "a refused set changed the scenario");
+    let mut doc = Scenario::paper().to_value();
+    doc["arm"]["link_length_m"] = Scenario::excavator().to_value()["arm"]["mass_kg"].clone();
+    let three = Scenario::from_toml_value(doc.clone()).expect_err("3 link lengths, 2 of the rest");
+    assert_ne!(three, want, "3 joints is a supported count: {three}");
+    let text = Scenario::paper().to_toml().replace(
+        "link_length_m = [0.7, 0.55]",
+        "link_length_m = [0.5, 0.5, 0.5, 0.5]",
+    );
+    assert_ne!(text, Scenario::paper().to_toml(), "the edit did not apply");
+    assert_eq!(Scenario::from_toml_str(&text).err(), Some(want.clone()));
+    let dir = std::env::temp_dir().join(format!("hydro-joints-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("four.toml");
+    std::fs::write(&file, &text).unwrap();
+    assert_eq!(
+        Scenario::from_file(&file).err(),
+        Some(want.clone().in_file(file.display().to_string()))
+    );
+    // A build for a count the scenario does not have names the same key.
+    assert_eq!(
+        Scenario::paper().build::<3>().unwrap_err().field,
+        "arm.link_length_m"
+    );
     // Supported counts are exactly the macro's.
     for n in [1, 2, 3, 6] {
         assert_eq!(hydro::sim::with_joints!(n, N => N), Ok(n));

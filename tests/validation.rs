@@ -7,7 +7,7 @@
 
 use hydro::core::na::{Vector2, Vector3};
 use hydro::core::{paper, Actuator, ConfigError, ControllerConfig, Cylinder, PpfConfig, RbfLayout};
-use hydro::sim::scenario::{Scenario, ScenarioError};
+use hydro::sim::scenario::{Config, Scenario, ScenarioError};
 
 type Cfg = ControllerConfig<f64, 2, { paper::NODES }>;
 
@@ -102,7 +102,7 @@ fn core_ppf_relax_margin_out_of_range() {
     for m in [1.0, 0.6, 0.009, 1e-12, 5e-324] {
         assert_eq!(
             core_err(|c| c.ppf.edge = relaxed(m)),
-            ConfigError::OutOfRange("ppf.relax_margin"),
+            ConfigError::OutOfRange("ppf.edge.relaxed.margin"),
             "m = {m}"
         );
     }
@@ -113,11 +113,11 @@ fn core_ppf_relax_margin_out_of_range() {
     }
     assert_eq!(
         core_err(|c| c.ppf.edge = relaxed(0.0)),
-        ConfigError::NonPositive("ppf.relax_margin")
+        ConfigError::NonPositive("ppf.edge.relaxed.margin")
     );
     assert_eq!(
         core_err(|c| c.ppf.edge = relaxed(f64::NAN)),
-        ConfigError::NonFinite("ppf.relax_margin")
+        ConfigError::NonFinite("ppf.edge.relaxed.margin")
     );
 }
 
@@ -125,7 +125,7 @@ fn core_ppf_relax_margin_out_of_range() {
 fn core_anti_windup_time_not_positive() {
     assert_eq!(
         core_err(|c| c.anti_windup = hydro::core::AntiWindup::BackCalculation { time_s: 0.0 }),
-        ConfigError::NonPositive("anti_windup.time_s")
+        ConfigError::NonPositive("anti_windup.back-calculation.time_s")
     );
 }
 
@@ -183,7 +183,7 @@ fn core_supervisor_rules() {
                 limit_v: hydro::core::na::Vector2::repeat(5.0),
             }
         }),
-        ConfigError::Negative("supervisor.hold_kp_v_per_rad").in_joint(1)
+        ConfigError::Negative("supervisor.safe_mode.hold-position.kp_v_per_rad").in_joint(1)
     );
 }
 
@@ -289,7 +289,7 @@ fn core_valve_limit_not_positive() {
 fn core_bulk_modulus_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.supply.bulk_modulus_pa = 0.0),
-        ConfigError::NonPositive("hydraulics.bulk_modulus_pa")
+        ConfigError::NonPositive("hydraulics.supply.bulk_modulus_pa")
     );
 }
 
@@ -297,7 +297,7 @@ fn core_bulk_modulus_not_positive() {
 fn core_supply_pressure_not_finite() {
     assert_eq!(
         core_err(|c| c.hydraulics.supply.supply_pressure_pa = f64::INFINITY),
-        ConfigError::NonFinite("hydraulics.supply_pressure_pa")
+        ConfigError::NonFinite("hydraulics.supply.supply_pressure_pa")
     );
 }
 
@@ -305,7 +305,7 @@ fn core_supply_pressure_not_finite() {
 fn core_return_pressure_negative() {
     assert_eq!(
         core_err(|c| c.hydraulics.supply.return_pressure_pa = -1.0),
-        ConfigError::Negative("hydraulics.return_pressure_pa")
+        ConfigError::Negative("hydraulics.supply.return_pressure_pa")
     );
 }
 
@@ -313,7 +313,7 @@ fn core_return_pressure_negative() {
 fn core_return_pressure_not_below_supply() {
     assert_eq!(
         core_err(|c| c.hydraulics.supply.return_pressure_pa = 10e6),
-        ConfigError::InvertedRange("hydraulics.return_pressure_pa")
+        ConfigError::InvertedRange("hydraulics.supply.return_pressure_pa")
     );
 }
 
@@ -321,7 +321,7 @@ fn core_return_pressure_not_below_supply() {
 fn core_area_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[0].area_2 = 0.0),
-        ConfigError::NonPositive("hydraulics.area_2").in_joint(0)
+        ConfigError::NonPositive("hydraulics.joints[].area_2").in_joint(0)
     );
 }
 
@@ -329,7 +329,7 @@ fn core_area_not_positive() {
 fn core_dead_volume_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[1].dead_volume_1_m3 = -1e-5),
-        ConfigError::NonPositive("hydraulics.dead_volume_1_m3").in_joint(1)
+        ConfigError::NonPositive("hydraulics.joints[].dead_volume_1_m3").in_joint(1)
     );
 }
 
@@ -337,7 +337,7 @@ fn core_dead_volume_not_positive() {
 fn core_leakage_negative() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[1].leakage = -1e-13),
-        ConfigError::Negative("hydraulics.leakage").in_joint(1)
+        ConfigError::Negative("hydraulics.joints[].leakage").in_joint(1)
     );
 }
 
@@ -345,7 +345,7 @@ fn core_leakage_negative() {
 fn core_valve_gain_not_positive() {
     assert_eq!(
         core_err(|c| c.hydraulics.joints[0].valve_gain = 0.0),
-        ConfigError::NonPositive("hydraulics.valve_gain").in_joint(0)
+        ConfigError::NonPositive("hydraulics.joints[].valve_gain").in_joint(0)
     );
 }
 
@@ -358,11 +358,11 @@ fn core_cylinder_geometry_invalid() {
     };
     assert_eq!(
         core_err(|c| cyl(c, &|k| k.d1_m = 0.0)),
-        ConfigError::NonPositive("hydraulics.cylinder.d1_m").in_joint(0)
+        ConfigError::NonPositive("hydraulics.joints[].actuator.cylinder.d1_m").in_joint(0)
     );
     assert_eq!(
         core_err(|c| cyl(c, &|k| k.d0_m = f64::NAN)),
-        ConfigError::NonFinite("hydraulics.cylinder.d0_m").in_joint(0)
+        ConfigError::NonFinite("hydraulics.joints[].actuator.cylinder.d0_m").in_joint(0)
     );
 }
 
@@ -496,10 +496,50 @@ fn assert_scen(e: ScenarioError, field: &str, reason_contains: &str) {
     );
 }
 
+/// The tables of a two-joint scenario.
+fn c2(s: &mut Scenario) -> &mut Config<2> {
+    s.config_mut::<2>().expect("a two-joint scenario")
+}
+
+/// The schema's error for setting the paper scenario's `path` to `value`
+/// (what the types cannot express: a per-joint array of the wrong length,
+/// a value of the wrong type), checked as `scen_err` checks a rule's; the
+/// scenario is unchanged. (A macro: `Scenario::set` takes any
+/// `serde::Serialize`, a bound this package cannot name.)
+macro_rules! set_err {
+    ($path:expr, $value:expr) => {{
+        let mut s = Scenario::paper();
+        let e = s.set($path, $value).expect_err("the schema accepted it");
+        assert_eq!(
+            s,
+            Scenario::paper(),
+            "{}: a refused set changed the scenario",
+            $path
+        );
+        let text = e.to_string();
+        assert!(
+            text.contains(&e.field) && !e.reason.is_empty(),
+            "`{text}` must name the field and the rule"
+        );
+        e
+    }};
+}
+
+/// The paper scenario's TOML text with `from` replaced by `to` (which must
+/// occur), parsed: its error.
+fn paper_text_err(from: &str, to: &str) -> ScenarioError {
+    let text = Scenario::paper().to_toml();
+    assert!(
+        text.contains(from),
+        "no `{from}` in the serialised paper scenario"
+    );
+    Scenario::from_toml_str(&text.replacen(from, to, 1)).expect_err("accepted")
+}
+
 #[test]
 fn scenario_array_length_mismatch() {
     assert_scen(
-        scen_err(|s| s.gains.k3 = vec![20.0, 20.0, 20.0]),
+        set_err!("gains.k3", [20.0, 20.0, 20.0]),
         "gains.k3",
         "expected 2 values",
     );
@@ -508,12 +548,12 @@ fn scenario_array_length_mismatch() {
 #[test]
 fn scenario_value_not_finite() {
     assert_scen(
-        scen_err(|s| s.disturbance.tau1.amplitude[1] = f64::INFINITY),
+        scen_err(|s| c2(s).disturbance.tau1.amplitude[1] = f64::INFINITY),
         "disturbance.tau1.amplitude[1]",
         "finite",
     );
     assert_scen(
-        scen_err(|s| s.arm.payload_kg = f64::NAN),
+        scen_err(|s| c2(s).arm.payload_kg = f64::NAN),
         "arm.payload_kg",
         "finite",
     );
@@ -521,11 +561,15 @@ fn scenario_value_not_finite() {
 
 #[test]
 fn scenario_gain_not_positive() {
-    assert_scen(scen_err(|s| s.gains.k2[0] = 0.0), "gains.k2[0]", "positive");
+    assert_scen(
+        scen_err(|s| c2(s).gains.k2[0] = 0.0),
+        "gains.k2[0]",
+        "positive",
+    );
     // The core's rule names the joint (`ConfigError::InJoint`), and the
     // scenario error the array's element.
     assert_scen(
-        scen_err(|s| s.gains.kr2[1] = -1.0),
+        scen_err(|s| c2(s).gains.kr2[1] = -1.0),
         "gains.kr2[1]",
         "positive",
     );
@@ -534,7 +578,7 @@ fn scenario_gain_not_positive() {
 #[test]
 fn scenario_mu0_not_above_mu_inf() {
     assert_scen(
-        scen_err(|s| s.ppf.mu0 = 0.04),
+        scen_err(|s| c2(s).ppf.mu0 = 0.04),
         "ppf.mu_inf",
         "must be below `ppf.mu0`",
     );
@@ -543,7 +587,7 @@ fn scenario_mu0_not_above_mu_inf() {
 #[test]
 fn scenario_delta_not_positive() {
     assert_scen(
-        scen_err(|s| s.ppf.delta_low[1] = 0.0),
+        scen_err(|s| c2(s).ppf.delta_low[1] = 0.0),
         "ppf.delta_low[1]",
         "positive",
     );
@@ -551,88 +595,117 @@ fn scenario_delta_not_positive() {
 
 #[test]
 fn scenario_edge_and_safety_keys() {
+    use hydro::core::{AntiWindup, EdgePolicy, SafeMode};
     assert_scen(
-        scen_err(|s| s.ppf.relax_margin = Some(1.5)),
-        "ppf.relax_margin",
+        scen_err(|s| c2(s).ppf.edge = EdgePolicy::Relaxed { margin: 1.5 }),
+        "ppf.edge.relaxed.margin",
         "out of range",
     );
+    // A margin given with the clamp cannot be written any more (it lives
+    // in the relaxed variant); the first format's key is refused with
+    // where it went.
+    let e = paper_text_err("[ppf]\n", "[ppf]\nrelax_margin = 0.1\n");
+    assert_scen(e, "ppf.relax_margin", "ppf.edge = { relaxed = { margin");
     assert_scen(
-        scen_err(|s| {
-            s.ppf.edge = hydro::sim::scenario::EdgeKind::Clamp;
-            s.ppf.relax_margin = Some(0.1);
-        }),
-        "ppf.relax_margin",
-        "not used",
-    );
-    assert_scen(
-        scen_err(|s| s.safety.anti_windup_s = Some(-0.05)),
-        "anti_windup.time_s",
+        scen_err(|s| c2(s).anti_windup = AntiWindup::BackCalculation { time_s: -0.05 }),
+        "anti_windup.back-calculation.time_s",
         "positive",
     );
+    // A back-calculation time given with the hold: likewise not writable;
+    // the first format's `[safety]` table is refused naming where it went.
+    let e = paper_text_err(
+        "[supervisor]\n",
+        "[safety]\nanti_windup = \"hold\"\nanti_windup_s = 0.05\n\n[supervisor]\n",
+    );
+    assert_scen(e, "safety", "anti_windup");
     assert_scen(
-        scen_err(|s| {
-            s.safety.anti_windup = hydro::sim::scenario::AntiWindupKind::Hold;
-        }),
-        "safety.anti_windup_s",
-        "not used",
+        scen_err(|s| c2(s).supervisor.max_stuck_s = f64::NAN),
+        "supervisor.max_stuck_s",
+        "finite",
     );
     assert_scen(
-        scen_err(|s| s.safety.max_stuck_s = Some(f64::NAN)),
-        "safety.max_stuck_s",
-        "NaN",
-    );
-    assert_scen(
-        scen_err(|s| s.safety.max_exits = Some(0)),
-        "safety.max_exits",
+        scen_err(|s| c2(s).supervisor.max_exits = 0),
+        "supervisor.max_exits",
         "out of range",
     );
     assert_scen(
         scen_err(|s| {
-            s.safety.safe_mode = hydro::sim::scenario::SafeModeKind::Hold;
-            s.safety.hold_limit_v = Some(vec![20.0, 5.0]);
+            let c = c2(s);
+            let SafeMode::HoldPosition {
+                kp_v_per_rad,
+                kd_v_s_per_rad,
+                ..
+            } = SafeMode::hold_for_envelope(&c.ppf, &c.valve_limit_v)
+            else {
+                unreachable!()
+            };
+            c.supervisor.safe_mode = SafeMode::HoldPosition {
+                kp_v_per_rad,
+                kd_v_s_per_rad,
+                limit_v: [20.0, 5.0].into(),
+            };
         }),
-        "safety.hold_limit_v[0]",
+        "supervisor.safe_mode.hold-position.limit_v[0]",
         "valve limit",
     );
     assert_scen(
-        scen_err(|s| s.safety.max_error_rad = Some(vec![0.1])),
-        "safety.max_error_rad",
+        set_err!("supervisor.max_error_rad", [0.1]),
+        "supervisor.max_error_rad",
         "expected 2 values",
     );
-    assert_scen(
-        scen_err(|s| {
-            s.safety.safe_mode = hydro::sim::scenario::SafeModeKind::CloseValve;
-            s.safety.hold_kp_v_per_rad = Some(vec![1.0, 1.0]);
-        }),
-        "safety.hold_kp_v_per_rad",
-        "not used",
+    // Hold gains given with the close-valve safe mode: the unit variant
+    // takes no keys.
+    let e = paper_text_err(
+        "safe_mode = \"close-valve\"",
+        "safe_mode = { close-valve = { kp_v_per_rad = [1.0, 1.0] } }",
     );
+    assert!(e.field.starts_with("supervisor.safe_mode"), "{e}");
+    // And the first format's key with it.
+    let e = paper_text_err(
+        "[supervisor]\n",
+        "[safety]\nsafe_mode = \"close-valve\"\nhold_kp_v_per_rad = [1.0, 1.0]\n\n[supervisor]\n",
+    );
+    assert_scen(e, "safety", "[supervisor]");
 }
 
 #[test]
 fn scenario_acceleration_keys() {
+    use hydro::core::AccelerationEstimator;
     assert_scen(
-        scen_err(|s| s.acceleration.bandwidth_rad_s = Some(vec![300.0, 0.0])),
-        "acceleration.bandwidth_rad_s[1]",
+        scen_err(|s| {
+            c2(s).acceleration = AccelerationEstimator::Observer {
+                bandwidth_rad_s: [300.0, 0.0].into(),
+            }
+        }),
+        "acceleration.observer.bandwidth_rad_s[1]",
         "positive",
     );
     assert_scen(
-        scen_err(|s| s.acceleration.bandwidth_rad_s = Some(vec![300.0, f64::INFINITY])),
-        "acceleration.bandwidth_rad_s[1]",
+        scen_err(|s| {
+            c2(s).acceleration = AccelerationEstimator::Observer {
+                bandwidth_rad_s: [300.0, f64::INFINITY].into(),
+            }
+        }),
+        "acceleration.observer.bandwidth_rad_s[1]",
         "finite",
     );
-    assert_scen(
-        scen_err(|s| s.acceleration.estimator = hydro::sim::scenario::EstimatorKind::Desired),
-        "acceleration.bandwidth_rad_s",
-        "not used",
+    // A bandwidth given with another estimator cannot be written any more
+    // (it lives in the observer variant); the first format's keys are
+    // refused with where they went.
+    let e = paper_text_err(
+        "[acceleration.observer]\n",
+        "[acceleration]\nestimator = \"desired\"\n",
     );
+    assert_scen(e, "acceleration.estimator", "[acceleration.observer]");
+    let e = paper_text_err("[acceleration.observer]\n", "[acceleration.desired]\n");
+    assert!(e.field.starts_with("acceleration"), "{e}");
 }
 
 #[test]
 fn scenario_remark1_initial_error_outside_envelope() {
     assert_scen(
-        scen_err(|s| s.initial.q_rad[1] = 0.5),
-        "initial.q_rad",
+        scen_err(|s| c2(s).initial.q_rad[1] = 0.5),
+        "initial.q_rad[1]",
         "Remark 1",
     );
 }
@@ -640,8 +713,8 @@ fn scenario_remark1_initial_error_outside_envelope() {
 #[test]
 fn scenario_rbf_half_span_not_positive() {
     assert_scen(
-        scen_err(|s| s.rbf.joint[1].half_span[0] = -0.2),
-        "rbf.joint[1].half_span",
+        scen_err(|s| c2(s).rbf.grid[1].half_span[0] = -0.2),
+        "rbf.grid[1].half_span",
         "positive",
     );
 }
@@ -650,9 +723,9 @@ fn scenario_rbf_half_span_not_positive() {
 fn scenario_rbf_table_count_mismatch() {
     assert_scen(
         scen_err(|s| {
-            s.rbf.joint.pop();
+            c2(s).rbf.grid.pop();
         }),
-        "rbf.joint",
+        "rbf.grid",
         "expected 2",
     );
 }
@@ -660,7 +733,10 @@ fn scenario_rbf_table_count_mismatch() {
 #[test]
 fn scenario_w_min_not_below_w_max() {
     assert_scen(
-        scen_err(|s| s.rbf.w_max[0] = s.rbf.w_min[0]),
+        scen_err(|s| {
+            let c = c2(s);
+            c.rbf.w_max[0] = c.rbf.w_min[0];
+        }),
         "rbf.w_min",
         "below upper bound",
     );
@@ -668,18 +744,26 @@ fn scenario_w_min_not_below_w_max() {
 
 #[test]
 fn scenario_sample_period_not_positive() {
-    assert_scen(scen_err(|s| s.sim.ts_s = -1e-4), "sim.ts_s", "positive");
+    assert_scen(
+        scen_err(|s| s.sim_mut().ts_s = -1e-4),
+        "sim.ts_s",
+        "positive",
+    );
 }
 
 #[test]
 fn scenario_sample_period_longer_than_run() {
-    assert_scen(scen_err(|s| s.sim.ts_s = 30.0), "sim.ts_s", "duration");
+    assert_scen(
+        scen_err(|s| s.sim_mut().ts_s = 30.0),
+        "sim.ts_s",
+        "duration",
+    );
 }
 
 #[test]
 fn scenario_substeps_zero() {
     assert_scen(
-        scen_err(|s| s.sim.substeps = 0),
+        scen_err(|s| s.sim_mut().substeps = 0),
         "sim.substeps",
         "at least 1",
     );
@@ -688,7 +772,7 @@ fn scenario_substeps_zero() {
 #[test]
 fn scenario_duration_not_positive() {
     assert_scen(
-        scen_err(|s| s.sim.duration_s = 0.0),
+        scen_err(|s| s.sim_mut().duration_s = 0.0),
         "sim.duration_s",
         "positive",
     );
@@ -698,8 +782,8 @@ fn scenario_duration_not_positive() {
 fn scenario_too_many_samples() {
     assert_scen(
         scen_err(|s| {
-            s.sim.ts_s = 1e-9;
-            s.sim.duration_s = 1e3;
+            s.sim_mut().ts_s = 1e-9;
+            s.sim_mut().duration_s = 1e3;
         }),
         "sim.ts_s",
         "1e10",
@@ -709,7 +793,7 @@ fn scenario_too_many_samples() {
 #[test]
 fn scenario_record_every_zero() {
     assert_scen(
-        scen_err(|s| s.sim.record_every = 0),
+        scen_err(|s| s.sim_mut().record_every = 0),
         "sim.record_every",
         "at least 1",
     );
@@ -718,8 +802,8 @@ fn scenario_record_every_zero() {
 #[test]
 fn scenario_chamber_volume_not_positive_over_the_joint_range() {
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].dead_volume_2_m3 = 5e-5),
-        "hydraulics.joint[0]",
+        scen_err(|s| c2(s).hydraulics.joints[0].dead_volume_2_m3 = 5e-5),
+        "hydraulics.joints[0]",
         "chamber volume",
     );
 }
@@ -728,8 +812,11 @@ fn scenario_chamber_volume_not_positive_over_the_joint_range() {
 fn scenario_jacobian_vanishes_over_the_joint_range() {
     // A cylinder triangle that passes through 0 inside the range.
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].theta0_rad = Some(-1.0)),
-        "hydraulics.joint[0]",
+        scen_err(|s| match &mut c2(s).hydraulics.joints[0].actuator {
+            hydro::core::Actuator::Cylinder(c) => c.theta0_rad = -1.0,
+            other => panic!("joint 1 of the paper is a cylinder, not {other:?}"),
+        }),
+        "hydraulics.joints[0]",
         "must not vanish",
     );
 }
@@ -737,8 +824,8 @@ fn scenario_jacobian_vanishes_over_the_joint_range() {
 #[test]
 fn scenario_joint_range_inverted() {
     assert_scen(
-        scen_err(|s| s.arm.q_max_rad[1] = -0.6),
-        "arm.q_min_rad[1]",
+        scen_err(|s| c2(s).supervisor.q_max_rad[1] = -0.6),
+        "supervisor.q_min_rad[1]",
         "below",
     );
 }
@@ -746,8 +833,8 @@ fn scenario_joint_range_inverted() {
 #[test]
 fn scenario_trajectory_outside_the_joint_range() {
     assert_scen(
-        scen_err(|s| s.trajectory.amplitude_rad[0] = 0.8),
-        "trajectory.offset_rad[0]",
+        scen_err(|s| c2(s).trajectory.amplitude[0] = 0.8),
+        "trajectory.offset[0]",
         "outside the joint range",
     );
 }
@@ -755,7 +842,7 @@ fn scenario_trajectory_outside_the_joint_range() {
 #[test]
 fn scenario_initial_state_outside_the_joint_range() {
     assert_scen(
-        scen_err(|s| s.initial.q_rad[1] = 1.1),
+        scen_err(|s| c2(s).initial.q_rad[1] = 1.1),
         "initial.q_rad[1]",
         "joint range",
     );
@@ -764,8 +851,8 @@ fn scenario_initial_state_outside_the_joint_range() {
 #[test]
 fn scenario_valve_limit_not_positive() {
     assert_scen(
-        scen_err(|s| s.valve.limit_v[1] = -10.0),
-        "valve.limit_v[1]",
+        scen_err(|s| c2(s).valve_limit_v[1] = -10.0),
+        "valve_limit_v[1]",
         "positive",
     );
 }
@@ -773,7 +860,7 @@ fn scenario_valve_limit_not_positive() {
 #[test]
 fn scenario_nominal_factor_not_positive() {
     assert_scen(
-        scen_err(|s| s.nominal.factor = 0.0),
+        scen_err(|s| c2(s).nominal.factor = 0.0),
         "nominal.factor",
         "positive",
     );
@@ -782,8 +869,8 @@ fn scenario_nominal_factor_not_positive() {
 #[test]
 fn scenario_supply_range_inverted() {
     assert_scen(
-        scen_err(|s| s.hydraulics.return_pressure_pa = 10e6),
-        "hydraulics.return_pressure_pa",
+        scen_err(|s| c2(s).hydraulics.supply.return_pressure_pa = 10e6),
+        "hydraulics.supply.return_pressure_pa",
         "below upper bound",
     );
 }
@@ -791,26 +878,31 @@ fn scenario_supply_range_inverted() {
 #[test]
 fn scenario_actuator_parameter_not_positive() {
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[1].displacement_m3_per_rad = Some(0.0)),
-        "hydraulics.joint[1].displacement_m3_per_rad",
+        // A rotary actuator's displacement is its area_1 = area_2.
+        scen_err(|s| {
+            let j = &mut c2(s).hydraulics.joints[1];
+            j.area_1 = 0.0;
+            j.area_2 = 0.0;
+        }),
+        "hydraulics.joints[1].area_1",
         "positive",
     );
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].area_2_m2 = Some(-1e-4)),
-        "hydraulics.joint[0].area_2_m2",
+        scen_err(|s| c2(s).hydraulics.joints[0].area_2 = -1e-4),
+        "hydraulics.joints[0].area_2",
         "positive",
     );
-    // The file's key (it was `leakage`, the core field's name).
+    // The file's key is the core field's name.
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].leakage_m5_per_ns = -1.0),
-        "hydraulics.joint[0].leakage_m5_per_ns",
+        scen_err(|s| c2(s).hydraulics.joints[0].leakage = -1.0),
+        "hydraulics.joints[0].leakage",
         "negative",
     );
     // One actuator's rule, checked by `HydraulicJoint::validate`, names its
     // joint (no fake one-joint `Hydraulics` any more).
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[1].valve_gain = 0.0),
-        "hydraulics.joint[1].valve_gain",
+        scen_err(|s| c2(s).hydraulics.joints[1].valve_gain = 0.0),
+        "hydraulics.joints[1].valve_gain",
         "positive",
     );
 }
@@ -818,29 +910,43 @@ fn scenario_actuator_parameter_not_positive() {
 #[test]
 fn scenario_actuator_kind_unknown_or_fields_wrong() {
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].actuator = "piston".into()),
-        "hydraulics.joint[0].actuator",
+        set_err!("hydraulics.joints[0].actuator", "piston"),
+        "hydraulics.joints[0].actuator",
         "expected",
     );
+    // A rotary actuator has one displacement: an area_1 of its own (the
+    // old `area_1_m2` on a rotary joint) is refused at area_2.
     assert_scen(
-        scen_err(|s| s.hydraulics.joint[0].d2_m = None),
-        "hydraulics.joint[0].d2_m",
-        "missing",
+        scen_err(|s| c2(s).hydraulics.joints[1].area_1 = 1e-4),
+        "hydraulics.joints[1].area_2",
+        "rotary",
     );
-    assert_scen(
-        scen_err(|s| s.hydraulics.joint[1].area_1_m2 = Some(1e-4)),
-        "hydraulics.joint[1].area_1_m2",
-        "not used by a rotary",
+}
+
+/// A key of an enum variant's table missing: the error names the key by
+/// its TOML path, the variant's table included.
+#[test]
+fn scenario_cylinder_key_missing() {
+    let mut s = Scenario::paper();
+    let e = s
+        .remove("hydraulics.joints[0].actuator.cylinder.d2_m")
+        .expect_err("a cylinder without d2_m accepted");
+    assert_eq!(
+        s,
+        Scenario::paper(),
+        "a refused remove changed the scenario"
     );
+    assert_scen(e, "hydraulics.joints[0].actuator.cylinder.d2_m", "missing");
 }
 
 #[test]
 fn scenario_hydraulic_joint_count_mismatch() {
+    let one = Scenario::paper()
+        .get("hydraulics.joints[0]")
+        .expect("the paper's first joint");
     assert_scen(
-        scen_err(|s| {
-            s.hydraulics.joint.pop();
-        }),
-        "hydraulics.joint",
+        set_err!("hydraulics.joints", [one]),
+        "hydraulics.joints",
         "expected 2",
     );
 }
@@ -848,7 +954,7 @@ fn scenario_hydraulic_joint_count_mismatch() {
 #[test]
 fn scenario_joint_count_unsupported() {
     assert_scen(
-        scen_err(|s| s.arm.link_length_m = vec![0.5; 4]),
+        set_err!("arm.link_length_m", [0.5; 4]),
         "arm.link_length_m",
         "supported joint counts",
     );
@@ -857,13 +963,13 @@ fn scenario_joint_count_unsupported() {
 #[test]
 fn scenario_initial_pressure_outside_supply_range() {
     assert_scen(
-        scen_err(|s| s.initial.p2_pa[1] = -1.0),
+        scen_err(|s| c2(s).initial.p2_pa[1] = -1.0),
         "initial.p2_pa[1]",
         "[P_r, P_s]",
     );
     // The static balance needs a chamber-1 pressure above P_s.
     assert_scen(
-        scen_err(|s| s.initial.p2_pa[1] = 9.9e6),
+        scen_err(|s| c2(s).initial.p2_pa[1] = 9.9e6),
         "initial.p2_pa[1]",
         "static balance",
     );
@@ -872,12 +978,12 @@ fn scenario_initial_pressure_outside_supply_range() {
 #[test]
 fn scenario_arm_rules_reach_the_scenario() {
     assert_scen(
-        scen_err(|s| s.arm.com_distance_m[0] = 0.9),
+        scen_err(|s| c2(s).arm.com_distance_m[0] = 0.9),
         "arm.com_distance_m",
         "out of range",
     );
     assert_scen(
-        scen_err(|s| s.arm.friction.alpha1[1] = -1.0),
+        scen_err(|s| c2(s).arm.friction.alpha1[1] = -1.0),
         "arm.friction.alpha1[1]",
         "negative",
     );
@@ -912,20 +1018,28 @@ fn toml_missing_field() {
 
 #[test]
 fn toml_edge_safety_and_acceleration_tables_are_optional() {
-    // Scenario files without the keys load with the defaults.
-    let mut text = Scenario::paper().to_toml();
-    let margin = format!("relax_margin = {}\n", hydro::core::ppc::RELAXED_MARGIN);
-    for key in ["edge = \"relaxed\"\n", margin.as_str()] {
-        assert!(text.contains(key), "{key} not in the serialised scenario");
-        text = text.replace(key, "");
+    // Scenario files without the optional keys load with the defaults:
+    // `ppf.edge`, `anti_windup`, `acceleration` and every key of
+    // `[supervisor]` but the joint range.
+    let mut s = Scenario::paper();
+    for key in ["ppf.edge", "anti_windup", "acceleration"] {
+        s.remove(key).unwrap_or_else(|e| panic!("{key}: {e}"));
     }
-    let cut = |t: &str, table: &str| {
-        let a = t.find(table).expect("table written");
-        let b = t[a + 1..].find("\n[").map_or(t.len(), |b| a + 1 + b + 1);
-        format!("{}{}", &t[..a], &t[b..])
-    };
-    let text = cut(&cut(&text, "[safety]"), "[acceleration]");
-    let s = Scenario::from_toml_str(&text).unwrap();
+    let supervisor = Scenario::paper()
+        .get("supervisor")
+        .expect("a supervisor table");
+    let keys: Vec<String> = supervisor
+        .as_table()
+        .expect("a table")
+        .keys()
+        .filter(|k| !k.starts_with("q_m"))
+        .cloned()
+        .collect();
+    assert!(keys.len() >= 10, "supervisor keys: {keys:?}");
+    for key in &keys {
+        let path = format!("supervisor.{key}");
+        s.remove(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    }
     let setup = s.build::<2>().unwrap();
     let paper = Scenario::paper().build::<2>().unwrap();
     assert_eq!(setup.controller, paper.controller);
@@ -933,14 +1047,9 @@ fn toml_edge_safety_and_acceleration_tables_are_optional() {
 
 #[test]
 fn toml_restart_keys_are_rejected_with_a_pointer() {
-    // The restart policy was replaced: an old file says what to write instead.
-    let text = Scenario::paper()
-        .to_toml()
-        .replace("[ppf]", "[ppf]\nrestart = true");
-    let e = Scenario::from_toml_str(&text)
-        .unwrap()
-        .validate()
-        .expect_err("old key accepted");
+    // The restart policy was replaced: an old file says what to write
+    // instead (now when it is read, not when it is validated).
+    let e = paper_text_err("[ppf]", "[ppf]\nrestart = true");
     assert_eq!(e.field, "ppf.restart");
     assert!(e.reason.contains("ppf.edge"), "{e}");
 }
@@ -981,7 +1090,9 @@ fn toml_non_finite_literal() {
 
 #[test]
 fn scenario_physics_fluid_rules() {
-    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec<2>)| {
+        scen_err(|s| edit(&mut c2(s).physics))
+    };
     assert_scen(
         f(|p| p.entrained_air = Some(0.0)),
         "physics.entrained_air",
@@ -1031,14 +1142,16 @@ fn scenario_physics_fluid_rules() {
 
 #[test]
 fn scenario_physics_relief_and_stop_rules() {
-    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec<2>)| {
+        scen_err(|s| edit(&mut c2(s).physics))
+    };
     assert_scen(
-        f(|p| p.relief_pa = Some(vec![10e6, 12e6])),
+        f(|p| p.relief_pa = Some([10e6, 12e6].into())),
         "physics.relief_pa[0]",
         "above the supply",
     );
     assert_scen(
-        f(|p| p.relief_pa = Some(vec![12e6])),
+        set_err!("physics.relief_pa", [12e6]),
         "physics.relief_pa",
         "expected 2 values",
     );
@@ -1055,37 +1168,37 @@ fn scenario_physics_relief_and_stop_rules() {
     // The stops must enclose the joint range's travel (paper joint 1:
     // x_a in [0.0165, 0.190] m) and leave both chambers a volume.
     assert_scen(
-        f(|p| p.stop_lower = Some(vec![0.02, -0.8])),
+        f(|p| p.stop_lower = Some([0.02, -0.8].into())),
         "physics.stop_lower[0]",
         "below the joint range",
     );
     assert_scen(
-        f(|p| p.stop_upper = Some(vec![0.22, 0.9])),
+        f(|p| p.stop_upper = Some([0.22, 0.9].into())),
         "physics.stop_upper[1]",
         "above the joint range",
     );
     assert_scen(
-        f(|p| p.stop_upper = Some(vec![0.30, 1.2])),
+        f(|p| p.stop_upper = Some([0.30, 1.2].into())),
         "physics.stop_upper[0]",
         "no volume",
     );
     assert_scen(
-        f(|p| p.stop_lower = Some(vec![0.01, -2.5])),
+        f(|p| p.stop_lower = Some([0.01, -2.5].into())),
         "physics.stop_lower[1]",
         "no volume",
     );
     assert_scen(
-        f(|p| p.stop_stiffness = Some(vec![0.0, 1e6])),
+        f(|p| p.stop_stiffness = Some([0.0, 1e6].into())),
         "physics.stop_stiffness[0]",
         "positive",
     );
     assert_scen(
-        f(|p| p.stop_damping = Some(vec![1e5, -1.0])),
+        f(|p| p.stop_damping = Some([1e5, -1.0].into())),
         "physics.stop_damping[1]",
         "non-negative",
     );
     assert_scen(
-        f(|p| p.stop_damping = Some(vec![1e5, f64::NAN])),
+        f(|p| p.stop_damping = Some([1e5, f64::NAN].into())),
         "physics.stop_damping[1]",
         "finite",
     );
@@ -1094,12 +1207,14 @@ fn scenario_physics_relief_and_stop_rules() {
 /// The rules added after the outside reviews, each tested at its boundary.
 #[test]
 fn scenario_physics_review_rules() {
-    let ok = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| {
+    let ok = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec<2>)| {
         let mut s = Scenario::paper();
-        edit(&mut s.physics);
+        edit(&mut c2(&mut s).physics);
         s.validate().expect("just inside the rule");
     };
-    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec)| scen_err(|s| edit(&mut s.physics));
+    let f = |edit: fn(&mut hydro::sim::scenario::PhysicsSpec<2>)| {
+        scen_err(|s| edit(&mut c2(s).physics))
+    };
     // A floor sharper than RK4 resolves: α ≥ 3e-4.
     assert_scen(
         f(|p| p.entrained_air = Some(2.9e-4)),
@@ -1123,35 +1238,35 @@ fn scenario_physics_review_rules() {
     // The paper's cylinder toggles at x_a = 0 and 0.30 m (ℓ from 0.35 to 0.65 m);
     // chamber 2 runs out of volume at 0.2923 m.
     assert_scen(
-        f(|p| p.stop_lower = Some(vec![-0.0005, -0.8])),
+        f(|p| p.stop_lower = Some([-0.0005, -0.8].into())),
         "physics.stop_lower[0]",
         "toggle",
     );
     assert_scen(
-        f(|p| p.stop_upper = Some(vec![0.31, 1.2])),
+        f(|p| p.stop_upper = Some([0.31, 1.2].into())),
         "physics.stop_upper[0]",
         "toggle",
     );
     assert_scen(
-        f(|p| p.stop_upper = Some(vec![0.295, 1.2])),
+        f(|p| p.stop_upper = Some([0.295, 1.2].into())),
         "physics.stop_upper[0]",
         "no volume",
     );
     // A contact RK4 cannot resolve at the plant step (0.1 ms): on joint 2
     // (1/(M⁻¹)_22 at q(0)) |s| h = 1.43 at k = 5e7, 1.56 at 6e7.
-    ok(|p| p.stop_stiffness = Some(vec![1e9, 5e7]));
-    let e = f(|p| p.stop_stiffness = Some(vec![1e9, 6e7]));
+    ok(|p| p.stop_stiffness = Some([1e9, 5e7].into()));
+    let e = f(|p| p.stop_stiffness = Some([1e9, 6e7].into()));
     assert_scen(e.clone(), "physics.stop_stiffness[1]", "plant step");
     assert!(e.reason.contains("sim.substeps"), "{e}");
     // The ideal plant only detects the stops: nothing for RK4 to resolve.
     ok(|p| {
         p.model = hydro::sim::physics::PlantModel::Ideal;
-        p.stop_stiffness = Some(vec![1e9, 1e11]);
+        p.stop_stiffness = Some([1e9, 1e11].into());
     });
     // ... and an overdamped one: the fast root (c = 4e3: below 1.5; 5e3: 1.81).
-    ok(|p| p.stop_damping = Some(vec![3e5, 4e3]));
+    ok(|p| p.stop_damping = Some([3e5, 4e3].into()));
     assert_scen(
-        f(|p| p.stop_damping = Some(vec![3e5, 5e3])),
+        f(|p| p.stop_damping = Some([3e5, 5e3].into())),
         "physics.stop_damping[1]",
         "plant step",
     );
