@@ -659,7 +659,7 @@ fn scenario_edge_and_safety_keys() {
         "safe_mode = \"close-valve\"",
         "safe_mode = { close-valve = { kp_v_per_rad = [1.0, 1.0] } }",
     );
-    assert!(e.field.starts_with("supervisor.safe_mode"), "{e}");
+    assert_scen(e, "supervisor.safe_mode.close-valve", "empty table");
     // And the first format's key with it.
     let e = paper_text_err(
         "[supervisor]\n",
@@ -698,7 +698,7 @@ fn scenario_acceleration_keys() {
     );
     assert_scen(e, "acceleration.estimator", "[acceleration.observer]");
     let e = paper_text_err("[acceleration.observer]\n", "[acceleration.desired]\n");
-    assert!(e.field.starts_with("acceleration"), "{e}");
+    assert_scen(e, "acceleration.desired", "empty table");
 }
 
 #[test]
