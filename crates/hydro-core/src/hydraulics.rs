@@ -172,15 +172,24 @@ impl<T: Real> HydraulicJoint<T> {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.area_1, "hydraulics.joints[].area_1")?;
         check::positive(self.area_2, "hydraulics.joints[].area_2")?;
-        check::positive(self.dead_volume_1_m3, "hydraulics.joints[].dead_volume_1_m3")?;
-        check::positive(self.dead_volume_2_m3, "hydraulics.joints[].dead_volume_2_m3")?;
+        check::positive(
+            self.dead_volume_1_m3,
+            "hydraulics.joints[].dead_volume_1_m3",
+        )?;
+        check::positive(
+            self.dead_volume_2_m3,
+            "hydraulics.joints[].dead_volume_2_m3",
+        )?;
         check::non_negative(self.leakage, "hydraulics.joints[].leakage")?;
         check::positive(self.valve_gain, "hydraulics.joints[].valve_gain")?;
         if let Actuator::Cylinder(cyl) = self.actuator {
             check::positive(cyl.d1_m, "hydraulics.joints[].actuator.cylinder.d1_m")?;
             check::positive(cyl.d2_m, "hydraulics.joints[].actuator.cylinder.d2_m")?;
             check::finite(cyl.d0_m, "hydraulics.joints[].actuator.cylinder.d0_m")?;
-            check::finite(cyl.theta0_rad, "hydraulics.joints[].actuator.cylinder.theta0_rad")?;
+            check::finite(
+                cyl.theta0_rad,
+                "hydraulics.joints[].actuator.cylinder.theta0_rad",
+            )?;
         }
         Ok(())
     }
@@ -253,7 +262,9 @@ impl<T: Real, const N: usize> Hydraulics<T, N> {
         check::positive(s.supply_pressure_pa, "hydraulics.supply.supply_pressure_pa")?;
         check::non_negative(s.return_pressure_pa, "hydraulics.supply.return_pressure_pa")?;
         if s.return_pressure_pa >= s.supply_pressure_pa {
-            return Err(ConfigError::InvertedRange("hydraulics.supply.return_pressure_pa"));
+            return Err(ConfigError::InvertedRange(
+                "hydraulics.supply.return_pressure_pa",
+            ));
         }
         for (i, j) in self.joints.iter().enumerate() {
             j.validate().map_err(|e| e.in_joint(i))?;
@@ -659,7 +670,9 @@ pub(crate) mod tests {
         h.supply.return_pressure_pa = 10e6;
         assert_eq!(
             h.validate(),
-            Err(ConfigError::InvertedRange("hydraulics.supply.return_pressure_pa"))
+            Err(ConfigError::InvertedRange(
+                "hydraulics.supply.return_pressure_pa"
+            ))
         );
         let mut h = paper_hydraulics_l();
         h.joints[1].valve_gain = 0.0;

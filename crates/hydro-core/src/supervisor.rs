@@ -399,8 +399,14 @@ impl<T: Real, const N: usize> SupervisorConfig<T, N> {
             limit_v,
         } = &self.safe_mode
         {
-            check::all_non_negative(kp_v_per_rad, "supervisor.safe_mode.hold-position.kp_v_per_rad")?;
-            check::all_non_negative(kd_v_s_per_rad, "supervisor.safe_mode.hold-position.kd_v_s_per_rad")?;
+            check::all_non_negative(
+                kp_v_per_rad,
+                "supervisor.safe_mode.hold-position.kp_v_per_rad",
+            )?;
+            check::all_non_negative(
+                kd_v_s_per_rad,
+                "supervisor.safe_mode.hold-position.kd_v_s_per_rad",
+            )?;
             check::all_positive(limit_v, "supervisor.safe_mode.hold-position.limit_v")?;
         }
         Ok(())

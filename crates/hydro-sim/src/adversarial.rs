@@ -293,7 +293,7 @@ pub fn adversarial(
 ) -> Result<AdversarialReport, ScenarioError> {
     crate::limits::workers("adversarial.threads", threads, 1)?;
     crate::with_joints!(scenario.joints(), N => {
-        run_all(&scenario.name(), &scenario.build::<N>()?, threads)
+        run_all(scenario.name(), &scenario.build::<N>()?, threads)
     })
 }
 

@@ -398,7 +398,7 @@ pub fn fault_table(
         ));
     }
     crate::with_joints!(scenario.joints(), N => {
-        fault_table_setup(&scenario.name(), &scenario.build::<N>()?, &cases, &starts, 5.0, threads)
+        fault_table_setup(scenario.name(), &scenario.build::<N>()?, &cases, &starts, 5.0, threads)
     })
 }
 

@@ -986,7 +986,7 @@ pub fn check_scenario(
         ..*opts
     };
     crate::with_joints!(scenario.joints(), N => {
-        check_setup(&scenario.name(), &scenario.build::<N>()?, &opts)
+        check_setup(scenario.name(), &scenario.build::<N>()?, &opts)
     })
 }
 

@@ -598,7 +598,7 @@ pub fn long_run(
     }
     check_long_run(scenario, duration_s, window_s)?;
     crate::with_joints!(scenario.joints(), N => {
-        long_run_setup(&scenario.name(), &scenario.build::<N>()?, duration_s, window_s, progress)
+        long_run_setup(scenario.name(), &scenario.build::<N>()?, duration_s, window_s, progress)
     })
 }
 
@@ -1187,7 +1187,7 @@ pub fn monte_carlo(
     check_config(cfg)?;
     let scenario = &at_study_step(scenario, cfg)?;
     crate::with_joints!(scenario.joints(), N => {
-        monte_carlo_setup(&scenario.name(), &scenario.build::<N>()?, cfg, progress)
+        monte_carlo_setup(scenario.name(), &scenario.build::<N>()?, cfg, progress)
     })
 }
 

@@ -129,7 +129,9 @@ impl ScenarioError {
             ConfigError::ChamberVolumeNotPositive { joint }
             | ConfigError::JacobianVanishes { joint } => format!("hydraulics.joints[{joint}]"),
             _ => match e.joint() {
-                Some(j) if e.field().contains("[]") => e.field().replacen("[]", &format!("[{j}]"), 1),
+                Some(j) if e.field().contains("[]") => {
+                    e.field().replacen("[]", &format!("[{j}]"), 1)
+                }
                 Some(j) => format!("{}[{j}]", e.field()),
                 None => e.field().to_string(),
             },
@@ -166,15 +168,17 @@ fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
     let mut trailing_index = 0;
     for seg in path.iter() {
         match seg {
-            Segment::Map { key } => {
+            // A variant with fields is a table named by the variant
+            // (`acceleration.observer.bandwidth_rad_s`).
+            Segment::Map { key: name } | Segment::Enum { variant: name } => {
                 if !field.is_empty() {
                     field.push('.');
                 }
-                field.push_str(key);
+                field.push_str(name);
                 trailing_index = field.len();
             }
             Segment::Seq { index } => field.push_str(&format!("[{index}]")),
-            Segment::Enum { .. } | Segment::Unknown => {}
+            Segment::Unknown => {}
         }
     }
     if let Some(missing) = message
@@ -194,7 +198,6 @@ fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
         field
     }
 }
-
 
 /// `[nominal]`: the controller's model of the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -254,8 +257,7 @@ pub struct Initial<const N: usize> {
 
 /// The default observer bandwidth (rad/s), every joint
 /// ([`hydro_core::acceleration::DEFAULT_BANDWIDTH_RAD_S`]).
-pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 =
-    hydro_core::acceleration::DEFAULT_BANDWIDTH_RAD_S;
+pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = hydro_core::acceleration::DEFAULT_BANDWIDTH_RAD_S;
 
 /// The acceleration estimators by the names the command line and the
 /// studies use (`--estimator NAME`): `nominal`, `desired`,
@@ -279,7 +281,13 @@ pub fn estimator<const N: usize>(name: &str) -> Option<AccelerationEstimator<f64
 }
 
 /// The names [`estimator`] takes, in the order of the documentation.
-pub const ESTIMATORS: [&str; 5] = ["nominal", "desired", "nominal-network", "observer", "oracle"];
+pub const ESTIMATORS: [&str; 5] = [
+    "nominal",
+    "desired",
+    "nominal-network",
+    "observer",
+    "oracle",
+];
 
 /// The name of `a` in [`ESTIMATORS`] (`oracle` for `Measured`).
 pub fn estimator_name<const N: usize>(a: &AccelerationEstimator<f64, N>) -> &'static str {
@@ -604,7 +612,6 @@ impl<const N: usize> Setup<N> {
         }
     }
 }
-
 
 /// Checks that every value of `v` is finite, naming the element (`field[i]`).
 fn finite<const N: usize>(v: &SVector<f64, N>, field: &str) -> Result<(), ScenarioError> {
@@ -1123,7 +1130,10 @@ impl<const N: usize> Config<N> {
         if r.grid.len() != N {
             return Err(ScenarioError::new(
                 "rbf.grid",
-                format!("expected {N} [[rbf.grid]] tables (one per joint), got {}", r.grid.len()),
+                format!(
+                    "expected {N} [[rbf.grid]] tables (one per joint), got {}",
+                    r.grid.len()
+                ),
             ));
         }
         let mut layout = [RbfLayout {
@@ -1138,7 +1148,11 @@ impl<const N: usize> Config<N> {
                 g.drop_corners,
             )
             .map_err(|e| {
-                let key = if e.field() == "rbf.centres" { "centre" } else { "half_span" };
+                let key = if e.field() == "rbf.centres" {
+                    "centre"
+                } else {
+                    "half_span"
+                };
                 ScenarioError::new(format!("rbf.grid[{i}].{key}"), e.rule())
             })?;
         }
@@ -1240,8 +1254,12 @@ impl<const N: usize> Config<N> {
             None => SVector::from_fn(|i, _| mass[(i, i)]),
         };
         let h = s.ts_s / f64::from(s.substeps);
-        let physics =
-            self.physics_for(&hydraulics, &self.valve_limit_v, (&q_min, &q_max), (&inertia, h))?;
+        let physics = self.physics_for(
+            &hydraulics,
+            &self.valve_limit_v,
+            (&q_min, &q_max),
+            (&inertia, h),
+        )?;
         let plant = HydraulicArm {
             arm,
             hydraulics,
@@ -1542,7 +1560,6 @@ impl<const N: usize> Config<N> {
             joints,
         })
     }
-
 }
 
 #[cfg(test)]

@@ -97,7 +97,8 @@ pub fn metrics_json(scenario: &Scenario, runs: &[ControllerRun]) -> serde_json::
         })
         .collect();
     let plant = scenario.plant_model().name();
-    let mut doc = json!({ "scenario": scenario.name(), "plant": plant, "controllers": controllers });
+    let mut doc =
+        json!({ "scenario": scenario.name(), "plant": plant, "controllers": controllers });
     let claims = claims_json(runs);
     if !claims.is_null() {
         doc["claims"] = claims;
