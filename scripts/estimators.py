@@ -36,17 +36,21 @@ FILES = {
 
 
 def with_estimator(text: str, kind: str, bandwidth: float | None, joints: int) -> str:
-    """The scenario text with its [acceleration] table replaced."""
+    """The scenario text with its `acceleration` replaced: the shipped files'
+    `[acceleration.observer]` table dropped and the estimator given as a
+    top-level key (`"oracle"` is the core's `measured` estimator)."""
     kept, inside = [], False
     for line in text.splitlines():
         if re.match(r"\s*\[", line):  # a table header ends the one before it
-            inside = line.strip() == "[acceleration]"
+            inside = line.strip() == "[acceleration.observer]"
         if not inside:
             kept.append(line)
-    table = f'\n[acceleration]\nestimator = "{kind}"\n'
+    name = "measured" if kind == "oracle" else kind
     if bandwidth is not None:
-        table += f"bandwidth_rad_s = [{', '.join([repr(float(bandwidth))] * joints)}]\n"
-    return "\n".join(kept).rstrip() + "\n" + table
+        value = f"{{ {name} = {{ bandwidth_rad_s = [{', '.join([repr(float(bandwidth))] * joints)}] }} }}"
+    else:
+        value = f'"{name}"'
+    return f"acceleration = {value}\n" + "\n".join(kept).rstrip() + "\n"
 
 
 def run(args: list[str]) -> None:

@@ -98,16 +98,17 @@ def solve2(M, b):
 
 class Hydraulics:
     def __init__(self, h: dict):
-        self.be, self.ps, self.pr = h["bulk_modulus_pa"], h["supply_pressure_pa"], h["return_pressure_pa"]
-        j1, j2 = h["joint"]
-        assert j1["actuator"] == "cylinder" and j2["actuator"] == "rotary"
-        self.d1, self.d2, self.d0, self.th0 = j1["d1_m"], j1["d2_m"], j1["d0_m"], j1.get("theta0_rad", 0.0)
-        D = j2["displacement_m3_per_rad"]
-        self.A1 = np.array([j1["area_1_m2"], D])
-        self.A2 = np.array([j1["area_2_m2"], D])
+        sup = h["supply"]
+        self.be, self.ps, self.pr = sup["bulk_modulus_pa"], sup["supply_pressure_pa"], sup["return_pressure_pa"]
+        j1, j2 = h["joints"]
+        assert "cylinder" in j1["actuator"] and j2["actuator"] == "rotary"
+        cyl = j1["actuator"]["cylinder"]
+        self.d1, self.d2, self.d0, self.th0 = cyl["d1_m"], cyl["d2_m"], cyl["d0_m"], cyl["theta0_rad"]
+        self.A1 = np.array([j1["area_1"], j2["area_1"]])  # a rotary actuator's area is its displacement
+        self.A2 = np.array([j1["area_2"], j2["area_2"]])
         self.V01 = np.array([j1["dead_volume_1_m3"], j2["dead_volume_1_m3"]])
         self.V02 = np.array([j1["dead_volume_2_m3"], j2["dead_volume_2_m3"]])
-        self.Ct = np.array([j1["leakage_m5_per_ns"], j2["leakage_m5_per_ns"]])
+        self.Ct = np.array([j1["leakage"], j2["leakage"]])
         self.kt = np.array([j1["valve_gain"], j2["valve_gain"]])
 
     def xa_ja(self, q):
@@ -140,15 +141,15 @@ class Peer:
         r = s["rbf"]
         self.gamma, self.wmin, self.wmax, self.wdm = (np.array(r[k]) for k in ("gamma", "w_min", "w_max", "w_dot_max"))
         self.centres, self.widths = [], []
-        for j in r["joint"]:
+        for j in r["grid"]:
             c, hs = np.array(j["centre"]), np.array(j["half_span"])
             nodes = [c + np.array([a, b, d]) * hs for a in (-1, 0, 1) for b in (-1, 0, 1) for d in (-1, 0, 1)
                      if not (j["drop_corners"] and a and b and d)]
             self.centres.append(np.array(nodes))
             self.widths.append(hs.mean())
-        self.limit = np.array(s["valve"]["limit_v"])
+        self.limit = np.array(s["valve_limit_v"])
         t = s["trajectory"]
-        self.A, self.W, self.P, self.O = (np.array(t[k]) for k in ("amplitude_rad", "omega_rad_s", "phase_rad", "offset_rad"))
+        self.A, self.W, self.P, self.O = (np.array(t[k]) for k in ("amplitude", "omega_rad_s", "phase_rad", "offset"))
         d = s["disturbance"]
         self.tau1 = [np.array(d["tau1"][k]) for k in ("amplitude", "omega_rad_s", "phase_rad", "offset")]
         self.tau2 = [np.array(d["tau2"][k]) for k in ("amplitude", "omega_rad_s", "phase_rad", "offset")]

@@ -86,17 +86,19 @@ def make_loop(s: dict, jit_helper: Jit, jit_loop: Jit) -> tuple[Callable, Callab
     na1_2, na2_2, na3_2 = fac * fa1[1], fac * fa2[1], fac * fa3[1]
     fb1_1, fb2_1, fb3_1, fb1_2, fb2_2, fb3_2 = fb1[0], fb2[0], fb3[0], fb1[1], fb2[1], fb3[1]
 
-    be, ps, pr = hy["bulk_modulus_pa"], hy["supply_pressure_pa"], hy["return_pressure_pa"]
-    j1, j2 = hy["joint"]
-    if j1["actuator"] != "cylinder" or j2["actuator"] != "rotary":
+    sup = hy["supply"]
+    be, ps, pr = sup["bulk_modulus_pa"], sup["supply_pressure_pa"], sup["return_pressure_pa"]
+    j1, j2 = hy["joints"]
+    if not isinstance(j1["actuator"], dict) or "cylinder" not in j1["actuator"] or j2["actuator"] != "rotary":
         raise ValueError("the peer's plant is a cylinder on joint 1 and a rotary actuator on joint 2")
-    d1, d2, d0, th0 = j1["d1_m"], j1["d2_m"], j1["d0_m"], j1.get("theta0_rad", 0.0)
+    cyl = j1["actuator"]["cylinder"]
+    d1, d2, d0, th0 = cyl["d1_m"], cyl["d2_m"], cyl["d0_m"], cyl["theta0_rad"]
     dsq, d12, d12x2 = d1 * d1 + d2 * d2, d1 * d2, 2 * d1 * d2
-    A1_1, A2_1 = j1["area_1_m2"], j1["area_2_m2"]
-    A1_2 = A2_2 = j2["displacement_m3_per_rad"]
+    A1_1, A2_1 = j1["area_1"], j1["area_2"]
+    A1_2, A2_2 = j2["area_1"], j2["area_2"]  # a rotary actuator's displacement D
     V01_1, V02_1, V01_2, V02_2 = (j1["dead_volume_1_m3"], j1["dead_volume_2_m3"],
                                   j2["dead_volume_1_m3"], j2["dead_volume_2_m3"])
-    Ct_1, Ct_2 = j1["leakage_m5_per_ns"], j2["leakage_m5_per_ns"]
+    Ct_1, Ct_2 = j1["leakage"], j2["leakage"]
     kt_1, kt_2 = j1["valve_gain"], j2["valve_gain"]
 
     k1_1, k1_2 = g["k1"]
@@ -117,7 +119,7 @@ def make_loop(s: dict, jit_helper: Jit, jit_loop: Jit) -> tuple[Callable, Callab
     wmin_1, wmin_2 = r["w_min"]
     wmax_1, wmax_2 = r["w_max"]
     wdm_1, wdm_2 = r["w_dot_max"]
-    rj1, rj2 = r["joint"]
+    rj1, rj2 = r["grid"]
     if rj1["drop_corners"] or not rj2["drop_corners"]:
         raise ValueError("the peer's network is the paper's: 27 nodes on joint 1, 19 (no corners) on joint 2")
 
@@ -127,12 +129,12 @@ def make_loop(s: dict, jit_helper: Jit, jit_loop: Jit) -> tuple[Callable, Callab
     (cq_1, cv_1, ca_1), (cq_2, cv_2, ca_2) = axes(rj1), axes(rj2)
     # 1/(2 b²), b the mean half-span (SPEC.md 2.3).
     kk_1, kk_2 = (1.0 / (2 * (sum(j["half_span"]) / 3) ** 2) for j in (rj1, rj2))
-    lim_1, lim_2 = s["valve"]["limit_v"]
+    lim_1, lim_2 = s["valve_limit_v"]
     t = s["trajectory"]
-    tA_1, tA_2 = t["amplitude_rad"]
+    tA_1, tA_2 = t["amplitude"]
     tW_1, tW_2 = t["omega_rad_s"]
     tP_1, tP_2 = t["phase_rad"]
-    tO_1, tO_2 = t["offset_rad"]
+    tO_1, tO_2 = t["offset"]
     d = s["disturbance"]
     (t1a_1, t1a_2), (t1w_1, t1w_2), (t1p_1, t1p_2), (t1o_1, t1o_2) = (
         d["tau1"][k] for k in ("amplitude", "omega_rad_s", "phase_rad", "offset"))

@@ -140,13 +140,11 @@ def sampled(control: Callable, step: Step, x_init: tuple[float, ...], ts: float,
 # The `hydro run` flags --estimator nominal --clamp-alone --plant ideal as scenario keys (src/main.rs
 # load_with, Scenario::set_clamp_alone), for hydro.simulate: (old line, new line or None to drop it).
 RUN_FLAGS_AS_KEYS = (
-    ('estimator = "observer"', 'estimator = "nominal"'),
+    ("[acceleration.observer]", None),
     ("bandwidth_rad_s = [300.0, 300.0]", None),
-    ('edge = "relaxed"', 'edge = "clamp"'),
-    ("relax_margin = 0.2", None),
-    ('anti_windup = "back-calculation"', 'anti_windup = "hold"'),
-    ("anti_windup_s = 0.05", None),
-    ("supervisor = true", "supervisor = false"),
+    ("anti_windup = { back-calculation = { time_s = 0.05 } }", 'anti_windup = "hold"\nacceleration = "nominal"'),
+    ("edge = { relaxed = { margin = 0.2 } }", 'edge = "clamp"'),
+    ("enabled = true", "enabled = false"),
     ('model = "physical"', 'model = "ideal"'),
 )
 

@@ -6,7 +6,7 @@
 //! with t_k (s) and the measurement and reference as float64 arrays of
 //! shape (n,) (rad, rad/s, Pa, Pa, rad, rad/s, rad/s²); `fn` returns the
 //! valve command u_k (V), n numbers (a sequence or an array), which is
-//! held over [t_k, t_k+1), clipped to ±`valve.limit_v` by
+//! held over [t_k, t_k+1), clipped to ±`valve_limit_v` by
 //! `hydro_core::clip_command` (the saturation the metrics count). The
 //! metrics and the record are those of any run, measured against the scenario's PPF envelope; the telemetry is PD's
 //! ([`PdTelemetry`]: e, the unclipped command, the saturation flags), so

@@ -34,7 +34,7 @@ pyo3::create_exception!(
     PyValueError,
     "A scenario that failed to load or validate.\n\n\
      Attributes:\n    field (str): the offending field as a TOML path, e.g. \
-     ``\"gains.k1\"`` or ``\"hydraulics.joint[0].area_1_m2\"``.\n    \
+     ``\"gains.k1\"`` or ``\"hydraulics.joints[0].area_1\"``.\n    \
      reason (str): the rule that was broken.\n    \
      file (str | None): the file, when the scenario came from one."
 );
@@ -172,7 +172,9 @@ fn to_py(py: Python<'_>, e: Error) -> PyErr {
             let (t, step) = failure.error.at();
             let msg = format!(
                 "{} ({}, scenario {})",
-                failure.error, controller, scenario.name
+                failure.error,
+                controller,
+                scenario.name()
             );
             let partial =
                 SimulationResult::from_named(py, &scenario, &controller, failure.partial, f64::NAN)

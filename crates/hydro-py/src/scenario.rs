@@ -28,7 +28,7 @@
 //! | TOML | Python |
 //! |---|---|
 //! | table | `ScenarioTable` (a live view) |
-//! | array of tables (`[[hydraulics.joint]]`) | `ScenarioTableList` (a live view) |
+//! | array of tables (`[[hydraulics.joints]]`) | `ScenarioTableList` (a live view) |
 //! | array of numbers (per-joint values) | a new **read-only** float64 `ndarray` |
 //! | float, integer, boolean, string | `float`, `int`, `bool`, `str` |
 //!
@@ -37,9 +37,12 @@
 //! (`s.gains.k1 = [7, 5]`, a list or any array-like).
 //!
 //! Assignments are checked against the schema at once (types, unknown
-//! keys); the rules of `validate()` are checked when the scenario is used
-//! (`simulate`, `Controller`, `Plant`) or by `Scenario.validate()`, so that a
-//! change spanning several fields (the joint count) can be made step by step.
+//! keys, one value per joint: the joint count, the length of
+//! `arm.link_length_m`, changes only with a whole document); the rules of
+//! `validate()` are checked when the scenario is used (`simulate`,
+//! `Controller`, `Plant`) or by `Scenario.validate()`, so that a change
+//! spanning several fields (a smaller `mu0` and `mu_inf`) can be made step
+//! by step. The keys are the scenario file's (docs/scenarios.md).
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
@@ -464,7 +467,7 @@ pub(crate) fn scenario_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, arg: &str) ->
 /// trajectory, disturbances, initial state and sampling.
 ///
 /// Attributes mirror the TOML file's tables and keys (``s.gains.k1``,
-/// ``s.ppf.mu_inf``, ``s.hydraulics.joint[0].valve_gain``); assignments
+/// ``s.ppf.mu_inf``, ``s.hydraulics.joints[0].valve_gain``); assignments
 /// through any chain of attributes change this scenario (there are no
 /// silent copies). Tables come back as live :class:`ScenarioTable` views,
 /// arrays of tables as :class:`ScenarioTableList`, per-joint arrays as
@@ -718,7 +721,7 @@ impl PyScenario {
 
     fn __repr__(&self) -> String {
         let s = &lock(&self.inner).scenario;
-        format!("<hydro.Scenario '{}': {} joints>", s.name, s.joints())
+        format!("<hydro.Scenario '{}': {} joints>", s.name(), s.joints())
     }
 }
 
@@ -747,7 +750,7 @@ impl PyScenarioTable {
         )))
     }
 
-    /// The table's path in the scenario, e.g. ``"hydraulics.joint[0]"``.
+    /// The table's path in the scenario, e.g. ``"hydraulics.joints[0]"``.
     #[getter]
     fn path(&self) -> String {
         path_str(&self.path)
@@ -824,7 +827,7 @@ impl PyScenarioTable {
 }
 
 /// A live view of an array of tables of a :class:`Scenario` (e.g.
-/// ``s.hydraulics.joint``, one table per joint).
+/// ``s.hydraulics.joints``, one table per joint).
 ///
 /// ``len(v)``, ``v[i]`` (a :class:`ScenarioTable`, negative indices count
 /// from the end), iteration, and ``v[i] = {...}`` to replace a whole table.
@@ -868,7 +871,7 @@ impl PyScenarioTableList {
         )))
     }
 
-    /// The array's path in the scenario, e.g. ``"hydraulics.joint"``.
+    /// The array's path in the scenario, e.g. ``"hydraulics.joints"``.
     #[getter]
     fn path(&self) -> String {
         path_str(&self.path)

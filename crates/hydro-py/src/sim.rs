@@ -12,7 +12,7 @@ use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use hydro_sim::hydro_core::ErrorTransform;
+use hydro_sim::hydro_core::{Actuator, ErrorTransform};
 use hydro_sim::laws::{Entry, LawRun};
 use hydro_sim::plant::PlantKind;
 use hydro_sim::record::{Signal, Unit, Width, SIGNALS, TABLE};
@@ -433,7 +433,7 @@ impl SimulationResult {
     /// The scenario's name.
     #[getter]
     fn scenario_name(&self) -> &str {
-        &self.scenario.name
+        self.scenario.name()
     }
 
     /// The unit of every column of :meth:`to_pandas` (and of ``hydro run``'s
@@ -450,8 +450,8 @@ impl SimulationResult {
             match s.width {
                 Width::Scalar => out.set_item(s.name, unit(false))?,
                 Width::Joint => {
-                    for (j, joint) in self.scenario.hydraulics.joint.iter().enumerate() {
-                        let rotary = joint.actuator == "rotary";
+                    for (j, actuator) in self.scenario.actuators().iter().enumerate() {
+                        let rotary = *actuator == Actuator::Rotary;
                         out.set_item(format!("{}_{}", s.name, j + 1), unit(rotary))?;
                     }
                 }
@@ -580,7 +580,7 @@ impl SimulationResult {
         format!(
             "<hydro.SimulationResult {} on '{}': {} samples, {} joints>",
             self.controller,
-            self.scenario.name,
+            self.scenario.name(),
             self.__len__(py),
             self.n_joints
         )
@@ -666,7 +666,7 @@ fn finish(
 ///         called at every sample t_k (s) with the measurement and the
 ///         reference as float64 arrays of shape (n,) (rad, rad/s, Pa, Pa,
 ///         rad, rad/s, rad/s²), it returns the valve command (V, n numbers),
-///         held over [t_k, t_k+1) and clipped to ±``valve.limit_v``. The
+///         held over [t_k, t_k+1) and clipped to ±``valve_limit_v``. The
 ///         loop and the metrics are those of every other run (against the
 ///         scenario's PPF envelope; z1 = e, ρ = 1, Δ̂d, z2, z3 are zero and
 ///         ``.controller`` is ``"python"``); the run holds the GIL. Cost

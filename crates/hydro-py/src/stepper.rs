@@ -292,7 +292,7 @@ impl PySimulator {
     /// Args:
     ///     u (Sequence[float] | None): the command the plant receives over
     ///         these samples, in its unit, clipped to the law's limit
-    ///         (±``valve.limit_v`` V on the hydraulic arm, computed torque's
+    ///         (±``valve_limit_v`` V on the hydraulic arm, computed torque's
     ///         torque limit on the torque arm); ``None``: the controller's
     ///         own u_k.
     ///     residual (bool): add ``u`` to the controller's u_k (then clip).
@@ -345,7 +345,7 @@ impl PySimulator {
     }
 
     fn __repr__(&mut self) -> String {
-        let (name, scenario) = (self.run.law.name, self.run.scenario.name.clone());
+        let (name, scenario) = (self.run.law.name, self.run.scenario.name().to_string());
         match self.run.clock() {
             Ok(c) => format!(
                 "<hydro.Simulator {name} on '{scenario}': sample {} of {}, t = {} s>",

@@ -18,42 +18,49 @@ def measurement(plant: hydro.Plant, t: float = 0.0) -> list[np.ndarray]:
 
 
 def test_shipped_scenarios_declare_the_observer(paper) -> None:
-    assert paper.acceleration.estimator == "observer"
-    np.testing.assert_array_equal(paper.acceleration.bandwidth_rad_s, [300.0, 300.0])
+    assert paper.acceleration.keys() == ["observer"]
+    np.testing.assert_array_equal(paper.acceleration.observer.bandwidth_rad_s, [300.0, 300.0])
 
 
 @pytest.mark.parametrize(
-    ("change", "field"),
+    ("value", "field"),
     [
-        ({"estimator": "magic"}, "estimator"),
-        ({"bandwidth_rad_s": [300.0, 0.0]}, "acceleration.bandwidth_rad_s"),
-        ({"bandwidth_rad_s": [300.0, float("nan")]}, "acceleration.bandwidth_rad_s"),
-        ({"bandwidth_rad_s": [300.0]}, "acceleration.bandwidth_rad_s"),
+        ("magic", "acceleration"),
+        ({"observer": {"bandwidth_rad_s": [300.0, 0.0]}}, "acceleration.observer.bandwidth_rad_s"),
+        (
+            {"observer": {"bandwidth_rad_s": [300.0, float("nan")]}},
+            "acceleration.observer.bandwidth_rad_s",
+        ),
+        ({"observer": {"bandwidth_rad_s": [300.0]}}, "acceleration.observer.bandwidth_rad_s"),
+        ({"observer": {}}, "acceleration.observer"),
     ],
 )
-def test_bad_estimator_settings_are_rejected_by_name(paper, change, field) -> None:
+def test_bad_estimator_settings_are_rejected_by_name(paper, value, field) -> None:
     with pytest.raises((hydro.ConfigError, ValueError, TypeError)) as e:
-        for key, value in change.items():
-            setattr(paper.acceleration, key, value)
+        paper.acceleration = value
         paper.validate()
     assert field in str(e.value)
 
 
-def test_a_bandwidth_without_the_observer_is_rejected(paper) -> None:
-    paper.acceleration.estimator = "nominal"
-    with pytest.raises(hydro.ConfigError) as e:
-        paper.validate()
-    assert "acceleration.bandwidth_rad_s" in str(e.value) and "nominal" in str(e.value)
-    del paper.acceleration.bandwidth_rad_s
+def test_an_estimator_is_a_name_or_the_observer_with_its_bandwidths(paper) -> None:
+    # Was: `estimator = "nominal"` beside a bandwidth was refused at validation;
+    # the core type cannot hold both, so the estimator is one value.
+    paper.acceleration = "nominal"
+    assert paper.acceleration == "nominal"
+    paper.validate()
+    paper.acceleration = {"observer": {"bandwidth_rad_s": [200.0, 100.0]}}
+    np.testing.assert_array_equal(paper.acceleration.observer.bandwidth_rad_s, [200.0, 100.0])
+    paper.validate()
+    # The oracle is the core's `measured` estimator (the plant's true q̈).
+    paper.acceleration = "measured"
     paper.validate()
 
 
 def test_metrics_carry_the_alpha2_dot_error(short) -> None:
     errors = {}
-    for kind in ("observer", "nominal", "oracle"):
-        if kind != "observer" and "bandwidth_rad_s" in short.acceleration.to_dict():
-            del short.acceleration.bandwidth_rad_s
-        short.acceleration.estimator = kind
+    for kind in ("observer", "nominal", "measured"):
+        if kind != "observer":
+            short.acceleration = kind
         j = hydro.simulate(short).metrics["joints"]
         for m in j:
             for key in ("alpha2_dot_rms", "alpha2_dot_err_rms", "alpha2_dot_err_max", "z3_rms"):
@@ -61,7 +68,7 @@ def test_metrics_carry_the_alpha2_dot_error(short) -> None:
         errors[kind] = [m["alpha2_dot_err_rms"] for m in j]
     # The oracle's α̇2 is the true one; the observer's error is far below
     # the nominal model's (about 200x on the paper scenario).
-    assert errors["oracle"] == [0.0, 0.0]
+    assert errors["measured"] == [0.0, 0.0]
     assert all(o < 0.05 * n for o, n in zip(errors["observer"], errors["nominal"]))
 
 
@@ -84,8 +91,7 @@ def test_a_measured_acceleration_replaces_the_estimate(paper) -> None:
 
 
 def test_the_oracle_needs_an_acceleration_in_a_user_loop(paper) -> None:
-    paper.acceleration.estimator = "oracle"
-    del paper.acceleration.bandwidth_rad_s
+    paper.acceleration = "measured"
     c, p = hydro.Controller(paper), hydro.Plant(paper)
     c.update(*measurement(p), 0.0, 1e-4)
     flags = c.diagnostics["flags"]

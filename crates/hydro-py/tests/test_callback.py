@@ -42,7 +42,7 @@ def test_a_callable_runs_the_loop_and_sees_every_sample(short) -> None:
 
 
 def test_the_command_is_clipped_to_the_valve_limit(short) -> None:
-    limit = np.asarray(short.valve.limit_v)
+    limit = np.asarray(short.valve_limit_v)
     r = hydro.simulate(short, controller=lambda t, *a: 10.0 * limit * np.array([1.0, -1.0]))
     np.testing.assert_array_equal(r.u, np.broadcast_to(limit * np.array([1.0, -1.0]), r.u.shape))
     for j in r.metrics["joints"]:

@@ -22,7 +22,7 @@ def test_update_returns_a_finite_command_within_the_limit(paper, kind) -> None:
     assert repr(c) == f"<hydro.Controller {kind}: 2 joints>"
     u = c.update(*measurement(p), 0.0, paper.sim.ts_s)
     assert isinstance(u, np.ndarray) and u.dtype == np.float64 and u.shape == (2,)
-    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= paper.valve.limit_v)
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= paper.valve_limit_v)
 
 
 def test_diagnostics_follow_the_last_update(paper) -> None:
@@ -70,7 +70,6 @@ def test_error_outside_the_envelope_is_relaxed_or_clamped(paper) -> None:
         s = paper.copy()
         if clamp:
             s.ppf.edge = "clamp"  # SPEC.md 2.6's clamp (the default is "relaxed")
-            del s.ppf.relax_margin
         c, p = hydro.Controller(s), hydro.Plant(s)
         m = measurement(p)
         m[0] = m[4] + np.array([0.5, 0.0])  # e1 = 0.5 rad > δ̄ μ0 = 0.16 rad
@@ -120,7 +119,11 @@ def test_the_supervisor_latches_until_reset(paper) -> None:
 
 def test_the_hold_safe_mode_pulls_back_within_its_limit(paper) -> None:
     s = paper.copy()
-    s.safety.safe_mode = "hold"
+    # hydro_core's SafeMode::hold_for_envelope: kp = half the valve limit per
+    # initial half-width 0.2 · 0.8 rad, kd = 0.1 s · kp, within half the valve.
+    s.supervisor.safe_mode = {
+        "hold-position": {"kp_v_per_rad": [31.25, 31.25], "kd_v_s_per_rad": [3.125, 3.125], "limit_v": [5.0, 5.0]}
+    }
     c, p = hydro.Controller(s), hydro.Plant(s)
     m = measurement(p)
     m[0] = m[4] + np.array([0.5, 0.0])  # stuck outside: latches after 0.5 s

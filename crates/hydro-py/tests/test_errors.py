@@ -25,16 +25,16 @@ def test_exception_hierarchy() -> None:
         (("ppf", "mu_inf"), -0.05, "ppf.mu_inf"),
         (("ppf", "mu_inf"), float("nan"), "ppf.mu_inf"),
         (("ppf", "mu0"), 0.01, "ppf"),  # mu0 must exceed mu_inf
-        (("gains", "k1"), [5.0, 5.0, 5.0], "gains.k1"),
         (("gains", "beta2"), [0.1, -0.1], "gains.beta2"),
         (("arm", "mass_kg"), [8.0, float("inf")], "arm.mass_kg"),
-        (("valve", "limit_v"), [10.0, 0.0], "valve.limit_v"),
+        (("valve_limit_v",), [10.0, 0.0], "valve_limit_v"),
         (("sim", "ts_s"), 0.0, "sim.ts_s"),
         (("initial", "q_rad"), [1.5, 0.1], "initial.q_rad"),  # Remark 1
     ],
 )
 def test_invalid_fields_raise_config_error_naming_the_field(paper, path, value, field) -> None:
-    setattr(getattr(paper, path[0]), path[1], value)  # stored: checked on use
+    table = getattr(paper, path[0]) if len(path) == 2 else paper
+    setattr(table, path[-1], value)  # stored: checked on use
     for use in (
         paper.validate,
         lambda: hydro.simulate(paper),
@@ -50,15 +50,24 @@ def test_invalid_fields_raise_config_error_naming_the_field(paper, path, value, 
 
 
 def test_joint_table_errors_name_the_joint(paper) -> None:
-    paper.hydraulics.joint[1].valve_gain = -1.0
-    with pytest.raises(hydro.ConfigError, match=r"hydraulics\.joint\[1\]\.valve_gain"):
+    paper.hydraulics.joints[1].valve_gain = -1.0
+    with pytest.raises(hydro.ConfigError, match=r"hydraulics\.joints\[1\]\.valve_gain"):
         paper.validate()
 
 
 def test_unsupported_joint_count(paper) -> None:
-    paper.arm.link_length_m = [0.7, 0.5, 0.4, 0.3]
+    # The joint count is the length of arm.link_length_m: 4 is refused at once
+    # (every per-joint value of a scenario has one length, checked on assignment).
+    before = paper.to_toml()
     with pytest.raises(hydro.ConfigError) as info:
-        hydro.Plant(paper)
+        paper.arm.link_length_m = [0.7, 0.5, 0.4, 0.3]
+    assert info.value.field == "arm.link_length_m"
+    assert "supported joint counts are 1, 2, 3 and 6" in info.value.reason
+    assert paper.to_toml() == before
+    text = before.replace("link_length_m = [0.7, 0.55]", "link_length_m = [0.7, 0.5, 0.4, 0.3]")
+    assert text != before
+    with pytest.raises(hydro.ConfigError) as info:
+        hydro.Scenario.from_toml_str(text)
     assert info.value.field == "arm.link_length_m"
 
 
@@ -68,8 +77,9 @@ def test_unsupported_joint_count(paper) -> None:
         (("sim", "substeps"), 2.5, "sim.substeps"),
         (("gains", "k1"), "fast", "gains.k1"),
         (("gains", "k1"), ["a", "b"], "gains.k1"),
+        (("gains", "k1"), [5.0, 5.0, 5.0], "gains.k1"),  # one value per joint
         (("gains", "k9"), [1.0, 1.0], "gains.k9"),
-        (("hydraulics", "joint"), 3.0, "hydraulics.joint"),
+        (("hydraulics", "joints"), 3.0, "hydraulics.joints"),
     ],
 )
 def test_ill_typed_assignments_are_rejected_at_once(paper, path, value, field) -> None:
@@ -88,7 +98,7 @@ def test_unknown_attributes_and_unstorable_values(paper) -> None:
     with pytest.raises(TypeError):
         paper.gains.k1 = np.array([1 + 2j, 3j])
     with pytest.raises(IndexError):
-        paper.hydraulics.joint[2]  # noqa: B018
+        paper.hydraulics.joints[2]  # noqa: B018
 
 
 def test_file_errors(tmp_path) -> None:
@@ -216,7 +226,11 @@ def test_no_input_prints_a_rust_panic() -> None:
                     call()
                 except (TypeError, ValueError):
                     pass
-        s.arm.link_length_m = []
+        try:
+            s.arm.link_length_m = []  # 0 joints: refused at once
+        except hydro.ConfigError:
+            pass
+        s.arm.mass_kg = [np.nan, -1.0]
         for make in (hydro.Plant, hydro.Controller, hydro.simulate):
             try:
                 make(s)

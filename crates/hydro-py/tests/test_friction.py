@@ -173,11 +173,11 @@ def test_toml_error_fields_carry_their_table_prefix() -> None:
     with pytest.raises(hydro.ConfigError) as info:
         s.gains = gains
     assert info.value.field == "gains.k2"
-    joints = s.hydraulics.joint.to_list()
+    joints = s.hydraulics.joints.to_list()
     joints[1]["bogus"] = 1.0
     with pytest.raises(hydro.ConfigError) as info:
-        s.hydraulics.joint = joints
-    assert info.value.field == "hydraulics.joint[1].bogus"
+        s.hydraulics.joints = joints
+    assert info.value.field == "hydraulics.joints[1].bogus"
 
 
 # ---- mu_inf > mu0 names mu_inf ----

@@ -28,11 +28,11 @@ def test_spaces_and_observation_layout(paper) -> None:
     env = HydraulicArmEnv(paper, max_steps=5)
     assert env.observation_space.shape == (12,) and env.observation_space.dtype == np.float32
     assert env.action_space.shape == (2,)
-    np.testing.assert_array_equal(env.action_space.high, [1.0, 1.0])  # × valve.limit_v
+    np.testing.assert_array_equal(env.action_space.high, [1.0, 1.0])  # × valve_limit_v
     obs, info = env.reset(seed=1)
     x = hydro.Plant(paper).initial_state()
     np.testing.assert_allclose(obs[:4], x[:4], rtol=1e-7)
-    np.testing.assert_allclose(obs[4:8], x[4:] / paper.hydraulics.supply_pressure_pa, rtol=1e-6)
+    np.testing.assert_allclose(obs[4:8], x[4:] / paper.hydraulics.supply.supply_pressure_pa, rtol=1e-6)
     qd, dqd, _, _ = hydro.Plant(paper).reference(0.0)
     np.testing.assert_allclose(obs[8:], np.concatenate([qd, dqd]), rtol=1e-7)
     assert info == {"t": 0.0}
@@ -98,7 +98,7 @@ def test_gym_env_is_registered_for_gymnasium_make() -> None:
 
 
 def test_gym_action_box_is_normalised_to_the_valve_limit(paper) -> None:
-    paper.valve.limit_v = [8.0, 6.0]
+    paper.valve_limit_v = [8.0, 6.0]
     env = HydraulicArmEnv(paper, max_steps=20)
     assert env.action_space.dtype == np.float32
     np.testing.assert_array_equal(env.action_space.low, [-1.0, -1.0])

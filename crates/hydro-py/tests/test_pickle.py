@@ -306,7 +306,7 @@ def test_controller_restore_refuses_unknown_keys_and_accepts_numpy_arrays() -> N
 
 def test_scenario_table_views_refuse_pickling_with_a_pointer_to_the_scenario() -> None:
     s = hydro.Scenario.paper()
-    for view in (s.gains, s.hydraulics.joint, s.hydraulics.joint[0]):
+    for view in (s.gains, s.hydraulics.joints, s.hydraulics.joints[0]):
         with pytest.raises(TypeError, match="live view of a Scenario"):
             pickle.dumps(view)
         with pytest.raises(TypeError, match="live view of a Scenario"):

@@ -43,7 +43,7 @@ def test_step_is_one_classical_rk4_step(paper) -> None:
 def test_reference_is_the_scenario_trajectory(paper) -> None:
     p = hydro.Plant(paper)
     tr = paper.trajectory
-    a, w, ph, off = tr.amplitude_rad, tr.omega_rad_s, tr.phase_rad, tr.offset_rad
+    a, w, ph, off = tr.amplitude, tr.omega_rad_s, tr.phase_rad, tr.offset
     for t in (0.0, 0.7, 13.1):
         q, dq, ddq, dddq = p.reference(t)
         np.testing.assert_allclose(q, a * np.sin(w * t + ph) + off, rtol=1e-15)

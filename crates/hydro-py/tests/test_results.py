@@ -101,7 +101,7 @@ def test_units_follow_the_controllers_error_transform(short, controller) -> None
 def test_units_of_a_rotary_joint() -> None:
     s = hydro.Scenario.paper()
     s.sim.duration_s = 0.01
-    rotary = [j.actuator == "rotary" for j in s.hydraulics.joint]
+    rotary = [j.actuator == "rotary" for j in s.hydraulics.joints]
     r = hydro.simulate(s)
     for j, rot in enumerate(rotary):
         assert r.units[f"z3_{j + 1}"] == ("N·m" if rot else "N")

@@ -36,14 +36,19 @@ def test_attributes_mirror_the_toml_tables(paper) -> None:
     assert paper.ppf.kappa == 2.0
     assert paper["ppf"]["kappa"] == 2.0
     assert paper.sim.substeps == 1 and isinstance(paper.sim.substeps, int)
-    assert paper.hydraulics.joint[0].actuator == "cylinder"
-    assert paper.hydraulics.joint[-1].actuator == "rotary"
-    assert paper.rbf.joint[1].drop_corners is True
+    assert paper.hydraulics.joints[0].actuator.cylinder.d1_m == 0.15
+    assert paper.hydraulics.joints[-1].actuator == "rotary"
+    assert paper.hydraulics.supply.supply_pressure_pa == 10e6
+    assert paper.rbf.grid[1].drop_corners is True
+    assert paper.valve_limit_v.tolist() == [10.0, 10.0]
+    assert paper.ppf.edge.relaxed.margin == 0.2
+    assert paper.supervisor.q_min_rad.tolist() == [0.4, -0.6]
     assert "gains" in paper and "k1" in paper.gains
     assert set(paper.gains.keys()) == {"k1", "k2", "k3", "ks", "kr1", "kr2", "beta1", "beta2"}
     assert "k1" in dir(paper.gains) and "ppf" in dir(paper)
     assert paper.gains.path == "gains"
-    assert paper.hydraulics.joint[1].path == "hydraulics.joint[1]"
+    assert paper.hydraulics.joints[1].path == "hydraulics.joints[1]"
+    assert paper.hydraulics.joints[0].actuator.cylinder.path == "hydraulics.joints[0].actuator.cylinder"
 
 
 def test_per_joint_arrays_are_read_only_float64_arrays(paper) -> None:
@@ -52,7 +57,7 @@ def test_per_joint_arrays_are_read_only_float64_arrays(paper) -> None:
     np.testing.assert_array_equal(k1, [5.0, 5.0])
     with pytest.raises(ValueError, match="read-only"):
         k1[0] = 7.0  # would otherwise change a silent copy
-    np.testing.assert_array_equal(paper.rbf.joint[0].half_span, [0.4, 0.48, 0.576])
+    np.testing.assert_array_equal(paper.rbf.grid[0].half_span, [0.4, 0.48, 0.576])
 
 
 def test_assignment_through_views_changes_the_scenario(paper) -> None:
@@ -60,30 +65,33 @@ def test_assignment_through_views_changes_the_scenario(paper) -> None:
     gains = paper.gains
     gains.k2 = np.array([11.0, 12.0])
     paper.ppf.mu_inf = 0.04
-    joint = paper.hydraulics.joint[0]
+    joint = paper.hydraulics.joints[0]
     joint.valve_gain = np.float64(6e-9)
-    paper.hydraulics.joint[-1].leakage_m5_per_ns = 3e-13
-    paper.rbf.joint[0].centre = (1.1, 0.0, 0.0)
+    paper.ppf.edge.relaxed.margin = 0.25  # through a variant's table
+    paper.hydraulics.joints[-1].leakage = 3e-13
+    paper.rbf.grid[0].centre = (1.1, 0.0, 0.0)
     paper["sim"]["record_every"] = 5
     back = hydro.Scenario.from_toml_str(paper.to_toml())
     np.testing.assert_array_equal(back.gains.k1, [6.0, 7.0])
     np.testing.assert_array_equal(back.gains.k2, [11.0, 12.0])
     assert back.ppf.mu_inf == 0.04
-    assert back.hydraulics.joint[0].valve_gain == 6e-9
-    assert back.hydraulics.joint[1].leakage_m5_per_ns == 3e-13
-    np.testing.assert_array_equal(back.rbf.joint[0].centre, [1.1, 0.0, 0.0])
+    assert back.hydraulics.joints[0].valve_gain == 6e-9
+    assert back.ppf.edge.relaxed.margin == 0.25
+    assert back.hydraulics.joints[1].leakage == 3e-13
+    np.testing.assert_array_equal(back.rbf.grid[0].centre, [1.1, 0.0, 0.0])
     assert back.sim.record_every == 5
     assert back == paper
     paper.validate()
 
 
 def test_views_are_live_and_never_copies(paper) -> None:
-    gains, joints = paper.gains, paper.hydraulics.joint
+    gains, joints = paper.gains, paper.hydraulics.joints
     paper.gains.k3 = [21, 22]
     np.testing.assert_array_equal(gains.k3, [21.0, 22.0])
     joints[0].valve_gain = 7e-9
-    assert paper.hydraulics.joint[0].valve_gain == 7e-9
-    assert [j.actuator for j in joints] == ["cylinder", "rotary"]
+    assert paper.hydraulics.joints[0].valve_gain == 7e-9
+    assert [j.actuator == "rotary" for j in joints] == [False, True]
+    assert joints[0].actuator.keys() == ["cylinder"]
     assert len(joints) == 2
 
 
@@ -103,11 +111,12 @@ def test_a_read_does_not_reserialise_the_scenario(paper) -> None:
 
 
 def test_a_whole_table_can_be_replaced(paper) -> None:
-    rotary = paper.hydraulics.joint[1].to_dict()
-    paper.hydraulics.joint[0] = rotary
-    assert paper.hydraulics.joint[0].actuator == "rotary"
+    rotary = paper.hydraulics.joints[1].to_dict()
+    paper.hydraulics.joints[0] = rotary
+    assert paper.hydraulics.joints[0].actuator == "rotary"
     paper.ppf = {"mu0": 0.9, "mu_inf": 0.05, "kappa": 1.0, "delta_low": [0.2, 0.2], "delta_up": [0.3, 0.3]}
     assert paper.ppf.mu0 == 0.9
+    assert paper.ppf.edge.relaxed.margin == 0.2  # the default edge
     other = hydro.Scenario.heavy()
     paper.gains = other.gains  # a view of another scenario: its value is copied in
     assert paper.gains == other.gains
@@ -116,28 +125,37 @@ def test_a_whole_table_can_be_replaced(paper) -> None:
 
 
 def test_stale_views_fail_loudly(paper) -> None:
-    second = paper.hydraulics.joint[1]
-    paper.hydraulics.joint = [paper.hydraulics.joint[0].to_dict()]
-    with pytest.raises(AttributeError, match=r"hydraulics\.joint\[1\]"):
-        second.valve_gain  # noqa: B018
+    cylinder = paper.hydraulics.joints[0].actuator.cylinder
+    paper.hydraulics.joints[0].actuator = "rotary"
+    with pytest.raises(AttributeError, match=r"hydraulics\.joints\[0\]\.actuator\.cylinder"):
+        cylinder.d1_m  # noqa: B018
+    observer = paper.acceleration.observer
+    paper.acceleration = "nominal"
+    with pytest.raises(AttributeError, match=r"acceleration\.observer"):
+        observer.bandwidth_rad_s  # noqa: B018
 
 
 def test_optional_keys_can_be_removed_and_added(paper) -> None:
-    del paper.hydraulics.joint[0].theta0_rad
-    assert "theta0_rad" not in paper.hydraulics.joint[0]
-    paper.validate()  # theta0 defaults to 0
-    paper.hydraulics.joint[0].theta0_rad = 0.0
-    assert paper.hydraulics.joint[0].theta0_rad == 0.0
+    del paper.physics.relief_override
+    assert "relief_override" not in paper.physics
+    paper.validate()  # the default override, 0.1
+    paper.physics.relief_override = 0.2
+    assert paper.physics.relief_override == 0.2
+    del paper.supervisor.max_exits
+    assert paper.supervisor.max_exits == 8  # a key with a default reads as its value
+    with pytest.raises(hydro.ConfigError) as info:
+        del paper.supervisor.q_min_rad  # the joint range is required
+    assert info.value.field == "supervisor.q_min_rad"
 
 
 def test_to_dict_is_plain_data(paper) -> None:
     d = paper.to_dict()
     assert d["gains"]["k1"] == [5.0, 5.0]
-    assert isinstance(d["hydraulics"]["joint"], list)
+    assert isinstance(d["hydraulics"]["joints"], list)
     d["gains"]["k1"] = [9.0, 9.0]
     assert paper.gains.k1[0] == 5.0
     assert paper.gains == paper.to_dict()["gains"]
-    assert paper.hydraulics.joint == paper.to_dict()["hydraulics"]["joint"]
+    assert paper.hydraulics.joints == paper.to_dict()["hydraulics"]["joints"]
 
 
 def test_pickle_copy_and_equality(paper) -> None:
@@ -147,7 +165,7 @@ def test_pickle_copy_and_equality(paper) -> None:
         other.ppf.kappa = 3.0
         assert paper.ppf.kappa == 1.5
     assert paper == paper and paper != hydro.Scenario.heavy() and paper != "paper"
-    assert paper.gains == paper.gains and paper.hydraulics.joint == paper.hydraulics.joint
+    assert paper.gains == paper.gains and paper.hydraulics.joints == paper.hydraulics.joints
     paper.gains = paper.gains  # reads, then writes the same lock: no deadlock
     assert repr(paper) == "<hydro.Scenario 'paper_2dof': 2 joints>"
     assert repr(paper.ppf).startswith("ScenarioTable('ppf', {")
@@ -165,5 +183,5 @@ def test_changes_reach_the_simulation(short) -> None:
     short.sim.record_every = 50
     r = hydro.simulate(short, "rise")
     assert r.t.shape == (5000 // 50 + 1,)
-    short.trajectory.offset_rad = [1.0, 0.25]
+    short.trajectory.offset = [1.0, 0.25]
     assert hydro.simulate(short, "rise").qd[0, 1] == pytest.approx(0.25)

@@ -47,7 +47,7 @@ def test_the_state_and_reference_are_the_loops(short) -> None:
 
 
 def test_a_command_replaces_the_controllers_and_residual_adds_to_it(short) -> None:
-    limit = np.asarray(short.valve.limit_v)
+    limit = np.asarray(short.valve_limit_v)
     a = hydro.Simulator(short)
     a.step([0.5, -0.5], samples=3)
     np.testing.assert_array_equal(a.input, [0.5, -0.5])
@@ -82,7 +82,7 @@ def test_a_non_finite_state_raises_with_the_partial_run(short) -> None:
     # Full opening against the initial balance for long enough diverges or
     # stays finite; either way the run ends cleanly.
     try:
-        while sim.step(np.asarray(s.valve.limit_v) * [1.0, -1.0], samples=100):
+        while sim.step(np.asarray(s.valve_limit_v) * [1.0, -1.0], samples=100):
             pass
     except hydro.SimulationError as e:
         assert isinstance(e.partial, hydro.SimulationResult)

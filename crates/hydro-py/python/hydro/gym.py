@@ -27,7 +27,7 @@ Pressures are divided by the supply pressure P_s, so they lie in [0, 1]
 while the chambers stay between return and supply pressure.
 
 Action (float32, shape (n,)): normalised valve commands in ``[-1, 1]``,
-scaled by the valve limit (``valve.limit_v``) to volts, so ``1`` is the
+scaled by the valve limit (``valve_limit_v``) to volts, so ``1`` is the
 full opening of every valve whatever the scenario; ``normalize_action=False``
 makes the action the voltage itself, in ``[-limit, limit]``. With
 ``residual=True`` the action (scaled) is added to the PPF-RISE-NN command
@@ -93,7 +93,7 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
             each reset (keep it inside the prescribed envelope, Remark 1).
         render_mode: only ``None`` is supported.
         normalize_action: the action space is ``[-1, 1]`` per joint, scaled
-            by ``valve.limit_v`` (default); ``False``: volts in
+            by ``valve_limit_v`` (default); ``False``: volts in
             ``[-limit, limit]``.
 
     Attributes:
@@ -148,8 +148,8 @@ class HydraulicArmEnv(gymnasium.Env):  # type: ignore[misc, unused-ignore]
         self.n = self._sim.n_joints
         self._sim_q0 = self._sim.state[: self.n]
         self.ts = float(self.scenario.sim.ts_s)
-        self.supply_pa = float(self.scenario.hydraulics.supply_pressure_pa)
-        self.limit = np.asarray(self.scenario.valve.limit_v, dtype=np.float64)
+        self.supply_pa = float(self.scenario.hydraulics.supply.supply_pressure_pa)
+        self.limit = np.asarray(self.scenario.valve_limit_v, dtype=np.float64)
         self.normalize_action = bool(normalize_action)
         if self.normalize_action:
             self.action_scale = self.limit.copy()
