@@ -18,7 +18,7 @@
 
 // Indices here are joints 0..N, active nodes 0..count with count <= H
 // (checked by `RbfLayout::validate` at build), and positions in the
-// separable table, masked with `TABLE - 1`: in range by construction.
+// separable table, masked with `AXIS_MAX - 1`: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
@@ -245,6 +245,8 @@ struct Accumulator<T> {
     gz: T,
     lo: T,
     hi: T,
+    /// `inner_bound(lo, hi)`.
+    m: T,
     y: T,
     dy: T,
     norm2: T,
@@ -259,6 +261,7 @@ impl<T: Real> Accumulator<T> {
             gz,
             lo,
             hi,
+            m: inner_bound(lo, hi),
             y: z,
             dy: z,
             norm2: z,
@@ -274,10 +277,10 @@ impl<T: Real> Accumulator<T> {
         self.dy += w * dh;
         let mut z = self.gz * h;
         // Strictly inside (W_min, W_max), the usual case, Proj is the identity;
-        // the test is split so that this case costs two comparisons.
-        if !(w > self.lo && w < self.hi)
-            && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero()))
-        {
+        // the test is split so that this case costs one `abs` and one
+        // comparison (|w| < m implies W_min < w < W_max, see `inner_bound`).
+        let inside = w.abs() < self.m || (w > self.lo && w < self.hi);
+        if !inside && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero())) {
             z = T::zero(); // Proj (35)
         }
         self.rate_dot_h += z * h;
@@ -313,6 +316,14 @@ impl<T: Real> Accumulator<T> {
     /// sum Σ Ŵ̇_j h_j starts again, see [`rescale`](Self::rescale)).
     #[inline(always)]
     fn saturation(&mut self, w_dot_max: T) -> Option<T> {
+        // Far below the bound, ‖Proj‖² < 0.99 Ẇ_M² (up to the two roundings
+        // of the product), √ of it is below 0.996 Ẇ_M for a square root
+        // within 1 ulp, so the test below would fail: skip the root. An
+        // overflowing Ẇ_M² is +∞, and every finite ‖·‖² has its root below
+        // such an Ẇ_M; ∞ and NaN go the long way.
+        if self.norm2 < w_dot_max * w_dot_max * c(0.99) {
+            return None;
+        }
         let norm = sqrt(self.norm2);
         if norm > w_dot_max {
             self.rate_dot_h = T::zero();
@@ -332,17 +343,35 @@ impl<T: Real> Accumulator<T> {
 
 /// Most distinct centre coordinates per axis for the separable evaluation:
 /// grids of up to 4 levels per axis (64 nodes; the paper's has 3); a layout
-/// with more takes the per-node path (one exponential per node). The table
-/// is zeroed every step, so its size is paid on every update.
+/// with more takes the per-node path (one exponential per node). Every
+/// entry of the per-step table is written each step (unused ones with 0),
+/// so its size is paid on every update.
 const AXIS_MAX: usize = 4;
-/// Entries of the flat per-step table: 3 axes of AXIS_MAX, padded to a power
-/// of two so that masking an index with `TABLE - 1` proves it in bounds.
-const TABLE: usize = 16;
+
+/// Above this |2 k s d| the factored form of an axis of three levels (see
+/// [`Trio`]) would multiply by e^±40 or more: the axis then takes one
+/// exponential per level.
+const TRIO_MAX_ARG: f64 = 40.0;
+
+/// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
+/// `values[a]` in that order), for [`Real::FACTOR_GRID_EXP`]: with
+/// d = χ − m, the three factors of (30) are g_m = e^{−k d²} and
+/// g_{m±s} = g_m e^{−k s²} e^{±2ksd}, two exponentials instead of three.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Trio<T> {
+    /// The spacing s.
+    s: T,
+    /// 2 k s.
+    two_ks: T,
+    /// e^{−k s²}.
+    shrink: T,
+}
 
 /// A joint whose nodes lie on a grid with one width: the Gaussian then
 /// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the
 /// joint needs 3 × (values per axis) exponentials instead of one per node
-/// (9 instead of 27 for the paper's layout). Detected at build.
+/// (9 instead of 27 for the paper's layout; 6 with [`Trio`]). Detected at
+/// build.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Separable<T: Real, const H: usize> {
     /// 1/(2 b²), shared by every node.
@@ -351,8 +380,11 @@ struct Separable<T: Real, const H: usize> {
     values: [[T; AXIS_MAX]; 3],
     /// How many of `values` are used per axis.
     counts: [usize; 3],
-    /// Per node and axis a, the position a·AXIS_MAX + v of its coordinate
-    /// `values[a][v]` in the flat per-step table (see `evaluate_into`).
+    /// Per axis, its three levels when they are equally spaced and
+    /// [`Real::FACTOR_GRID_EXP`] holds.
+    trio: [Option<Trio<T>>; 3],
+    /// Per node and axis a, the position v of its coordinate
+    /// `values[a][v]` in row a of the per-step table (see `evaluate_into`).
     index: [[u8; 3]; H],
 }
 
@@ -367,6 +399,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
             k,
             values: [[T::zero(); AXIS_MAX]; 3],
             counts: [0; 3],
+            trio: [None; 3],
             index: [[0; 3]; H],
         };
         for j in 0..count {
@@ -382,10 +415,93 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     }
                     None => return None,
                 };
-                sep.index[j][a] = u8::try_from(a * AXIS_MAX + pos).ok()?;
+                sep.index[j][a] = u8::try_from(pos).ok()?;
+            }
+        }
+        sep.sort_levels(count);
+        if T::FACTOR_GRID_EXP {
+            for a in 0..3 {
+                sep.trio[a] = sep.trio(a);
             }
         }
         Some(sep)
+    }
+
+    /// Puts every axis' levels in ascending order (renumbering the nodes'
+    /// positions): the per-step table does not depend on the order, and a
+    /// [`Trio`] then has its levels at 0, 1, 2.
+    fn sort_levels(&mut self, count: usize) {
+        for a in 0..3 {
+            let n = self.counts[a];
+            let mut order = [0u8, 1, 2, 3];
+            let values = self.values[a];
+            order[..n].sort_unstable_by(|&x, &y| {
+                values[usize::from(x) & (AXIS_MAX - 1)]
+                    .partial_cmp(&values[usize::from(y) & (AXIS_MAX - 1)])
+                    .unwrap_or(core::cmp::Ordering::Equal)
+            });
+            // rank[old position] = new position.
+            let mut rank = [0u8; AXIS_MAX];
+            for (new, &old) in order.iter().enumerate().take(n) {
+                self.values[a][new] = values[usize::from(old) & (AXIS_MAX - 1)];
+                rank[usize::from(old) & (AXIS_MAX - 1)] = new as u8;
+            }
+            for node in self.index.iter_mut().take(count) {
+                node[a] = rank[usize::from(node[a]) & (AXIS_MAX - 1)];
+            }
+        }
+    }
+
+    /// Axis `a` as a [`Trio`]: three levels (ascending) whose two spacings
+    /// agree to within the rounding of the coordinates (4 ε (|lo| + |hi|),
+    /// the order of the rounding of χ − c itself).
+    fn trio(&self, a: usize) -> Option<Trio<T>> {
+        if self.counts[a] != 3 {
+            return None;
+        }
+        let [vl, vm, vh, _] = self.values[a];
+        let tol = c::<T>(4.0) * T::default_epsilon() * (vl.abs() + vh.abs());
+        if ((vm - vl) - (vh - vm)).abs() > tol {
+            return None;
+        }
+        let s = (vh - vl) * c(0.5);
+        Some(Trio {
+            s,
+            two_ks: c::<T>(2.0) * self.k * s,
+            shrink: exp(-self.k * s * s),
+        })
+    }
+
+    /// Row `a` of the per-step table at χ_a, χ̇_a: entry v is the 1-D factor
+    /// of (30), exp(−k (χ_a − c_v)²), and the log-derivative term
+    /// −2k (χ_a − c_v) χ̇_a of level c_v = `values[a][v]`; 0 beyond the
+    /// axis' levels (never read).
+    #[inline(always)]
+    fn axis(&self, a: usize, x: T, dx: T) -> [(T, T); AXIS_MAX] {
+        let two: T = c(2.0);
+        let (k, n, values) = (self.k, self.counts[a], &self.values[a]);
+        if let Some(t) = &self.trio[a] {
+            let d = x - values[1];
+            let y = t.two_ks * d;
+            if y.abs() < c(TRIO_MAX_ARG) {
+                let g = exp(-d * d * k); // (30), the middle level
+                let u = exp(y);
+                let gs = g * t.shrink;
+                // −2k (χ − c) χ̇ = A (d + m − c), A = −2k χ̇.
+                let big_a = -two * k * dx;
+                let (r, rs) = (big_a * d, big_a * t.s);
+                let z = T::zero();
+                return [(gs / u, r + rs), (g, r), (gs * u, r - rs), (z, z)];
+            }
+        }
+        core::array::from_fn(|v| {
+            if v < n {
+                let d = x - values[v];
+                (exp(-d * d * k), -two * k * d * dx) // (30)
+            } else {
+                (T::zero(), T::zero())
+            }
+        })
     }
 }
 
@@ -488,21 +604,24 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             // (separable: as the log-derivative factor).
             match self.separable[i].as_ref() {
                 Some(sep) => {
-                    // Per axis a and coordinate v, at a·AXIS_MAX + v: the 1-D
-                    // factor of (30) and the log-derivative term −2k (χ_a − c_a) χ̇_a.
-                    // Built in place: only the entries in use are written.
-                    let mut table = [(T::zero(), T::zero()); TABLE];
-                    for a in 0..3 {
-                        for v in 0..sep.counts[a].min(AXIS_MAX) {
-                            let d = chi[a] - sep.values[a][v];
-                            table[(a * AXIS_MAX + v) & (TABLE - 1)] =
-                                (exp(-d * d * sep.k), -two * sep.k * d * dchi[a]);
-                        }
-                    }
+                    // Row a, entry v: the 1-D factor of (30) and the
+                    // log-derivative term of axis a's level v (`Separable::axis`).
+                    // (Three arrays, not one built by `from_fn`: that one was
+                    // assembled apart and then copied.)
+                    let table = [
+                        sep.axis(0, chi[0], dchi[0]),
+                        sep.axis(1, chi[1], dchi[1]),
+                        sep.axis(2, chi[2], dchi[2]),
+                    ];
                     let h_of = |j: usize| {
-                        // The mask is a no-op (indices < 3·AXIS_MAX by construction)
+                        // The mask is a no-op (positions < AXIS_MAX by construction)
                         // that proves the lookups in bounds to the optimiser.
-                        let [a, b, c] = sep.index[j].map(|x| &table[usize::from(x) & (TABLE - 1)]);
+                        let [a, b, c] = sep.index[j];
+                        let [a, b, c] = [
+                            &table[0][usize::from(a) & (AXIS_MAX - 1)],
+                            &table[1][usize::from(b) & (AXIS_MAX - 1)],
+                            &table[2][usize::from(c) & (AXIS_MAX - 1)],
+                        ];
                         (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
                     };
                     acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], |j| {
@@ -594,8 +713,23 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         ) else {
             return;
         };
+        // (34) by forward Euler, then the clamp. Every reachable weight is
+        // strictly inside |w| < m := min(−W_min, W_max) ≤ the bounds, where
+        // the clamp is the identity: the first pass stores w + Ŵ̇ dt and
+        // only tests |w| < m (exact, no rounding); only when a weight is not
+        // inside (or NaN) does the second pass clamp what was stored, which
+        // gives clamp(w + Ŵ̇ dt, W_min, W_max) bit for bit.
+        let m = inner_bound(lo, hi);
+        let mut inside = true;
         for (w, r) in w.iter_mut().zip(r).take(count) {
-            *w = clamp(*w + *r * dt, lo, hi); // (34)
+            let x = *w + *r * dt; // (34)
+            inside &= x.abs() < m;
+            *w = x;
+        }
+        if !inside {
+            for w in w.iter_mut().take(count) {
+                *w = clamp(*w, lo, hi); // Property 5
+            }
         }
     }
 
@@ -606,6 +740,19 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
             col.apply(|w| *w = clamp(*w, lo, hi));
         }
+    }
+}
+
+/// min(−lo, hi) for lo ≤ 0 ≤ hi (what [`RbfConfig::validate`] admits):
+/// |w| < min(−lo, hi) implies lo < w < hi, with one `abs` and one
+/// comparison, both exact.
+#[inline(always)]
+fn inner_bound<T: Real>(lo: T, hi: T) -> T {
+    let neg = -lo;
+    if neg < hi {
+        neg
+    } else {
+        hi
     }
 }
 
@@ -845,6 +992,60 @@ pub(crate) mod tests {
                     < 1e-12
             );
         }
+    }
+
+    /// f32 takes two exponentials per axis of three levels ([`Trio`]), f64
+    /// one per level; the f32 network agrees with the f64 one to a few ulp
+    /// of f32 near the grid and far from it (where the factored form hands
+    /// over to the direct one), and the sorted levels change nothing in f64.
+    #[test]
+    fn factored_axes_agree_with_direct_form() {
+        let n32 = crate::paper::rbf::<f32>().build().unwrap();
+        let n64 = crate::paper::rbf::<f64>().build().unwrap();
+        for i in 0..2 {
+            let (s32, s64) = (n32.separable[i].unwrap(), n64.separable[i].unwrap());
+            assert!(s32.trio.iter().all(Option::is_some), "joint {i}");
+            assert!(s64.trio.iter().all(Option::is_none), "joint {i}");
+        }
+        let w64 = SMatrix::<f64, 27, 2>::from_fn(|r, c| 7.0 * r as f64 - 90.0 + 40.0 * c as f64);
+        let w32 = w64.map(|x| x as f32);
+        let mut worst: f64 = 0.0;
+        // From the centre of the grid out to far beyond it (h ~ 0).
+        for step in 0..400 {
+            let t = step as f64 * 0.05;
+            let q = Vector2::new(
+                1.0 + 0.5 * (1.3 * t).sin() * t,
+                0.2 + 0.3 * (0.7 * t).cos() * t,
+            );
+            let dq = Vector2::new(0.6 * (0.9 * t).cos() * t, -0.4 * (1.1 * t).sin());
+            let ddq = Vector2::new(-0.7 * (0.5 * t).sin() * t, 0.9 * (0.3 * t).cos() * t);
+            let j = Vector2::new(0.3 * t.cos(), -0.2 * t.sin());
+            let z2 = Vector2::new(0.01 * t.sin(), -0.02);
+            let e64 = n64.evaluate(&w64, &q, &dq, &ddq, &j, &z2);
+            let a = n64.activations(&q, &dq, &ddq, &j);
+            // f64: the separable form (sorted levels) against the closed form.
+            assert!((e64.delta_hat - n64.output(&w64, &a.h)).abs().max() < 1e-12);
+            let f = |v: Vector2<f64>| v.map(|x| x as f32);
+            let e32 = n32.evaluate(&w32, &f(q), &f(dq), &f(ddq), &f(j), &f(z2));
+            for r in 0..27 {
+                for c in 0..2 {
+                    let (have, want) = (f64::from(e32.w_rate[(r, c)]), e64.w_rate[(r, c)]);
+                    let scale = (n64.cfg.gamma[c] * z2[c]).abs().max(1e-30);
+                    worst = worst.max((have - want).abs() / scale);
+                }
+            }
+            for c in 0..2 {
+                let scale = w64.column(c).abs().sum();
+                let (have, want) = (f64::from(e32.delta_hat[c]), e64.delta_hat[c]);
+                assert!(
+                    (have - want).abs() <= 1e-6 * scale,
+                    "t {t}: {have} vs {want}"
+                );
+            }
+        }
+        // The rates are Γ z2 h: h to within 1e-6 absolute (a few ulp of 1
+        // plus the rounding of the f32 inputs).
+        assert!(worst < 1e-6, "worst |Δh| = {worst}");
     }
 
     #[test]

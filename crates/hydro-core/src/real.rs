@@ -43,9 +43,16 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     fn sin_cos_step(self) -> (Self, Self);
     /// √x (used through [`sqrt`]).
     fn sqrt_step(self) -> Self;
+    /// Whether the RBF activations (30) of a grid axis with three equally
+    /// spaced levels are computed from two exponentials instead of three
+    /// (`crate::rbf`, within a few ulp of the direct form): `true` for
+    /// `f32`, where the firmware pays for each exponential; `false` for
+    /// `f64`, whose results stay those of one exponential per level.
+    const FACTOR_GRID_EXP: bool;
 }
 
 impl Real for f32 {
+    const FACTOR_GRID_EXP: bool = true;
     #[inline(always)]
     fn exp_step(self) -> Self {
         crate::f32math::exp(self)
@@ -65,6 +72,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
+    const FACTOR_GRID_EXP: bool = false;
     #[inline(always)]
     fn exp_step(self) -> Self {
         #[cfg(not(feature = "f64-libm"))]
