@@ -18,8 +18,9 @@
 //! panic function: the last one, a `panic_bounds_check` in the per-joint
 //! loop that advances the integrals and weights, went when that loop was
 //! rewritten with `zip` iterators, and the bounds checks of the separable
-//! RBF evaluation went with a no-op `% AXIS_MAX` on indices that are
-//! smaller by construction (both checked in the emitted assembly: no
+//! RBF evaluation went with indices whose type bounds them (`Level`, an
+//! enum of the AXIS_MAX positions of a table row; both checked in the
+//! emitted assembly: no
 //! `panic*` call in `update_paper_f32`, `advance_weights`, nalgebra's
 //! `column_sum` or the `from_fn` constructor it calls). What is left is that
 //! these calls, not inlined into the function, are not marked `nounwind`

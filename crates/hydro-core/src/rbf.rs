@@ -18,7 +18,8 @@
 
 // Indices here are joints 0..N, active nodes 0..count with count <= H
 // (checked by `RbfLayout::validate` at build), and positions in the
-// separable table, masked with `AXIS_MAX - 1`: in range by construction.
+// separable table, `Level`s or masked with `AXIS_MAX - 1`: in range by
+// construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
@@ -354,7 +355,7 @@ const AXIS_MAX: usize = 4;
 const TRIO_MAX_ARG: f64 = 40.0;
 
 /// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
-/// `values[a]` in that order), for [`Real::FACTOR_GRID_EXP`]: with
+/// `values[a]` in that order), for [`Real::FIRMWARE_FORMS`]: with
 /// d = χ − m, the three factors of (30) are g_m = e^{−k d²} and
 /// g_{m±s} = g_m e^{−k s²} e^{±2ksd}, two exponentials instead of three.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -381,11 +382,40 @@ struct Separable<T: Real, const H: usize> {
     /// How many of `values` are used per axis.
     counts: [usize; 3],
     /// Per axis, its three levels when they are equally spaced and
-    /// [`Real::FACTOR_GRID_EXP`] holds.
+    /// [`Real::FIRMWARE_FORMS`] holds.
     trio: [Option<Trio<T>>; 3],
     /// Per node and axis a, the position v of its coordinate
     /// `values[a][v]` in row a of the per-step table (see `evaluate_into`).
-    index: [[u8; 3]; H],
+    index: [[Level; 3]; H],
+}
+
+/// A position in a row of the per-step table (< [`AXIS_MAX`]): an enum, so
+/// that the optimiser knows its range and a lookup needs no bounds check
+/// and no mask.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(u8)]
+enum Level {
+    L0,
+    L1,
+    L2,
+    L3,
+}
+
+impl Level {
+    /// Position `p` (taken modulo [`AXIS_MAX`]).
+    fn at(p: usize) -> Self {
+        match p & (AXIS_MAX - 1) {
+            0 => Level::L0,
+            1 => Level::L1,
+            2 => Level::L2,
+            _ => Level::L3,
+        }
+    }
+
+    #[inline(always)]
+    fn pos(self) -> usize {
+        self as usize
+    }
 }
 
 impl<T: Real, const H: usize> Separable<T, H> {
@@ -400,7 +430,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
             values: [[T::zero(); AXIS_MAX]; 3],
             counts: [0; 3],
             trio: [None; 3],
-            index: [[0; 3]; H],
+            index: [[Level::L0; 3]; H],
         };
         for j in 0..count {
             for a in 0..3 {
@@ -415,11 +445,11 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     }
                     None => return None,
                 };
-                sep.index[j][a] = u8::try_from(pos).ok()?;
+                sep.index[j][a] = Level::at(pos);
             }
         }
         sep.sort_levels(count);
-        if T::FACTOR_GRID_EXP {
+        if T::FIRMWARE_FORMS {
             for a in 0..3 {
                 sep.trio[a] = sep.trio(a);
             }
@@ -441,13 +471,13 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     .unwrap_or(core::cmp::Ordering::Equal)
             });
             // rank[old position] = new position.
-            let mut rank = [0u8; AXIS_MAX];
+            let mut rank = [Level::L0; AXIS_MAX];
             for (new, &old) in order.iter().enumerate().take(n) {
                 self.values[a][new] = values[usize::from(old) & (AXIS_MAX - 1)];
-                rank[usize::from(old) & (AXIS_MAX - 1)] = new as u8;
+                rank[usize::from(old) & (AXIS_MAX - 1)] = Level::at(new);
             }
             for node in self.index.iter_mut().take(count) {
-                node[a] = rank[usize::from(node[a]) & (AXIS_MAX - 1)];
+                node[a] = rank[node[a].pos()];
             }
         }
     }
@@ -614,14 +644,10 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                         sep.axis(2, chi[2], dchi[2]),
                     ];
                     let h_of = |j: usize| {
-                        // The mask is a no-op (positions < AXIS_MAX by construction)
-                        // that proves the lookups in bounds to the optimiser.
+                        // In bounds: a `Level` is below AXIS_MAX.
                         let [a, b, c] = sep.index[j];
-                        let [a, b, c] = [
-                            &table[0][usize::from(a) & (AXIS_MAX - 1)],
-                            &table[1][usize::from(b) & (AXIS_MAX - 1)],
-                            &table[2][usize::from(c) & (AXIS_MAX - 1)],
-                        ];
+                        let [a, b, c] =
+                            [&table[0][a.pos()], &table[1][b.pos()], &table[2][c.pos()]];
                         (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
                     };
                     acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], |j| {

@@ -43,16 +43,20 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     fn sin_cos_step(self) -> (Self, Self);
     /// √x (used through [`sqrt`]).
     fn sqrt_step(self) -> Self;
-    /// Whether the RBF activations (30) of a grid axis with three equally
-    /// spaced levels are computed from two exponentials instead of three
-    /// (`crate::rbf`, within a few ulp of the direct form): `true` for
-    /// `f32`, where the firmware pays for each exponential; `false` for
-    /// `f64`, whose results stay those of one exponential per level.
-    const FACTOR_GRID_EXP: bool;
+    /// Whether the step may take forms that cost fewer instructions but
+    /// round differently (within a few ulp of the direct ones): `true` for
+    /// `f32`, the firmware's type, where each instruction is paid; `false`
+    /// for `f64`, whose results stay those of the direct forms bit for bit.
+    /// Two places: the RBF activations (30) of a grid axis with three
+    /// equally spaced levels from two exponentials instead of three
+    /// (`crate::rbf`), and the forward dynamics of a 2-DOF arm by the
+    /// closed-form inverse of the 2 × 2 M0 instead of a Cholesky
+    /// factorisation (two square roots fewer, [`crate::PlanarArm`]).
+    const FIRMWARE_FORMS: bool;
 }
 
 impl Real for f32 {
-    const FACTOR_GRID_EXP: bool = true;
+    const FIRMWARE_FORMS: bool = true;
     #[inline(always)]
     fn exp_step(self) -> Self {
         crate::f32math::exp(self)
@@ -72,7 +76,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
-    const FACTOR_GRID_EXP: bool = false;
+    const FIRMWARE_FORMS: bool = false;
     #[inline(always)]
     fn exp_step(self) -> Self {
         #[cfg(not(feature = "f64-libm"))]
