@@ -168,6 +168,31 @@ fn congruence<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N>
     SMatrix::from_fn(|i, j| (j + 1..N).fold(sta[(i, j)], |acc, t| acc + sta[(i, t)]))
 }
 
+/// M⁻¹ r for a 2 × 2 `m` (its lower triangle, as the Cholesky reads it),
+/// `None` unless it is positive definite (Sylvester: m00 > 0 and
+/// det m > 0; NaN fails both): the closed-form inverse, a division and no
+/// square root, for [`Real::FIRMWARE_FORMS`]. `None` also for N ≠ 2.
+#[inline]
+fn solve_spd2<T: Real, const N: usize>(
+    m: &SMatrix<T, N, N>,
+    r: &SVector<T, N>,
+) -> Option<SVector<T, N>> {
+    if N != 2 {
+        return None;
+    }
+    let (&a, &b, &d) = (m.get((0, 0))?, m.get((1, 0))?, m.get((1, 1))?);
+    let (&r0, &r1) = (r.get(0)?, r.get(1)?);
+    let det = a * d - b * b;
+    if !(a > T::zero() && det > T::zero()) {
+        return None;
+    }
+    let inv = T::one() / det;
+    let mut x = *r;
+    *x.get_mut(0)? = (d * r0 - b * r1) * inv;
+    *x.get_mut(1)? = (a * r1 - b * r0) * inv;
+    Some(x)
+}
+
 impl<T: Real, const N: usize> Trig<T, N> {
     #[inline]
     fn cos_diff(&self, s: usize, t: usize) -> T {
@@ -319,6 +344,9 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
         let tr = self.trig(q);
         let bias = to_joint(&self.bias_abs(&tr, &absolute(dq))) + self.config.friction.torque(dq);
         let m = congruence(&self.d_abs(&tr));
+        if T::FIRMWARE_FORMS && N == 2 {
+            return solve_spd2(&m, &(torque - bias));
+        }
         m.cholesky().map(|ch| ch.solve(&(torque - bias)))
     }
 }
@@ -447,6 +475,54 @@ pub(crate) mod tests {
                 ((x >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
             })
         })
+    }
+
+    /// The closed-form 2 × 2 solve of the f32 forward dynamics agrees with
+    /// the Cholesky solve, and refuses what the Cholesky refuses.
+    #[test]
+    fn solve_spd2_matches_cholesky() {
+        for k in 0..200 {
+            let t = f64::from(k) * 0.37;
+            let (a, d) = (1.0 + t.sin().abs() * 3.0, 0.2 + (1.3 * t).cos().powi(2));
+            let b = 0.95 * (a * d).sqrt() * (0.7 * t).sin();
+            let m = Matrix2::new(a, b, b, d);
+            let r = Vector2::new(t.cos() * 10.0, -5.0 + t);
+            let want = m.cholesky().unwrap().solve(&r);
+            let have = solve_spd2(&m, &r).unwrap();
+            let cond = m.norm() * m.try_inverse().unwrap().norm();
+            assert!(
+                (have - want).norm() <= 1e-14 * cond * want.norm().max(1.0),
+                "{m} {r}"
+            );
+        }
+        let r = Vector2::new(1.0, 1.0);
+        for m in [
+            Matrix2::new(1.0, 2.0, 2.0, 1.0),   // indefinite
+            Matrix2::new(-1.0, 0.0, 0.0, -1.0), // negative definite
+            Matrix2::new(1.0, 1.0, 1.0, 1.0),   // singular
+            Matrix2::new(f64::NAN, 0.0, 0.0, 1.0),
+        ] {
+            assert!(
+                m.cholesky().is_none() && solve_spd2(&m, &r).is_none(),
+                "{m}"
+            );
+        }
+        // The paper's nominal arm in f32: the accelerations of f64 to f32 accuracy.
+        let arm64 = crate::paper::nominal_arm::<f64>();
+        let arm32 = crate::paper::nominal_arm::<f32>();
+        let (q, dq, tau) = (
+            Vector2::new(1.1, 0.3),
+            Vector2::new(0.2, -0.4),
+            Vector2::new(80.0, -20.0),
+        );
+        let want = arm64.forward_dynamics(&q, &dq, &tau).unwrap();
+        let have = arm32
+            .forward_dynamics(&q.cast(), &dq.cast(), &tau.cast())
+            .unwrap();
+        assert!(
+            (have.cast::<f64>() - want).norm() <= 1e-5 * want.norm(),
+            "{have} {want}"
+        );
     }
 
     #[test]
