@@ -41,7 +41,7 @@ impl<T: Real, const N: usize> Measurement<T, N> {
     /// assert!(!m.is_finite());
     /// ```
     pub fn is_finite(&self) -> bool {
-        all_finite(&self.q) && all_finite(&self.dq) && all_finite(&self.p1) && all_finite(&self.p2)
+        finite_sum(&[&self.q, &self.dq, &self.p1, &self.p2])
     }
 }
 
@@ -78,10 +78,7 @@ impl<T: Real, const N: usize> Reference<T, N> {
 
     /// `true` if every number is finite.
     pub fn is_finite(&self) -> bool {
-        all_finite(&self.q)
-            && all_finite(&self.dq)
-            && all_finite(&self.ddq)
-            && all_finite(&self.dddq)
+        finite_sum(&[&self.q, &self.dq, &self.ddq, &self.dddq])
     }
 }
 
@@ -340,14 +337,53 @@ pub struct Command<T: Real, const N: usize, D> {
     pub telemetry: D,
 }
 
+/// `true` if every element is finite.
 pub(crate) fn all_finite<T: Real, const N: usize>(v: &SVector<T, N>) -> bool {
-    v.iter().all(|x| x.is_finite())
+    finite_sum(&[v])
+}
+
+/// `true` if every element of every vector is finite, without a branch per
+/// element: x·0 is ±0 for a finite x and NaN for ±∞ and NaN (IEEE 754, no
+/// rounding), so the sum of the x·0 is ±0 exactly when all are finite, and
+/// NaN otherwise (one multiply-add per element).
+#[inline(always)]
+fn finite_sum<T: Real, const N: usize, const K: usize>(vs: &[&SVector<T, N>; K]) -> bool {
+    let zero = T::zero();
+    let mut sum = zero;
+    for v in vs {
+        for &x in v.as_slice() {
+            sum += x * zero;
+        }
+    }
+    sum == zero
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::vec::Vec;
+
+    /// The branch-free finiteness test agrees with `is_finite` element by
+    /// element: every position, NaN and both infinities, next to the largest
+    /// finite values and signed zeros (whose sum must not overflow).
+    #[test]
+    fn finite_sum_flags_every_nonfinite_element() {
+        use nalgebra::Vector3;
+        let base = Vector3::new(f32::MAX, -0.0, -f32::MAX);
+        assert!(finite_sum(&[&base, &base]));
+        assert!(all_finite(&Vector3::new(f64::MAX, f64::MIN_POSITIVE, -0.0)));
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for k in 0..6 {
+                let (mut a, mut b) = (base, base);
+                if k < 3 {
+                    a[k] = bad;
+                } else {
+                    b[k - 3] = bad;
+                }
+                assert!(!finite_sum(&[&a, &b]), "{bad} at {k}");
+            }
+        }
+    }
 
     /// Naming the raised flags (the fault table, Python) yields each single
     /// bit once, in declaration order, never the composite SAFE_COMMAND.
