@@ -384,9 +384,10 @@ struct Separable<T: Real, const H: usize> {
     /// Per axis, its three levels when they are equally spaced and
     /// [`Real::FIRMWARE_FORMS`] holds.
     trio: [Option<Trio<T>>; 3],
-    /// Per node and axis a, the position v of its coordinate
-    /// `values[a][v]` in row a of the per-step table (see `evaluate_into`).
-    index: [[Level; 3]; H],
+    /// Per node, the positions of its coordinates in the per-step tables
+    /// (see `evaluate_into`): of (q, q̇) in the table of pairs, of q̈ in the
+    /// row of the third axis.
+    index: [(Pair, Level); H],
 }
 
 /// A position in a row of the per-step table (< [`AXIS_MAX`]): an enum, so
@@ -418,6 +419,88 @@ impl Level {
     }
 }
 
+/// A position in the per-step table of (q, q̇) pairs (< AXIS_MAX²), an enum
+/// for the same reason as [`Level`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(u8)]
+enum Pair {
+    P0,
+    P1,
+    P2,
+    P3,
+    P4,
+    P5,
+    P6,
+    P7,
+    P8,
+    P9,
+    P10,
+    P11,
+    P12,
+    P13,
+    P14,
+    P15,
+}
+
+impl Pair {
+    /// The pair of levels (a, b): position a·AXIS_MAX + b.
+    fn of(a: Level, b: Level) -> Self {
+        match a.pos() * AXIS_MAX + b.pos() {
+            0 => Pair::P0,
+            1 => Pair::P1,
+            2 => Pair::P2,
+            3 => Pair::P3,
+            4 => Pair::P4,
+            5 => Pair::P5,
+            6 => Pair::P6,
+            7 => Pair::P7,
+            8 => Pair::P8,
+            9 => Pair::P9,
+            10 => Pair::P10,
+            11 => Pair::P11,
+            12 => Pair::P12,
+            13 => Pair::P13,
+            14 => Pair::P14,
+            _ => Pair::P15,
+        }
+    }
+
+    #[inline(always)]
+    fn pos(self) -> usize {
+        self as usize
+    }
+}
+
+/// The per-step table of pairs: entry a·AXIS_MAX + b is the product of the
+/// factors of (30) of level a of the first axis and level b of the second,
+/// with the sum of their log-derivative terms (the same products and sums,
+/// in the same order, as node by node).
+#[inline(always)]
+fn pair_table<T: Real>(
+    a: &[(T, T); AXIS_MAX],
+    b: &[(T, T); AXIS_MAX],
+) -> [(T, T); AXIS_MAX * AXIS_MAX] {
+    let p = |x: &(T, T), y: &(T, T)| (x.0 * y.0, x.1 + y.1);
+    [
+        p(&a[0], &b[0]),
+        p(&a[0], &b[1]),
+        p(&a[0], &b[2]),
+        p(&a[0], &b[3]),
+        p(&a[1], &b[0]),
+        p(&a[1], &b[1]),
+        p(&a[1], &b[2]),
+        p(&a[1], &b[3]),
+        p(&a[2], &b[0]),
+        p(&a[2], &b[1]),
+        p(&a[2], &b[2]),
+        p(&a[2], &b[3]),
+        p(&a[3], &b[0]),
+        p(&a[3], &b[1]),
+        p(&a[3], &b[2]),
+        p(&a[3], &b[3]),
+    ]
+}
+
 impl<T: Real, const H: usize> Separable<T, H> {
     fn detect(l: &RbfLayout<T, H>, k: T) -> Option<Self> {
         let count = l.count.min(H);
@@ -430,10 +513,12 @@ impl<T: Real, const H: usize> Separable<T, H> {
             values: [[T::zero(); AXIS_MAX]; 3],
             counts: [0; 3],
             trio: [None; 3],
-            index: [[Level::L0; 3]; H],
+            index: [(Pair::P0, Level::L0); H],
         };
-        for j in 0..count {
-            for a in 0..3 {
+        // Per node and axis a, the position v of its coordinate `values[a][v]`.
+        let mut index = [[Level::L0; 3]; H];
+        for (j, node) in index.iter_mut().enumerate().take(count) {
+            for (a, level) in node.iter_mut().enumerate() {
                 let x = l.centres[(a, j)];
                 let n = sep.counts[a];
                 let pos = match sep.values[a][..n].iter().position(|v| *v == x) {
@@ -445,10 +530,13 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     }
                     None => return None,
                 };
-                sep.index[j][a] = Level::at(pos);
+                *level = Level::at(pos);
             }
         }
-        sep.sort_levels(count);
+        sep.sort_levels(&mut index, count);
+        for (node, &[a, b, c]) in sep.index.iter_mut().zip(index.iter()) {
+            *node = (Pair::of(a, b), c);
+        }
         if T::FIRMWARE_FORMS {
             for a in 0..3 {
                 sep.trio[a] = sep.trio(a);
@@ -460,7 +548,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
     /// Puts every axis' levels in ascending order (renumbering the nodes'
     /// positions): the per-step table does not depend on the order, and a
     /// [`Trio`] then has its levels at 0, 1, 2.
-    fn sort_levels(&mut self, count: usize) {
+    fn sort_levels(&mut self, index: &mut [[Level; 3]; H], count: usize) {
         for a in 0..3 {
             let n = self.counts[a];
             let mut order = [0u8, 1, 2, 3];
@@ -476,7 +564,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
                 self.values[a][new] = values[usize::from(old) & (AXIS_MAX - 1)];
                 rank[usize::from(old) & (AXIS_MAX - 1)] = Level::at(new);
             }
-            for node in self.index.iter_mut().take(count) {
+            for node in index.iter_mut().take(count) {
                 node[a] = rank[node[a].pos()];
             }
         }
@@ -643,12 +731,13 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                         sep.axis(1, chi[1], dchi[1]),
                         sep.axis(2, chi[2], dchi[2]),
                     ];
+                    // (q, q̇) once per pair of levels, not once per node.
+                    let pairs = pair_table(&table[0], &table[1]);
                     let h_of = |j: usize| {
-                        // In bounds: a `Level` is below AXIS_MAX.
-                        let [a, b, c] = sep.index[j];
-                        let [a, b, c] =
-                            [&table[0][a.pos()], &table[1][b.pos()], &table[2][c.pos()]];
-                        (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
+                        // In bounds: a `Pair` is below AXIS_MAX², a `Level` below AXIS_MAX.
+                        let (ab, c) = sep.index[j];
+                        let (ab, c) = (&pairs[ab.pos()], &table[2][c.pos()]);
+                        (ab.0 * c.0, ab.1 + c.1) // (30), factored
                     };
                     acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], |j| {
                         let (hij, log_rate) = h_of(j);
