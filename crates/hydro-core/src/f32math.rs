@@ -16,8 +16,10 @@
 //! - [`tanh`]: an odd least-squares polynomial in x² (degree 5, fitted for
 //!   this module) on |x| < 0.625, 1 − 2/(e^{2|x|} + 1) up to 9, ±1 beyond.
 //! - [`sin_cos`]: reduction by π/2 with a three-part constant (exact for
-//!   |x| ≤ 10⁵), Taylor polynomials on |r| ≤ π/4; larger or non-finite
-//!   arguments go to the library routine.
+//!   |x| ≤ 10⁵), Taylor polynomials on |r| ≤ π/4; larger arguments take an
+//!   exact reduction in integers (Payne–Hanek, 96 bits of 2/π), so that the
+//!   library's double-precision `sinf`/`cosf` (~10 KB of flash on the
+//!   firmware) are not linked.
 //! - [`sqrt`]: reciprocal-square-root seed from the exponent bits, three
 //!   Newton steps and one correction of √x itself; zero, subnormal,
 //!   negative, infinite and NaN arguments go to the library routine.
@@ -26,7 +28,8 @@
 //! tests; the test bounds in parentheses): `exp` 1.21 ulp (1.5), `tanh`
 //! 1.27 ulp (1.5), `sqrt` 0.75 ulp (1), `sin_cos` 1.45 ulp for |x| ≤ 10
 //! where |value| ≥ 10⁻³ (2) and 8.4·10⁻⁸ absolute up to |x| = 10⁵
-//! (1.2·10⁻⁷). That is below what the f32 controller resolves (its command
+//! (1.2·10⁻⁷), 2.59 ulp where |value| ≥ 10⁻³ beyond (3) and 1.2·10⁻⁷
+//! absolute. That is below what the f32 controller resolves (its command
 //! agrees with f64 to ~5·10⁻⁵). None of them panics; NaN in gives NaN out.
 //!
 //! [`Real`](crate::Real) routes the controller's `exp`, `tanh`, `sin_cos`
@@ -75,6 +78,13 @@ fn pow2(k: i32) -> f32 {
 /// ```
 #[inline]
 pub fn exp(x: f32) -> f32 {
+    // One test for the usual case: |x| < 87 (NaN fails it) has |k| ≤ 126,
+    // where 2^k is a normal number; the rest takes the checks below. The
+    // value is the same either way.
+    if x.abs() < EXP_FAST {
+        let (k, kf) = round(x * LOG2_E);
+        return exp_poly(x, kf) * pow2(k);
+    }
     if x.is_nan() {
         return x;
     }
@@ -85,18 +95,27 @@ pub fn exp(x: f32) -> f32 {
         return 0.0;
     }
     let (k, kf) = round(x * LOG2_E); // |x log2 e| < 129
-    let r = (x - kf * LN2_HI) - kf * LN2_LO; // |r| ≤ ln2/2 + rounding
-    let p = 1.0
-        + r * (1.0
-            + r * (1.0 / 2.0
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0
-                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    let p = exp_poly(x, kf);
     if k > 127 {
         p * pow2(127) * 2.0
     } else {
         p * pow2(k)
     }
+}
+
+/// Below this |x|, [`exp`]'s k = round(x log2 e) has |k| ≤ 126.
+const EXP_FAST: f32 = 87.0;
+
+/// e^r for the reduced r = x − k ln 2 (Cody–Waite), k = `kf`.
+#[inline(always)]
+fn exp_poly(x: f32, kf: f32) -> f32 {
+    let r = (x - kf * LN2_HI) - kf * LN2_LO; // |r| ≤ ln2/2 + rounding
+    1.0 + r
+        * (1.0
+            + r * (1.0 / 2.0
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))))
 }
 
 /// tanh x in single precision (≤ 1.5 ulp).
@@ -135,7 +154,7 @@ const PIO2_3: f32 = -6.397_578_4e-7;
 const SIN_COS_MAX: f32 = 1e5;
 
 /// (sin x, cos x) in single precision (≤ 2 ulp for |x| ≤ 10 away from a zero,
-/// 1.2·10⁻⁷ absolute everywhere).
+/// ≤ 3 ulp away from a zero for |x| > 10⁵, 1.2·10⁻⁷ absolute everywhere).
 ///
 /// ```
 /// let (s, c) = hydro_core::f32math::sin_cos(1.0);
@@ -143,12 +162,21 @@ const SIN_COS_MAX: f32 = 1e5;
 /// ```
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
-    if x.is_nan() || x.abs() > SIN_COS_MAX {
-        // Huge or non-finite: the library's exact reduction (rare, cost irrelevant).
-        return (ComplexField::sin(x), ComplexField::cos(x));
+    // One test (NaN fails it too): huge or non-finite arguments take the
+    // exact reduction of `sin_cos_huge` (rare, cost irrelevant).
+    if x.abs() <= SIN_COS_MAX {
+        let (k, kf) = round(x * core::f32::consts::FRAC_2_PI); // |k| ≤ 63 662
+        let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3; // |r| ≲ π/4
+        sin_cos_kernel(k, r)
+    } else {
+        sin_cos_huge(x)
     }
-    let (k, kf) = round(x * core::f32::consts::FRAC_2_PI); // |k| ≤ 63 662
-    let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3; // |r| ≲ π/4
+}
+
+/// (sin, cos) of k π/2 + r for |r| ≲ π/4: Taylor polynomials and the
+/// quadrant k mod 4.
+#[inline(always)]
+fn sin_cos_kernel(k: i32, r: f32) -> (f32, f32) {
     let z = r * r;
     let s =
         r + r * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0))));
@@ -161,6 +189,57 @@ pub fn sin_cos(x: f32) -> (f32, f32) {
         1 => (c, -s),
         2 => (-s, -c),
         _ => (-c, s),
+    }
+}
+
+/// The first 256 bits of the binary fraction of 2/π (bit 1, weight 2⁻¹, is
+/// the top bit of the first word).
+const TWO_OVER_PI: [u32; 8] = [
+    0xA2F9_836E,
+    0x4E44_1529,
+    0xFC27_57D1,
+    0xF534_DDC0,
+    0xDB62_9599,
+    0x3C43_9041,
+    0xFE51_63AB,
+    0xDEBB_C561,
+];
+
+/// [`sin_cos`] for |x| > [`SIN_COS_MAX`] and non-finite x: the exact
+/// reduction by π/2 (Payne–Hanek, in integers) instead of the library's,
+/// which on the Cortex-M4F is double precision in software and ~10 KB of
+/// flash. |x| = m 2^e (m < 2²⁴, e ≥ −7); of x·2/π only the bits of 2/π from
+/// position e − 1 on matter modulo 4 (the earlier ones give multiples of 4),
+/// so a 96-bit window P of them gives x·2/π mod 4 = m P 2^−k to 2⁻⁷⁰: the
+/// quadrant and a 64-bit fraction, r = fraction · π/2 with |r| ≤ π/4.
+#[inline(never)]
+#[cold]
+fn sin_cos_huge(x: f32) -> (f32, f32) {
+    if !x.is_finite() {
+        return (x - x, x - x); // NaN, as the library's
+    }
+    let bits = x.to_bits();
+    let m = u128::from((bits & 0x007f_ffff) | 0x0080_0000); // |x| > 10⁵: normal
+    let e = ((bits >> 23) & 0xff) as i32 - 150; // −7 ≤ e ≤ 104
+    let s = (e - 1).max(1); // first bit of 2/π that matters
+    let (idx, off) = (((s - 1) / 32) as usize, ((s - 1) % 32) as u32); // idx ≤ 3
+    let word = |i: usize| u128::from(TWO_OVER_PI.get(idx + i).copied().unwrap_or(0));
+    let window = (word(0) << 96) | (word(1) << 64) | (word(2) << 32) | word(3);
+    let p = (window << off) >> 32; // bits s ..= s + 95 of 2/π
+    let k = (s + 95 - e) as u32; // 94 ≤ k ≤ 103: |x| 2/π = m p 2^−k (mod 4)
+    let prod = m * p; // < 2¹²⁰
+    let quadrant = (prod >> k) as u32;
+    // The fraction in [−1/2, 1/2) (units of 2⁻⁶⁴): its top bit rounds the
+    // quadrant up.
+    let frac = (prod >> (k - 64)) as u64 as i64;
+    let quadrant = quadrant.wrapping_add(u32::from(frac < 0)) as i32;
+    const PIO2_2M64: f32 = core::f32::consts::FRAC_PI_2 / 18_446_744_073_709_551_616.0;
+    let r = frac as f32 * PIO2_2M64;
+    let (sin, cos) = sin_cos_kernel(quadrant, r);
+    if x < 0.0 {
+        (-sin, cos)
+    } else {
+        (sin, cos)
     }
 }
 
@@ -233,6 +312,18 @@ mod tests {
             worst = worst.max(ulps(exp(x), want));
         }
         assert!(worst <= 1.5, "exp: {worst} ulp");
+        // Every f32 on both sides of the one-test fast path's edge |x| = 87.
+        for edge in [EXP_FAST, -EXP_FAST] {
+            let mut x = edge;
+            for _ in 0..4096 {
+                x = f32::from_bits(x.to_bits() - 1);
+            }
+            for _ in 0..8192 {
+                let want = ComplexField::exp(f64::from(x));
+                assert!(ulps(exp(x), want) <= 1.5, "exp({x})");
+                x = f32::from_bits(x.to_bits() + 1);
+            }
+        }
         assert_eq!(exp(0.0), 1.0);
         assert_eq!(exp(89.0), f32::INFINITY);
         assert_eq!(exp(-90.0), 0.0);
@@ -283,10 +374,45 @@ mod tests {
             "|x| <= 10: {rel} ulp, {abs} absolute"
         );
         assert!(abs_big <= 1.2e-7, "|x| <= 1e5: {abs_big} absolute");
-        let (s, c) = sin_cos(1e30);
-        assert_eq!((s, c), ComplexField::sin_cos(1e30_f32));
         let (s, c) = sin_cos(f32::NAN);
         assert!(s.is_nan() && c.is_nan());
+        for x in [f32::INFINITY, f32::NEG_INFINITY] {
+            let (s, c) = sin_cos(x);
+            assert!(s.is_nan() && c.is_nan());
+        }
+    }
+
+    #[test]
+    fn sin_cos_huge_within_3_ulp() {
+        // The exact reduction beyond 10⁵: every 509th f32 from there to
+        // f32::MAX (2.1 million points per sign), and every f32 within 4096
+        // of the edge on both sides (below it, the absolute bound only, as
+        // in `sin_cos_within_2_ulp`). Measured: 2.59 ulp where |value| ≥ 10⁻³
+        // (r = fraction·π/2 is rounded twice before the polynomials).
+        let (mut rel, mut abs) = (0.0_f64, 0.0_f64);
+        let mut check = |x: f32| {
+            let (s, c) = sin_cos(x);
+            let (ws, wc) = ComplexField::sin_cos(f64::from(x));
+            for (have, want) in [(s, ws), (c, wc)] {
+                if want.abs() >= 1e-3 && x.abs() > SIN_COS_MAX {
+                    rel = rel.max(ulps(have, want));
+                }
+                abs = abs.max((f64::from(have) - want).abs());
+            }
+        };
+        let (first, last) = (SIN_COS_MAX.to_bits() - 4096, f32::MAX.to_bits());
+        for b in (first..=last)
+            .step_by(509)
+            .chain(first..first + 8192)
+            .chain([last])
+        {
+            check(f32::from_bits(b));
+            check(-f32::from_bits(b));
+        }
+        assert!(
+            rel <= 3.0 && abs <= 1.2e-7,
+            "|x| > 1e5: {rel} ulp, {abs} absolute"
+        );
     }
 
     #[test]
