@@ -560,6 +560,9 @@ pub(crate) struct Step1<T: Real, const N: usize, const H: usize> {
     /// The envelope's use per joint (1 at the bound).
     pub usage: SVector<T, N>,
     pub remark1_violated: bool,
+    /// Per joint, what the weight advance needs to skip its clamp
+    /// (`RbfNetwork::advance_weights_within`); `None` without a network.
+    pub slack: [Option<T>; N],
 }
 
 /// The paper's controller, built from a [`ControllerConfig`] and a nominal
@@ -761,12 +764,12 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             .inverse_dynamics_and_rate(&r.q, &r.dq, &r.ddq, &r.dddq);
 
         // Network output (29) and its rate (Ŵ̇ from (34), ḣ along χ̇).
-        let (delta_hat, d_delta_hat) = match &self.rbf {
+        let (delta_hat, d_delta_hat, slack) = match &self.rbf {
             Some(net) => {
-                net.evaluate_into(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2, w_rate)
+                net.evaluate_for_step(&s.w_hat, &r.q, &r.dq, &r.ddq, &r.dddq, &z2, w_rate)
                 // (29)–(36)
             }
-            None => (SVector::zeros(), SVector::zeros()),
+            None => (SVector::zeros(), SVector::zeros(), [None; N]),
         };
 
         // α2 ρ Ja = α2a + α2s1 + α2s2 =: S (33), with α2a = −Fn − ρ Δ̂d = ρ (B − Δ̂d).
@@ -801,6 +804,7 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
             relaxed: tr.relaxed,
             usage: tr.usage,
             remark1_violated,
+            slack,
         }
     }
 
@@ -1163,7 +1167,9 @@ impl<T: Real, A: ArmDynamics<T, N>, const N: usize, const H: usize>
                 continue;
             }
             if let Some(net) = &self.rbf {
-                net.advance_weights(&mut s.w_hat, &w_rate, i, dt); // (34), Property 5
+                let slack = st1.slack.get(i).copied().flatten();
+                net.advance_weights_within(&mut s.w_hat, &w_rate, i, dt, slack);
+                // (34), Property 5
             }
         }
         Command { u, telemetry: diag }

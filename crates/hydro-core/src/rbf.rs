@@ -246,8 +246,12 @@ struct Accumulator<T> {
     gz: T,
     lo: T,
     hi: T,
-    /// `inner_bound(lo, hi)`.
-    m: T,
+    /// Half of `inner_bound(lo, hi)`.
+    m_half: T,
+    /// A weight was not below `m_half` in magnitude.
+    near: bool,
+    /// sat (36) was ruled out by its fast test (‖Proj‖² finite and small).
+    unsaturated: bool,
     y: T,
     dy: T,
     norm2: T,
@@ -262,7 +266,9 @@ impl<T: Real> Accumulator<T> {
             gz,
             lo,
             hi,
-            m: inner_bound(lo, hi),
+            m_half: inner_bound(lo, hi) * c(0.5),
+            near: false,
+            unsaturated: false,
             y: z,
             dy: z,
             norm2: z,
@@ -279,10 +285,16 @@ impl<T: Real> Accumulator<T> {
         let mut z = self.gz * h;
         // Strictly inside (W_min, W_max), the usual case, Proj is the identity;
         // the test is split so that this case costs one `abs` and one
-        // comparison (|w| < m implies W_min < w < W_max, see `inner_bound`).
-        let inside = w.abs() < self.m || (w > self.lo && w < self.hi);
-        if !inside && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero())) {
-            z = T::zero(); // Proj (35)
+        // comparison (|w| < m/2 implies W_min < w < W_max, see `inner_bound`;
+        // half of it, so that the weight advance can tell that its clamp
+        // will not act, see `Accumulator::slack`).
+        let far = w.abs() < self.m_half;
+        if !far {
+            self.near = true;
+            let inside = w > self.lo && w < self.hi;
+            if !inside && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero())) {
+                z = T::zero(); // Proj (35)
+            }
         }
         self.rate_dot_h += z * h;
         self.norm2 += z * z;
@@ -323,6 +335,7 @@ impl<T: Real> Accumulator<T> {
         // overflowing Ẇ_M² is +∞, and every finite ‖·‖² has its root below
         // such an Ẇ_M; ∞ and NaN go the long way.
         if self.norm2 < w_dot_max * w_dot_max * c(0.99) {
+            self.unsaturated = true;
             return None;
         }
         let norm = sqrt(self.norm2);
@@ -331,6 +344,20 @@ impl<T: Real> Accumulator<T> {
             Some(w_dot_max / norm) // sat (36)
         } else {
             None // the usual case: sat is the identity, no second pass
+        }
+    }
+
+    /// After [`nodes`](Self::nodes): `Some(|Γ z2|)` when every weight had
+    /// |Ŵ_j| < m/2 (m = min(−W_min, W_max)) and sat (36) was ruled out by
+    /// its fast test, which also means that every rate is finite. Then each
+    /// stored rate is Proj(Γ h_j z2) with h_j ≤ 1 up to a few roundings,
+    /// so |Ŵ̇_j| ≤ |Γ z2| (1 + O(ε)); see [`RbfNetwork::advance_weights_within`].
+    #[inline(always)]
+    fn slack(&self) -> Option<T> {
+        if self.near || !self.unsaturated {
+            None
+        } else {
+            Some(self.gz.abs())
         }
     }
 
@@ -706,8 +733,28 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         z2: &SVector<T, N>,
         w_rate: &mut SMatrix<T, H, N>,
     ) -> (SVector<T, N>, SVector<T, N>) {
+        let (delta_hat, delta_hat_dot, _) =
+            self.evaluate_for_step(w_hat, qd, dqd, ddqd, dddqd, z2, w_rate);
+        (delta_hat, delta_hat_dot)
+    }
+
+    /// [`evaluate_into`](Self::evaluate_into) with, per joint, what
+    /// [`advance_weights_within`](Self::advance_weights_within) needs to
+    /// know that its clamp will not act (`Accumulator::slack`).
+    #[allow(clippy::too_many_arguments)] // the network's inputs, as in `evaluate`
+    pub(crate) fn evaluate_for_step(
+        &self,
+        w_hat: &SMatrix<T, H, N>,
+        qd: &SVector<T, N>,
+        dqd: &SVector<T, N>,
+        ddqd: &SVector<T, N>,
+        dddqd: &SVector<T, N>,
+        z2: &SVector<T, N>,
+        w_rate: &mut SMatrix<T, H, N>,
+    ) -> (SVector<T, N>, SVector<T, N>, [Option<T>; N]) {
         let mut delta_hat = SVector::zeros();
         let mut delta_hat_dot = SVector::zeros();
+        let mut slack = [None; N];
         let two: T = c(2.0);
         for (i, l) in self.cfg.layout.iter().enumerate() {
             let count = l.count.min(H);
@@ -756,8 +803,9 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             }
             delta_hat[i] = acc.y;
             delta_hat_dot[i] = acc.rate_dot_h + acc.dy;
+            slack[i] = acc.slack();
         }
-        (delta_hat, delta_hat_dot)
+        (delta_hat, delta_hat_dot, slack)
     }
 
     /// Network output Δ̂d_i = Ŵ_iᵀ h_i (29).
@@ -842,6 +890,49 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             *w = x;
         }
         if !inside {
+            for w in w.iter_mut().take(count) {
+                *w = clamp(*w, lo, hi); // Property 5
+            }
+        }
+    }
+
+    /// [`advance_weights`](Self::advance_weights) after
+    /// [`evaluate_for_step`](Self::evaluate_for_step) with the same weights
+    /// and rates, given its `slack` for joint `i`: the same result bit for
+    /// bit, without the clamp when it cannot act. With every |Ŵ_j| < m/2
+    /// and |Ŵ̇_j| ≤ |Γ z2| (1 + O(ε)), |Γ z2| dt ≤ m/8 gives
+    /// |Ŵ_j + Ŵ̇_j dt| < 0.63 m < m ≤ min(−W_min, W_max) even after
+    /// rounding: the clamp is the identity. Otherwise every weight is
+    /// clamped, which is `advance_weights`' result too (there the clamp
+    /// acts on all or, when every weight is inside, on none, and inside it
+    /// is the identity); one pass of (34) serves both cases.
+    pub(crate) fn advance_weights_within(
+        &self,
+        w_hat: &mut SMatrix<T, H, N>,
+        w_rate: &SMatrix<T, H, N>,
+        i: usize,
+        dt: T,
+        slack: Option<T>,
+    ) {
+        let (Some(l), Some(&lo), Some(&hi)) = (
+            self.cfg.layout.get(i),
+            self.cfg.w_min.get(i),
+            self.cfg.w_max.get(i),
+        ) else {
+            return;
+        };
+        let count = l.count.min(H);
+        let (Some(w), Some(r)) = (
+            w_hat.as_mut_slice().chunks_exact_mut(H).nth(i),
+            w_rate.as_slice().chunks_exact(H).nth(i),
+        ) else {
+            return;
+        };
+        for (w, r) in w.iter_mut().zip(r).take(count) {
+            *w += *r * dt; // (34)
+        }
+        let clear = slack.is_some_and(|g| g * dt <= inner_bound(lo, hi) * c(0.125));
+        if !clear {
             for w in w.iter_mut().take(count) {
                 *w = clamp(*w, lo, hi); // Property 5
             }
@@ -1064,6 +1155,60 @@ pub(crate) mod tests {
         assert!((rate.column(0) - unsat / unsat.norm()).abs().max() < 1e-12);
         // below the bound: untouched (s0 = 1)
         assert!((rate.column(1) - a.h.column(1) * (25.0 * 5.0)).abs().max() < 1e-12);
+    }
+
+    /// The advance without the clamp, when the evaluation's slack allows it,
+    /// is the advance with it bit for bit: weights far inside and at the
+    /// bounds, small and huge Γ z2, short and absurd dt, f32 and f64; both
+    /// branches of `advance_weights_within` are taken.
+    fn advance_within_matches_advance<T: Real>(net: &RbfNetwork<T, 2, 27>) {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut unit = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0 // [−1, 1)
+        };
+        let (mut fast, mut slow) = (0, 0);
+        for case in 0..4000 {
+            // Weight spread: far inside (m/4), near m/2, at and beyond the bounds.
+            let spread = [0.25, 0.55, 1.0, 1.2][case % 4];
+            let w = SMatrix::<T, 27, 2>::from_fn(|_, col| c(unit() * spread * [300.0, 200.0][col]));
+            let v = |s: f64, u: &mut dyn FnMut() -> f64| Vector2::new(c(s * u()), c(s * u()));
+            let (q, dq, ddq, j) = (
+                Vector2::new(c::<T>(1.0), c(0.2)) + v(0.5, &mut unit),
+                v(0.5, &mut unit),
+                v(0.6, &mut unit),
+                v(0.6, &mut unit),
+            );
+            let z2 = v([1e-3, 1.0, 1e3, 1e6][(case / 4) % 4], &mut unit);
+            let dt: T = c([1e-4, 1e-3, 0.1, 10.0][(case / 16) % 4]);
+            let mut rate = SMatrix::zeros();
+            let (_, _, slack) = net.evaluate_for_step(&w, &q, &dq, &ddq, &j, &z2, &mut rate);
+            for i in 0..2 {
+                let (mut a, mut b) = (w, w);
+                net.advance_weights(&mut a, &rate, i, dt);
+                net.advance_weights_within(&mut b, &rate, i, dt, slack[i]);
+                // Equal with the same sign: the same bits (no NaN here).
+                let same = a.iter().zip(b.iter()).all(|(x, y)| {
+                    x == y && x.is_finite() && x.is_sign_negative() == y.is_sign_negative()
+                });
+                assert!(same, "case {case}, joint {i}");
+                let m = inner_bound(net.cfg.w_min[i], net.cfg.w_max[i]);
+                if slack[i].is_some_and(|g| g * dt <= m * c(0.125)) {
+                    fast += 1;
+                } else {
+                    slow += 1;
+                }
+            }
+        }
+        assert!(fast > 1000 && slow > 1000, "fast {fast}, slow {slow}");
+    }
+
+    #[test]
+    fn advance_within_matches_advance_f32_f64() {
+        advance_within_matches_advance(&crate::paper::rbf::<f32>().build().unwrap());
+        advance_within_matches_advance(&crate::paper::rbf::<f64>().build().unwrap());
     }
 
     /// A grid of up to AXIS_MAX levels per axis takes the separable path, one
