@@ -216,7 +216,7 @@ const TWO_OVER_PI: [u32; 8] = [
 #[cold]
 fn sin_cos_huge(x: f32) -> (f32, f32) {
     if !x.is_finite() {
-        return (x - x, x - x); // NaN, as the library's
+        return (f32::NAN, f32::NAN); // as the library
     }
     let bits = x.to_bits();
     let m = u128::from((bits & 0x007f_ffff) | 0x0080_0000); // |x| > 10⁵: normal
