@@ -377,14 +377,21 @@ impl<T: Real> Accumulator<T> {
 const AXIS_MAX: usize = 4;
 
 /// Above this |2 k s d| the factored form of an axis of three levels (see
-/// [`Trio`]) would multiply by e^±40 or more: the axis then takes one
+/// [`Trio`]) would multiply by e^±40 or more: the joint then takes one
 /// exponential per level.
 const TRIO_MAX_ARG: f64 = 40.0;
+
+/// Below this k Σ d_a², the joint's product of middle factors e^{−k Σ d_a²}
+/// is a normal f32 (e^{−80} ≈ 1.8·10⁻³⁵), so that [`Separable::rows`] may
+/// carry it in one row.
+const JOINT_MAX_ARG: f64 = 80.0;
 
 /// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
 /// `values[a]` in that order), for [`Real::FIRMWARE_FORMS`]: with
 /// d = χ − m, the three factors of (30) are g_m = e^{−k d²} and
-/// g_{m±s} = g_m e^{−k s²} e^{±2ksd}, two exponentials instead of three.
+/// g_{m±s} = g_m e^{−k s²} e^{±2ksd}; with the g_m of the three axes as
+/// one exponential ([`Separable::rows`]), a joint of three such axes takes
+/// 4 exponentials instead of 9.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Trio<T> {
     /// The spacing s.
@@ -398,7 +405,7 @@ struct Trio<T> {
 /// A joint whose nodes lie on a grid with one width: the Gaussian then
 /// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the
 /// joint needs 3 × (values per axis) exponentials instead of one per node
-/// (9 instead of 27 for the paper's layout; 6 with [`Trio`]). Detected at
+/// (9 instead of 27 for the paper's layout; 4 with [`Trio`]). Detected at
 /// build.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Separable<T: Real, const H: usize> {
@@ -617,28 +624,62 @@ impl<T: Real, const H: usize> Separable<T, H> {
         })
     }
 
+    /// The three rows of the per-step table at χ, χ̇ (`axis` for each axis).
+    /// With every axis factored ([`Trio`], [`Real::FIRMWARE_FORMS`]) the
+    /// three middle factors of (30), g_a = e^{−k d_a²}, are one exponential,
+    /// G = e^{−k Σ d_a²}, carried by the third row: rows 0 and 1 hold the
+    /// ratios to their middle factor (e^{−k s²} e^{∓2ksd}, 1, e^{−k s²}
+    /// e^{±2ksd}), row 2 the same times G, so that each product of three
+    /// entries is still h_j (30): 4 exponentials per joint instead of 6.
+    /// Only while k Σ d_a² < [`JOINT_MAX_ARG`] (G a normal f32, not flushed)
+    /// and every |2ksd| < [`TRIO_MAX_ARG`]; otherwise (and always in f64)
+    /// one exponential per level ([`axis`](Self::axis)).
+    #[inline(always)]
+    fn rows(&self, chi: &Vector3<T>, dchi: &Vector3<T>) -> [[(T, T); AXIS_MAX]; 3] {
+        if let [Some(t0), Some(t1), Some(t2)] = &self.trio {
+            let v = &self.values;
+            let d = [chi[0] - v[0][1], chi[1] - v[1][1], chi[2] - v[2][1]];
+            let y = [t0.two_ks * d[0], t1.two_ks * d[1], t2.two_ks * d[2]];
+            let arg = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) * self.k;
+            let lim: T = c(TRIO_MAX_ARG);
+            if y[0].abs() < lim && y[1].abs() < lim && y[2].abs() < lim && arg < c(JOINT_MAX_ARG) {
+                let two: T = c(2.0);
+                let z = T::zero();
+                let row = |t: &Trio<T>, d: T, y: T, dx: T, scale: T| {
+                    let u = exp(y);
+                    let gs = scale * t.shrink;
+                    // −2k (χ − c) χ̇ = A (d + m − c), A = −2k χ̇.
+                    let big_a = -two * self.k * dx;
+                    let (r, rs) = (big_a * d, big_a * t.s);
+                    [(gs / u, r + rs), (scale, r), (gs * u, r - rs), (z, z)]
+                };
+                let g = exp(-arg); // (30), the product of the middle levels
+                return [
+                    row(t0, d[0], y[0], dchi[0], T::one()),
+                    row(t1, d[1], y[1], dchi[1], T::one()),
+                    row(t2, d[2], y[2], dchi[2], g),
+                ];
+            }
+        }
+        let (k, n, v) = (self.k, &self.counts, &self.values);
+        [
+            Self::axis(k, n[0], &v[0], chi[0], dchi[0]),
+            Self::axis(k, n[1], &v[1], chi[1], dchi[1]),
+            Self::axis(k, n[2], &v[2], chi[2], dchi[2]),
+        ]
+    }
+
     /// Row `a` of the per-step table at χ_a, χ̇_a: entry v is the 1-D factor
     /// of (30), exp(−k (χ_a − c_v)²), and the log-derivative term
     /// −2k (χ_a − c_v) χ̇_a of level c_v = `values[a][v]`; 0 beyond the
-    /// axis' levels (never read).
-    #[inline(always)]
-    fn axis(&self, a: usize, x: T, dx: T) -> [(T, T); AXIS_MAX] {
+    /// axis' levels (never read). One exponential per level; not inlined,
+    /// so that the three calls of [`rows`](Self::rows) share one copy (on
+    /// the firmware the factored rows are the usual case, this the rare one).
+    /// (The axis' `k`, level count and levels are passed, not its index:
+    /// no bounds check in the control path.)
+    #[inline(never)]
+    fn axis(k: T, n: usize, values: &[T; AXIS_MAX], x: T, dx: T) -> [(T, T); AXIS_MAX] {
         let two: T = c(2.0);
-        let (k, n, values) = (self.k, self.counts[a], &self.values[a]);
-        if let Some(t) = &self.trio[a] {
-            let d = x - values[1];
-            let y = t.two_ks * d;
-            if y.abs() < c(TRIO_MAX_ARG) {
-                let g = exp(-d * d * k); // (30), the middle level
-                let u = exp(y);
-                let gs = g * t.shrink;
-                // −2k (χ − c) χ̇ = A (d + m − c), A = −2k χ̇.
-                let big_a = -two * k * dx;
-                let (r, rs) = (big_a * d, big_a * t.s);
-                let z = T::zero();
-                return [(gs / u, r + rs), (g, r), (gs * u, r - rs), (z, z)];
-            }
-        }
         core::array::from_fn(|v| {
             if v < n {
                 let d = x - values[v];
@@ -773,11 +814,7 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                     // log-derivative term of axis a's level v (`Separable::axis`).
                     // (Three arrays, not one built by `from_fn`: that one was
                     // assembled apart and then copied.)
-                    let table = [
-                        sep.axis(0, chi[0], dchi[0]),
-                        sep.axis(1, chi[1], dchi[1]),
-                        sep.axis(2, chi[2], dchi[2]),
-                    ];
+                    let table = sep.rows(&chi, &dchi);
                     // (q, q̇) once per pair of levels, not once per node.
                     let pairs = pair_table(&table[0], &table[1]);
                     let h_of = |j: usize| {
@@ -793,8 +830,16 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                 }
                 None => {
                     let h_of = |j: usize| {
-                        let d = chi - l.centres.column(j);
-                        let k = self.inv_two_b2[(j, i)];
+                        // Centre j and its 1/(2b²) by `get` (j < count ≤ H,
+                        // i < N: always there), so that this closure, when
+                        // not inlined, has no bounds check to panic on.
+                        let (Some(cj), Some(&k)) = (
+                            l.centres.as_slice().get(3 * j..3 * j + 3),
+                            self.inv_two_b2.as_slice().get(i * H + j),
+                        ) else {
+                            return (T::zero(), T::zero());
+                        };
+                        let d = chi - Vector3::from_column_slice(cj);
                         let hij = exp(-d.norm_squared() * k); // (30)
                         (hij, -hij * two * k * d.dot(&dchi))
                     };
@@ -1185,17 +1230,17 @@ pub(crate) mod tests {
             let dt: T = c([1e-4, 1e-3, 0.1, 10.0][(case / 16) % 4]);
             let mut rate = SMatrix::zeros();
             let (_, _, slack) = net.evaluate_for_step(&w, &q, &dq, &ddq, &j, &z2, &mut rate);
-            for i in 0..2 {
+            for (i, &slack) in slack.iter().enumerate() {
                 let (mut a, mut b) = (w, w);
                 net.advance_weights(&mut a, &rate, i, dt);
-                net.advance_weights_within(&mut b, &rate, i, dt, slack[i]);
+                net.advance_weights_within(&mut b, &rate, i, dt, slack);
                 // Equal with the same sign: the same bits (no NaN here).
                 let same = a.iter().zip(b.iter()).all(|(x, y)| {
                     x == y && x.is_finite() && x.is_sign_negative() == y.is_sign_negative()
                 });
                 assert!(same, "case {case}, joint {i}");
                 let m = inner_bound(net.cfg.w_min[i], net.cfg.w_max[i]);
-                if slack[i].is_some_and(|g| g * dt <= m * c(0.125)) {
+                if slack.is_some_and(|g| g * dt <= m * c(0.125)) {
                     fast += 1;
                 } else {
                     slow += 1;
@@ -1254,10 +1299,11 @@ pub(crate) mod tests {
         }
     }
 
-    /// f32 takes two exponentials per axis of three levels ([`Trio`]), f64
-    /// one per level; the f32 network agrees with the f64 one to a few ulp
-    /// of f32 near the grid and far from it (where the factored form hands
-    /// over to the direct one), and the sorted levels change nothing in f64.
+    /// f32 takes 4 exponentials per joint of three-level axes ([`Trio`],
+    /// `Separable::rows`), f64 one per level; the f32 network agrees with
+    /// the f64 one to a few ulp of f32 near the grid and far from it (where
+    /// the factored form hands over to the direct one), and the sorted
+    /// levels change nothing in f64.
     #[test]
     fn factored_axes_agree_with_direct_form() {
         let n32 = crate::paper::rbf::<f32>().build().unwrap();

@@ -47,8 +47,8 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     /// round differently (within a few ulp of the direct ones): `true` for
     /// `f32`, the firmware's type, where each instruction is paid; `false`
     /// for `f64`, whose results stay those of the direct forms bit for bit.
-    /// Two places: the RBF activations (30) of a grid axis with three
-    /// equally spaced levels from two exponentials instead of three
+    /// Two places: the RBF activations (30) of a joint whose grid axes have
+    /// three equally spaced levels from 4 exponentials instead of 9
     /// (`crate::rbf`), and the forward dynamics of a 2-DOF arm by the
     /// closed-form inverse of the 2 × 2 M0 instead of a Cholesky
     /// factorisation (two square roots fewer, [`crate::PlanarArm`]).
