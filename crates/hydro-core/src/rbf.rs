@@ -18,7 +18,8 @@
 
 // Indices here are joints 0..N, active nodes 0..count with count <= H
 // (checked by `RbfLayout::validate` at build), and positions in the
-// separable table, masked with `TABLE - 1`: in range by construction.
+// separable table, `Level`s or masked with `AXIS_MAX - 1`: in range by
+// construction.
 #![allow(clippy::indexing_slicing)]
 
 use crate::error::{check, ConfigError};
@@ -245,6 +246,12 @@ struct Accumulator<T> {
     gz: T,
     lo: T,
     hi: T,
+    /// Half of `inner_bound(lo, hi)`.
+    m_half: T,
+    /// A weight was not below `m_half` in magnitude.
+    near: bool,
+    /// sat (36) was ruled out by its fast test (‖Proj‖² finite and small).
+    unsaturated: bool,
     y: T,
     dy: T,
     norm2: T,
@@ -259,6 +266,9 @@ impl<T: Real> Accumulator<T> {
             gz,
             lo,
             hi,
+            m_half: inner_bound(lo, hi) * c(0.5),
+            near: false,
+            unsaturated: false,
             y: z,
             dy: z,
             norm2: z,
@@ -274,11 +284,17 @@ impl<T: Real> Accumulator<T> {
         self.dy += w * dh;
         let mut z = self.gz * h;
         // Strictly inside (W_min, W_max), the usual case, Proj is the identity;
-        // the test is split so that this case costs two comparisons.
-        if !(w > self.lo && w < self.hi)
-            && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero()))
-        {
-            z = T::zero(); // Proj (35)
+        // the test is split so that this case costs one `abs` and one
+        // comparison (|w| < m/2 implies W_min < w < W_max, see `inner_bound`;
+        // half of it, so that the weight advance can tell that its clamp
+        // will not act, see `Accumulator::slack`).
+        let far = w.abs() < self.m_half;
+        if !far {
+            self.near = true;
+            let inside = w > self.lo && w < self.hi;
+            if !inside && ((w >= self.hi && z > T::zero()) || (w <= self.lo && z < T::zero())) {
+                z = T::zero(); // Proj (35)
+            }
         }
         self.rate_dot_h += z * h;
         self.norm2 += z * z;
@@ -313,12 +329,35 @@ impl<T: Real> Accumulator<T> {
     /// sum Σ Ŵ̇_j h_j starts again, see [`rescale`](Self::rescale)).
     #[inline(always)]
     fn saturation(&mut self, w_dot_max: T) -> Option<T> {
+        // Far below the bound, ‖Proj‖² < 0.99 Ẇ_M² (up to the two roundings
+        // of the product), √ of it is below 0.996 Ẇ_M for a square root
+        // within 1 ulp, so the test below would fail: skip the root. An
+        // overflowing Ẇ_M² is +∞, and every finite ‖·‖² has its root below
+        // such an Ẇ_M; ∞ and NaN go the long way.
+        if self.norm2 < w_dot_max * w_dot_max * c(0.99) {
+            self.unsaturated = true;
+            return None;
+        }
         let norm = sqrt(self.norm2);
         if norm > w_dot_max {
             self.rate_dot_h = T::zero();
             Some(w_dot_max / norm) // sat (36)
         } else {
             None // the usual case: sat is the identity, no second pass
+        }
+    }
+
+    /// After [`nodes`](Self::nodes): `Some(|Γ z2|)` when every weight had
+    /// |Ŵ_j| < m/2 (m = min(−W_min, W_max)) and sat (36) was ruled out by
+    /// its fast test, which also means that every rate is finite. Then each
+    /// stored rate is Proj(Γ h_j z2) with h_j ≤ 1 up to a few roundings,
+    /// so |Ŵ̇_j| ≤ |Γ z2| (1 + O(ε)); see [`RbfNetwork::advance_weights_within`].
+    #[inline(always)]
+    fn slack(&self) -> Option<T> {
+        if self.near || !self.unsaturated {
+            None
+        } else {
+            Some(self.gz.abs())
         }
     }
 
@@ -332,17 +371,42 @@ impl<T: Real> Accumulator<T> {
 
 /// Most distinct centre coordinates per axis for the separable evaluation:
 /// grids of up to 4 levels per axis (64 nodes; the paper's has 3); a layout
-/// with more takes the per-node path (one exponential per node). The table
-/// is zeroed every step, so its size is paid on every update.
+/// with more takes the per-node path (one exponential per node). Every
+/// entry of the per-step table is written each step (unused ones with 0),
+/// so its size is paid on every update.
 const AXIS_MAX: usize = 4;
-/// Entries of the flat per-step table: 3 axes of AXIS_MAX, padded to a power
-/// of two so that masking an index with `TABLE - 1` proves it in bounds.
-const TABLE: usize = 16;
+
+/// Above this |2 k s d| the factored form of an axis of three levels (see
+/// [`Trio`]) would multiply by e^±40 or more: the joint then takes one
+/// exponential per level.
+const TRIO_MAX_ARG: f64 = 40.0;
+
+/// Below this k Σ d_a², the joint's product of middle factors e^{−k Σ d_a²}
+/// is a normal f32 (e^{−80} ≈ 1.8·10⁻³⁵), so that [`Separable::rows`] may
+/// carry it in one row.
+const JOINT_MAX_ARG: f64 = 80.0;
+
+/// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
+/// `values[a]` in that order), for [`Real::FIRMWARE_FORMS`]: with
+/// d = χ − m, the three factors of (30) are g_m = e^{−k d²} and
+/// g_{m±s} = g_m e^{−k s²} e^{±2ksd}; with the g_m of the three axes as
+/// one exponential ([`Separable::rows`]), a joint of three such axes takes
+/// 4 exponentials instead of 9.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Trio<T> {
+    /// The spacing s.
+    s: T,
+    /// 2 k s.
+    two_ks: T,
+    /// e^{−k s²}.
+    shrink: T,
+}
 
 /// A joint whose nodes lie on a grid with one width: the Gaussian then
 /// factors over the three axes, h_j = g_q(a_j) g_q̇(b_j) g_q̈(c_j), so the
 /// joint needs 3 × (values per axis) exponentials instead of one per node
-/// (9 instead of 27 for the paper's layout). Detected at build.
+/// (9 instead of 27 for the paper's layout; 4 with [`Trio`]). Detected at
+/// build.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Separable<T: Real, const H: usize> {
     /// 1/(2 b²), shared by every node.
@@ -351,9 +415,124 @@ struct Separable<T: Real, const H: usize> {
     values: [[T; AXIS_MAX]; 3],
     /// How many of `values` are used per axis.
     counts: [usize; 3],
-    /// Per node and axis a, the position a·AXIS_MAX + v of its coordinate
-    /// `values[a][v]` in the flat per-step table (see `evaluate_into`).
-    index: [[u8; 3]; H],
+    /// Per axis, its three levels when they are equally spaced and
+    /// [`Real::FIRMWARE_FORMS`] holds.
+    trio: [Option<Trio<T>>; 3],
+    /// Per node, the positions of its coordinates in the per-step tables
+    /// (see `evaluate_into`): of (q, q̇) in the table of pairs, of q̈ in the
+    /// row of the third axis.
+    index: [(Pair, Level); H],
+}
+
+/// A position in a row of the per-step table (< [`AXIS_MAX`]): an enum, so
+/// that the optimiser knows its range and a lookup needs no bounds check
+/// and no mask.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(u8)]
+enum Level {
+    L0,
+    L1,
+    L2,
+    L3,
+}
+
+impl Level {
+    /// Position `p` (taken modulo [`AXIS_MAX`]).
+    fn at(p: usize) -> Self {
+        match p & (AXIS_MAX - 1) {
+            0 => Level::L0,
+            1 => Level::L1,
+            2 => Level::L2,
+            _ => Level::L3,
+        }
+    }
+
+    #[inline(always)]
+    fn pos(self) -> usize {
+        self as usize
+    }
+}
+
+/// A position in the per-step table of (q, q̇) pairs (< AXIS_MAX²), an enum
+/// for the same reason as [`Level`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(u8)]
+enum Pair {
+    P0,
+    P1,
+    P2,
+    P3,
+    P4,
+    P5,
+    P6,
+    P7,
+    P8,
+    P9,
+    P10,
+    P11,
+    P12,
+    P13,
+    P14,
+    P15,
+}
+
+impl Pair {
+    /// The pair of levels (a, b): position a·AXIS_MAX + b.
+    fn of(a: Level, b: Level) -> Self {
+        match a.pos() * AXIS_MAX + b.pos() {
+            0 => Pair::P0,
+            1 => Pair::P1,
+            2 => Pair::P2,
+            3 => Pair::P3,
+            4 => Pair::P4,
+            5 => Pair::P5,
+            6 => Pair::P6,
+            7 => Pair::P7,
+            8 => Pair::P8,
+            9 => Pair::P9,
+            10 => Pair::P10,
+            11 => Pair::P11,
+            12 => Pair::P12,
+            13 => Pair::P13,
+            14 => Pair::P14,
+            _ => Pair::P15,
+        }
+    }
+
+    #[inline(always)]
+    fn pos(self) -> usize {
+        self as usize
+    }
+}
+
+/// The per-step table of pairs: entry a·AXIS_MAX + b is the product of the
+/// factors of (30) of level a of the first axis and level b of the second,
+/// with the sum of their log-derivative terms (the same products and sums,
+/// in the same order, as node by node).
+#[inline(always)]
+fn pair_table<T: Real>(
+    a: &[(T, T); AXIS_MAX],
+    b: &[(T, T); AXIS_MAX],
+) -> [(T, T); AXIS_MAX * AXIS_MAX] {
+    let p = |x: &(T, T), y: &(T, T)| (x.0 * y.0, x.1 + y.1);
+    [
+        p(&a[0], &b[0]),
+        p(&a[0], &b[1]),
+        p(&a[0], &b[2]),
+        p(&a[0], &b[3]),
+        p(&a[1], &b[0]),
+        p(&a[1], &b[1]),
+        p(&a[1], &b[2]),
+        p(&a[1], &b[3]),
+        p(&a[2], &b[0]),
+        p(&a[2], &b[1]),
+        p(&a[2], &b[2]),
+        p(&a[2], &b[3]),
+        p(&a[3], &b[0]),
+        p(&a[3], &b[1]),
+        p(&a[3], &b[2]),
+        p(&a[3], &b[3]),
+    ]
 }
 
 impl<T: Real, const H: usize> Separable<T, H> {
@@ -367,10 +546,13 @@ impl<T: Real, const H: usize> Separable<T, H> {
             k,
             values: [[T::zero(); AXIS_MAX]; 3],
             counts: [0; 3],
-            index: [[0; 3]; H],
+            trio: [None; 3],
+            index: [(Pair::P0, Level::L0); H],
         };
-        for j in 0..count {
-            for a in 0..3 {
+        // Per node and axis a, the position v of its coordinate `values[a][v]`.
+        let mut index = [[Level::L0; 3]; H];
+        for (j, node) in index.iter_mut().enumerate().take(count) {
+            for (a, level) in node.iter_mut().enumerate() {
                 let x = l.centres[(a, j)];
                 let n = sep.counts[a];
                 let pos = match sep.values[a][..n].iter().position(|v| *v == x) {
@@ -382,10 +564,130 @@ impl<T: Real, const H: usize> Separable<T, H> {
                     }
                     None => return None,
                 };
-                sep.index[j][a] = u8::try_from(a * AXIS_MAX + pos).ok()?;
+                *level = Level::at(pos);
+            }
+        }
+        sep.sort_levels(&mut index, count);
+        for (node, &[a, b, c]) in sep.index.iter_mut().zip(index.iter()) {
+            *node = (Pair::of(a, b), c);
+        }
+        if T::FIRMWARE_FORMS {
+            for a in 0..3 {
+                sep.trio[a] = sep.trio(a);
             }
         }
         Some(sep)
+    }
+
+    /// Puts every axis' levels in ascending order (renumbering the nodes'
+    /// positions): the per-step table does not depend on the order, and a
+    /// [`Trio`] then has its levels at 0, 1, 2.
+    fn sort_levels(&mut self, index: &mut [[Level; 3]; H], count: usize) {
+        for a in 0..3 {
+            let n = self.counts[a];
+            let mut order = [0u8, 1, 2, 3];
+            let values = self.values[a];
+            order[..n].sort_unstable_by(|&x, &y| {
+                values[usize::from(x) & (AXIS_MAX - 1)]
+                    .partial_cmp(&values[usize::from(y) & (AXIS_MAX - 1)])
+                    .unwrap_or(core::cmp::Ordering::Equal)
+            });
+            // rank[old position] = new position.
+            let mut rank = [Level::L0; AXIS_MAX];
+            for (new, &old) in order.iter().enumerate().take(n) {
+                self.values[a][new] = values[usize::from(old) & (AXIS_MAX - 1)];
+                rank[usize::from(old) & (AXIS_MAX - 1)] = Level::at(new);
+            }
+            for node in index.iter_mut().take(count) {
+                node[a] = rank[node[a].pos()];
+            }
+        }
+    }
+
+    /// Axis `a` as a [`Trio`]: three levels (ascending) whose two spacings
+    /// agree to within the rounding of the coordinates (4 ε (|lo| + |hi|),
+    /// the order of the rounding of χ − c itself).
+    fn trio(&self, a: usize) -> Option<Trio<T>> {
+        if self.counts[a] != 3 {
+            return None;
+        }
+        let [vl, vm, vh, _] = self.values[a];
+        let tol = c::<T>(4.0) * T::default_epsilon() * (vl.abs() + vh.abs());
+        if ((vm - vl) - (vh - vm)).abs() > tol {
+            return None;
+        }
+        let s = (vh - vl) * c(0.5);
+        Some(Trio {
+            s,
+            two_ks: c::<T>(2.0) * self.k * s,
+            shrink: exp(-self.k * s * s),
+        })
+    }
+
+    /// The three rows of the per-step table at χ, χ̇ (`axis` for each axis).
+    /// With every axis factored ([`Trio`], [`Real::FIRMWARE_FORMS`]) the
+    /// three middle factors of (30), g_a = e^{−k d_a²}, are one exponential,
+    /// G = e^{−k Σ d_a²}, carried by the third row: rows 0 and 1 hold the
+    /// ratios to their middle factor (e^{−k s²} e^{∓2ksd}, 1, e^{−k s²}
+    /// e^{±2ksd}), row 2 the same times G, so that each product of three
+    /// entries is still h_j (30): 4 exponentials per joint instead of 6.
+    /// Only while k Σ d_a² < [`JOINT_MAX_ARG`] (G a normal f32, not flushed)
+    /// and every |2ksd| < [`TRIO_MAX_ARG`]; otherwise (and always in f64)
+    /// one exponential per level ([`axis`](Self::axis)).
+    #[inline(always)]
+    fn rows(&self, chi: &Vector3<T>, dchi: &Vector3<T>) -> [[(T, T); AXIS_MAX]; 3] {
+        if let [Some(t0), Some(t1), Some(t2)] = &self.trio {
+            let v = &self.values;
+            let d = [chi[0] - v[0][1], chi[1] - v[1][1], chi[2] - v[2][1]];
+            let y = [t0.two_ks * d[0], t1.two_ks * d[1], t2.two_ks * d[2]];
+            let arg = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) * self.k;
+            let lim: T = c(TRIO_MAX_ARG);
+            if y[0].abs() < lim && y[1].abs() < lim && y[2].abs() < lim && arg < c(JOINT_MAX_ARG) {
+                let two: T = c(2.0);
+                let z = T::zero();
+                let row = |t: &Trio<T>, d: T, y: T, dx: T, scale: T| {
+                    let u = exp(y);
+                    let gs = scale * t.shrink;
+                    // −2k (χ − c) χ̇ = A (d + m − c), A = −2k χ̇.
+                    let big_a = -two * self.k * dx;
+                    let (r, rs) = (big_a * d, big_a * t.s);
+                    [(gs / u, r + rs), (scale, r), (gs * u, r - rs), (z, z)]
+                };
+                let g = exp(-arg); // (30), the product of the middle levels
+                return [
+                    row(t0, d[0], y[0], dchi[0], T::one()),
+                    row(t1, d[1], y[1], dchi[1], T::one()),
+                    row(t2, d[2], y[2], dchi[2], g),
+                ];
+            }
+        }
+        let (k, n, v) = (self.k, &self.counts, &self.values);
+        [
+            Self::axis(k, n[0], &v[0], chi[0], dchi[0]),
+            Self::axis(k, n[1], &v[1], chi[1], dchi[1]),
+            Self::axis(k, n[2], &v[2], chi[2], dchi[2]),
+        ]
+    }
+
+    /// Row `a` of the per-step table at χ_a, χ̇_a: entry v is the 1-D factor
+    /// of (30), exp(−k (χ_a − c_v)²), and the log-derivative term
+    /// −2k (χ_a − c_v) χ̇_a of level c_v = `values[a][v]`; 0 beyond the
+    /// axis' levels (never read). One exponential per level; not inlined,
+    /// so that the three calls of [`rows`](Self::rows) share one copy (on
+    /// the firmware the factored rows are the usual case, this the rare one).
+    /// (The axis' `k`, level count and levels are passed, not its index:
+    /// no bounds check in the control path.)
+    #[inline(never)]
+    fn axis(k: T, n: usize, values: &[T; AXIS_MAX], x: T, dx: T) -> [(T, T); AXIS_MAX] {
+        let two: T = c(2.0);
+        core::array::from_fn(|v| {
+            if v < n {
+                let d = x - values[v];
+                (exp(-d * d * k), -two * k * d * dx) // (30)
+            } else {
+                (T::zero(), T::zero())
+            }
+        })
     }
 }
 
@@ -472,8 +774,28 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         z2: &SVector<T, N>,
         w_rate: &mut SMatrix<T, H, N>,
     ) -> (SVector<T, N>, SVector<T, N>) {
+        let (delta_hat, delta_hat_dot, _) =
+            self.evaluate_for_step(w_hat, qd, dqd, ddqd, dddqd, z2, w_rate);
+        (delta_hat, delta_hat_dot)
+    }
+
+    /// [`evaluate_into`](Self::evaluate_into) with, per joint, what
+    /// [`advance_weights_within`](Self::advance_weights_within) needs to
+    /// know that its clamp will not act (`Accumulator::slack`).
+    #[allow(clippy::too_many_arguments)] // the network's inputs, as in `evaluate`
+    pub(crate) fn evaluate_for_step(
+        &self,
+        w_hat: &SMatrix<T, H, N>,
+        qd: &SVector<T, N>,
+        dqd: &SVector<T, N>,
+        ddqd: &SVector<T, N>,
+        dddqd: &SVector<T, N>,
+        z2: &SVector<T, N>,
+        w_rate: &mut SMatrix<T, H, N>,
+    ) -> (SVector<T, N>, SVector<T, N>, [Option<T>; N]) {
         let mut delta_hat = SVector::zeros();
         let mut delta_hat_dot = SVector::zeros();
+        let mut slack = [None; N];
         let two: T = c(2.0);
         for (i, l) in self.cfg.layout.iter().enumerate() {
             let count = l.count.min(H);
@@ -488,22 +810,18 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             // (separable: as the log-derivative factor).
             match self.separable[i].as_ref() {
                 Some(sep) => {
-                    // Per axis a and coordinate v, at a·AXIS_MAX + v: the 1-D
-                    // factor of (30) and the log-derivative term −2k (χ_a − c_a) χ̇_a.
-                    // Built in place: only the entries in use are written.
-                    let mut table = [(T::zero(), T::zero()); TABLE];
-                    for a in 0..3 {
-                        for v in 0..sep.counts[a].min(AXIS_MAX) {
-                            let d = chi[a] - sep.values[a][v];
-                            table[(a * AXIS_MAX + v) & (TABLE - 1)] =
-                                (exp(-d * d * sep.k), -two * sep.k * d * dchi[a]);
-                        }
-                    }
+                    // Row a, entry v: the 1-D factor of (30) and the
+                    // log-derivative term of axis a's level v (`Separable::axis`).
+                    // (Three arrays, not one built by `from_fn`: that one was
+                    // assembled apart and then copied.)
+                    let table = sep.rows(&chi, &dchi);
+                    // (q, q̇) once per pair of levels, not once per node.
+                    let pairs = pair_table(&table[0], &table[1]);
                     let h_of = |j: usize| {
-                        // The mask is a no-op (indices < 3·AXIS_MAX by construction)
-                        // that proves the lookups in bounds to the optimiser.
-                        let [a, b, c] = sep.index[j].map(|x| &table[usize::from(x) & (TABLE - 1)]);
-                        (a.0 * b.0 * c.0, a.1 + b.1 + c.1) // (30), factored
+                        // In bounds: a `Pair` is below AXIS_MAX², a `Level` below AXIS_MAX.
+                        let (ab, c) = sep.index[j];
+                        let (ab, c) = (&pairs[ab.pos()], &table[2][c.pos()]);
+                        (ab.0 * c.0, ab.1 + c.1) // (30), factored
                     };
                     acc.nodes(w_hat, w_rate, i, count, self.cfg.w_dot_max[i], |j| {
                         let (hij, log_rate) = h_of(j);
@@ -512,8 +830,16 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
                 }
                 None => {
                     let h_of = |j: usize| {
-                        let d = chi - l.centres.column(j);
-                        let k = self.inv_two_b2[(j, i)];
+                        // Centre j and its 1/(2b²) by `get` (j < count ≤ H,
+                        // i < N: always there), so that this closure, when
+                        // not inlined, has no bounds check to panic on.
+                        let (Some(cj), Some(&k)) = (
+                            l.centres.as_slice().get(3 * j..3 * j + 3),
+                            self.inv_two_b2.as_slice().get(i * H + j),
+                        ) else {
+                            return (T::zero(), T::zero());
+                        };
+                        let d = chi - Vector3::from_column_slice(cj);
                         let hij = exp(-d.norm_squared() * k); // (30)
                         (hij, -hij * two * k * d.dot(&dchi))
                     };
@@ -522,8 +848,9 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             }
             delta_hat[i] = acc.y;
             delta_hat_dot[i] = acc.rate_dot_h + acc.dy;
+            slack[i] = acc.slack();
         }
-        (delta_hat, delta_hat_dot)
+        (delta_hat, delta_hat_dot, slack)
     }
 
     /// Network output Δ̂d_i = Ŵ_iᵀ h_i (29).
@@ -594,8 +921,66 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
         ) else {
             return;
         };
+        // (34) by forward Euler, then the clamp. Every reachable weight is
+        // strictly inside |w| < m := min(−W_min, W_max) ≤ the bounds, where
+        // the clamp is the identity: the first pass stores w + Ŵ̇ dt and
+        // only tests |w| < m (exact, no rounding); only when a weight is not
+        // inside (or NaN) does the second pass clamp what was stored, which
+        // gives clamp(w + Ŵ̇ dt, W_min, W_max) bit for bit.
+        let m = inner_bound(lo, hi);
+        let mut inside = true;
         for (w, r) in w.iter_mut().zip(r).take(count) {
-            *w = clamp(*w + *r * dt, lo, hi); // (34)
+            let x = *w + *r * dt; // (34)
+            inside &= x.abs() < m;
+            *w = x;
+        }
+        if !inside {
+            for w in w.iter_mut().take(count) {
+                *w = clamp(*w, lo, hi); // Property 5
+            }
+        }
+    }
+
+    /// [`advance_weights`](Self::advance_weights) after
+    /// [`evaluate_for_step`](Self::evaluate_for_step) with the same weights
+    /// and rates, given its `slack` for joint `i`: the same result bit for
+    /// bit, without the clamp when it cannot act. With every |Ŵ_j| < m/2
+    /// and |Ŵ̇_j| ≤ |Γ z2| (1 + O(ε)), |Γ z2| dt ≤ m/8 gives
+    /// |Ŵ_j + Ŵ̇_j dt| < 0.63 m < m ≤ min(−W_min, W_max) even after
+    /// rounding: the clamp is the identity. Otherwise every weight is
+    /// clamped, which is `advance_weights`' result too (there the clamp
+    /// acts on all or, when every weight is inside, on none, and inside it
+    /// is the identity); one pass of (34) serves both cases.
+    pub(crate) fn advance_weights_within(
+        &self,
+        w_hat: &mut SMatrix<T, H, N>,
+        w_rate: &SMatrix<T, H, N>,
+        i: usize,
+        dt: T,
+        slack: Option<T>,
+    ) {
+        let (Some(l), Some(&lo), Some(&hi)) = (
+            self.cfg.layout.get(i),
+            self.cfg.w_min.get(i),
+            self.cfg.w_max.get(i),
+        ) else {
+            return;
+        };
+        let count = l.count.min(H);
+        let (Some(w), Some(r)) = (
+            w_hat.as_mut_slice().chunks_exact_mut(H).nth(i),
+            w_rate.as_slice().chunks_exact(H).nth(i),
+        ) else {
+            return;
+        };
+        for (w, r) in w.iter_mut().zip(r).take(count) {
+            *w += *r * dt; // (34)
+        }
+        let clear = slack.is_some_and(|g| g * dt <= inner_bound(lo, hi) * c(0.125));
+        if !clear {
+            for w in w.iter_mut().take(count) {
+                *w = clamp(*w, lo, hi); // Property 5
+            }
         }
     }
 
@@ -606,6 +991,19 @@ impl<T: Real, const N: usize, const H: usize> RbfNetwork<T, N, H> {
             let (lo, hi) = (self.cfg.w_min[i], self.cfg.w_max[i]);
             col.apply(|w| *w = clamp(*w, lo, hi));
         }
+    }
+}
+
+/// min(−lo, hi) for lo ≤ 0 ≤ hi (what [`RbfConfig::validate`] admits):
+/// |w| < min(−lo, hi) implies lo < w < hi, with one `abs` and one
+/// comparison, both exact.
+#[inline(always)]
+fn inner_bound<T: Real>(lo: T, hi: T) -> T {
+    let neg = -lo;
+    if neg < hi {
+        neg
+    } else {
+        hi
     }
 }
 
@@ -804,6 +1202,60 @@ pub(crate) mod tests {
         assert!((rate.column(1) - a.h.column(1) * (25.0 * 5.0)).abs().max() < 1e-12);
     }
 
+    /// The advance without the clamp, when the evaluation's slack allows it,
+    /// is the advance with it bit for bit: weights far inside and at the
+    /// bounds, small and huge Γ z2, short and absurd dt, f32 and f64; both
+    /// branches of `advance_weights_within` are taken.
+    fn advance_within_matches_advance<T: Real>(net: &RbfNetwork<T, 2, 27>) {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut unit = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0 // [−1, 1)
+        };
+        let (mut fast, mut slow) = (0, 0);
+        for case in 0..4000 {
+            // Weight spread: far inside (m/4), near m/2, at and beyond the bounds.
+            let spread = [0.25, 0.55, 1.0, 1.2][case % 4];
+            let w = SMatrix::<T, 27, 2>::from_fn(|_, col| c(unit() * spread * [300.0, 200.0][col]));
+            let v = |s: f64, u: &mut dyn FnMut() -> f64| Vector2::new(c(s * u()), c(s * u()));
+            let (q, dq, ddq, j) = (
+                Vector2::new(c::<T>(1.0), c(0.2)) + v(0.5, &mut unit),
+                v(0.5, &mut unit),
+                v(0.6, &mut unit),
+                v(0.6, &mut unit),
+            );
+            let z2 = v([1e-3, 1.0, 1e3, 1e6][(case / 4) % 4], &mut unit);
+            let dt: T = c([1e-4, 1e-3, 0.1, 10.0][(case / 16) % 4]);
+            let mut rate = SMatrix::zeros();
+            let (_, _, slack) = net.evaluate_for_step(&w, &q, &dq, &ddq, &j, &z2, &mut rate);
+            for (i, &slack) in slack.iter().enumerate() {
+                let (mut a, mut b) = (w, w);
+                net.advance_weights(&mut a, &rate, i, dt);
+                net.advance_weights_within(&mut b, &rate, i, dt, slack);
+                // Equal with the same sign: the same bits (no NaN here).
+                let same = a.iter().zip(b.iter()).all(|(x, y)| {
+                    x == y && x.is_finite() && x.is_sign_negative() == y.is_sign_negative()
+                });
+                assert!(same, "case {case}, joint {i}");
+                let m = inner_bound(net.cfg.w_min[i], net.cfg.w_max[i]);
+                if slack.is_some_and(|g| g * dt <= m * c(0.125)) {
+                    fast += 1;
+                } else {
+                    slow += 1;
+                }
+            }
+        }
+        assert!(fast > 1000 && slow > 1000, "fast {fast}, slow {slow}");
+    }
+
+    #[test]
+    fn advance_within_matches_advance_f32_f64() {
+        advance_within_matches_advance(&crate::paper::rbf::<f32>().build().unwrap());
+        advance_within_matches_advance(&crate::paper::rbf::<f64>().build().unwrap());
+    }
+
     /// A grid of up to AXIS_MAX levels per axis takes the separable path, one
     /// of more the per-node path; both give the closed form of (29)–(30).
     #[test]
@@ -845,6 +1297,61 @@ pub(crate) mod tests {
                     < 1e-12
             );
         }
+    }
+
+    /// f32 takes 4 exponentials per joint of three-level axes ([`Trio`],
+    /// `Separable::rows`), f64 one per level; the f32 network agrees with
+    /// the f64 one to a few ulp of f32 near the grid and far from it (where
+    /// the factored form hands over to the direct one), and the sorted
+    /// levels change nothing in f64.
+    #[test]
+    fn factored_axes_agree_with_direct_form() {
+        let n32 = crate::paper::rbf::<f32>().build().unwrap();
+        let n64 = crate::paper::rbf::<f64>().build().unwrap();
+        for i in 0..2 {
+            let (s32, s64) = (n32.separable[i].unwrap(), n64.separable[i].unwrap());
+            assert!(s32.trio.iter().all(Option::is_some), "joint {i}");
+            assert!(s64.trio.iter().all(Option::is_none), "joint {i}");
+        }
+        let w64 = SMatrix::<f64, 27, 2>::from_fn(|r, c| 7.0 * r as f64 - 90.0 + 40.0 * c as f64);
+        let w32 = w64.map(|x| x as f32);
+        let mut worst: f64 = 0.0;
+        // From the centre of the grid out to far beyond it (h ~ 0).
+        for step in 0..400 {
+            let t = step as f64 * 0.05;
+            let q = Vector2::new(
+                1.0 + 0.5 * (1.3 * t).sin() * t,
+                0.2 + 0.3 * (0.7 * t).cos() * t,
+            );
+            let dq = Vector2::new(0.6 * (0.9 * t).cos() * t, -0.4 * (1.1 * t).sin());
+            let ddq = Vector2::new(-0.7 * (0.5 * t).sin() * t, 0.9 * (0.3 * t).cos() * t);
+            let j = Vector2::new(0.3 * t.cos(), -0.2 * t.sin());
+            let z2 = Vector2::new(0.01 * t.sin(), -0.02);
+            let e64 = n64.evaluate(&w64, &q, &dq, &ddq, &j, &z2);
+            let a = n64.activations(&q, &dq, &ddq, &j);
+            // f64: the separable form (sorted levels) against the closed form.
+            assert!((e64.delta_hat - n64.output(&w64, &a.h)).abs().max() < 1e-12);
+            let f = |v: Vector2<f64>| v.map(|x| x as f32);
+            let e32 = n32.evaluate(&w32, &f(q), &f(dq), &f(ddq), &f(j), &f(z2));
+            for r in 0..27 {
+                for c in 0..2 {
+                    let (have, want) = (f64::from(e32.w_rate[(r, c)]), e64.w_rate[(r, c)]);
+                    let scale = (n64.cfg.gamma[c] * z2[c]).abs().max(1e-30);
+                    worst = worst.max((have - want).abs() / scale);
+                }
+            }
+            for c in 0..2 {
+                let scale = w64.column(c).abs().sum();
+                let (have, want) = (f64::from(e32.delta_hat[c]), e64.delta_hat[c]);
+                assert!(
+                    (have - want).abs() <= 1e-6 * scale,
+                    "t {t}: {have} vs {want}"
+                );
+            }
+        }
+        // The rates are Γ z2 h: h to within 1e-6 absolute (a few ulp of 1
+        // plus the rounding of the f32 inputs).
+        assert!(worst < 1e-6, "worst |Δh| = {worst}");
     }
 
     #[test]
