@@ -21,7 +21,7 @@
 //! bit for bit.
 
 use crate::integrate::RK4_STAGE_TIMES;
-use crate::physics::{LimitState, Physics, PlantModel};
+use crate::physics::{AirSeries, LimitState, Physics, PlantModel};
 use crate::plant::{JointPlant, OdeState, Plant};
 use crate::reference::Sinusoid;
 use hydro_core::hydraulics::Kinematics;
@@ -212,7 +212,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         x: &ArmState<N>,
         u: &SVector<f64, N>,
     ) -> (SVector<f64, N>, SVector<f64, N>) {
-        self.pressure_rates_with(kin, &self.disturbance.tau2.value(t), x, u)
+        self.pressure_rates_with(kin, &self.disturbance.tau2.value(t), x, u, Air::Direct)
     }
 
     /// [`pressure_rates`](Self::pressure_rates) with τ2 given (its value at
@@ -223,6 +223,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau2: &SVector<f64, N>,
         x: &ArmState<N>,
         u: &SVector<f64, N>,
+        air: Air<'_, N>,
     ) -> (SVector<f64, N>, SVector<f64, N>) {
         let h = &self.hydraulics;
         if self.physics.model == PlantModel::Ideal {
@@ -230,14 +231,11 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         }
         let (q1, q2) = h.valve_flows(u, &x.p1, &x.p2); // (9)–(10)
         let beta_l = h.supply.bulk_modulus_pa;
-        let fluid = &self.physics.fluid;
         let mut dp1 = SVector::zeros();
         let mut dp2 = SVector::zeros();
+        let [beta_1, beta_2] = self.bulk_moduli(x, air); // (P1)
         for (i, (j, l)) in h.joints.iter().zip(&self.physics.joints).enumerate() {
-            let (b1, b2) = (
-                fluid.bulk_modulus(beta_l, x.p1[i]),
-                fluid.bulk_modulus(beta_l, x.p2[i]),
-            ); // (P1)
+            let (b1, b2) = (beta_1[i], beta_2[i]);
             let dxa = kin.ja[i] * x.dq[i];
             let leak = j.leakage * (x.p1[i] - x.p2[i]);
             let d = tau2[i] / (j.area_1 + j.area_2) / beta_l;
@@ -247,6 +245,46 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
             // (P2)
         }
         (dp1, dp2)
+    }
+
+    /// β(P1), β(P2) of (P1) in every chamber, the free air as `air` says.
+    #[inline(always)]
+    fn bulk_moduli(&self, x: &ArmState<N>, air: Air<'_, N>) -> [[f64; N]; 2] {
+        let beta_l = self.hydraulics.supply.bulk_modulus_pa;
+        let fluid = &self.physics.fluid;
+        let p = [&x.p1, &x.p2];
+        let mut beta = [[0.0; N]; 2];
+        match air {
+            Air::Direct => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        beta[c][i] = fluid.bulk_modulus(beta_l, p[c][i]);
+                    }
+                }
+            }
+            Air::Anchor(a) => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        let pg = fluid.air_pressure(p[c][i]);
+                        let xf = fluid.air_fraction(pg);
+                        (a.pg[c][i], a.inv_pg[c][i], a.x[c][i]) = (pg, 1.0 / pg, xf);
+                        beta[c][i] = fluid.mixture_modulus_one_division(beta_l, pg, xf);
+                    }
+                }
+            }
+            Air::Near(a, series) => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        let pg = fluid.air_pressure(p[c][i]);
+                        let xf = series
+                            .fraction_near(a.x[c][i], a.pg[c][i], a.inv_pg[c][i], pg)
+                            .unwrap_or_else(|| fluid.air_fraction(pg));
+                        beta[c][i] = fluid.mixture_modulus_one_division(beta_l, pg, xf);
+                    }
+                }
+            }
+        }
+        beta
     }
 
     /// The true lumped uncertainty Δd of (28) against a nominal model:
@@ -264,6 +302,29 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     }
 }
 
+/// The free air x of (P1) in every chamber at an RK4 step's first stage,
+/// with the air partial pressures p_g it was evaluated at (index 0: P1,
+/// 1: P2), the anchor of the later stages' [`AirSeries`].
+#[derive(Debug, Clone, Copy)]
+struct AirAnchor<const N: usize> {
+    pg: [[f64; N]; 2],
+    inv_pg: [[f64; N]; 2],
+    x: [[f64; N]; 2],
+}
+
+/// How the physical plant's derivative evaluates the free air of (P1).
+enum Air<'a, const N: usize> {
+    /// [`crate::physics::Fluid::bulk_modulus`]: one `powf` per chamber.
+    Direct,
+    /// One `powf` per chamber, kept as the anchor of the later stages
+    /// (and (P1) with one division).
+    Anchor(&'a mut AirAnchor<N>),
+    /// The series about the anchor, `powf` only where a pressure moved by
+    /// more than [`crate::physics::AIR_SERIES_RADIUS`] of it (and (P1) with
+    /// one division).
+    Near(&'a AirAnchor<N>, &'a AirSeries),
+}
+
 impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// ẋ of (1) and (8) or (P2) with the disturbances' values τ1, τ2 at the
     /// state's time given.
@@ -273,11 +334,12 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau2: &SVector<f64, N>,
         x: &ArmState<N>,
         u: &SVector<f64, N>,
+        air: Air<'_, N>,
     ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
         let kin = self.hydraulics.kinematics(&x.q);
         let ddq = self.acceleration_with(&kin, tau1, x);
-        let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u); // (8) or (P2)
+        let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u, air); // (8) or (P2)
         ArmState {
             q: x.dq,
             dq: ddq,
@@ -294,17 +356,41 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 
     fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
         let d = &self.disturbance;
-        self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u)
+        self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u, Air::Direct)
     }
 
     /// τ1 and τ2 at t, t + h/2 and t + h from one sin_cos per joint for t and
-    /// one for h/2 ([`Sinusoid::at_rk4_times`]).
+    /// one for h/2 ([`Sinusoid::at_rk4_times`]). Under the physical model
+    /// the free air of (P1) takes one `powf` per chamber at the first stage
+    /// and the [`AirSeries`] about it at the other three (`powf` again only
+    /// where a pressure moved by more than 2⁻⁷ within the step); (P1) is
+    /// then evaluated with one division. With hydro-core's `f64-libm`
+    /// ([`hydro_core::real::F64_LIBM`]) every stage evaluates
+    /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
+    /// does (the library's results bit for bit).
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
         let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
         let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
+        if hydro_core::real::F64_LIBM || self.physics.model == PlantModel::Ideal {
+            return crate::integrate::rk4(t, x, h, |s, _, x| {
+                let at = RK4_STAGE_TIMES[s & 3];
+                self.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
+            });
+        }
+        let series = AirSeries::new(self.physics.fluid.polytropic_index);
+        let mut anchor = AirAnchor {
+            pg: [[0.0; N]; 2],
+            inv_pg: [[0.0; N]; 2],
+            x: [[0.0; N]; 2],
+        };
         crate::integrate::rk4(t, x, h, |s, _, x| {
             let at = RK4_STAGE_TIMES[s & 3];
-            self.derivative_with(&tau1[at], &tau2[at], x, u)
+            let air = if s == 0 {
+                Air::Anchor(&mut anchor)
+            } else {
+                Air::Near(&anchor, &series)
+            };
+            self.derivative_with(&tau1[at], &tau2[at], x, u, air)
         })
     }
 
@@ -371,5 +457,72 @@ impl<A: ArmDynamics<f64, N>, const N: usize> JointPlant<N> for HydraulicArm<A, N
             p1: SVector::repeat(1e-3),
             p2: SVector::repeat(1e-3),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use hydro_core::na::Vector2;
+
+    /// The RK4 step's free air (one `powf` per chamber at the first stage,
+    /// the series about it at the others, (P1) with one division) against
+    /// every stage evaluating [`crate::physics::Fluid::bulk_modulus`], with
+    /// the same disturbance values: within 2e-15 of the step's scale
+    /// (|x| + 6 h |k1|) per component (measured 2.2e-16), over states near
+    /// the paper's and
+    /// pushed ones whose pressures move by more than 2⁻⁷ within the step
+    /// (the `powf` fallback); bit for bit with `f64-libm`; NaN stays NaN.
+    #[test]
+    fn rk4_step_free_air_matches_the_direct_modulus() {
+        let setup = Scenario::paper().build::<2>().expect("shipped scenario");
+        let plant = setup.plant;
+        let (t, h) = (1.3, 1e-4);
+        let direct = |x: &ArmState<2>, u: &Vector2<f64>, h: f64| {
+            let tau1 = plant.disturbance.tau1.at_rk4_times(t, h);
+            let tau2 = plant.disturbance.tau2.at_rk4_times(t, h);
+            crate::integrate::rk4(t, x, h, |s, _, x| {
+                let at = RK4_STAGE_TIMES[s & 3];
+                plant.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
+            })
+        };
+        let mut worst = 0.0_f64;
+        for k in 0..400 {
+            let f = f64::from(k);
+            let mut x = setup.x0;
+            x.q += Vector2::new(0.1 * (0.37 * f).sin(), 0.1 * (0.71 * f).cos());
+            x.dq = Vector2::new(0.5 * (1.3 * f).sin(), 0.5 * (0.9 * f).cos());
+            x.p1 += Vector2::new(1e6 * (0.53 * f).cos(), 1e6 * (0.29 * f).sin());
+            // Every fourth state a drained chamber 2 on joint 1 under full
+            // command: its pressure moves by far more than 2⁻⁷ in a step.
+            if k % 4 == 0 {
+                x.p2[0] = 2e4 * (1.0 + (0.11 * f).sin());
+            }
+            let u = Vector2::new(10.0 * (0.77 * f).sin(), 10.0 * (0.41 * f).cos());
+            let (got, want) = (plant.rk4_step(t, &x, &u, h), direct(&x, &u, h));
+            if hydro_core::real::F64_LIBM {
+                assert_eq!(got, want, "state {k}");
+                continue;
+            }
+            let k1 = plant.derivative_with(
+                &plant.disturbance.tau1.value(t),
+                &plant.disturbance.tau2.value(t),
+                &x,
+                &u,
+                Air::Direct,
+            );
+            let (g, w, x0, d) = (got.to_flat(), want.to_flat(), x.to_flat(), k1.to_flat());
+            for i in 0..8 {
+                let scale = x0[i].abs() + 6.0 * h * d[i].abs();
+                worst = worst.max((g[i] - w[i]).abs() / scale);
+            }
+        }
+        println!("free air in the RK4 step: worst {worst:e} of the step's scale");
+        assert!(worst <= 2e-15, "{worst:e}");
+        let mut x = setup.x0;
+        x.p1[1] = f64::NAN;
+        let y = plant.rk4_step(t, &x, &Vector2::new(1.0, 1.0), h);
+        assert!(!y.is_finite());
     }
 }

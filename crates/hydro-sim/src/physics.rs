@@ -171,14 +171,112 @@ impl Fluid {
     /// assert_eq!(f.bulk_modulus(7e8, f.floor_pa() - 1e4), at);
     /// ```
     pub fn bulk_modulus(&self, beta_l: f64, p: f64) -> f64 {
-        let pg0 = self.atmospheric_pa - self.vapour_pa;
-        let pg = p - self.floor_pa(); // p_g = p + p_atm − p_v
+        let pg = self.air_pressure(p);
         if pg.is_nan() {
             return f64::NAN; // the runner reports the non-finite state
         }
-        let pg = pg.max(FLOOR_EPSILON * pg0);
-        let x = self.entrained_air * (pg0 / pg).powf(1.0 / self.polytropic_index);
+        self.mixture_modulus(beta_l, pg, self.air_fraction(pg))
+    }
+
+    /// The air's partial pressure p_g = p + p_atm − p_v at gauge pressure
+    /// `p`, held at [`FLOOR_EPSILON`] p_g0 below that (NaN for a NaN
+    /// pressure): the p_g at which (P1) is evaluated.
+    #[inline]
+    pub fn air_pressure(&self, p: f64) -> f64 {
+        let pg0 = self.atmospheric_pa - self.vapour_pa;
+        let pg = p - self.floor_pa(); // p_g = p + p_atm − p_v
+        if pg.is_nan() {
+            return f64::NAN;
+        }
+        pg.max(FLOOR_EPSILON * pg0)
+    }
+
+    /// The free air per volume of liquid x = α (p_g0 / p_g)^(1/n) at the
+    /// air partial pressure `pg` (one `powf`).
+    #[inline]
+    pub fn air_fraction(&self, pg: f64) -> f64 {
+        let pg0 = self.atmospheric_pa - self.vapour_pa;
+        self.entrained_air * (pg0 / pg).powf(1.0 / self.polytropic_index)
+    }
+
+    /// (P1) from the air partial pressure `pg` and the free air `x` at it:
+    /// β = βl (1 + x) / (1 + x βl / (n p_g)).
+    #[inline]
+    pub fn mixture_modulus(&self, beta_l: f64, pg: f64, x: f64) -> f64 {
         beta_l * (1.0 + x) / (1.0 + x * beta_l / (self.polytropic_index * pg)) // (P1)
+    }
+
+    /// [`mixture_modulus`](Self::mixture_modulus) with one division instead
+    /// of two: β = βl (1 + x) n p_g / (n p_g + x βl), the same value but for
+    /// rounding (within 4 ε relative, tested).
+    #[inline]
+    pub fn mixture_modulus_one_division(&self, beta_l: f64, pg: f64, x: f64) -> f64 {
+        let npg = self.polytropic_index * pg;
+        beta_l * (1.0 + x) * npg / (npg + x * beta_l) // (P1)
+    }
+}
+
+/// |p_g / p_ga − 1| up to which [`AirSeries::fraction_near`] applies.
+pub const AIR_SERIES_RADIUS: f64 = 1.0 / 128.0;
+
+/// The free air x(p_g) of (P1) near an anchor (p_ga, x_a) where it is
+/// known, without a power: x(p_g) = x_a (p_ga / p_g)^(1/n) = x_a (1 + ε)^(−1/n)
+/// with ε = p_g / p_ga − 1, by the binomial series Σ_k C(−1/n, k) ε^k to
+/// degree 7 for |ε| ≤ [`AIR_SERIES_RADIUS`] = 2⁻⁷.
+///
+/// Every |C(−1/n, k)| ≤ 1 for n ≥ 1, so the truncation is at most
+/// |ε|⁸ / (1 − |ε|) ≤ 2⁻⁵⁶ · 1.008 relative; with the rounding of ε and of
+/// the Horner sum the result is within 4 ε_mach (ε_mach = 2⁻⁵²) of
+/// x_a (p_ga / p_g)^(1/n) evaluated exactly (tested against `powf`). The RK4
+/// step of [`crate::hydraulic_arm::HydraulicArm`] anchors its stages 2–4 at
+/// stage 1, whose pressures differ by less than 2⁻⁸ relative in the
+/// shipped scenarios' closed loops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AirSeries {
+    /// C(−1/n, k) for k = 1..=7.
+    coefficients: [f64; 7],
+}
+
+impl AirSeries {
+    /// The series for the polytropic index `n` (≥ 1).
+    pub fn new(polytropic_index: f64) -> Self {
+        // 1/(k + 1), rounded: a coefficient's relative error of a few ε_mach
+        // moves the sum by less than |ε| ε_mach relative.
+        const INV: [f64; 7] = [1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 1.0 / 6.0, 1.0 / 7.0];
+        let a = -1.0 / polytropic_index;
+        let mut coefficients = [0.0; 7];
+        let mut c = 1.0;
+        for (k, slot) in coefficients.iter_mut().enumerate() {
+            // C(a, k + 1) = C(a, k) (a − k) / (k + 1)
+            c *= (a - k as f64) * INV[k];
+            *slot = c;
+        }
+        Self { coefficients }
+    }
+
+    /// x at `pg` from x_a = `x_anchor` at p_ga with 1/p_ga = `inv_pg_anchor`,
+    /// or `None` if |p_g/p_ga − 1| > [`AIR_SERIES_RADIUS`] (or NaN).
+    #[inline]
+    pub fn fraction_near(
+        &self,
+        x_anchor: f64,
+        pg_anchor: f64,
+        inv_pg_anchor: f64,
+        pg: f64,
+    ) -> Option<f64> {
+        let e = (pg - pg_anchor) * inv_pg_anchor;
+        if !(e.abs() <= AIR_SERIES_RADIUS) {
+            return None;
+        }
+        let c = &self.coefficients;
+        let s = c[6];
+        let s = s * e + c[5];
+        let s = s * e + c[4];
+        let s = s * e + c[3];
+        let s = s * e + c[2];
+        let s = s * e + c[1];
+        let s = s * e + c[0];
+        Some(x_anchor + x_anchor * (s * e))
     }
 }
 
@@ -436,6 +534,61 @@ mod tests {
             assert!(b > last && b < el, "p = {p}: {b}");
             last = b;
         }
+    }
+
+    /// The series about an anchor against `powf` at the point, over
+    /// polytropic indices 1 to 1.4, anchors from the held floor to 30 MPa
+    /// and |ε| up to the radius: within 4 ε_mach (the anchor's own `powf`
+    /// and the one at the point each round too); `None` beyond the radius
+    /// and for NaN.
+    #[test]
+    fn air_series_matches_the_power_near_its_anchor() {
+        let mut worst = 0.0_f64;
+        for n in [1.0, 1.2, 1.4] {
+            let f = Fluid {
+                polytropic_index: n,
+                ..fluid(1e3)
+            };
+            let series = AirSeries::new(n);
+            let pg0 = f.atmospheric_pa - f.vapour_pa;
+            for pg_a in [FLOOR_EPSILON * pg0, 1e3, 3.3e4, pg0, 1e6, 4.7e6, 1e7, 3e7] {
+                let x_a = f.air_fraction(pg_a);
+                // Up to the radius, less a rounding of ε's own.
+                for k in -64..=64 {
+                    let e = AIR_SERIES_RADIUS * f64::from(k) / 64.0 * (1.0 - 1e-12);
+                    let pg = pg_a * (1.0 + e);
+                    let got = series.fraction_near(x_a, pg_a, 1.0 / pg_a, pg).unwrap();
+                    let want = f.air_fraction(pg);
+                    worst = worst.max((got / want - 1.0).abs() / f64::EPSILON);
+                }
+                let far = pg_a * (1.0 + 1.01 * AIR_SERIES_RADIUS);
+                assert_eq!(series.fraction_near(x_a, pg_a, 1.0 / pg_a, far), None);
+                assert_eq!(series.fraction_near(x_a, pg_a, 1.0 / pg_a, f64::NAN), None);
+            }
+        }
+        println!("air series: worst {worst} ε against powf");
+        assert!(worst <= 4.0, "{worst} ε");
+    }
+
+    /// (P1) with one division against the formula as written: within 4 ε
+    /// relative from the floor to 40 MPa.
+    #[test]
+    fn one_division_modulus_matches_the_formula() {
+        let f = fluid(1e3);
+        let mut worst = 0.0_f64;
+        for k in 0..4000 {
+            let p = f.floor_pa() + f64::from(k) * 1e4 - 10.0;
+            let pg = f.air_pressure(p);
+            let x = f.air_fraction(pg);
+            let (a, b) = (
+                f.mixture_modulus(7e8, pg, x),
+                f.mixture_modulus_one_division(7e8, pg, x),
+            );
+            assert_eq!(a, f.bulk_modulus(7e8, p));
+            worst = worst.max((b / a - 1.0).abs() / f64::EPSILON);
+        }
+        println!("one division: worst {worst} ε");
+        assert!(worst <= 4.0, "{worst} ε");
     }
 
     #[test]
