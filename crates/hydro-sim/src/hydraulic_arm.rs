@@ -26,7 +26,8 @@ use crate::plant::{JointPlant, OdeState, Plant};
 use crate::reference::Sinusoid;
 use hydro_core::hydraulics::Kinematics;
 use hydro_core::na::{SMatrix, SVector};
-use hydro_core::{ArmDynamics, Hydraulics, Measurement, Reference};
+use hydro_core::real::sin_cos;
+use hydro_core::{Actuator, ArmDynamics, Hydraulics, Measurement, Reference};
 
 /// The physical state [q, q̇, P1, P2].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -163,7 +164,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// depend on the valve command: the valve acts on the pressure rates),
     /// with the end stops' torques under the physical model.
     pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
-        let kin = self.hydraulics.kinematics(&x.q);
+        let kin = self.kinematics_without_slope(&x.q);
         self.acceleration_with(&kin, &self.disturbance.tau1.value(t), x)
     }
 
@@ -245,6 +246,35 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
             // (P2)
         }
         (dp1, dp2)
+    }
+
+    /// Ja and the chamber volumes V1, V2 at `q` by the arithmetic of
+    /// [`hydro_core::Hydraulics::kinematics`] (the same values bit for bit),
+    /// without the slope ∂Ja/∂q that the plant does not use (a division per
+    /// cylinder): `ja_slope` is left zero.
+    #[inline]
+    fn kinematics_without_slope(&self, q: &SVector<f64, N>) -> Kinematics<f64, N> {
+        let mut k = Kinematics {
+            ja: SVector::zeros(),
+            ja_slope: SVector::zeros(),
+            v1: SVector::zeros(),
+            v2: SVector::zeros(),
+        };
+        for (i, j) in self.hydraulics.joints.iter().enumerate() {
+            let (xa, ja) = match j.actuator {
+                Actuator::Cylinder(cy) => {
+                    let (sin, cos) = sin_cos(q[i] + cy.theta0_rad);
+                    let d12 = cy.d1_m * cy.d2_m;
+                    let l = (cy.d1_m * cy.d1_m + cy.d2_m * cy.d2_m - 2.0 * d12 * cos).sqrt();
+                    (l - cy.d0_m, d12 * sin / l) // (6), (7)
+                }
+                Actuator::Rotary => (q[i], 1.0),
+            };
+            k.ja[i] = ja;
+            k.v1[i] = j.dead_volume_1_m3 + j.area_1 * xa; // (8)
+            k.v2[i] = j.dead_volume_2_m3 - j.area_2 * xa; // (8)
+        }
+        k
     }
 
     /// β(P1), β(P2) of (P1) in every chamber, the free air as `air` says.
@@ -337,7 +367,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         air: Air<'_, N>,
     ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
-        let kin = self.hydraulics.kinematics(&x.q);
+        let kin = self.kinematics_without_slope(&x.q);
         let ddq = self.acceleration_with(&kin, tau1, x);
         let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u, air); // (8) or (P2)
         ArmState {
@@ -465,6 +495,21 @@ mod tests {
     use super::*;
     use crate::scenario::Scenario;
     use hydro_core::na::Vector2;
+
+    /// The plant's kinematics are hydro-core's, bit for bit (Ja, V1, V2),
+    /// over the paper's joint range and beyond.
+    #[test]
+    fn kinematics_without_slope_equal_hydro_core_s() {
+        let plant = Scenario::paper().build::<2>().expect("shipped scenario").plant;
+        for k in 0..2000 {
+            let q = Vector2::new(0.01 + f64::from(k) * 1e-3, -1.0 + f64::from(k) * 1.1e-3);
+            let (a, b) = (
+                plant.kinematics_without_slope(&q),
+                plant.hydraulics.kinematics(&q),
+            );
+            assert_eq!((a.ja, a.v1, a.v2), (b.ja, b.v1, b.v2), "q = {q:?}");
+        }
+    }
 
     /// The RK4 step's free air (one `powf` per chamber at the first stage,
     /// the series about it at the others, (P1) with one division) against
