@@ -23,7 +23,7 @@
 use crate::integrate::RK4_STAGE_TIMES;
 use crate::physics::{AirSeries, LimitState, Physics, PlantModel};
 use crate::plant::{JointPlant, OdeState, Plant};
-use crate::reference::Sinusoid;
+use crate::reference::{small_sin_cos, Sinusoid};
 use hydro_core::hydraulics::Kinematics;
 use hydro_core::na::{SMatrix, SVector};
 use hydro_core::real::sin_cos;
@@ -254,6 +254,15 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// cylinder): `ja_slope` is left zero.
     #[inline]
     fn kinematics_without_slope(&self, q: &SVector<f64, N>) -> Kinematics<f64, N> {
+        self.kinematics_at_stage(q, &mut Air::Direct)
+    }
+
+    /// [`kinematics_without_slope`](Self::kinematics_without_slope) with
+    /// the cylinders' sin φ, cos φ (φ = q + θ0, (6)) as `air` says: by
+    /// `sin_cos` ([`Air::Direct`]; at [`Air::Anchor`] also kept as the
+    /// anchor), or by [`sin_cos_near`] the anchor ([`Air::Near`]).
+    #[inline(always)]
+    fn kinematics_at_stage(&self, q: &SVector<f64, N>, air: &mut Air<'_, N>) -> Kinematics<f64, N> {
         let mut k = Kinematics {
             ja: SVector::zeros(),
             ja_slope: SVector::zeros(),
@@ -263,7 +272,16 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         for (i, j) in self.hydraulics.joints.iter().enumerate() {
             let (xa, ja) = match j.actuator {
                 Actuator::Cylinder(cy) => {
-                    let (sin, cos) = sin_cos(q[i] + cy.theta0_rad);
+                    let phi = q[i] + cy.theta0_rad;
+                    let (sin, cos) = match air {
+                        Air::Direct => sin_cos(phi),
+                        Air::Anchor(a) => {
+                            let sc = sin_cos(phi);
+                            (a.phi[i], a.sin[i], a.cos[i]) = (phi, sc.0, sc.1);
+                            sc
+                        }
+                        Air::Near(a, _) => sin_cos_near(a.phi[i], a.sin[i], a.cos[i], phi),
+                    };
                     let d12 = cy.d1_m * cy.d2_m;
                     let l = (cy.d1_m * cy.d1_m + cy.d2_m * cy.d2_m - 2.0 * d12 * cos).sqrt();
                     (l - cy.d0_m, d12 * sin / l) // (6), (7)
@@ -334,24 +352,60 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
 
 /// The free air x of (P1) in every chamber at an RK4 step's first stage,
 /// with the air partial pressures p_g it was evaluated at (index 0: P1,
-/// 1: P2), the anchor of the later stages' [`AirSeries`].
+/// 1: P2), the anchor of the later stages' [`AirSeries`]; and the
+/// cylinders' angles φ = q + θ0 of (6) there with their sines and cosines,
+/// the anchor of the later stages' [`sin_cos_near`] (unused for a rotary
+/// actuator).
 #[derive(Debug, Clone, Copy)]
 struct AirAnchor<const N: usize> {
     pg: [[f64; N]; 2],
     inv_pg: [[f64; N]; 2],
     x: [[f64; N]; 2],
+    phi: [f64; N],
+    sin: [f64; N],
+    cos: [f64; N],
 }
 
-/// How the physical plant's derivative evaluates the free air of (P1).
+/// |φ − φa| up to which [`sin_cos_near`] adds angles (beyond: `sin_cos`).
+const ANGLE_NEAR_RADIUS: f64 = 1.0 / 32.0;
+
+/// (sin φ, cos φ) from (sin φa, cos φa) = (`sin_a`, `cos_a`) at a nearby
+/// angle φa by the angle addition
+/// sin φ = sin φa cos δ + cos φa sin δ, cos φ = cos φa cos δ − sin φa sin δ,
+/// δ = φ − φa (exact by Sterbenz's lemma for φa/2 ≤ φ ≤ 2 φa), with
+/// (sin δ, cos δ) from [`small_sin_cos`]'s Taylor polynomials (within an
+/// ulp) for |δ| ≤ [`ANGLE_NEAR_RADIUS`] = 2⁻⁵; `sin_cos(φ)` beyond (and for
+/// NaN).
+///
+/// Bound: with (sin φa, cos φa) within an ulp of the exact values (as
+/// `sin_cos` is), each result is within 4 ε_mach (ε_mach = 2⁻⁵²) absolute
+/// of the exact sin φ, cos φ: |sin φa| (2 ε + ε/2) from the anchor and cos δ,
+/// |sin δ| ≤ 2⁻⁵ times 3 ε from the other product, ε/2 from the sum
+/// (tested by a dense sweep against the library's sin and cos). The RK4
+/// step's stages 2–4 move the angles by at most h |q̇| about the first
+/// stage's (inside 2⁻⁵ for |q̇| < 300 rad/s at the shipped h = 10⁻⁴ s).
+#[inline(always)]
+fn sin_cos_near(phi_a: f64, sin_a: f64, cos_a: f64, phi: f64) -> (f64, f64) {
+    let d = phi - phi_a;
+    if !(d.abs() <= ANGLE_NEAR_RADIUS) {
+        return sin_cos(phi);
+    }
+    let (sd, cd) = small_sin_cos(d);
+    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+}
+
+/// How the physical plant's derivative evaluates the free air of (P1) and
+/// the cylinders' sin φ, cos φ of (6).
 enum Air<'a, const N: usize> {
-    /// [`crate::physics::Fluid::bulk_modulus`]: one `powf` per chamber.
+    /// [`crate::physics::Fluid::bulk_modulus`]: one `powf` per chamber;
+    /// one `sin_cos` per cylinder.
     Direct,
-    /// One `powf` per chamber, kept as the anchor of the later stages
-    /// (and (P1) with one division).
+    /// One `powf` per chamber and one `sin_cos` per cylinder, kept as the
+    /// anchor of the later stages (and (P1) with one division).
     Anchor(&'a mut AirAnchor<N>),
     /// The series about the anchor, `powf` only where a pressure moved by
     /// more than [`crate::physics::AIR_SERIES_RADIUS`] of it (and (P1) with
-    /// one division).
+    /// one division); [`sin_cos_near`] the anchor's angles.
     Near(&'a AirAnchor<N>, &'a AirSeries),
 }
 
@@ -364,10 +418,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau2: &SVector<f64, N>,
         x: &ArmState<N>,
         u: &SVector<f64, N>,
-        air: Air<'_, N>,
+        mut air: Air<'_, N>,
     ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
-        let kin = self.kinematics_without_slope(&x.q);
+        let kin = self.kinematics_at_stage(&x.q, &mut air);
         let ddq = self.acceleration_with(&kin, tau1, x);
         let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u, air); // (8) or (P2)
         ArmState {
@@ -394,7 +448,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     /// the free air of (P1) takes one `powf` per chamber at the first stage
     /// and the [`AirSeries`] about it at the other three (`powf` again only
     /// where a pressure moved by more than 2⁻⁷ within the step); (P1) is
-    /// then evaluated with one division. With hydro-core's `f64-libm`
+    /// then evaluated with one division. Likewise the cylinders' sin φ,
+    /// cos φ of (6): one `sin_cos` per cylinder at the first stage, the
+    /// angle addition [`sin_cos_near`] it at the other three (within
+    /// 4 ε_mach absolute). With hydro-core's `f64-libm`
     /// ([`hydro_core::real::F64_LIBM`]) every stage evaluates
     /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
     /// does (the library's results bit for bit).
@@ -412,6 +469,9 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
             pg: [[0.0; N]; 2],
             inv_pg: [[0.0; N]; 2],
             x: [[0.0; N]; 2],
+            phi: [0.0; N],
+            sin: [0.0; N],
+            cos: [0.0; N],
         };
         crate::integrate::rk4(t, x, h, |s, _, x| {
             let at = RK4_STAGE_TIMES[s & 3];
@@ -500,7 +560,10 @@ mod tests {
     /// over the paper's joint range and beyond.
     #[test]
     fn kinematics_without_slope_equal_hydro_core_s() {
-        let plant = Scenario::paper().build::<2>().expect("shipped scenario").plant;
+        let plant = Scenario::paper()
+            .build::<2>()
+            .expect("shipped scenario")
+            .plant;
         for k in 0..2000 {
             let q = Vector2::new(0.01 + f64::from(k) * 1e-3, -1.0 + f64::from(k) * 1.1e-3);
             let (a, b) = (
@@ -511,9 +574,36 @@ mod tests {
         }
     }
 
+    /// [`sin_cos_near`] within its bound, 4 ε_mach absolute, of the
+    /// library's sin and cos: a dense sweep of anchors φa over [−4, 4] rad
+    /// (the cylinders' angles lie in (0, π)) and of δ over ±2⁻⁵, the
+    /// anchor's sine and cosine from `sin_cos` (hydro-core's, as the RK4
+    /// step takes them); `sin_cos` beyond 2⁻⁵ and for NaN.
+    #[test]
+    fn sin_cos_near_within_4_eps_of_the_library() {
+        let mut worst = 0.0_f64;
+        for ka in 0..4001 {
+            let phi_a = -4.0 + f64::from(ka) * 2e-3 + 1e-7 * f64::from(ka % 7);
+            let (sa, ca) = sin_cos(phi_a);
+            for kd in -200..=200 {
+                let phi = phi_a + f64::from(kd) / 200.0 * ANGLE_NEAR_RADIUS;
+                let (s, c) = sin_cos_near(phi_a, sa, ca, phi);
+                worst = worst.max((s - phi.sin()).abs()).max((c - phi.cos()).abs());
+            }
+        }
+        let worst = worst / f64::EPSILON;
+        println!("sin_cos_near: worst {worst} ε_mach absolute");
+        assert!(worst <= 4.0, "{worst}");
+        let (sa, ca) = sin_cos(1.0);
+        assert_eq!(sin_cos_near(1.0, sa, ca, 1.04), sin_cos(1.04));
+        assert!(sin_cos_near(1.0, sa, ca, f64::NAN).0.is_nan());
+    }
+
     /// The RK4 step's free air (one `powf` per chamber at the first stage,
     /// the series about it at the others, (P1) with one division) against
-    /// every stage evaluating [`crate::physics::Fluid::bulk_modulus`], with
+    /// every stage evaluating [`crate::physics::Fluid::bulk_modulus`], and
+    /// its cylinder angles (`sin_cos` at the first stage, [`sin_cos_near`]
+    /// it at the others) against `sin_cos` at every stage, with
     /// the same disturbance values: within 2e-15 of the step's scale
     /// (|x| + 6 h |k1|) per component (measured 2.2e-16), over states near
     /// the paper's and
