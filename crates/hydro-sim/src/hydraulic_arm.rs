@@ -387,7 +387,7 @@ const ANGLE_NEAR_RADIUS: f64 = 1.0 / 32.0;
 #[inline(always)]
 fn sin_cos_near(phi_a: f64, sin_a: f64, cos_a: f64, phi: f64) -> (f64, f64) {
     let d = phi - phi_a;
-    if !(d.abs() <= ANGLE_NEAR_RADIUS) {
+    if d.is_nan() || d.abs() > ANGLE_NEAR_RADIUS {
         return sin_cos(phi);
     }
     let (sd, cd) = small_sin_cos(d);

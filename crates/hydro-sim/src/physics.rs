@@ -265,7 +265,7 @@ impl AirSeries {
         pg: f64,
     ) -> Option<f64> {
         let e = (pg - pg_anchor) * inv_pg_anchor;
-        if !(e.abs() <= AIR_SERIES_RADIUS) {
+        if e.is_nan() || e.abs() > AIR_SERIES_RADIUS {
             return None;
         }
         let c = &self.coefficients;

@@ -111,7 +111,7 @@ impl<const N: usize> Sinusoid<N> {
 /// sin_cos is (tested against it).
 #[inline]
 pub fn small_sin_cos(theta: f64) -> (f64, f64) {
-    if !(theta.abs() <= 1.0 / 32.0) {
+    if theta.is_nan() || theta.abs() > 1.0 / 32.0 {
         return sin_cos(theta);
     }
     let t2 = theta * theta;
