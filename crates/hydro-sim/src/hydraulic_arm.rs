@@ -449,9 +449,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     /// and the [`AirSeries`] about it at the other three (`powf` again only
     /// where a pressure moved by more than 2⁻⁷ within the step); (P1) is
     /// then evaluated with one division. Likewise the cylinders' sin φ,
-    /// cos φ of (6): one `sin_cos` per cylinder at the first stage, the
-    /// angle addition [`sin_cos_near`] it at the other three (within
-    /// 4 ε_mach absolute). With hydro-core's `f64-libm`
+    /// cos φ of (6): one `sin_cos` per cylinder at the first stage, at the
+    /// other three the angle addition about it,
+    /// sin(φa + δ) = sin φa cos δ + cos φa sin δ (and cos alike), with
+    /// [`small_sin_cos`] of δ (within 4 ε_mach absolute). With hydro-core's `f64-libm`
     /// ([`hydro_core::real::F64_LIBM`]) every stage evaluates
     /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
     /// does (the library's results bit for bit).
