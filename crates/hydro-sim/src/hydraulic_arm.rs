@@ -21,12 +21,13 @@
 //! bit for bit.
 
 use crate::integrate::RK4_STAGE_TIMES;
-use crate::physics::{LimitState, Physics, PlantModel};
+use crate::physics::{AirSeries, LimitState, Physics, PlantModel};
 use crate::plant::{JointPlant, OdeState, Plant};
-use crate::reference::Sinusoid;
+use crate::reference::{small_sin_cos, Sinusoid};
 use hydro_core::hydraulics::Kinematics;
 use hydro_core::na::{SMatrix, SVector};
-use hydro_core::{ArmDynamics, Hydraulics, Measurement, Reference};
+use hydro_core::real::sin_cos;
+use hydro_core::{Actuator, ArmDynamics, Hydraulics, Measurement, Reference};
 
 /// The physical state [q, q̇, P1, P2].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,7 +165,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// depend on the valve command: the valve acts on the pressure rates),
     /// with the end stops' torques under the physical model.
     pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
-        let kin = self.hydraulics.kinematics(&x.q);
+        let kin = self.kinematics_without_slope(&x.q);
         self.acceleration_with(&kin, &self.disturbance.tau1.value(t), x)
     }
 
@@ -213,7 +214,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         x: &ArmState<N>,
         u: &SVector<f64, N>,
     ) -> (SVector<f64, N>, SVector<f64, N>) {
-        self.pressure_rates_with(kin, &self.disturbance.tau2.value(t), x, u)
+        self.pressure_rates_with(kin, &self.disturbance.tau2.value(t), x, u, Air::Direct)
     }
 
     /// [`pressure_rates`](Self::pressure_rates) with τ2 given (its value at
@@ -224,6 +225,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau2: &SVector<f64, N>,
         x: &ArmState<N>,
         u: &SVector<f64, N>,
+        air: Air<'_, N>,
     ) -> (SVector<f64, N>, SVector<f64, N>) {
         let h = &self.hydraulics;
         if self.physics.model == PlantModel::Ideal {
@@ -231,14 +233,11 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         }
         let (q1, q2) = h.valve_flows(u, &x.p1, &x.p2); // (9)–(10)
         let beta_l = h.supply.bulk_modulus_pa;
-        let fluid = &self.physics.fluid;
         let mut dp1 = SVector::zeros();
         let mut dp2 = SVector::zeros();
+        let [beta_1, beta_2] = self.bulk_moduli(x, air); // (P1)
         for (i, (j, l)) in h.joints.iter().zip(&self.physics.joints).enumerate() {
-            let (b1, b2) = (
-                fluid.bulk_modulus(beta_l, x.p1[i]),
-                fluid.bulk_modulus(beta_l, x.p2[i]),
-            ); // (P1)
+            let (b1, b2) = (beta_1[i], beta_2[i]);
             let dxa = kin.ja[i] * x.dq[i];
             let leak = j.leakage * (x.p1[i] - x.p2[i]);
             let d = tau2[i] / (j.area_1 + j.area_2) / beta_l;
@@ -248,6 +247,93 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
             // (P2)
         }
         (dp1, dp2)
+    }
+
+    /// Ja and the chamber volumes V1, V2 at `q` by the arithmetic of
+    /// [`hydro_core::Hydraulics::kinematics`] (the same values bit for bit),
+    /// without the slope ∂Ja/∂q that the plant does not use (a division per
+    /// cylinder): `ja_slope` is left zero.
+    #[inline]
+    fn kinematics_without_slope(&self, q: &SVector<f64, N>) -> Kinematics<f64, N> {
+        self.kinematics_at_stage(q, &mut Air::Direct)
+    }
+
+    /// [`kinematics_without_slope`](Self::kinematics_without_slope) with
+    /// the cylinders' sin φ, cos φ (φ = q + θ0, (6)) as `air` says: by
+    /// `sin_cos` ([`Air::Direct`]; at [`Air::Anchor`] also kept as the
+    /// anchor), or by [`sin_cos_near`] the anchor ([`Air::Near`]).
+    #[inline(always)]
+    fn kinematics_at_stage(&self, q: &SVector<f64, N>, air: &mut Air<'_, N>) -> Kinematics<f64, N> {
+        let mut k = Kinematics {
+            ja: SVector::zeros(),
+            ja_slope: SVector::zeros(),
+            v1: SVector::zeros(),
+            v2: SVector::zeros(),
+        };
+        for (i, j) in self.hydraulics.joints.iter().enumerate() {
+            let (xa, ja) = match j.actuator {
+                Actuator::Cylinder(cy) => {
+                    let phi = q[i] + cy.theta0_rad;
+                    let (sin, cos) = match air {
+                        Air::Direct => sin_cos(phi),
+                        Air::Anchor(a) => {
+                            let sc = sin_cos(phi);
+                            (a.phi[i], a.sin[i], a.cos[i]) = (phi, sc.0, sc.1);
+                            sc
+                        }
+                        Air::Near(a, _) => sin_cos_near(a.phi[i], a.sin[i], a.cos[i], phi),
+                    };
+                    let d12 = cy.d1_m * cy.d2_m;
+                    let l = (cy.d1_m * cy.d1_m + cy.d2_m * cy.d2_m - 2.0 * d12 * cos).sqrt();
+                    (l - cy.d0_m, d12 * sin / l) // (6), (7)
+                }
+                Actuator::Rotary => (q[i], 1.0),
+            };
+            k.ja[i] = ja;
+            k.v1[i] = j.dead_volume_1_m3 + j.area_1 * xa; // (8)
+            k.v2[i] = j.dead_volume_2_m3 - j.area_2 * xa; // (8)
+        }
+        k
+    }
+
+    /// β(P1), β(P2) of (P1) in every chamber, the free air as `air` says.
+    #[inline(always)]
+    fn bulk_moduli(&self, x: &ArmState<N>, air: Air<'_, N>) -> [[f64; N]; 2] {
+        let beta_l = self.hydraulics.supply.bulk_modulus_pa;
+        let fluid = &self.physics.fluid;
+        let p = [&x.p1, &x.p2];
+        let mut beta = [[0.0; N]; 2];
+        match air {
+            Air::Direct => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        beta[c][i] = fluid.bulk_modulus(beta_l, p[c][i]);
+                    }
+                }
+            }
+            Air::Anchor(a) => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        let pg = fluid.air_pressure(p[c][i]);
+                        let xf = fluid.air_fraction(pg);
+                        (a.pg[c][i], a.inv_pg[c][i], a.x[c][i]) = (pg, 1.0 / pg, xf);
+                        beta[c][i] = fluid.mixture_modulus_one_division(beta_l, pg, xf);
+                    }
+                }
+            }
+            Air::Near(a, series) => {
+                for c in 0..2 {
+                    for i in 0..N {
+                        let pg = fluid.air_pressure(p[c][i]);
+                        let xf = series
+                            .fraction_near(a.x[c][i], a.pg[c][i], a.inv_pg[c][i], pg)
+                            .unwrap_or_else(|| fluid.air_fraction(pg));
+                        beta[c][i] = fluid.mixture_modulus_one_division(beta_l, pg, xf);
+                    }
+                }
+            }
+        }
+        beta
     }
 
     /// The true lumped uncertainty Δd of (28) against a nominal model:
@@ -265,6 +351,65 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     }
 }
 
+/// The free air x of (P1) in every chamber at an RK4 step's first stage,
+/// with the air partial pressures p_g it was evaluated at (index 0: P1,
+/// 1: P2), the anchor of the later stages' [`AirSeries`]; and the
+/// cylinders' angles φ = q + θ0 of (6) there with their sines and cosines,
+/// the anchor of the later stages' [`sin_cos_near`] (unused for a rotary
+/// actuator).
+#[derive(Debug, Clone, Copy)]
+struct AirAnchor<const N: usize> {
+    pg: [[f64; N]; 2],
+    inv_pg: [[f64; N]; 2],
+    x: [[f64; N]; 2],
+    phi: [f64; N],
+    sin: [f64; N],
+    cos: [f64; N],
+}
+
+/// |φ − φa| up to which [`sin_cos_near`] adds angles (beyond: `sin_cos`).
+const ANGLE_NEAR_RADIUS: f64 = 1.0 / 32.0;
+
+/// (sin φ, cos φ) from (sin φa, cos φa) = (`sin_a`, `cos_a`) at a nearby
+/// angle φa by the angle addition
+/// sin φ = sin φa cos δ + cos φa sin δ, cos φ = cos φa cos δ − sin φa sin δ,
+/// δ = φ − φa (exact by Sterbenz's lemma for φa/2 ≤ φ ≤ 2 φa), with
+/// (sin δ, cos δ) from [`small_sin_cos`]'s Taylor polynomials (within an
+/// ulp) for |δ| ≤ [`ANGLE_NEAR_RADIUS`] = 2⁻⁵; `sin_cos(φ)` beyond (and for
+/// NaN).
+///
+/// Bound: with (sin φa, cos φa) within an ulp of the exact values (as
+/// `sin_cos` is), each result is within 4 ε_mach (ε_mach = 2⁻⁵²) absolute
+/// of the exact sin φ, cos φ: |sin φa| (2 ε + ε/2) from the anchor and cos δ,
+/// |sin δ| ≤ 2⁻⁵ times 3 ε from the other product, ε/2 from the sum
+/// (tested by a dense sweep against the library's sin and cos). The RK4
+/// step's stages 2–4 move the angles by at most h |q̇| about the first
+/// stage's (inside 2⁻⁵ for |q̇| < 300 rad/s at the shipped h = 10⁻⁴ s).
+#[inline(always)]
+fn sin_cos_near(phi_a: f64, sin_a: f64, cos_a: f64, phi: f64) -> (f64, f64) {
+    let d = phi - phi_a;
+    if d.is_nan() || d.abs() > ANGLE_NEAR_RADIUS {
+        return sin_cos(phi);
+    }
+    let (sd, cd) = small_sin_cos(d);
+    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+}
+
+/// How the physical plant's derivative evaluates the free air of (P1) and
+/// the cylinders' sin φ, cos φ of (6).
+enum Air<'a, const N: usize> {
+    /// [`crate::physics::Fluid::bulk_modulus`]: one `powf` per chamber;
+    /// one `sin_cos` per cylinder.
+    Direct,
+    /// One `powf` per chamber and one `sin_cos` per cylinder, kept as the
+    /// anchor of the later stages (and (P1) with one division).
+    Anchor(&'a mut AirAnchor<N>),
+    /// The series about the anchor, `powf` only where a pressure moved by
+    /// more than [`crate::physics::AIR_SERIES_RADIUS`] of it (and (P1) with
+    /// one division); [`sin_cos_near`] the anchor's angles.
+    Near(&'a AirAnchor<N>, &'a AirSeries),
+}
+
 impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// ẋ of (1) and (8) or (P2) with the disturbances' values τ1, τ2 at the
     /// state's time given.
@@ -274,11 +419,12 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         tau2: &SVector<f64, N>,
         x: &ArmState<N>,
         u: &SVector<f64, N>,
+        mut air: Air<'_, N>,
     ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
-        let kin = self.hydraulics.kinematics(&x.q);
+        let kin = self.kinematics_at_stage(&x.q, &mut air);
         let ddq = self.acceleration_with(&kin, tau1, x);
-        let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u); // (8) or (P2)
+        let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u, air); // (8) or (P2)
         ArmState {
             q: x.dq,
             dq: ddq,
@@ -295,17 +441,48 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 
     fn derivative(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>) -> ArmState<N> {
         let d = &self.disturbance;
-        self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u)
+        self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u, Air::Direct)
     }
 
     /// τ1 and τ2 at t, t + h/2 and t + h from one sin_cos per joint for t and
-    /// one for h/2 ([`Sinusoid::at_rk4_times`]).
+    /// one for h/2 ([`Sinusoid::at_rk4_times`]). Under the physical model
+    /// the free air of (P1) takes one `powf` per chamber at the first stage
+    /// and the [`AirSeries`] about it at the other three (`powf` again only
+    /// where a pressure moved by more than 2⁻⁷ within the step); (P1) is
+    /// then evaluated with one division. Likewise the cylinders' sin φ,
+    /// cos φ of (6): one `sin_cos` per cylinder at the first stage, at the
+    /// other three the angle addition about it,
+    /// sin(φa + δ) = sin φa cos δ + cos φa sin δ (and cos alike), with
+    /// [`small_sin_cos`] of δ (within 4 ε_mach absolute). With hydro-core's `f64-libm`
+    /// ([`hydro_core::real::F64_LIBM`]) every stage evaluates
+    /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
+    /// does (the library's results bit for bit).
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
         let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
         let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
+        if hydro_core::real::F64_LIBM || self.physics.model == PlantModel::Ideal {
+            return crate::integrate::rk4(t, x, h, |s, _, x| {
+                let at = RK4_STAGE_TIMES[s & 3];
+                self.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
+            });
+        }
+        let series = AirSeries::new(self.physics.fluid.polytropic_index);
+        let mut anchor = AirAnchor {
+            pg: [[0.0; N]; 2],
+            inv_pg: [[0.0; N]; 2],
+            x: [[0.0; N]; 2],
+            phi: [0.0; N],
+            sin: [0.0; N],
+            cos: [0.0; N],
+        };
         crate::integrate::rk4(t, x, h, |s, _, x| {
             let at = RK4_STAGE_TIMES[s & 3];
-            self.derivative_with(&tau1[at], &tau2[at], x, u)
+            let air = if s == 0 {
+                Air::Anchor(&mut anchor)
+            } else {
+                Air::Near(&anchor, &series)
+            };
+            self.derivative_with(&tau1[at], &tau2[at], x, u, air)
         })
     }
 
@@ -372,5 +549,117 @@ impl<A: ArmDynamics<f64, N>, const N: usize> JointPlant<N> for HydraulicArm<A, N
             p1: SVector::repeat(1e-3),
             p2: SVector::repeat(1e-3),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use hydro_core::na::Vector2;
+
+    /// The plant's kinematics are hydro-core's, bit for bit (Ja, V1, V2),
+    /// over the paper's joint range and beyond.
+    #[test]
+    fn kinematics_without_slope_equal_hydro_core_s() {
+        let plant = Scenario::paper()
+            .build::<2>()
+            .expect("shipped scenario")
+            .plant;
+        for k in 0..2000 {
+            let q = Vector2::new(0.01 + f64::from(k) * 1e-3, -1.0 + f64::from(k) * 1.1e-3);
+            let (a, b) = (
+                plant.kinematics_without_slope(&q),
+                plant.hydraulics.kinematics(&q),
+            );
+            assert_eq!((a.ja, a.v1, a.v2), (b.ja, b.v1, b.v2), "q = {q:?}");
+        }
+    }
+
+    /// [`sin_cos_near`] within its bound, 4 ε_mach absolute, of the
+    /// library's sin and cos: a dense sweep of anchors φa over [−4, 4] rad
+    /// (the cylinders' angles lie in (0, π)) and of δ over ±2⁻⁵, the
+    /// anchor's sine and cosine from `sin_cos` (hydro-core's, as the RK4
+    /// step takes them); `sin_cos` beyond 2⁻⁵ and for NaN.
+    #[test]
+    fn sin_cos_near_within_4_eps_of_the_library() {
+        let mut worst = 0.0_f64;
+        for ka in 0..4001 {
+            let phi_a = -4.0 + f64::from(ka) * 2e-3 + 1e-7 * f64::from(ka % 7);
+            let (sa, ca) = sin_cos(phi_a);
+            for kd in -200..=200 {
+                let phi = phi_a + f64::from(kd) / 200.0 * ANGLE_NEAR_RADIUS;
+                let (s, c) = sin_cos_near(phi_a, sa, ca, phi);
+                worst = worst.max((s - phi.sin()).abs()).max((c - phi.cos()).abs());
+            }
+        }
+        let worst = worst / f64::EPSILON;
+        println!("sin_cos_near: worst {worst} ε_mach absolute");
+        assert!(worst <= 4.0, "{worst}");
+        let (sa, ca) = sin_cos(1.0);
+        assert_eq!(sin_cos_near(1.0, sa, ca, 1.04), sin_cos(1.04));
+        assert!(sin_cos_near(1.0, sa, ca, f64::NAN).0.is_nan());
+    }
+
+    /// The RK4 step's free air (one `powf` per chamber at the first stage,
+    /// the series about it at the others, (P1) with one division) against
+    /// every stage evaluating [`crate::physics::Fluid::bulk_modulus`], and
+    /// its cylinder angles (`sin_cos` at the first stage, [`sin_cos_near`]
+    /// it at the others) against `sin_cos` at every stage, with
+    /// the same disturbance values: within 2e-15 of the step's scale
+    /// (|x| + 6 h |k1|) per component (measured 2.2e-16), over states near
+    /// the paper's and
+    /// pushed ones whose pressures move by more than 2⁻⁷ within the step
+    /// (the `powf` fallback); bit for bit with `f64-libm`; NaN stays NaN.
+    #[test]
+    fn rk4_step_free_air_matches_the_direct_modulus() {
+        let setup = Scenario::paper().build::<2>().expect("shipped scenario");
+        let plant = setup.plant;
+        let (t, h) = (1.3, 1e-4);
+        let direct = |x: &ArmState<2>, u: &Vector2<f64>, h: f64| {
+            let tau1 = plant.disturbance.tau1.at_rk4_times(t, h);
+            let tau2 = plant.disturbance.tau2.at_rk4_times(t, h);
+            crate::integrate::rk4(t, x, h, |s, _, x| {
+                let at = RK4_STAGE_TIMES[s & 3];
+                plant.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
+            })
+        };
+        let mut worst = 0.0_f64;
+        for k in 0..400 {
+            let f = f64::from(k);
+            let mut x = setup.x0;
+            x.q += Vector2::new(0.1 * (0.37 * f).sin(), 0.1 * (0.71 * f).cos());
+            x.dq = Vector2::new(0.5 * (1.3 * f).sin(), 0.5 * (0.9 * f).cos());
+            x.p1 += Vector2::new(1e6 * (0.53 * f).cos(), 1e6 * (0.29 * f).sin());
+            // Every fourth state a drained chamber 2 on joint 1 under full
+            // command: its pressure moves by far more than 2⁻⁷ in a step.
+            if k % 4 == 0 {
+                x.p2[0] = 2e4 * (1.0 + (0.11 * f).sin());
+            }
+            let u = Vector2::new(10.0 * (0.77 * f).sin(), 10.0 * (0.41 * f).cos());
+            let (got, want) = (plant.rk4_step(t, &x, &u, h), direct(&x, &u, h));
+            if hydro_core::real::F64_LIBM {
+                assert_eq!(got, want, "state {k}");
+                continue;
+            }
+            let k1 = plant.derivative_with(
+                &plant.disturbance.tau1.value(t),
+                &plant.disturbance.tau2.value(t),
+                &x,
+                &u,
+                Air::Direct,
+            );
+            let (g, w, x0, d) = (got.to_flat(), want.to_flat(), x.to_flat(), k1.to_flat());
+            for i in 0..8 {
+                let scale = x0[i].abs() + 6.0 * h * d[i].abs();
+                worst = worst.max((g[i] - w[i]).abs() / scale);
+            }
+        }
+        println!("free air in the RK4 step: worst {worst:e} of the step's scale");
+        assert!(worst <= 2e-15, "{worst:e}");
+        let mut x = setup.x0;
+        x.p1[1] = f64::NAN;
+        let y = plant.rk4_step(t, &x, &Vector2::new(1.0, 1.0), h);
+        assert!(!y.is_finite());
     }
 }
