@@ -48,7 +48,7 @@ struct Cli {
 /// plant (the options shared by every simulating command).
 #[derive(clap::Args, Clone, Copy)]
 struct Law {
-    /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+    /// The acceleration estimate inside α̇2, overriding the scenario's `acceleration`: nominal, desired, nominal-network, observer or oracle (simulation only; `measured` in a scenario file).
     #[arg(long, value_parser = parse_estimator)]
     estimator: Option<&'static str>,
     /// SPEC.md 2.6's policies alone: the clamp at the envelope's edge, the integrals held while saturated, no supervisor (the first version's controller).
@@ -114,7 +114,7 @@ enum Command {
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
-        /// The acceleration estimate inside α̇2, overriding the scenario's `[acceleration]`: nominal, desired, nominal-network, observer or oracle (simulation only).
+        /// The acceleration estimate inside α̇2, overriding the scenario's `acceleration`: nominal, desired, nominal-network, observer or oracle (simulation only; `measured` in a scenario file).
         #[arg(long, value_parser = parse_estimator)]
         estimator: Option<&'static str>,
     },

@@ -14,8 +14,8 @@ fn trajectory() -> Sinusoid<2> {
     // The paper's (71).
     Sinusoid {
         amplitude: Vector2::new(0.4, 0.2),
-        omega: Vector2::new(1.2, 2.0),
-        phase: Vector2::zeros(),
+        omega_rad_s: Vector2::new(1.2, 2.0),
+        phase_rad: Vector2::zeros(),
         offset: Vector2::new(1.0, 0.2),
     }
 }

@@ -23,9 +23,14 @@ fn core_err(edit: impl FnOnce(&mut Cfg)) -> ConfigError {
         "build must fail like validate"
     );
     let text = e.to_string();
+    // A per-joint table's field with its joint filled in (`joints[1]`).
+    let field = match e.joint() {
+        Some(j) if e.field().contains("[]") => e.field().replacen("[]", &format!("[{j}]"), 1),
+        _ => e.field().to_string(),
+    };
     assert!(
-        text.contains(e.field()) && text.contains(e.rule()),
-        "`{text}` must name field and rule"
+        text.contains(&field) && text.contains(e.rule()),
+        "`{text}` must name field `{field}` and rule"
     );
     e
 }

@@ -67,7 +67,10 @@ use nalgebra::SVector;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(rename_all = "kebab-case", deny_unknown_fields)
+)]
 pub enum AccelerationEstimator<T: Real, const N: usize> {
     /// a0 = M0⁻¹(q) (Ja x3 − C0 q̇ − G0 − Tf0(q̇)): the nominal model under
     /// the measured load force (the first version's estimate). It leaves out

@@ -305,7 +305,10 @@ pub const WINDUP_EXCESS_CAP: f64 = 10.0;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(rename_all = "kebab-case", deny_unknown_fields)
+)]
 pub enum AntiWindup<T: Real> {
     /// Hold both integrals and the weights while the joint is saturated
     /// (the first version's rule: a wound-up state stays wound up).

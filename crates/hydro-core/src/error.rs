@@ -64,7 +64,7 @@ pub enum ConfigError {
     /// assert_eq!(e, ConfigError::InJoint { joint: 1, field: "hydraulics.joints[].area_1", rule: JointRule::NonPositive });
     /// assert_eq!((e.field(), e.joint(), e.rule()), ("hydraulics.joints[].area_1", Some(1), "must be positive"));
     /// # #[cfg(feature = "std")]
-    /// assert_eq!(e.to_string(), "hydraulics.joints[].area_1: joint 2: must be positive");
+    /// assert_eq!(e.to_string(), "hydraulics.joints[1].area_1: must be positive");
     /// ```
     InJoint {
         /// Joint index (0-based; u16 keeps the error 12 bytes on a 32-bit
@@ -187,10 +187,18 @@ impl fmt::Display for ConfigError {
             | ConfigError::JacobianVanishes { joint } => {
                 write!(f, "{}: joint {}: {}", self.field(), joint + 1, self.rule())
             }
-            ConfigError::InJoint { joint, .. } => {
-                let joint = joint as usize + 1;
-                write!(f, "{}: joint {joint}: {}", self.field(), self.rule())
-            }
+            // A per-joint table's field names the joint by its index
+            // (`hydraulics.joints[1].valve_gain`), as a scenario file does.
+            ConfigError::InJoint { joint, .. } => match self.field().split_once("[]") {
+                Some((table, key)) => write!(f, "{table}[{joint}]{key}: {}", self.rule()),
+                None => write!(
+                    f,
+                    "{}: joint {}: {}",
+                    self.field(),
+                    joint as usize + 1,
+                    self.rule()
+                ),
+            },
             _ => write!(f, "{}: {}", self.field(), self.rule()),
         }
     }

@@ -684,7 +684,7 @@ pub(crate) mod tests {
             h.validate()
                 .map_err(|e| std::string::ToString::to_string(&e)),
             Err(std::string::String::from(
-                "hydraulics.valve_gain: joint 2: must be positive"
+                "hydraulics.joints[1].valve_gain: must be positive"
             ))
         );
         // One joint alone has no index: the container adds it.

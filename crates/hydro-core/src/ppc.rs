@@ -78,7 +78,10 @@ pub const RELAXED_MARGIN_MAX: f64 = 0.5;
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(rename_all = "kebab-case", deny_unknown_fields)
+)]
 pub enum EdgePolicy<T: Real> {
     /// The relaxed barrier: (20) continued beyond |λ| = (1 − m) δ so that z1
     /// and ρ are finite, C² and of bounded slope for every error.

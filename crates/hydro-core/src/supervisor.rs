@@ -139,7 +139,10 @@ impl LatchReason {
 /// What the controller commands once latched.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(rename_all = "kebab-case", deny_unknown_fields)
+)]
 pub enum SafeMode<T: Real, const N: usize> {
     /// u = 0 V on every joint.
     CloseValve,

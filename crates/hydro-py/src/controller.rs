@@ -427,7 +427,8 @@ impl PyController {
     ///     dt (float): the sample period the states advance by (s).
     ///     ddq: optional measured joint accelerations (rad/s²), shape (n,):
     ///         when given, α̇2 uses them instead of the scenario's estimator
-    ///         (``[acceleration]``); required for the ``oracle`` estimator,
+    ///         (``acceleration``); required for the ``measured`` estimator
+    ///         (the simulator's oracle),
     ///         without them that one falls back to the nominal model and
     ///         sets ``flags["acceleration_missing"]``.
     ///

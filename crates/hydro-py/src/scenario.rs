@@ -191,16 +191,23 @@ fn set_value(root: &Shared, path: &[Key], key: Key, value: Option<Value>) -> Res
         }
     }
     let new = Scenario::from_toml_value(v).map_err(|e| {
-        // The key at fault inside what was assigned (`gains.foo` when the
-        // whole `gains` table was), else the assigned key itself.
+        // The key at fault: inside what was assigned (`gains.foo` when the
+        // whole `gains` table was) or elsewhere, where the assignment made
+        // it wrong (every other per-joint array after a new
+        // `arm.link_length_m`): the reason says which assignment.
         let inside = e
             .field
             .strip_prefix(full.as_str())
             .is_some_and(|rest| rest.is_empty() || rest.starts_with('.') || rest.starts_with('['));
+        let reason = if inside {
+            e.reason
+        } else {
+            format!("{} (after the assignment to `{full}`)", e.reason)
+        };
         Error::Scenario(ScenarioError {
             file: None,
-            field: if inside { e.field } else { full },
-            reason: e.reason,
+            field: e.field,
+            reason,
         })
     })?;
     // The document is rebuilt from `new` at the next read: it shows what

@@ -272,3 +272,17 @@ def test_check_gains_rejects_bad_options():
     with pytest.raises(hydro.ConfigError) as e:
         hydro.check_gains(hydro.Scenario.paper(), envelope_margin=1.5)
     assert "envelope_margin" in str(e.value)
+
+
+def test_an_assignment_that_breaks_another_key_names_that_key(paper) -> None:
+    """Review of the schema: a new joint count was blamed on the key just
+    set (`arm.link_length_m: expected 3 values, got 2`, for the 3 given)."""
+    with pytest.raises(hydro.ConfigError) as info:
+        paper.arm.link_length_m = [0.7, 0.55, 0.5]
+    assert info.value.field != "arm.link_length_m"
+    assert "n = 3, the length of `arm.link_length_m`" in info.value.reason
+    assert "after the assignment to `arm.link_length_m`" in info.value.reason
+    # A variant's table refuses unknown keys from Python as from a file.
+    with pytest.raises(hydro.ConfigError) as info:
+        paper.ppf.edge = {"relaxed": {"margin": 0.2, "margn": 0.1}}
+    assert info.value.field.startswith("ppf.edge") and "margn" in info.value.reason

@@ -691,9 +691,9 @@ pub fn check_setup<const N: usize>(
         .map(|i| {
             learnable(
                 tau1.amplitude[i],
-                tau1.omega[i],
+                tau1.omega_rad_s[i],
                 traj.amplitude[i],
-                traj.omega[i],
+                traj.omega_rad_s[i],
             )
         })
         .collect();
@@ -715,7 +715,7 @@ pub fn check_setup<const N: usize>(
             }
             // ε = the sinusoid of τ1 (its offset is learnable), and ρ0 ε's
             // first two derivatives: N_d = d(ρε)/dt and Ṅ_d (43).
-            let (a, w, ph) = (tau1.amplitude[i], tau1.omega[i], tau1.phase[i]);
+            let (a, w, ph) = (tau1.amplitude[i], tau1.omega_rad_s[i], tau1.phase_rad[i]);
             let (s, c) = (w * t + ph).sin_cos();
             let (e, de, dde) = (a * s, a * w * c, -a * w * w * s);
             let (r0, dr0, ddr0) = rho0_at(ppf.mu0, ppf.mu_inf, ppf.kappa, factor[i], t);
@@ -798,7 +798,7 @@ pub fn check_setup<const N: usize>(
     let stage = opts.simulate.then(|| second_stage(setup));
     let condition_52: Vec<Condition52> = (0..N)
         .map(|i| {
-            let (a, w) = (tau2.amplitude[i].abs(), tau2.omega[i].abs());
+            let (a, w) = (tau2.amplitude[i].abs(), tau2.omega_rad_s[i].abs());
             let (d3t, d4t) = (a * w, a * w * w);
             let (d3, d4, whole, rms, max, basis) = match stage.as_ref().and_then(|st| st.get(i)) {
                 Some(st) => (

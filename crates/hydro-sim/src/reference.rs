@@ -5,25 +5,23 @@ use hydro_core::na::SVector;
 use hydro_core::real::sin_cos;
 use hydro_core::Reference;
 
-/// Per joint `amplitude · sin(omega · t + phase) + offset`.
+/// Per joint `amplitude · sin(omega_rad_s · t + phase_rad) + offset`.
 ///
 /// The paper's trajectory (71) is amplitude [0.4, 0.2], omega [1.2, 2],
 /// phase 0, offset [1, 0.2]; its disturbances (72)–(73) are sinusoids too.
 ///
-/// In a scenario file its keys are `amplitude`, `omega_rad_s`, `phase_rad`
-/// and `offset` (the amplitude's and offset's unit is the signal's: rad for
-/// a trajectory, N·m for τ1, N/s or N·m/s for τ2).
+/// In a scenario file its keys are its fields (the amplitude's and
+/// offset's unit is the signal's: rad for a trajectory, N·m for τ1, N/s or
+/// N·m/s for τ2).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sinusoid<const N: usize> {
     /// Amplitude per joint.
     pub amplitude: SVector<f64, N>,
     /// Angular frequency per joint (rad/s).
-    #[serde(rename = "omega_rad_s")]
-    pub omega: SVector<f64, N>,
+    pub omega_rad_s: SVector<f64, N>,
     /// Phase per joint (rad).
-    #[serde(rename = "phase_rad")]
-    pub phase: SVector<f64, N>,
+    pub phase_rad: SVector<f64, N>,
     /// Offset per joint.
     pub offset: SVector<f64, N>,
 }
@@ -34,8 +32,8 @@ impl<const N: usize> Sinusoid<N> {
         let z = SVector::zeros();
         Self {
             amplitude: z,
-            omega: z,
-            phase: z,
+            omega_rad_s: z,
+            phase_rad: z,
             offset: z,
         }
     }
@@ -43,7 +41,8 @@ impl<const N: usize> Sinusoid<N> {
     /// The value at `t`.
     pub fn value(&self, t: f64) -> SVector<f64, N> {
         SVector::from_fn(|i, _| {
-            self.amplitude[i] * sin_cos(self.omega[i] * t + self.phase[i]).0 + self.offset[i]
+            self.amplitude[i] * sin_cos(self.omega_rad_s[i] * t + self.phase_rad[i]).0
+                + self.offset[i]
         })
     }
 
@@ -70,8 +69,8 @@ impl<const N: usize> Sinusoid<N> {
             reason = "i indexes the four parameters and the three values"
         )]
         for i in 0..N {
-            let (s, c) = sin_cos(self.omega[i] * t + self.phase[i]);
-            let (sd, cd) = small_sin_cos(self.omega[i] * (h / 2.0));
+            let (s, c) = sin_cos(self.omega_rad_s[i] * t + self.phase_rad[i]);
+            let (sd, cd) = small_sin_cos(self.omega_rad_s[i] * (h / 2.0));
             let (s2d, c2d) = (2.0 * sd * cd, 1.0 - 2.0 * sd * sd);
             let a = self.amplitude[i];
             v[0][i] += a * s;
@@ -86,10 +85,10 @@ impl<const N: usize> Sinusoid<N> {
         let mut s = SVector::<f64, N>::zeros();
         let mut c = SVector::<f64, N>::zeros();
         for i in 0..N {
-            (s[i], c[i]) = sin_cos(self.omega[i] * t + self.phase[i]);
+            (s[i], c[i]) = sin_cos(self.omega_rad_s[i] * t + self.phase_rad[i]);
         }
         let a = self.amplitude;
-        let w = self.omega;
+        let w = self.omega_rad_s;
         Reference {
             q: a.component_mul(&s) + self.offset,
             dq: a.component_mul(&w).component_mul(&c),
@@ -136,8 +135,8 @@ mod tests {
     fn derivatives_match_finite_differences() {
         let s = Sinusoid {
             amplitude: Vector2::new(0.4, 0.2),
-            omega: Vector2::new(1.2, 2.0),
-            phase: Vector2::new(0.3, 0.0),
+            omega_rad_s: Vector2::new(1.2, 2.0),
+            phase_rad: Vector2::new(0.3, 0.0),
             offset: Vector2::new(1.0, 0.2),
         };
         let h = 1e-5;
@@ -185,8 +184,8 @@ mod tests {
         let mut check = |w: f64, phase: f64, amplitude: f64, t: f64, h: f64| {
             let s = Sinusoid::<1> {
                 amplitude: Vector1::new(amplitude),
-                omega: Vector1::new(w),
-                phase: Vector1::new(phase),
+                omega_rad_s: Vector1::new(w),
+                phase_rad: Vector1::new(phase),
                 offset: Vector1::new(0.5),
             };
             let v = s.at_rk4_times(t, h);

@@ -166,11 +166,17 @@ fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
     use serde_path_to_error::Segment;
     let mut field = String::new();
     let mut trailing_index = 0;
+    // Where the last segment, if it is a variant, begins.
+    let mut variant_at = None;
     for seg in path.iter() {
+        variant_at = None;
         match seg {
             // A variant with fields is a table named by the variant
             // (`acceleration.observer.bandwidth_rad_s`).
             Segment::Map { key: name } | Segment::Enum { variant: name } => {
+                if matches!(seg, Segment::Enum { .. }) {
+                    variant_at = Some(field.len());
+                }
                 if !field.is_empty() {
                     field.push('.');
                 }
@@ -180,6 +186,15 @@ fn schema_field(path: &serde_path_to_error::Path, message: &str) -> String {
             Segment::Seq { index } => field.push_str(&format!("[{index}]")),
             Segment::Unknown => {}
         }
+    }
+    // A variant with values given by its name alone (`edge = "relaxed"`):
+    // the key that holds it.
+    if let (Some(at), true) = (
+        variant_at,
+        message.starts_with("invalid type: unit variant"),
+    ) {
+        field.truncate(at);
+        trailing_index = at;
     }
     if let Some(missing) = message
         .strip_prefix("missing field `")
@@ -626,8 +641,8 @@ fn finite<const N: usize>(v: &SVector<f64, N>, field: &str) -> Result<(), Scenar
 
 fn finite_sine<const N: usize>(s: &Sinusoid<N>, field: &str) -> Result<(), ScenarioError> {
     finite(&s.amplitude, &format!("{field}.amplitude"))?;
-    finite(&s.omega, &format!("{field}.omega_rad_s"))?;
-    finite(&s.phase, &format!("{field}.phase_rad"))?;
+    finite(&s.omega_rad_s, &format!("{field}.omega_rad_s"))?;
+    finite(&s.phase_rad, &format!("{field}.phase_rad"))?;
     finite(&s.offset, &format!("{field}.offset"))
 }
 
@@ -662,16 +677,22 @@ const RETIRED: &[(&str, &str)] = &[
     ("acceleration.estimator", "now `acceleration = \"name\"`, or `[acceleration.observer]` with `bandwidth_rad_s`"),
 ];
 
+/// Refuses a document with keys of the first format, naming all of them at
+/// once (the field is the first).
 fn retired(doc: &toml::Value) -> Result<(), ScenarioError> {
-    for (path, hint) in RETIRED {
-        if lookup(doc, path).is_some() {
-            return Err(ScenarioError::new(
-                *path,
-                format!("a key of the first scenario format: {hint} (docs/scenarios.md)"),
-            ));
-        }
+    let found: Vec<_> = RETIRED
+        .iter()
+        .filter(|(path, _)| lookup(doc, path).is_some())
+        .collect();
+    let Some(((first, hint), rest)) = found.split_first() else {
+        return Ok(());
+    };
+    let mut reason = format!("a key of the first scenario format: {hint}");
+    for (path, hint) in rest {
+        reason.push_str(&format!("; also `{path}`: {hint}"));
     }
-    Ok(())
+    reason.push_str(" (docs/scenarios.md)");
+    Err(ScenarioError::new(*first, reason))
 }
 
 /// The value at a dotted TOML path (`gains.k1`, `hydraulics.joints[1].area_1`).
@@ -714,17 +735,42 @@ fn joint_count(doc: &toml::Value) -> usize {
         .map_or(2, Vec::len)
 }
 
-/// The reason of a schema error: serde's message, with a per-joint array
-/// or table list of the wrong length said in joints.
-fn schema_reason<const N: usize>(message: &str) -> String {
+/// The reason of a schema error at `field`: serde's message, with an array
+/// of the wrong length said with its real length (read from `doc`: serde
+/// reports where it stopped) and, for a per-joint one, where n comes from;
+/// a variant with values given by its name alone told to give its table.
+fn schema_reason<const N: usize>(doc: &toml::Value, field: &str, message: &str) -> String {
     let message = message.trim();
-    match message
+    let value = lookup(doc, field);
+    if let Some((got, _)) = message
         .strip_prefix("invalid length ")
         .and_then(|m| m.split_once(", expected"))
     {
-        Some((got, _)) => format!("expected {N} values (one per joint), got {got}"),
-        None => message.to_string(),
+        let got = value
+            .and_then(toml::Value::as_array)
+            .map_or_else(|| got.to_string(), |a| a.len().to_string());
+        // Every array of the schema has one value per joint but a grid's
+        // centre and half-span, (q_d, q̇_d, q̈_d).
+        return if field.starts_with("rbf.grid[") {
+            format!("expected 3 values (q_d, q̇_d, q̈_d), got {got}")
+        } else {
+            format!(
+                "expected {N} values (one per joint: n = {N}, the length of `arm.link_length_m`), got {got}"
+            )
+        };
     }
+    if message.starts_with("invalid type: unit variant, expected") {
+        let name = value.and_then(toml::Value::as_str).unwrap_or("…");
+        return format!(
+            "`{name}` has values: give it as a table, `{{ {name} = {{ … }} }}` (docs/scenarios.md)"
+        );
+    }
+    if field == "acceleration" && value.and_then(toml::Value::as_str) == Some("oracle") {
+        return format!(
+            "{message}: the oracle (the plant's true q̈) is `measured` in a scenario file"
+        );
+    }
+    message.to_string()
 }
 
 impl Scenario {
@@ -766,10 +812,19 @@ impl Scenario {
             let de = toml::de::Deserializer::parse(text).map_err(syntax)?;
             let config: Config<N> = serde_path_to_error::deserialize(de).map_err(|e| {
                 let field = schema_field(e.path(), e.inner().message());
-                let reason = format!("{}{}", schema_reason::<N>(e.inner().message()), line(e.inner()));
+                let reason = format!(
+                    "{}{}",
+                    schema_reason::<N>(&doc, &field, e.inner().message()),
+                    line(e.inner())
+                );
                 ScenarioError::new(field, reason)
             })?;
-            Scenario::try_from(config)?
+            let scenario = Scenario::try_from(config)?;
+            // The text's deserialiser stops reading a fixed-size array (the
+            // joints' tables, a grid's centre) at its length and drops the
+            // rest unseen; the document's refuses what is left.
+            Self::from_toml_value(doc.clone())?;
+            scenario
         })
     }
 
@@ -780,10 +835,11 @@ impl Scenario {
     /// As [`from_toml_str`](Self::from_toml_str), without the line.
     pub fn from_toml_value(value: toml::Value) -> Result<Self, ScenarioError> {
         retired(&value)?;
-        crate::with_joints!(joint_count(&value), N => {
+        let doc = value.clone();
+        crate::with_joints!(joint_count(&doc), N => {
             let config: Config<N> = serde_path_to_error::deserialize(value).map_err(|e| {
                 let field = schema_field(e.path(), e.inner().message());
-                ScenarioError::new(field, schema_reason::<N>(e.inner().message()))
+                ScenarioError::new(field.clone(), schema_reason::<N>(&doc, &field, e.inner().message()))
             })?;
             Scenario::try_from(config)?
         })
@@ -1611,6 +1667,106 @@ mod tests {
         assert_eq!(
             Scenario::from_toml_str("[gains\n").unwrap_err().field,
             "(toml)"
+        );
+    }
+
+    /// An outside review of the schema: arrays longer than their length
+    /// were dropped unseen from a file (a third joint's table with an
+    /// invalid value, a fourth centre coordinate) and said with serde's
+    /// count; a variant's table took unknown keys from a value; a variant
+    /// with values given by name, the oracle's file name and several keys
+    /// of the first format had no hint.
+    #[test]
+    fn schema_errors_found_by_review() {
+        let paper = Scenario::paper().to_toml();
+        let err = |text: &str| Scenario::from_toml_str(text).unwrap_err();
+        let third = "[[hydraulics.joints]]\nactuator = \"rotary\"\narea_1 = -1.0\narea_2 = -1.0\ndead_volume_1_m3 = 1e-5\ndead_volume_2_m3 = 1e-5\nleakage = 0.0\nvalve_gain = 1e-9\n\n[gains]";
+        let text = paper.replacen("[gains]", third, 1);
+        assert_ne!(text, paper);
+        let e = err(&text);
+        assert_eq!(e.field, "hydraulics.joints", "{e}");
+        assert!(
+            e.reason.contains("expected 2 values") && e.reason.ends_with("got 3"),
+            "{e}"
+        );
+        let e = err(&paper.replacen(
+            "centre = [1.0, 0.0, 0.0]",
+            "centre = [1.0, 0.0, 0.0, 5.0]",
+            1,
+        ));
+        assert_eq!(e.field, "rbf.grid[0].centre");
+        assert!(
+            e.reason
+                .starts_with("expected 3 values (q_d, q̇_d, q̈_d), got 4"),
+            "{e}"
+        );
+        let e = err(&paper.replacen(
+            "half_span = [0.4, 0.48, 0.576]",
+            "half_span = [0.4, 0.48]",
+            1,
+        ));
+        assert_eq!(e.field, "rbf.grid[0].half_span");
+        assert!(
+            e.reason
+                .starts_with("expected 3 values (q_d, q̇_d, q̈_d), got 2"),
+            "{e}"
+        );
+        let e = err(&paper.replacen("k1 = [5.0, 5.0]", "k1 = [5.0, 5.0, 5.0, 5.0, 5.0]", 1));
+        assert_eq!(e.field, "gains.k1");
+        assert!(e.reason.starts_with("expected 2 values (one per joint: n = 2, the length of `arm.link_length_m`), got 5"), "{e}");
+        let edit = |text: &str, from: &str, to: &str| {
+            let t = text.replacen(from, to, 1);
+            assert_ne!(t, text, "`{from}` not found");
+            t
+        };
+        let e = err(&edit(
+            super::PAPER_TOML,
+            "edge = { relaxed = { margin = 0.2 } }",
+            "edge = \"relaxed\"",
+        ));
+        assert_eq!(e.field, "ppf.edge");
+        assert!(e.reason.contains("`relaxed` has values"), "{e}");
+        let no_observer = edit(
+            &paper,
+            "[acceleration.observer]\nbandwidth_rad_s = [300.0, 300.0]\n",
+            "",
+        );
+        let e = err(&edit(
+            &no_observer,
+            "valve_limit_v",
+            "acceleration = \"oracle\"\nvalve_limit_v",
+        ));
+        assert_eq!(e.field, "acceleration");
+        assert!(e.reason.contains("is `measured` in a scenario file"), "{e}");
+        let mut s = Scenario::paper();
+        for (path, value) in [
+            (
+                "ppf.edge",
+                toml::toml! { relaxed = { margin = 0.2, margn = 0.1 } },
+            ),
+            (
+                "anti_windup",
+                toml::toml! { back-calculation = { time_s = 0.05, time = 9.0 } },
+            ),
+            (
+                "acceleration",
+                toml::toml! { observer = { bandwidth_rad_s = [300.0, 300.0], bogus = 1 } },
+            ),
+        ] {
+            let e = s.set(path, value).unwrap_err();
+            assert!(
+                e.field.starts_with(path) && e.reason.contains("unknown field"),
+                "{path}: {e}"
+            );
+        }
+        assert_eq!(s, Scenario::paper());
+        let old =
+            "[arm]\nq_min_rad = [0.0]\n[valve]\nlimit_v = [1.0]\n[safety]\nanti_windup_s = 0.1\n";
+        let e = err(old);
+        assert_eq!(e.field, "arm.q_min_rad");
+        assert!(
+            e.reason.contains("also `valve`") && e.reason.contains("also `safety`"),
+            "{e}"
         );
     }
 }
