@@ -3,8 +3,13 @@
 
 use hydro::core::{paper, Variant};
 use hydro::sim::run::Method;
-use hydro::sim::scenario::{Config, Scenario, ScenarioError};
+use hydro::sim::scenario::{Scenario, ScenarioError};
+
+#[path = "support/scenario_edit.rs"]
+#[macro_use]
+mod scenario_edit;
 use hydro::sim::study::{run_scenario, StudyError};
+use scenario_edit::c2;
 use std::path::Path;
 
 fn scenario_files() -> Vec<std::path::PathBuf> {
@@ -48,30 +53,6 @@ fn err(edit: impl FnOnce(&mut Scenario)) -> ScenarioError {
             reason: "invalid scenario accepted".into(),
         },
     }
-}
-
-/// The tables of a two-joint scenario.
-fn c2(s: &mut Scenario) -> &mut Config<2> {
-    s.config_mut::<2>().expect("a two-joint scenario")
-}
-
-/// The error of setting the paper scenario's `path` to `value`: what the
-/// types cannot express (a per-joint array of the wrong length, a key
-/// removed, a value of the wrong type) is refused by the schema at once.
-/// (A macro: `Scenario::set` takes any `serde::Serialize`, a bound this
-/// package cannot name without a serde dependency.)
-macro_rules! set_err {
-    ($path:expr, $value:expr) => {{
-        let mut s = Scenario::paper();
-        let e = s.set($path, $value).expect_err("the schema accepted it");
-        assert_eq!(
-            s,
-            Scenario::paper(),
-            "{}: a refused set changed the scenario",
-            $path
-        );
-        e
-    }};
 }
 
 #[test]

@@ -7,7 +7,12 @@
 
 use hydro::core::na::{Vector2, Vector3};
 use hydro::core::{paper, Actuator, ConfigError, ControllerConfig, Cylinder, PpfConfig, RbfLayout};
-use hydro::sim::scenario::{Config, Scenario, ScenarioError};
+use hydro::sim::scenario::{Scenario, ScenarioError};
+
+#[path = "support/scenario_edit.rs"]
+#[macro_use]
+mod scenario_edit;
+use scenario_edit::c2;
 
 type Cfg = ControllerConfig<f64, 2, { paper::NODES }>;
 
@@ -499,35 +504,6 @@ fn assert_scen(e: ScenarioError, field: &str, reason_contains: &str) {
         e.reason.contains(reason_contains),
         "`{e}` should say `{reason_contains}`"
     );
-}
-
-/// The tables of a two-joint scenario.
-fn c2(s: &mut Scenario) -> &mut Config<2> {
-    s.config_mut::<2>().expect("a two-joint scenario")
-}
-
-/// The schema's error for setting the paper scenario's `path` to `value`
-/// (what the types cannot express: a per-joint array of the wrong length,
-/// a value of the wrong type), checked as `scen_err` checks a rule's; the
-/// scenario is unchanged. (A macro: `Scenario::set` takes any
-/// `serde::Serialize`, a bound this package cannot name.)
-macro_rules! set_err {
-    ($path:expr, $value:expr) => {{
-        let mut s = Scenario::paper();
-        let e = s.set($path, $value).expect_err("the schema accepted it");
-        assert_eq!(
-            s,
-            Scenario::paper(),
-            "{}: a refused set changed the scenario",
-            $path
-        );
-        let text = e.to_string();
-        assert!(
-            text.contains(&e.field) && !e.reason.is_empty(),
-            "`{text}` must name the field and the rule"
-        );
-        e
-    }};
 }
 
 /// The paper scenario's TOML text with `from` replaced by `to` (which must

@@ -695,14 +695,20 @@ fn retired(doc: &toml::Value) -> Result<(), ScenarioError> {
     Err(ScenarioError::new(*first, reason))
 }
 
+/// The keys of a dotted TOML path with their indices
+/// (`hydraulics.joints[1].area_1`: `("hydraulics", None)`,
+/// `("joints", Some(1))`, `("area_1", None)`).
+fn path_parts(path: &str) -> impl Iterator<Item = (&str, Option<usize>)> {
+    path.split('.').map(|part| match part.split_once('[') {
+        Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
+        None => (part, None),
+    })
+}
+
 /// The value at a dotted TOML path (`gains.k1`, `hydraulics.joints[1].area_1`).
 fn lookup<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
     let mut v = v;
-    for part in path.split('.') {
-        let (key, index) = match part.split_once('[') {
-            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
-            None => (part, None),
-        };
+    for (key, index) in path_parts(path) {
         v = v.as_table()?.get(key)?;
         if let Some(i) = index {
             v = v.as_array()?.get(i)?;
@@ -711,13 +717,10 @@ fn lookup<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
     Some(v)
 }
 
+/// [`lookup`], mutable.
 fn lookup_mut<'a>(v: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
     let mut v = v;
-    for part in path.split('.') {
-        let (key, index) = match part.split_once('[') {
-            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
-            None => (part, None),
-        };
+    for (key, index) in path_parts(path) {
         v = v.as_table_mut()?.get_mut(key)?;
         if let Some(i) = index {
             v = v.as_array_mut()?.get_mut(i)?;
