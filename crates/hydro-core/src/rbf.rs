@@ -387,7 +387,7 @@ const TRIO_MAX_ARG: f64 = 40.0;
 const JOINT_MAX_ARG: f64 = 80.0;
 
 /// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
-/// `values[a]` in that order), for [`Real::FIRMWARE_FORMS`]: with
+/// `values[a]` in that order), for [`Real::FAST_FORMS`]: with
 /// d = χ − m, the three factors of (30) are g_m = e^{−k d²} and
 /// g_{m±s} = g_m e^{−k s²} e^{±2ksd}; with the g_m of the three axes as
 /// one exponential ([`Separable::rows`]), a joint of three such axes takes
@@ -416,7 +416,7 @@ struct Separable<T: Real, const H: usize> {
     /// How many of `values` are used per axis.
     counts: [usize; 3],
     /// Per axis, its three levels when they are equally spaced and
-    /// [`Real::FIRMWARE_FORMS`] holds.
+    /// [`Real::FAST_FORMS`] holds.
     trio: [Option<Trio<T>>; 3],
     /// Per node, the positions of its coordinates in the per-step tables
     /// (see `evaluate_into`): of (q, q̇) in the table of pairs, of q̈ in the
@@ -571,7 +571,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
         for (node, &[a, b, c]) in sep.index.iter_mut().zip(index.iter()) {
             *node = (Pair::of(a, b), c);
         }
-        if T::FIRMWARE_FORMS {
+        if T::FAST_FORMS {
             for a in 0..3 {
                 sep.trio[a] = sep.trio(a);
             }
@@ -625,7 +625,7 @@ impl<T: Real, const H: usize> Separable<T, H> {
     }
 
     /// The three rows of the per-step table at χ, χ̇ (`axis` for each axis).
-    /// With every axis factored ([`Trio`], [`Real::FIRMWARE_FORMS`]) the
+    /// With every axis factored ([`Trio`], [`Real::FAST_FORMS`]) the
     /// three middle factors of (30), g_a = e^{−k d_a²}, are one exponential,
     /// G = e^{−k Σ d_a²}, carried by the third row: rows 0 and 1 hold the
     /// ratios to their middle factor (e^{−k s²} e^{∓2ksd}, 1, e^{−k s²}
@@ -1300,10 +1300,11 @@ pub(crate) mod tests {
     }
 
     /// f32 takes 4 exponentials per joint of three-level axes ([`Trio`],
-    /// `Separable::rows`), f64 one per level; the f32 network agrees with
-    /// the f64 one to a few ulp of f32 near the grid and far from it (where
-    /// the factored form hands over to the direct one), and the sorted
-    /// levels change nothing in f64.
+    /// `Separable::rows`), and so does f64 unless the build is the library
+    /// one (`f64-libm`: one per level); the f64 network agrees with the
+    /// closed form (one exponential per node) to 1e-12, the f32 one with
+    /// the f64 one to a few ulp of f32, near the grid and far from it (where
+    /// the factored form hands over to the direct one).
     #[test]
     fn factored_axes_agree_with_direct_form() {
         let n32 = crate::paper::rbf::<f32>().build().unwrap();
@@ -1311,7 +1312,12 @@ pub(crate) mod tests {
         for i in 0..2 {
             let (s32, s64) = (n32.separable[i].unwrap(), n64.separable[i].unwrap());
             assert!(s32.trio.iter().all(Option::is_some), "joint {i}");
-            assert!(s64.trio.iter().all(Option::is_none), "joint {i}");
+            assert!(
+                s64.trio
+                    .iter()
+                    .all(|t| t.is_some() != crate::real::F64_LIBM),
+                "joint {i}"
+            );
         }
         let w64 = SMatrix::<f64, 27, 2>::from_fn(|r, c| 7.0 * r as f64 - 90.0 + 40.0 * c as f64);
         let w32 = w64.map(|x| x as f32);
@@ -1331,6 +1337,8 @@ pub(crate) mod tests {
             let a = n64.activations(&q, &dq, &ddq, &j);
             // f64: the separable form (sorted levels) against the closed form.
             assert!((e64.delta_hat - n64.output(&w64, &a.h)).abs().max() < 1e-12);
+            let rate = n64.weight_rate(&w64, &a.h, &z2);
+            assert!((e64.w_rate - rate).abs().max() < 1e-12 * n64.cfg.gamma.max());
             let f = |v: Vector2<f64>| v.map(|x| x as f32);
             let e32 = n32.evaluate(&w32, &f(q), &f(dq), &f(ddq), &f(j), &f(z2));
             for r in 0..27 {

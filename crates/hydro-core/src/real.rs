@@ -43,20 +43,20 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     fn sin_cos_step(self) -> (Self, Self);
     /// √x (used through [`sqrt`]).
     fn sqrt_step(self) -> Self;
-    /// Whether the step may take forms that cost fewer instructions but
-    /// round differently (within a few ulp of the direct ones): `true` for
-    /// `f32`, the firmware's type, where each instruction is paid; `false`
-    /// for `f64`, whose results stay those of the direct forms bit for bit.
-    /// Two places: the RBF activations (30) of a joint whose grid axes have
-    /// three equally spaced levels from 4 exponentials instead of 9
-    /// (`crate::rbf`), and the forward dynamics of a 2-DOF arm by the
-    /// closed-form inverse of the 2 × 2 M0 instead of a Cholesky
+    /// Whether the step takes forms that cost fewer operations but round
+    /// differently (within a few ulp of the direct ones): `true` for `f32`
+    /// and for `f64`, `false` for `f64` in the library build (the feature
+    /// `f64-libm`, [`F64_LIBM`]), whose results stay those of the direct
+    /// forms bit for bit. Two places: the RBF activations (30) of a joint
+    /// whose grid axes have three equally spaced levels from 4 exponentials
+    /// instead of 9 (`crate::rbf`), and the forward dynamics of a 2-DOF arm
+    /// by the closed-form inverse of the 2 × 2 M0 instead of a Cholesky
     /// factorisation (two square roots fewer, [`crate::PlanarArm`]).
-    const FIRMWARE_FORMS: bool;
+    const FAST_FORMS: bool;
 }
 
 impl Real for f32 {
-    const FIRMWARE_FORMS: bool = true;
+    const FAST_FORMS: bool = true;
     #[inline(always)]
     fn exp_step(self) -> Self {
         crate::f32math::exp(self)
@@ -76,7 +76,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
-    const FIRMWARE_FORMS: bool = false;
+    const FAST_FORMS: bool = !F64_LIBM;
     #[inline(always)]
     fn exp_step(self) -> Self {
         #[cfg(not(feature = "f64-libm"))]

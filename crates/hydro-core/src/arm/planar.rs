@@ -172,7 +172,7 @@ fn congruence<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N>
 /// M⁻¹ r for a 2 × 2 `m` (its lower triangle, as the Cholesky reads it),
 /// `None` unless it is positive definite (Sylvester: m00 > 0 and
 /// det m > 0; NaN fails both): the closed-form inverse, a division and no
-/// square root, for [`Real::FIRMWARE_FORMS`]. `None` also for N ≠ 2.
+/// square root, for [`Real::FAST_FORMS`]. `None` also for N ≠ 2.
 #[inline]
 fn solve_spd2<T: Real, const N: usize>(
     m: &SMatrix<T, N, N>,
@@ -345,7 +345,7 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
         let tr = self.trig(q);
         let bias = to_joint(&self.bias_abs(&tr, &absolute(dq))) + self.config.friction.torque(dq);
         let m = congruence(&self.d_abs(&tr));
-        if T::FIRMWARE_FORMS && N == 2 {
+        if T::FAST_FORMS && N == 2 {
             return solve_spd2(&m, &(torque - bias));
         }
         m.cholesky().map(|ch| ch.solve(&(torque - bias)))
