@@ -21,12 +21,12 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hydro::core::na::Vector2;
+use hydro::core::real::small_sin_cos;
 use hydro::core::real::{sin_cos, tanh};
 use hydro::core::{Actuator, PlanarArm};
 use hydro::sim::hydraulic_arm::{ArmState, HydraulicArm};
 use hydro::sim::physics::AirSeries;
 use hydro::sim::plant::Plant;
-use hydro::sim::reference::small_sin_cos;
 use hydro::sim::scenario::Scenario;
 use std::hint::black_box;
 

@@ -90,6 +90,52 @@ pub trait ArmDynamics<T: Real, const N: usize> {
         let rhs = torque - self.coriolis(q, dq) * dq - self.gravity(q) - self.friction(dq);
         self.mass_matrix(q).cholesky().map(|ch| ch.solve(&rhs))
     }
+
+    /// [`forward_dynamics`](Self::forward_dynamics) at one of several
+    /// nearby configurations evaluated in turn (the stages of an
+    /// integration step): the first call (an unset `anchor`) keeps what
+    /// the later ones may start from, they read it. Implementations may
+    /// round differently from [`forward_dynamics`](Self::forward_dynamics)
+    /// within a stated bound; this default ignores the anchor.
+    fn forward_dynamics_near(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        torque: &SVector<T, N>,
+        anchor: &mut TrigAnchor<T, N>,
+    ) -> Option<SVector<T, N>> {
+        let _ = anchor;
+        self.forward_dynamics(q, dq, torque)
+    }
+}
+
+/// What [`ArmDynamics::forward_dynamics_near`] keeps of its first call:
+/// angles and their sines and cosines (for [`crate::PlanarArm`], the
+/// absolute link angles θ), the anchor of
+/// [`crate::real::sin_cos_near`] for the later calls.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrigAnchor<T: Real, const N: usize> {
+    /// Whether the fields below hold an evaluation.
+    pub set: bool,
+    /// The angles (rad).
+    pub angle: SVector<T, N>,
+    /// Their sines.
+    pub sin: SVector<T, N>,
+    /// Their cosines.
+    pub cos: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Default for TrigAnchor<T, N> {
+    /// Unset.
+    fn default() -> Self {
+        let z = SVector::zeros();
+        Self {
+            set: false,
+            angle: z,
+            sin: z,
+            cos: z,
+        }
+    }
 }
 
 /// Per-joint friction of Makkar et al., (2):

@@ -47,7 +47,7 @@ pub use backstepping::{
     ErrorTransform, Gains, Variant,
 };
 pub use control::{clip_command, Controller, PdController, PdTelemetry, Telemetry};
-pub use dynamics::{ArmDynamics, Friction};
+pub use dynamics::{ArmDynamics, Friction, TrigAnchor};
 pub use error::{ConfigError, JointRule};
 pub use hydraulics::{Actuator, Cylinder, HydraulicJoint, Hydraulics, Supply};
 pub use ppc::{EdgePolicy, PpfConfig, PrescribedPerformance};

@@ -140,6 +140,75 @@ pub fn sqrt<T: Real>(x: T) -> T {
     x.sqrt_step()
 }
 
+/// |θ| up to which [`small_sin_cos`] takes its Taylor polynomials and
+/// [`sin_cos_near`] adds angles: 2⁻⁵.
+pub const NEAR_RADIUS: f64 = 1.0 / 32.0;
+
+/// (sin θ, cos θ) by their Taylor polynomials to θ⁷ and θ⁸ for
+/// |θ| ≤ [`NEAR_RADIUS`] = 2⁻⁵ (the small angles of an integration
+/// sub-step), by [`sin_cos`] beyond and for NaN. The first omitted terms
+/// are below θ⁹/9! ≤ 2⁻⁶³ |θ| and θ¹⁰/10! ≤ 2⁻⁷¹, so in f64 both are
+/// within an ulp of the exact values, as [`sin_cos`] is (tested against
+/// the library by a dense sweep).
+///
+/// ```
+/// use hydro_core::real::small_sin_cos;
+/// let (s, c) = small_sin_cos(0.01_f64);
+/// assert!((s - 0.01_f64.sin()).abs() <= f64::EPSILON * 0.01);
+/// assert!((c - 0.01_f64.cos()).abs() <= f64::EPSILON);
+/// ```
+#[inline]
+pub fn small_sin_cos<T: Real>(theta: T) -> (T, T) {
+    if theta.abs() <= c(NEAR_RADIUS) {
+        small_sin_cos_series(theta)
+    } else {
+        sin_cos(theta) // beyond, or NaN
+    }
+}
+
+/// The Taylor polynomials of [`small_sin_cos`].
+#[inline(always)]
+fn small_sin_cos_series<T: Real>(theta: T) -> (T, T) {
+    let t2 = theta * theta;
+    let s = theta
+        + theta * t2 * (c::<T>(-1.0 / 6.0) + t2 * (c::<T>(1.0 / 120.0) + t2 * c(-1.0 / 5040.0)));
+    let co = T::one()
+        + t2 * (c::<T>(-0.5)
+            + t2 * (c::<T>(1.0 / 24.0) + t2 * (c::<T>(-1.0 / 720.0) + t2 * c(1.0 / 40320.0))));
+    (s, co)
+}
+
+/// (sin θ, cos θ) from (sin θa, cos θa) = (`sin_a`, `cos_a`) at a nearby
+/// angle θa by the angle addition
+/// sin θ = sin θa cos δ + cos θa sin δ, cos θ = cos θa cos δ − sin θa sin δ,
+/// δ = θ − θa, with (sin δ, cos δ) from [`small_sin_cos`] for
+/// |δ| ≤ [`NEAR_RADIUS`]; `sin_cos(θ)` beyond (and for NaN).
+///
+/// Bound (f64): with (sin θa, cos θa) within an ulp of the exact values
+/// (as [`sin_cos`] is), each result is within 4 ε (ε = 2⁻⁵²) absolute of
+/// the exact sin θ, cos θ: |sin θa| (2 ε + ε/2) from the anchor and cos δ,
+/// |sin δ| ≤ 2⁻⁵ times 3 ε from the other product, ε/2 from the sum, and
+/// the rounding of δ itself (at most ε/2 |δ|, exact by Sterbenz's lemma
+/// for θa/2 ≤ θ ≤ 2 θa); tested by a dense sweep against the library.
+///
+/// ```
+/// use hydro_core::real::{sin_cos_near, sin_cos};
+/// let (sa, ca) = sin_cos(1.0_f64);
+/// let (s, c) = sin_cos_near(1.0, sa, ca, 1.001);
+/// assert!((s - 1.001_f64.sin()).abs() <= 4.0 * f64::EPSILON);
+/// assert!((c - 1.001_f64.cos()).abs() <= 4.0 * f64::EPSILON);
+/// ```
+#[inline(always)]
+pub fn sin_cos_near<T: Real>(theta_a: T, sin_a: T, cos_a: T, theta: T) -> (T, T) {
+    let d = theta - theta_a;
+    if d.abs() <= c(NEAR_RADIUS) {
+        let (sd, cd) = small_sin_cos_series(d);
+        (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+    } else {
+        sin_cos(theta) // far, or NaN
+    }
+}
+
 /// The larger of `x` and `bound` by one comparison: `bound` unless
 /// `x > bound`, so a NaN `x` gives `bound` (as `f64::max` does). Put the
 /// operand that may be NaN first. On targets without a maxnum instruction
@@ -222,5 +291,61 @@ pub fn clamp<T: Real>(x: T, lo: T, hi: T) -> T {
         x
     } else {
         lo
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    extern crate std;
+    use std::println;
+
+    /// The small-angle polynomials against sin_cos: within an ulp of the
+    /// value (2.2e-16 absolute for cos ≈ 1) up to 2⁻⁵, the same beyond.
+    #[test]
+    fn small_sin_cos_matches_sin_cos() {
+        let mut worst = (0.0_f64, 0.0_f64);
+        for k in -20_000..=20_000 {
+            let th = f64::from(k) / 20_000.0 / 32.0;
+            let ((s, c), (ws, wc)) = (small_sin_cos(th), th.sin_cos());
+            if th != 0.0 {
+                worst.0 = worst.0.max((s - ws).abs() / ws.abs() / f64::EPSILON);
+            }
+            worst.1 = worst.1.max((c - wc).abs() / f64::EPSILON);
+        }
+        println!(
+            "small_sin_cos: sin {} ε relative, cos {} ε",
+            worst.0, worst.1
+        );
+        assert!(worst.0 <= 1.0 && worst.1 <= 1.0, "{worst:?}");
+        assert_eq!(small_sin_cos(0.0), (0.0, 1.0));
+        assert_eq!(small_sin_cos(0.04), sin_cos(0.04));
+        assert!(small_sin_cos(f64::NAN).0.is_nan());
+    }
+
+    /// [`sin_cos_near`] within its bound, 4 ε_mach absolute, of the
+    /// library's sin and cos: a dense sweep of anchors θa over [−8, 8] rad
+    /// (the cylinders' angles lie in (0, π), a 2-DOF arm's absolute ones
+    /// within ±2π) and of δ over ±2⁻⁵, the
+    /// anchor's sine and cosine from `sin_cos` (this crate's, as the
+    /// plant's RK4 step takes them); `sin_cos` beyond 2⁻⁵ and for NaN.
+    #[test]
+    fn sin_cos_near_within_4_eps_of_the_library() {
+        let mut worst = 0.0_f64;
+        for ka in 0..8001 {
+            let phi_a = -8.0 + f64::from(ka) * 2e-3 + 1e-7 * f64::from(ka % 7);
+            let (sa, ca) = sin_cos(phi_a);
+            for kd in -200..=200 {
+                let phi = phi_a + f64::from(kd) / 200.0 * NEAR_RADIUS;
+                let (s, c) = sin_cos_near(phi_a, sa, ca, phi);
+                worst = worst.max((s - phi.sin()).abs()).max((c - phi.cos()).abs());
+            }
+        }
+        let worst = worst / f64::EPSILON;
+        println!("sin_cos_near: worst {worst} ε_mach absolute");
+        assert!(worst <= 4.0, "{worst}");
+        let (sa, ca) = sin_cos(1.0);
+        assert_eq!(sin_cos_near(1.0, sa, ca, 1.04), sin_cos(1.04));
+        assert!(sin_cos_near(1.0, sa, ca, f64::NAN).0.is_nan());
     }
 }

@@ -23,11 +23,11 @@
 use crate::integrate::RK4_STAGE_TIMES;
 use crate::physics::{AirSeries, LimitState, Physics, PlantModel};
 use crate::plant::{JointPlant, OdeState, Plant};
-use crate::reference::{small_sin_cos, Sinusoid};
+use crate::reference::Sinusoid;
 use hydro_core::hydraulics::Kinematics;
 use hydro_core::na::{SMatrix, SVector};
-use hydro_core::real::sin_cos;
-use hydro_core::{Actuator, ArmDynamics, Hydraulics, Measurement, Reference};
+use hydro_core::real::{sin_cos, sin_cos_near};
+use hydro_core::{Actuator, ArmDynamics, Hydraulics, Measurement, Reference, TrigAnchor};
 
 /// The physical state [q, q̇, P1, P2].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,7 +166,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// with the end stops' torques under the physical model.
     pub fn acceleration(&self, t: f64, x: &ArmState<N>) -> SVector<f64, N> {
         let kin = self.kinematics_without_slope(&x.q);
-        self.acceleration_with(&kin, &self.disturbance.tau1.value(t), x)
+        self.acceleration_with(&kin, &self.disturbance.tau1.value(t), x, &mut Air::Direct)
     }
 
     /// The end stops' joint torques Ja F of (P4) (zero under the ideal model).
@@ -196,13 +196,20 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         kin: &Kinematics<f64, N>,
         tau1: &SVector<f64, N>,
         x: &ArmState<N>,
+        air: &mut Air<'_, N>,
     ) -> SVector<f64, N> {
         // (1), (11). A non-positive-definite M (impossible for a valid arm)
         // gives NaN, which the runner reports as a non-finite state.
         let torque = kin.ja.component_mul(&self.load_force(x)) - tau1 + self.stop_torque(kin, x);
-        self.arm
-            .forward_dynamics(&x.q, &x.dq, &torque)
-            .unwrap_or(SVector::repeat(f64::NAN))
+        let (q, dq) = (&x.q, &x.dq);
+        match air {
+            Air::Direct => self.arm.forward_dynamics(q, dq, &torque),
+            Air::Anchor(a) => self.arm.forward_dynamics_near(q, dq, &torque, &mut a.arm),
+            Air::Near(a, _) => self
+                .arm
+                .forward_dynamics_near(q, dq, &torque, &mut { a.arm }),
+        }
+        .unwrap_or(SVector::repeat(f64::NAN))
     }
 
     /// The chamber pressure rates (Ṗ1, Ṗ2): (8) under the ideal model,
@@ -365,43 +372,18 @@ struct AirAnchor<const N: usize> {
     phi: [f64; N],
     sin: [f64; N],
     cos: [f64; N],
+    /// The arm's trigonometry there ([`ArmDynamics::forward_dynamics_near`]).
+    arm: TrigAnchor<f64, N>,
 }
 
-/// |φ − φa| up to which [`sin_cos_near`] adds angles (beyond: `sin_cos`).
-const ANGLE_NEAR_RADIUS: f64 = 1.0 / 32.0;
-
-/// (sin φ, cos φ) from (sin φa, cos φa) = (`sin_a`, `cos_a`) at a nearby
-/// angle φa by the angle addition
-/// sin φ = sin φa cos δ + cos φa sin δ, cos φ = cos φa cos δ − sin φa sin δ,
-/// δ = φ − φa (exact by Sterbenz's lemma for φa/2 ≤ φ ≤ 2 φa), with
-/// (sin δ, cos δ) from [`small_sin_cos`]'s Taylor polynomials (within an
-/// ulp) for |δ| ≤ [`ANGLE_NEAR_RADIUS`] = 2⁻⁵; `sin_cos(φ)` beyond (and for
-/// NaN).
-///
-/// Bound: with (sin φa, cos φa) within an ulp of the exact values (as
-/// `sin_cos` is), each result is within 4 ε_mach (ε_mach = 2⁻⁵²) absolute
-/// of the exact sin φ, cos φ: |sin φa| (2 ε + ε/2) from the anchor and cos δ,
-/// |sin δ| ≤ 2⁻⁵ times 3 ε from the other product, ε/2 from the sum
-/// (tested by a dense sweep against the library's sin and cos). The RK4
-/// step's stages 2–4 move the angles by at most h |q̇| about the first
-/// stage's (inside 2⁻⁵ for |q̇| < 300 rad/s at the shipped h = 10⁻⁴ s).
-#[inline(always)]
-fn sin_cos_near(phi_a: f64, sin_a: f64, cos_a: f64, phi: f64) -> (f64, f64) {
-    let d = phi - phi_a;
-    if d.is_nan() || d.abs() > ANGLE_NEAR_RADIUS {
-        return sin_cos(phi);
-    }
-    let (sd, cd) = small_sin_cos(d);
-    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
-}
-
-/// How the physical plant's derivative evaluates the free air of (P1) and
-/// the cylinders' sin φ, cos φ of (6).
+/// How the plant's derivative evaluates the free air of (P1) (the
+/// physical model only) and the sines and cosines of the cylinders' angles
+/// φ of (6) and of the arm's.
 enum Air<'a, const N: usize> {
     /// [`crate::physics::Fluid::bulk_modulus`]: one `powf` per chamber;
-    /// one `sin_cos` per cylinder.
+    /// one `sin_cos` per angle.
     Direct,
-    /// One `powf` per chamber and one `sin_cos` per cylinder, kept as the
+    /// One `powf` per chamber and one `sin_cos` per angle, kept as the
     /// anchor of the later stages (and (P1) with one division).
     Anchor(&'a mut AirAnchor<N>),
     /// The series about the anchor, `powf` only where a pressure moved by
@@ -423,7 +405,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     ) -> ArmState<N> {
         // Ja and the chamber volumes from one evaluation of the actuators.
         let kin = self.kinematics_at_stage(&x.q, &mut air);
-        let ddq = self.acceleration_with(&kin, tau1, x);
+        let ddq = self.acceleration_with(&kin, tau1, x, &mut air);
         let (dp1, dp2) = self.pressure_rates_with(&kin, tau2, x, u, air); // (8) or (P2)
         ArmState {
             q: x.dq,
@@ -445,22 +427,24 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     }
 
     /// τ1 and τ2 at t, t + h/2 and t + h from one sin_cos per joint for t and
-    /// one for h/2 ([`Sinusoid::at_rk4_times`]). Under the physical model
-    /// the free air of (P1) takes one `powf` per chamber at the first stage
-    /// and the [`AirSeries`] about it at the other three (`powf` again only
-    /// where a pressure moved by more than 2⁻⁷ within the step); (P1) is
-    /// then evaluated with one division. Likewise the cylinders' sin φ,
-    /// cos φ of (6): one `sin_cos` per cylinder at the first stage, at the
-    /// other three the angle addition about it,
-    /// sin(φa + δ) = sin φa cos δ + cos φa sin δ (and cos alike), with
-    /// [`small_sin_cos`] of δ (within 4 ε_mach absolute). With hydro-core's `f64-libm`
-    /// ([`hydro_core::real::F64_LIBM`]) every stage evaluates
+    /// one for h/2 ([`Sinusoid::at_rk4_times`]). The sines and cosines of
+    /// the cylinders' angles φ = q + θ0 of (6) and of the arm's
+    /// ([`ArmDynamics::forward_dynamics_near`]): one `sin_cos` per angle at
+    /// the first stage, at the other three the angle addition about it,
+    /// sin(φa + δ) = sin φa cos δ + cos φa sin δ (and cos alike), with the
+    /// Taylor polynomials of δ ([`sin_cos_near`]: within 4 ε_mach absolute).
+    /// Under the physical model the free air of (P1) takes one `powf` per
+    /// chamber at the first stage and the [`AirSeries`] about it at the
+    /// other three (`powf` again only where a pressure moved by more than
+    /// 2⁻⁷ within the step); (P1) is then evaluated with one division. With
+    /// hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) every stage
+    /// evaluates its angles by `sin_cos` and
     /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
     /// does (the library's results bit for bit).
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
         let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
         let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
-        if hydro_core::real::F64_LIBM || self.physics.model == PlantModel::Ideal {
+        if hydro_core::real::F64_LIBM {
             return crate::integrate::rk4(t, x, h, |s, _, x| {
                 let at = RK4_STAGE_TIMES[s & 3];
                 self.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
@@ -474,6 +458,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
             phi: [0.0; N],
             sin: [0.0; N],
             cos: [0.0; N],
+            arm: TrigAnchor::default(),
         };
         crate::integrate::rk4(t, x, h, |s, _, x| {
             let at = RK4_STAGE_TIMES[s & 3];
@@ -574,31 +559,6 @@ mod tests {
             );
             assert_eq!((a.ja, a.v1, a.v2), (b.ja, b.v1, b.v2), "q = {q:?}");
         }
-    }
-
-    /// [`sin_cos_near`] within its bound, 4 ε_mach absolute, of the
-    /// library's sin and cos: a dense sweep of anchors φa over [−4, 4] rad
-    /// (the cylinders' angles lie in (0, π)) and of δ over ±2⁻⁵, the
-    /// anchor's sine and cosine from `sin_cos` (hydro-core's, as the RK4
-    /// step takes them); `sin_cos` beyond 2⁻⁵ and for NaN.
-    #[test]
-    fn sin_cos_near_within_4_eps_of_the_library() {
-        let mut worst = 0.0_f64;
-        for ka in 0..4001 {
-            let phi_a = -4.0 + f64::from(ka) * 2e-3 + 1e-7 * f64::from(ka % 7);
-            let (sa, ca) = sin_cos(phi_a);
-            for kd in -200..=200 {
-                let phi = phi_a + f64::from(kd) / 200.0 * ANGLE_NEAR_RADIUS;
-                let (s, c) = sin_cos_near(phi_a, sa, ca, phi);
-                worst = worst.max((s - phi.sin()).abs()).max((c - phi.cos()).abs());
-            }
-        }
-        let worst = worst / f64::EPSILON;
-        println!("sin_cos_near: worst {worst} ε_mach absolute");
-        assert!(worst <= 4.0, "{worst}");
-        let (sa, ca) = sin_cos(1.0);
-        assert_eq!(sin_cos_near(1.0, sa, ca, 1.04), sin_cos(1.04));
-        assert!(sin_cos_near(1.0, sa, ca, f64::NAN).0.is_nan());
     }
 
     /// The RK4 step's free air (one `powf` per chamber at the first stage,

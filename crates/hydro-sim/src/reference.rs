@@ -2,7 +2,7 @@
 //! (Assumption 2) and sinusoidal disturbances.
 
 use hydro_core::na::SVector;
-use hydro_core::real::sin_cos;
+use hydro_core::real::{sin_cos, small_sin_cos};
 use hydro_core::Reference;
 
 /// Per joint `amplitude · sin(omega_rad_s · t + phase_rad) + offset`.
@@ -57,8 +57,8 @@ impl<const N: usize> Sinusoid<N> {
     /// t + h (tested with negative ω and phases that cancel ω t). With
     /// hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) the three
     /// values are evaluated directly (the library's results bit for bit).
-    /// (σ, γ) come from [`small_sin_cos`]: Taylor polynomials for the small
-    /// angles of a sub-step, sin_cos beyond 2⁻⁵.
+    /// (σ, γ) come from hydro-core's [`small_sin_cos`]: Taylor polynomials
+    /// for the small angles of a sub-step, sin_cos beyond 2⁻⁵.
     pub fn at_rk4_times(&self, t: f64, h: f64) -> [SVector<f64, N>; 3] {
         if hydro_core::real::F64_LIBM {
             return [self.value(t), self.value(t + h / 2.0), self.value(t + h)];
@@ -110,22 +110,6 @@ impl<const N: usize> Sinusoid<N> {
     }
 }
 
-/// (sin θ, cos θ) by their Taylor polynomials to θ⁷ and θ⁸ for |θ| ≤ 2⁻⁵
-/// (the half sub-step angles ω h/2 of [`Sinusoid::at_rk4_times`]), by
-/// [`sin_cos`] beyond. The first omitted terms are below θ⁹/9! ≤ 2⁻⁶³ |θ|
-/// and θ¹⁰/10! ≤ 2⁻⁷¹, so both are within an ulp of the exact values, as
-/// sin_cos is (tested against it).
-#[inline]
-pub fn small_sin_cos(theta: f64) -> (f64, f64) {
-    if theta.is_nan() || theta.abs() > 1.0 / 32.0 {
-        return sin_cos(theta);
-    }
-    let t2 = theta * theta;
-    let s = theta + theta * t2 * (-1.0 / 6.0 + t2 * (1.0 / 120.0 + t2 * (-1.0 / 5040.0)));
-    let c = 1.0 + t2 * (-0.5 + t2 * (1.0 / 24.0 + t2 * (-1.0 / 720.0 + t2 * (1.0 / 40320.0))));
-    (s, c)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,29 +133,6 @@ mod tests {
             assert!((s.value(t) - c.q).abs().max() < 1e-15);
         }
     }
-    /// The small-angle polynomials against sin_cos: within an ulp of the
-    /// value (2.2e-16 absolute for cos ≈ 1) up to 2⁻⁵, the same beyond.
-    #[test]
-    fn small_sin_cos_matches_sin_cos() {
-        let mut worst = (0.0_f64, 0.0_f64);
-        for k in -20_000..=20_000 {
-            let th = f64::from(k) / 20_000.0 / 32.0;
-            let ((s, c), (ws, wc)) = (small_sin_cos(th), th.sin_cos());
-            if th != 0.0 {
-                worst.0 = worst.0.max((s - ws).abs() / ws.abs() / f64::EPSILON);
-            }
-            worst.1 = worst.1.max((c - wc).abs() / f64::EPSILON);
-        }
-        println!(
-            "small_sin_cos: sin {} ε relative, cos {} ε",
-            worst.0, worst.1
-        );
-        assert!(worst.0 <= 1.0 && worst.1 <= 1.0, "{worst:?}");
-        assert_eq!(small_sin_cos(0.0), (0.0, 1.0));
-        assert_eq!(small_sin_cos(0.04), sin_cos(0.04));
-        assert!(small_sin_cos(f64::NAN).0.is_nan());
-    }
-
     /// The rotated stage values against the direct ones: within
     /// (4 + 2 |ω| (|t| + h) + |ω t + φ|) ε |a| over frequencies of both
     /// signs, phases that cancel ω t, long times and steps.

@@ -32,9 +32,9 @@
 // of S and Sᵀ) into N-vectors and N × N matrices: in range by construction.
 #![allow(clippy::indexing_slicing)]
 
-use crate::dynamics::{ArmDynamics, Friction};
+use crate::dynamics::{ArmDynamics, Friction, TrigAnchor};
 use crate::error::{check, ConfigError};
-use crate::real::{sin_cos, Real};
+use crate::real::{sin_cos, sin_cos_near, Real};
 use nalgebra::{SMatrix, SVector};
 
 /// Physical parameters of an N-link planar arm (plain data, SI units).
@@ -340,11 +340,54 @@ impl<T: Real, const N: usize> ArmDynamics<T, N> for PlanarArm<T, N> {
         dq: &SVector<T, N>,
         torque: &SVector<T, N>,
     ) -> Option<SVector<T, N>> {
-        // One trigonometry for M, C q̇ and G: the bias torque is the inverse
-        // dynamics at zero acceleration.
-        let tr = self.trig(q);
-        let bias = to_joint(&self.bias_abs(&tr, &absolute(dq))) + self.config.friction.torque(dq);
-        let m = congruence(&self.d_abs(&tr));
+        self.forward_with(&self.trig(q), dq, torque)
+    }
+
+    /// The absolute angles' sines and cosines by `sin_cos` at the first
+    /// call, by [`sin_cos_near`] that anchor at the later ones (within
+    /// 4 ε absolute of the exact values in f64, see there; `sin_cos` again
+    /// for an angle more than 2⁻⁵ from its anchor).
+    fn forward_dynamics_near(
+        &self,
+        q: &SVector<T, N>,
+        dq: &SVector<T, N>,
+        torque: &SVector<T, N>,
+        anchor: &mut TrigAnchor<T, N>,
+    ) -> Option<SVector<T, N>> {
+        let tr = if anchor.set {
+            let theta = absolute(q);
+            let mut tr = Trig {
+                sin: SVector::zeros(),
+                cos: SVector::zeros(),
+            };
+            for i in 0..N {
+                (tr.sin[i], tr.cos[i]) =
+                    sin_cos_near(anchor.angle[i], anchor.sin[i], anchor.cos[i], theta[i]);
+            }
+            tr
+        } else {
+            let tr = self.trig(q);
+            (anchor.angle, anchor.sin, anchor.cos) = (absolute(q), tr.sin, tr.cos);
+            anchor.set = true;
+            tr
+        };
+        self.forward_with(&tr, dq, torque)
+    }
+}
+
+impl<T: Real, const N: usize> PlanarArm<T, N> {
+    /// Forward dynamics (1) with the trigonometry given: one for M, C q̇
+    /// and G, the bias torque being the inverse dynamics at zero
+    /// acceleration.
+    #[inline(always)]
+    fn forward_with(
+        &self,
+        tr: &Trig<T, N>,
+        dq: &SVector<T, N>,
+        torque: &SVector<T, N>,
+    ) -> Option<SVector<T, N>> {
+        let bias = to_joint(&self.bias_abs(tr, &absolute(dq))) + self.config.friction.torque(dq);
+        let m = congruence(&self.d_abs(tr));
         if T::FAST_FORMS && N == 2 {
             return solve_spd2(&m, &(torque - bias));
         }
