@@ -19,12 +19,15 @@
 //!   [`exp`]; ±1 beyond.
 //! - [`sin_cos`]: reduction by π/2 with fdlibm's three-part constant (each
 //!   part 33 bits, so k·part is exact for |k| < 2²⁰), Taylor polynomials to
-//!   r¹⁷ (sin) and r¹⁶ (cos) on |r| ≤ π/4; |x| > 10⁶ or non-finite go to the
-//!   library routine.
+//!   r¹⁷ (sin) and r¹⁶ (cos) on |r| ≤ π/4, cos as w + ((1 − w) − r²/2 + …)
+//!   with w = 1 − r²/2 (the rounding of w kept); (x, 1) for |x| < 2⁻²⁷ (the
+//!   sign of −0 kept); |x| > 10⁶ or non-finite go to the library routine.
 //!
-//! Measured against the library (std's, i.e. glibc on Linux, itself within
-//! 1 ulp of the exact value; the `libm` crate without the `std` feature,
-//! with the same worst cases) by dense sweeps in this module's tests, worst case (the test's
+//! Measured against the library (std's, i.e. glibc on Linux; the `libm`
+//! crate without the `std` feature, with the same worst cases; the
+//! library's own error against the exact value is not zero: up to 1.7 ulp
+//! for glibc's tanh, so a bound here is against the library, not the exact
+//! value) by dense sweeps in this module's tests, worst case (the test's
 //! bound in parentheses; a difference of two doubles of one binade is a
 //! whole number of ulp): `exp` 1 ulp (1.5) on [−708, 708], `tanh` 2 ulp
 //! (3) on [−25, 25] and tiny arguments, `sin_cos` 1 ulp (1.5) for |x| ≤ 10
@@ -240,9 +243,9 @@ const SIN: [f64; 8] = [
     -1.0 / 1_307_674_368_000.0,
     1.0 / 355_687_428_096_000.0,
 ];
-/// (−1)^(i+1)/(2i + 2)! for i = 0..8: cos r = 1 + z Σ COS_i z^i, to r¹⁶.
+/// (−1)^i/(2i + 4)! for i = 0..7: cos r = (1 − z/2) + z² Σ COS_i z^i, to
+/// r¹⁶ (the last entry zero: [`horner2`] takes pairs).
 const COS: [f64; 8] = [
-    -0.5,
     1.0 / 24.0,
     -1.0 / 720.0,
     1.0 / 40_320.0,
@@ -250,9 +253,13 @@ const COS: [f64; 8] = [
     1.0 / 479_001_600.0,
     -1.0 / 87_178_291_200.0,
     1.0 / 20_922_789_888_000.0,
+    0.0,
 ];
 /// Largest |x| reduced here (|k| ≤ 636 620 < 2²⁰).
 const SIN_COS_MAX: f64 = 1e6;
+/// 2⁻²⁷: below it x³/6 < 2⁻⁵⁴ |x| / 6 and x²/2 < 2⁻⁵⁵, so (x, 1) are the
+/// rounded sin x and cos x.
+const SIN_COS_TINY: f64 = 1.0 / 134_217_728.0;
 
 /// (sin x, cos x) in double precision (≤ 1 ulp from the library for
 /// |x| ≤ 10 away from a zero, 4.5·10⁻¹⁶ absolute up to 10⁶).
@@ -267,11 +274,20 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         // Huge or non-finite: the library's exact reduction (rare, cost irrelevant).
         return ComplexField::sin_cos(x);
     }
+    if x.abs() < SIN_COS_TINY {
+        // sin x = x, cos x = 1 once rounded; and the sign of −0 kept.
+        return (x, 1.0);
+    }
     let (k, kf) = round(x * core::f64::consts::FRAC_2_PI); // |k| ≤ 636 620
     let r = (((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3) - kf * PIO2_3T; // |r| ≲ π/4
     let z = r * r;
     let s = r + r * z * horner2(z, &SIN);
-    let c = 1.0 + z * horner2(z, &COS);
+    // cos r = w + ((1 − w) − z/2 + z² Q(z)), w = 1 − z/2: the rounding of
+    // 1 − z/2 is carried into the small part (fdlibm's kernel does the
+    // same), instead of 1 + z P(z), which lost up to 1.5 ulp near |r| = π/4.
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let c = w + (((1.0 - w) - hz) + z * z * horner2(z, &COS));
     match k & 3 {
         0 => (s, c),
         1 => (c, -s),
@@ -382,7 +398,7 @@ mod tests {
             }
             (rel, abs)
         };
-        let (rel, abs) = measure(-10.0, 10.0, 4_000_000);
+        let (rel, abs) = measure(-10.0, 10.0, 8_000_000);
         let (_, abs_big) = measure(-SIN_COS_MAX, SIN_COS_MAX, 4_000_000);
         eprintln!("sin_cos: worst {rel} ulp, {abs} abs (|x| <= 10), {abs_big} abs (|x| <= 1e6)");
         assert!(
@@ -390,6 +406,16 @@ mod tests {
             "|x| <= 10: {rel} ulp, {abs} absolute"
         );
         assert!(abs_big <= 4.5e-16, "|x| <= 1e6: {abs_big} absolute");
+        // Where an outside review found 1 + z P(z) 2 ulp from the library
+        // (1.5 from the exact value; now 0.5): cos of the reduced argument
+        // near |r| = π/4, for sin at 2.33 and cos at 1723.9.
+        for x in [2.330_052_798_389_099_5, 1_723.948_968_657_399_5] {
+            let ((s, c), (ws, wc)) = (sin_cos(x), ComplexField::sin_cos(x));
+            assert!(ulps(s, ws) <= 1.0 && ulps(c, wc) <= 1.0, "{x}");
+        }
+        let (s, c) = sin_cos(-0.0);
+        assert_eq!((s.to_bits(), c), ((-0.0_f64).to_bits(), 1.0));
+        assert_eq!(sin_cos(1e-9), (1e-9, 1.0));
         assert_eq!(sin_cos(1e30), ComplexField::sin_cos(1e30_f64));
         let (s, c) = sin_cos(f64::NAN);
         assert!(s.is_nan() && c.is_nan());
