@@ -11,11 +11,18 @@
 # features (in target/features/, beside the default build), e.g. the
 # library's f64 math, which the base revisions before issue 15 used.
 # HYDRO_TOLERANCE_RAD=tol compares numerically instead of byte for byte
-# (scripts/fast_math_agreement.sh): every CSV's joint angles q and errors
-# e must agree within tol (rad); the largest difference of every other
-# column and of metrics.json is reported, not gated (NaN on both sides
-# counts as agreement there; a NaN q or e fails); stdout (the printed metrics and the exit status)
-# must still be equal; figures are not compared.
+# (scripts/fast_math_agreement.sh): every CSV's joint angles q_<i> and
+# errors e_<i> (the gated columns) must agree within tol (rad); the largest
+# difference of every other column and of metrics.json is reported, not
+# gated (NaN on both sides counts as agreement there; a NaN or infinite
+# q_<i> or e_<i> fails); stdout (the printed metrics and the exit status)
+# must still be equal; figures are not compared. So that it cannot pass
+# vacuously, it also fails on a CSV with no gated column or no data row,
+# on two CSVs whose headers or row counts differ, when no gated value was
+# compared at all, and when the two builds' CSV and JSON outputs are
+# bit-identical on every file (the comparison then proves nothing about
+# the fast math); it prints the gated values compared per file and in all.
+# HYDRO_ALLOW_IDENTICAL=1 accepts bit-identical outputs in that mode.
 #
 # For each of the shipped scenarios (scenario::SHIPPED) and each
 # controller (ppf-rise-nn, rise-nn, rise), on both plant models (physical,
@@ -107,12 +114,22 @@ cases+=("heavy|ppf-rise-nn|--estimator nominal")
 TOL=${HYDRO_TOLERANCE_RAD:-}
 REPORT="$WORK/tolerance.txt"
 : >"$REPORT"
-# Numerical comparison (tolerance mode): exit 1 if a q or e column differs
-# by more than TOL; one line per file with its largest differences.
+# Numerical comparison (tolerance mode) of base file $1 with head file $2:
+# exit 1 if a gated column (a joint angle q_<i> or error e_<i>) differs by
+# more than TOL, or is NaN or infinite, or if the comparison would prove
+# nothing: a CSV that cannot be read, with no gated column or no data row,
+# or whose header, row count or row lengths differ from the other side's;
+# a metrics.json whose keys differ. Appends one line per file to REPORT:
+# its gated values compared, whether it is bit-identical on both sides
+# (floats by their text; wall_s aside) and its largest differences.
 near() {
   python3 - "$1" "$2" "$TOL" "$REPORT" <<'PY'
-import csv, json, math, sys
+import csv, json, math, re, sys
 a_path, b_path, tol, report = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
+name_of = a_path.split("/out/base/")[-1]
+# The recorded joint angles and tracking errors: q_1, q_2, ..., e_1, ... (not
+# dq_1, qd_1, ..., nor a bare q1 or theta).
+GATED = re.compile(r"[qe]_[0-9]+")
 def flat(v, key=""):
     if isinstance(v, dict):
         for k, x in v.items():
@@ -127,11 +144,22 @@ def flat(v, key=""):
         yield key, v
 worst = {}
 gated = 0.0
-ok = True
+n_gated = 0
+nonfinite = []
+problems = []
+identical = False
 if a_path.endswith(".json"):
-    a, b = (dict(flat(json.load(open(p)))) for p in (a_path, b_path))
-    if a.keys() != b.keys():
-        ok = False
+    try:
+        ja, jb = (json.load(open(p)) for p in (a_path, b_path))
+    except (OSError, ValueError) as err:
+        problems.append(f"cannot read: {err}")
+        ja = jb = {}
+    a, b = dict(flat(ja)), dict(flat(jb))
+    if not problems:
+        if a.keys() != b.keys():
+            problems.append(f"keys differ ({len(a.keys() ^ b.keys())} on one side only)")
+        # Floats by their shortest round-trip text: bit for bit.
+        identical = json.dumps(list(a.items())) == json.dumps(list(b.items()))
     for k in a.keys() & b.keys():
         x, y = a[k], b[k]
         if isinstance(x, float) and isinstance(y, float):
@@ -143,31 +171,64 @@ if a_path.endswith(".json"):
             worst[k] = math.inf
     unit = "relative"
 else:
-    ra, rb = csv.reader(open(a_path)), csv.reader(open(b_path))
-    ha, hb = next(ra), next(rb)
-    rows_a, rows_b = list(ra), list(rb)
-    if ha != hb or len(rows_a) != len(rows_b):
-        ok = False
-    for ya, yb in zip(rows_a, rows_b):
-        for name, x, y in zip(ha, ya, yb):
-            x, y = float(x), float(y)
-            d = abs(x - y) if x != y else 0.0
-            tracked = name.split("_")[0] in ("q", "e")
-            if math.isnan(x) and math.isnan(y) and not tracked:
-                d = 0.0
-            elif math.isnan(d):
-                # A NaN angle or error is a failed run, never an agreement.
-                d = math.inf
-            worst[name] = max(worst.get(name, 0.0), d)
-            if tracked:
-                gated = max(gated, d)
     unit = "absolute"
-    if gated > tol:
-        ok = False
+    try:
+        with open(a_path, newline="") as fa, open(b_path, newline="") as fb:
+            rows_a, rows_b = list(csv.reader(fa)), list(csv.reader(fb))
+    except OSError as err:
+        problems.append(f"cannot read: {err}")
+        rows_a = rows_b = []
+    if not problems and (not rows_a or not rows_b):
+        problems.append("no header (empty file) on the " + ("base" if not rows_a else "head") + " side")
+    if not problems:
+        ha, hb = rows_a.pop(0), rows_b.pop(0)
+        tracked = [bool(GATED.fullmatch(h)) for h in ha]
+        if ha != hb:
+            problems.append(f"headers differ: base {','.join(ha)} / head {','.join(hb)}")
+        if len(rows_a) != len(rows_b):
+            problems.append(f"row counts differ: base {len(rows_a)}, head {len(rows_b)}")
+        if not any(tracked):
+            problems.append(f"no gated column (q_<i> or e_<i>) in header {','.join(ha)}")
+        if not rows_a or not rows_b:
+            problems.append("no data rows")
+        identical = rows_a == rows_b and ha == hb
+    if not problems:
+        for i, (ya, yb) in enumerate(zip(rows_a, rows_b), start=2):
+            if len(ya) != len(ha) or len(yb) != len(ha):
+                problems.append(f"line {i}: {len(ya)} / {len(yb)} fields, header has {len(ha)}")
+                break
+            try:
+                pairs = [(float(x), float(y)) for x, y in zip(ya, yb)]
+            except ValueError as err:
+                problems.append(f"line {i}: {err}")
+                break
+            for name, is_gated, (x, y) in zip(ha, tracked, pairs):
+                d = abs(x - y) if x != y else 0.0
+                if is_gated and not (math.isfinite(x) and math.isfinite(y)):
+                    # A NaN or infinite angle or error is a failed run, never an agreement.
+                    d = math.inf
+                    nonfinite.append(f"{name} = {x!r} / {y!r} on line {i}")
+                elif math.isnan(x) and math.isnan(y):
+                    d = 0.0
+                elif math.isnan(d):
+                    d = math.inf
+                worst[name] = max(worst.get(name, 0.0), d)
+                if is_gated:
+                    n_gated += 1
+                    gated = max(gated, d)
+        if nonfinite:
+            problems.append(f"{len(nonfinite)} NaN or infinite gated values (first: {nonfinite[0]})")
+        elif gated > tol:
+            problems.append(f"max |dq|,|de| = {gated:.2e} rad > {tol:g} rad")
+ok = not problems
+for p in problems:
+    print(f"FAILS: {name_of}: {p}")
 top = sorted(worst.items(), key=lambda kv: -kv[1])[:3]
 with open(report, "a") as f:
-    f.write(f"{a_path.split('/out/base/')[-1]}: max |dq|,|de| = {gated:.2e} rad; largest {unit}: "
-            + ", ".join(f"{k} {v:.1e}" for k, v in top) + ("" if ok else "  <-- FAILS") + "\n")
+    f.write(f"{name_of}: max |dq|,|de| = {gated:.2e} rad over {n_gated} gated values; "
+            + ("bit-identical; " if identical else "")
+            + f"largest {unit}: " + ", ".join(f"{k} {v:.1e}" for k, v in top)
+            + ("" if ok else "  <-- FAILS: " + "; ".join(problems)) + "\n")
 sys.exit(0 if ok else 1)
 PY
 }
@@ -257,11 +318,32 @@ if [ "$(ls "$WORK/out/base/paper-cmd" 2>/dev/null | wc -l)" != "$(ls "$WORK/out/
 fi
 if [ -n "$TOL" ]; then
   cat "$REPORT"
-  worst=$(python3 -c 'import re,sys; print(max([float(x) for x in re.findall(r"max \|dq\|,\|de\| = (\S+) rad", open(sys.argv[1]).read())] or [0.0]))' "$REPORT")
+  # Totals over the report: the worst gated difference, the gated values
+  # compared, the files compared and how many of them are bit-identical.
+  totals=$(python3 -c '
+import re, sys
+lines = [l for l in open(sys.argv[1]) if " max |dq|,|de| = " in l]
+worst = [float(x) for l in lines for x in re.findall(r"max \|dq\|,\|de\| = (\S+) rad", l)]
+counts = [int(x) for l in lines for x in re.findall(r"over (\d+) gated values", l)]
+print(max(worst or [0.0]), sum(counts), len(lines), sum("; bit-identical; " in l for l in lines))' "$REPORT")
+  read -r worst n_gated n_files n_identical <<<"$totals"
+  echo "gated values compared: $n_gated (q_<i>, e_<i>) in $n_files CSV and JSON files, $n_identical of them bit-identical"
+  if [ "$n_gated" = 0 ]; then
+    echo "FAILS: no gated value (q_<i>, e_<i>) was compared: the tolerance check would pass vacuously"
+    fail=1
+  fi
+  if [ "$n_files" != 0 ] && [ "$n_identical" = "$n_files" ]; then
+    if [ "${HYDRO_ALLOW_IDENTICAL:-}" = 1 ]; then
+      echo "note: the two builds' outputs are bit-identical on all $n_files files (HYDRO_ALLOW_IDENTICAL=1)"
+    else
+      echo "FAILS: the two builds' outputs are bit-identical on all $n_files CSV and JSON files: the comparison proves nothing about the fast math (is the base binary the same build as the head's?); HYDRO_ALLOW_IDENTICAL=1 accepts it"
+      fail=1
+    fi
+  fi
   if [ "$fail" = 0 ]; then
-    echo "within $TOL rad: max |dq|, |de| = $worst rad over ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
+    echo "within $TOL rad: max |dq|, |de| = $worst rad over $n_gated gated values, ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
   else
-    echo "outputs differ beyond $TOL rad (files in $WORK/out; report above)"
+    echo "outputs differ beyond $TOL rad or prove nothing (files in $WORK/out; report above)"
   fi
   exit "$fail"
 fi
