@@ -383,7 +383,9 @@ const TRIO_MAX_ARG: f64 = 40.0;
 
 /// Below this k Σ d_a², the joint's product of middle factors e^{−k Σ d_a²}
 /// is a normal f32 (e^{−80} ≈ 1.8·10⁻³⁵), so that [`Separable::rows`] may
-/// carry it in one row.
+/// carry it in one row. The same limit serves f64 (safe there, and
+/// conservative: beyond it every activation of the joint is below 1.8·10⁻³⁵
+/// and the direct form costs a few exponentials more).
 const JOINT_MAX_ARG: f64 = 80.0;
 
 /// An axis of three equally spaced levels m − s, m, m + s (up to rounding;
@@ -632,8 +634,8 @@ impl<T: Real, const H: usize> Separable<T, H> {
     /// e^{±2ksd}), row 2 the same times G, so that each product of three
     /// entries is still h_j (30): 4 exponentials per joint instead of 6.
     /// Only while k Σ d_a² < [`JOINT_MAX_ARG`] (G a normal f32, not flushed)
-    /// and every |2ksd| < [`TRIO_MAX_ARG`]; otherwise (and always in f64)
-    /// one exponential per level ([`axis`](Self::axis)).
+    /// and every |2ksd| < [`TRIO_MAX_ARG`]; otherwise (and always in the
+    /// `f64-libm` build) one exponential per level ([`axis`](Self::axis)).
     #[inline(always)]
     fn rows(&self, chi: &Vector3<T>, dchi: &Vector3<T>) -> [[(T, T); AXIS_MAX]; 3] {
         if let [Some(t0), Some(t1), Some(t2)] = &self.trio {

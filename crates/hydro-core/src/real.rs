@@ -44,13 +44,15 @@ pub trait Real: RealField + Copy + sealed::Sealed {
     /// √x (used through [`sqrt`]).
     fn sqrt_step(self) -> Self;
     /// Whether the step takes forms that cost fewer operations but round
-    /// differently (within a few ulp of the direct ones): `true` for `f32`
+    /// differently (the activations within about 3·10⁻¹³ relative of the
+    /// direct ones in f64, the accelerations within about cond(M) ε):
+    /// `true` for `f32`
     /// and for `f64`, `false` for `f64` in the library build (the feature
     /// `f64-libm`, [`F64_LIBM`]), whose results stay those of the direct
     /// forms bit for bit. Two places: the RBF activations (30) of a joint
     /// whose grid axes have three equally spaced levels from 4 exponentials
     /// instead of 9 (`crate::rbf`), and the forward dynamics of a 2-DOF arm
-    /// by the closed-form inverse of the 2 × 2 M0 instead of a Cholesky
+    /// by the LDLᵀ factorisation of the 2 × 2 M instead of a Cholesky
     /// factorisation (two square roots fewer, [`crate::PlanarArm`]).
     const FAST_FORMS: bool;
 }
@@ -147,7 +149,7 @@ pub const NEAR_RADIUS: f64 = 1.0 / 32.0;
 /// (sin θ, cos θ) by their Taylor polynomials to θ⁷ and θ⁸ for
 /// |θ| ≤ [`NEAR_RADIUS`] = 2⁻⁵ (the small angles of an integration
 /// sub-step), by [`sin_cos`] beyond and for NaN. The first omitted terms
-/// are below θ⁹/9! ≤ 2⁻⁶³ |θ| and θ¹⁰/10! ≤ 2⁻⁷¹, so in f64 both are
+/// are below θ⁹/9! ≤ 2⁻⁵⁸ |θ| and θ¹⁰/10! ≤ 2⁻⁷¹, so in f64 both are
 /// within an ulp of the exact values, as [`sin_cos`] is (tested against
 /// the library by a dense sweep).
 ///

@@ -169,10 +169,13 @@ fn congruence<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> SMatrix<T, N, N>
     SMatrix::from_fn(|i, j| (j + 1..N).fold(sta[(i, j)], |acc, t| acc + sta[(i, t)]))
 }
 
-/// M⁻¹ r for a 2 × 2 `m` (its lower triangle, as the Cholesky reads it),
-/// `None` unless it is positive definite (Sylvester: m00 > 0 and
-/// det m > 0; NaN fails both): the closed-form inverse, a division and no
-/// square root, for [`Real::FAST_FORMS`]. `None` also for N ≠ 2.
+/// M⁻¹ r for a 2 × 2 `m` (its lower triangle, as the Cholesky reads it) by
+/// its LDLᵀ factorisation, m = [1 0; l 1] diag(a, p) [1 l; 0 1] with
+/// l = b/a and p = d − l b: no square root, backward stable as the
+/// Cholesky factorisation is, with no product of two entries (so no
+/// overflow or underflow where the Cholesky has none). `None` unless m is
+/// positive definite (a > 0 and p > 0, as the Cholesky decides; NaN fails
+/// both), and for N ≠ 2. For [`Real::FAST_FORMS`].
 #[inline]
 fn solve_spd2<T: Real, const N: usize>(
     m: &SMatrix<T, N, N>,
@@ -183,15 +186,18 @@ fn solve_spd2<T: Real, const N: usize>(
     }
     let (&a, &b, &d) = (m.get((0, 0))?, m.get((1, 0))?, m.get((1, 1))?);
     let (&r0, &r1) = (r.get(0)?, r.get(1)?);
-    let det = a * d - b * b;
-    if !(a > T::zero() && det > T::zero()) {
-        return None;
+    if a > T::zero() {
+        let l = b / a;
+        let p = d - l * b;
+        if p > T::zero() {
+            let mut x = *r;
+            let x1 = (r1 - l * r0) / p;
+            *x.get_mut(1)? = x1;
+            *x.get_mut(0)? = r0 / a - l * x1;
+            return Some(x);
+        }
     }
-    let inv = T::one() / det;
-    let mut x = *r;
-    *x.get_mut(0)? = (d * r0 - b * r1) * inv;
-    *x.get_mut(1)? = (a * r1 - b * r0) * inv;
-    Some(x)
+    None // not positive definite, or NaN
 }
 
 impl<T: Real, const N: usize> Trig<T, N> {
@@ -521,10 +527,39 @@ pub(crate) mod tests {
         })
     }
 
-    /// The closed-form 2 × 2 solve of the f32 forward dynamics agrees with
-    /// the Cholesky solve, and refuses what the Cholesky refuses.
+    /// The 2 × 2 LDLᵀ solve of the fast forward dynamics agrees with the
+    /// Cholesky solve, is backward stable (relative residual at rounding
+    /// level up to cond 1e12, where Cramer's rule reached 1e-12 at cond
+    /// 1e5), takes entries of any scale the Cholesky takes, and refuses
+    /// what the Cholesky refuses.
     #[test]
     fn solve_spd2_matches_cholesky() {
+        let mut worst: f64 = 0.0;
+        for k in 0..20_000 {
+            let t = f64::from(k) * 0.37;
+            // Eigenvalues 1 and 10^-e (e up to 12), a rotation by t.
+            let e = f64::from(k % 13);
+            let (c, s) = (t.cos(), t.sin());
+            let (l1, l2) = (1.0, 10f64.powf(-e));
+            let m = Matrix2::new(
+                l1 * c * c + l2 * s * s,
+                (l1 - l2) * c * s,
+                (l1 - l2) * c * s,
+                l1 * s * s + l2 * c * c,
+            );
+            let r = Vector2::new((1.7 * t).cos(), (2.3 * t).sin());
+            if let Some(x) = solve_spd2(&m, &r) {
+                worst = worst.max((m * x - r).norm() / (m.norm() * x.norm()));
+            }
+        }
+        assert!(worst < 2e-15, "relative residual {worst}");
+        for scale in [1e200, 1e-300] {
+            let m = Matrix2::new(2.0 * scale, 0.5 * scale, 0.5 * scale, scale);
+            let r = Vector2::new(1.0, -1.0);
+            let want = m.cholesky().unwrap().solve(&r);
+            let have = solve_spd2(&m, &r).unwrap();
+            assert!((have - want).norm() <= 1e-15 * want.norm(), "{scale}");
+        }
         for k in 0..200 {
             let t = f64::from(k) * 0.37;
             let (a, d) = (1.0 + t.sin().abs() * 3.0, 0.2 + (1.3 * t).cos().powi(2));
