@@ -6,7 +6,13 @@
 # build (glibc's functions, visible as libm.so symbols), both pinned to
 # core 0, and the profile's shares grouped into libm, plant, controller,
 # bookkeeping and output by symbol name. Also the user time of 5
-# interleaved runs of each build.
+# interleaved runs of each build, and (callgrind, repeatable, and with the
+# inlined math attributed to its source file) the instructions of one
+# sample of the default build by part: controller update, plant RK4 step,
+# the true q̈ the recording and metrics need, the rest of the sample
+# (reference, Δd, metrics, limits), the output files and the start-up
+# checks, and the share of the elementary functions (f64math.rs, inlined,
+# and libm) in the whole.
 #
 # Usage: scripts/sample_breakdown.sh   (needs perf; builds both binaries)
 set -euo pipefail
@@ -55,3 +61,42 @@ for b in f64math f64-libm; do
   done
   echo
 done
+command -v valgrind >/dev/null || { echo "valgrind not found: no instruction breakdown" >&2; exit 0; }
+valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" target/release/hydro "${args[@]}" --out "$work/cg" >/dev/null 2>&1
+callgrind_annotate --auto=no --threshold=100 --inclusive=yes "$work/cg.out" >"$work/incl.txt" 2>/dev/null
+callgrind_annotate --auto=no --threshold=100 "$work/cg.out" >"$work/excl.txt" 2>/dev/null
+python3 - "$work/incl.txt" "$work/excl.txt" <<'PY'
+import re, sys
+samples = 200_000  # the paper scenario: 20 s at Ts = 100 µs
+def rows(path):
+    for line in open(path):
+        m = re.match(r"\s*([\d,]+) \([ \d.]+%\)\s+(.*)", line)
+        if m:
+            yield int(m.group(1).replace(",", "")), m.group(2)
+incl = list(rows(sys.argv[1]))
+total = max(n for n, _ in incl)
+def part(rx):  # a function's inclusive count: its largest line
+    return max((n for n, name in incl if re.search(rx, name)), default=0)
+ctrl = part(r"BacksteppingController<[^>]*>::step\b")
+plant = part(r"as hydro_sim::plant::Plant>::rk4_step\b")
+acc = part(r"HydraulicArm<A,_>::acceleration \[")
+sample = part(r"run::Simulator<[^>]*>::sample \[")
+out = part(r"hydro::write_outputs")
+start = part(r"gains::check_scenario")
+math = sum(n for n, name in rows(sys.argv[2])
+           if re.match(r"\S*f64math\.rs:", name) or ":hydro_core::f64math::" in name or "libm.so" in name)
+parts = [
+    ("controller update", ctrl),
+    ("plant RK4 step", plant),
+    ("true q̈ for the recording and metrics", acc),
+    ("rest of the sample: reference, Δd, metrics, limits, recording", sample - ctrl - acc),
+    ("output files (CSV, JSON)", out),
+    ("start-up checks (gains)", start),
+]
+parts.append(("other (loop, setup)", total - sum(n for _, n in parts)))
+print(f"instructions per sample (callgrind, default build, {samples} samples): {total / samples:,.0f}")
+for name, n in parts:
+    print(f"  {name:<62} {n / samples:>8,.0f}  {100 * n / total:5.1f} %")
+print(f"  of all: elementary functions (f64math.rs inlined, libm)      {math / samples:>8,.0f}  {100 * math / total:5.1f} %")
+PY
+
