@@ -11,7 +11,12 @@
 //! update is the difference of two runs with different counts
 //! (`scripts/embedded_report.sh`). With the `report` feature the program
 //! prints the sizes of the controller and its state and the stack
-//! high-water mark of `update` (measured by painting the stack).
+//! high-water mark of the control loop: how far below `main`'s stack pointer
+//! the loop's calls (`sample` and `control_step`, `update` in it) wrote,
+//! measured by painting the stack. It is a figure of the `report` build, whose
+//! code differs: `report::latch`'s extra `update` calls keep `update` out of
+//! line there, so `scripts/embedded_report.sh` checks it against that build's
+//! own call-graph bound, not the default build's.
 
 #![no_std]
 #![no_main]
@@ -94,6 +99,10 @@ fn main() -> ! {
     report::sizes(&ctrl, &state);
     #[cfg(feature = "report")]
     let painted = report::paint_stack();
+    // The loop's stack pointer, read here in `main` (inline `mrs`, no call
+    // frame of its own): `sample` and `control_step` are called from it.
+    #[cfg(feature = "report")]
+    let loop_sp = cortex_m::register::msp::read() as usize;
 
     let mut acc = 0.0f32;
     for k in 0..UPDATES {
@@ -104,7 +113,7 @@ fn main() -> ! {
     }
 
     #[cfg(feature = "report")]
-    report::stack_used(painted);
+    report::stack_used(painted, loop_sp);
     #[cfg(feature = "report")]
     report::latch(&ctrl, &mut state);
     exit(0)
@@ -175,14 +184,19 @@ mod report {
         );
     }
 
-    /// Reports how much of the painted region the control loop touched.
-    pub fn stack_used(bottom: usize) {
-        let sp = cortex_m::register::msp::read() as usize;
+    /// Reports how much of the painted region the control loop touched: the
+    /// distance from `sp`, the stack pointer of `main` at the loop (read by
+    /// the caller, so this function's own frame does not shift it), down to
+    /// the lowest word the loop's calls overwrote.
+    pub fn stack_used(bottom: usize, sp: usize) {
         let mut p = bottom;
         // SAFETY: reads back the region painted above.
         while p < sp && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
             p += 4;
         }
-        hprintln!("stack high-water mark below main's frame = {} bytes", sp - p);
+        hprintln!(
+            "stack high-water mark of the control loop (sample + control_step) below main's stack pointer = {} bytes",
+            sp - p
+        );
     }
 }
