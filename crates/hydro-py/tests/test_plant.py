@@ -37,7 +37,13 @@ def test_step_is_one_classical_rk4_step(paper) -> None:
     k3 = f(t + h / 2, x + k2 * (h / 2))
     k4 = f(t + h, x + k3 * h)
     want = x + k1 * (h / 6) + k2 * (h / 3) + k3 * (h / 3) + k4 * (h / 6)
-    np.testing.assert_array_equal(p.step(t, x, u, h), want)  # the same operations, bit for bit
+    # The step takes stages 2-4's sines and cosines by angle addition about
+    # stage 1 (hydro-sim's HydraulicArm::rk4_step, within 4 eps absolute):
+    # the classical RK4 of `derivative` to within 2e-15 of the step's scale,
+    # the bound of hydro-sim's own test (measured here: 5.2e-18 on q̇, 3.5x
+    # inside it); bit for bit in the f64-libm build.
+    scale = np.abs(x) + 6 * h * np.abs(k1)
+    np.testing.assert_array_less(np.abs(p.step(t, x, u, h) - want), 2e-15 * scale + 1e-300)
 
 
 def test_reference_is_the_scenario_trajectory(paper) -> None:
