@@ -444,6 +444,55 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
         let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
         let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
+        self.rk4_step_with(&tau1, &tau2, x, u, h)
+    }
+
+    /// [`rk4_step`](Self::rk4_step)'s disturbance values by one
+    /// [`SinusoidWalk`](crate::reference::SinusoidWalk) per disturbance
+    /// over the `n` steps (one sin_cos per frequency for all of them,
+    /// within the walk's stated bound of the direct values); the rest of
+    /// each step as in `rk4_step`. With `f64-libm` the walk evaluates
+    /// every value directly at t + j h: `n` calls of `rk4_step` bit for bit.
+    fn rk4_steps(
+        &self,
+        t: f64,
+        x: &ArmState<N>,
+        u: &SVector<f64, N>,
+        h: f64,
+        n: u32,
+    ) -> ArmState<N> {
+        let mut tau1 = self.disturbance.tau1.walk(t, h);
+        let mut tau2 = self.disturbance.tau2.walk(t, h);
+        let mut x = *x;
+        for _ in 0..n {
+            x = self.rk4_step_with(&tau1.next_step(), &tau2.next_step(), &x, u, h);
+        }
+        x
+    }
+
+    fn output(&self, _t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
+        Measurement {
+            q: x.q,
+            dq: x.dq,
+            p1: x.p1,
+            p2: x.p2,
+        }
+    }
+}
+
+impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
+    /// One RK4 step of [`Plant::rk4_step`] given the disturbances' values
+    /// at its three stage times (t, t + h/2, t + h).
+    #[inline(always)]
+    fn rk4_step_with(
+        &self,
+        tau1: &[SVector<f64, N>; 3],
+        tau2: &[SVector<f64, N>; 3],
+        x: &ArmState<N>,
+        u: &SVector<f64, N>,
+        h: f64,
+    ) -> ArmState<N> {
+        let t = 0.0; // the stages' times enter through τ1, τ2 alone
         if hydro_core::real::F64_LIBM {
             return crate::integrate::rk4(t, x, h, |s, _, x| {
                 let at = RK4_STAGE_TIMES[s & 3];
@@ -469,15 +518,6 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
             };
             self.derivative_with(&tau1[at], &tau2[at], x, u, air)
         })
-    }
-
-    fn output(&self, _t: f64, x: &ArmState<N>) -> Measurement<f64, N> {
-        Measurement {
-            q: x.q,
-            dq: x.dq,
-            p1: x.p1,
-            p2: x.p2,
-        }
     }
 }
 
@@ -621,5 +661,39 @@ mod tests {
         x.p1[1] = f64::NAN;
         let y = plant.rk4_step(t, &x, &Vector2::new(1.0, 1.0), h);
         assert!(!y.is_finite());
+    }
+
+    /// A sample's sub-steps by [`Plant::rk4_steps`] (the disturbances by
+    /// one walk) against `n` calls of [`Plant::rk4_step`], open loop with
+    /// the command held: one step bit for bit; ten and a thousand within
+    /// 1e-12 of |x| + 1 rad (rad/s, MPa) per component (the walk's values
+    /// differ from the per-step ones by a few ε of the disturbances'
+    /// amplitudes; measured 1.1e-14 after a thousand steps, where the
+    /// held command has amplified them); bit for bit with `f64-libm`.
+    #[test]
+    fn rk4_steps_match_single_steps() {
+        let setup = Scenario::paper().build::<2>().expect("shipped scenario");
+        let plant = setup.plant;
+        let (t, h) = (3.7, 1e-4);
+        let u = Vector2::new(0.8, -0.5);
+        let one = |x: &ArmState<2>, n: u32| {
+            (0..n).fold(*x, |x, j| plant.rk4_step(t + f64::from(j) * h, &x, &u, h))
+        };
+        assert_eq!(plant.rk4_steps(t, &setup.x0, &u, h, 1), one(&setup.x0, 1));
+        let mut worst = 0.0_f64;
+        for n in [10, 1000] {
+            let (got, want) = (plant.rk4_steps(t, &setup.x0, &u, h, n), one(&setup.x0, n));
+            if hydro_core::real::F64_LIBM {
+                assert_eq!(got, want);
+                continue;
+            }
+            // Units: 1 rad and 1 rad/s for q, q̇ (indices 0..4), 1 MPa for the pressures.
+            for (i, (g, w)) in got.to_flat().iter().zip(want.to_flat()).enumerate() {
+                let unit = if i < 4 { 1.0 } else { 1e6 };
+                worst = worst.max((g - w).abs() / (w.abs() + unit));
+            }
+        }
+        println!("rk4_steps against single steps: worst {worst:e} of |x| + unit");
+        assert!(worst <= 1e-12, "{worst:e}");
     }
 }

@@ -46,6 +46,19 @@ pub trait Plant {
     fn rk4_step(&self, t: f64, x: &Self::State, u: &Self::Input, h: f64) -> Self::State {
         crate::integrate::rk4(t, x, h, |_, t, x| self.derivative(t, x, u))
     }
+    /// `n` consecutive RK4 steps of size `h` from `t` with `u` held (a
+    /// sample period of `n` sub-steps under zero-order hold): step j is
+    /// [`rk4_step`](Self::rk4_step) from t + j h. A plant whose time
+    /// signals can be carried from step to step overrides it (the
+    /// hydraulic arm: one sin_cos per disturbance frequency for all `n`
+    /// steps, [`crate::reference::SinusoidWalk`]).
+    fn rk4_steps(&self, t: f64, x: &Self::State, u: &Self::Input, h: f64, n: u32) -> Self::State {
+        let mut x = *x;
+        for j in 0..n {
+            x = self.rk4_step(t + f64::from(j) * h, &x, u, h);
+        }
+        x
+    }
     /// y = h(t, x).
     fn output(&self, t: f64, x: &Self::State) -> Self::Output;
 }

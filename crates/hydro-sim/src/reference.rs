@@ -46,38 +46,33 @@ impl<const N: usize> Sinusoid<N> {
         })
     }
 
-    /// The values at t, t + h/2 and t + h (an RK4 step's stage times).
-    ///
-    /// By angle addition from sin_cos(ω t + φ) and sin_cos(ω h/2): with
-    /// (s, c) the former and (σ, γ) the latter, sin at t + h/2 is s γ + c σ
-    /// and at t + h it is s (1 − 2σ²) + 2 c σ γ; two sin_cos per joint
-    /// instead of three. They differ from the direct evaluation by at most
-    /// (4 + 2 |ω| (|t| + h) + |ω t + φ|) ε |amplitude| (ε = 2⁻⁵²): both
-    /// round ω t (or ω (t + h)) and the phase's sum, the direct one also
-    /// t + h (tested with negative ω and phases that cancel ω t). With
-    /// hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) the three
-    /// values are evaluated directly (the library's results bit for bit).
-    /// (σ, γ) come from hydro-core's [`small_sin_cos`]: Taylor polynomials
-    /// for the small angles of a sub-step, sin_cos beyond 2⁻⁵.
+    /// The values at t, t + h/2 and t + h (an RK4 step's stage times): the
+    /// first step of [`walk`](Self::walk)`(t, h)`.
     pub fn at_rk4_times(&self, t: f64, h: f64) -> [SVector<f64, N>; 3] {
-        if hydro_core::real::F64_LIBM {
-            return [self.value(t), self.value(t + h / 2.0), self.value(t + h)];
+        self.walk(t, h).next_step()
+    }
+
+    /// The values at the stage times of consecutive RK4 steps of size `h`
+    /// from `t` ([`SinusoidWalk::next_step`]): one `sin_cos` per joint at
+    /// `t` and one [`small_sin_cos`] of ω h/2, then rotations.
+    pub fn walk(&self, t: f64, h: f64) -> SinusoidWalk<'_, N> {
+        let mut w = SinusoidWalk {
+            signal: self,
+            t,
+            h,
+            step: 0,
+            sin: [0.0; N],
+            cos: [0.0; N],
+            sin_half: [0.0; N],
+            cos_half: [0.0; N],
+        };
+        if !hydro_core::real::F64_LIBM {
+            for i in 0..N {
+                (w.sin[i], w.cos[i]) = sin_cos(self.omega_rad_s[i] * t + self.phase_rad[i]);
+                (w.sin_half[i], w.cos_half[i]) = small_sin_cos(self.omega_rad_s[i] * (h / 2.0));
+            }
         }
-        let mut v = [self.offset; 3];
-        #[allow(
-            clippy::needless_range_loop,
-            reason = "i indexes the four parameters and the three values"
-        )]
-        for i in 0..N {
-            let (s, c) = sin_cos(self.omega_rad_s[i] * t + self.phase_rad[i]);
-            let (sd, cd) = small_sin_cos(self.omega_rad_s[i] * (h / 2.0));
-            let (s2d, c2d) = (2.0 * sd * cd, 1.0 - 2.0 * sd * sd);
-            let a = self.amplitude[i];
-            v[0][i] += a * s;
-            v[1][i] += a * (s * cd + c * sd);
-            v[2][i] += a * (s * c2d + c * s2d);
-        }
-        v
+        w
     }
 
     /// The value and its first three derivatives at `t`, as a [`Reference`].
@@ -110,6 +105,66 @@ impl<const N: usize> Sinusoid<N> {
     }
 }
 
+/// A [`Sinusoid`]'s values along consecutive RK4 steps (from
+/// [`Sinusoid::walk`]): step j's stage times are t_j = t + j h, t_j + h/2
+/// and t_j + h.
+///
+/// The angle θ_m = ω (t + m h/2) + φ advances by δ = ω h/2 per half step:
+/// sin θ_{m+1} = sin θ_m cos δ + cos θ_m sin δ, cos θ_{m+1} = cos θ_m cos δ
+/// − sin θ_m sin δ, from sin_cos(θ_0) and the Taylor polynomials of δ
+/// ([`small_sin_cos`]). Each rotation adds at most a few ε (ε = 2⁻⁵²) to
+/// the error of (sin θ_m, cos θ_m), so after m half steps the value differs
+/// from the direct evaluation by at most
+/// (4 + 2 m + 2 |ω| (|t| + m h/2) + |ω t + φ|) ε |amplitude|: the drift
+/// is linear in m and starts again with every walk (the closed loop starts
+/// one per sample, m ≤ 2 × substeps). The direct evaluation's own error
+/// is in the bound too: it rounds ω t_m, the phase's sum and t + m h/2.
+/// With hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) every
+/// value is evaluated directly at t + j h (+ h/2, + h), the library's
+/// results bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct SinusoidWalk<'a, const N: usize> {
+    signal: &'a Sinusoid<N>,
+    t: f64,
+    h: f64,
+    step: u32,
+    sin: [f64; N],
+    cos: [f64; N],
+    sin_half: [f64; N],
+    cos_half: [f64; N],
+}
+
+impl<const N: usize> SinusoidWalk<'_, N> {
+    /// The values at the next step's three stage times t_j, t_j + h/2,
+    /// t_j + h; then j advances by one.
+    pub fn next_step(&mut self) -> [SVector<f64, N>; 3] {
+        let s = self.signal;
+        if hydro_core::real::F64_LIBM {
+            let t = self.t + f64::from(self.step) * self.h;
+            self.step += 1;
+            return [s.value(t), s.value(t + self.h / 2.0), s.value(t + self.h)];
+        }
+        let mut v = [s.offset; 3];
+        #[allow(
+            clippy::needless_range_loop,
+            reason = "i indexes the walk's four arrays and the three values"
+        )]
+        for i in 0..N {
+            let (sd, cd) = (self.sin_half[i], self.cos_half[i]);
+            let (s0, c0) = (self.sin[i], self.cos[i]);
+            let (s1, c1) = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+            let (s2, c2) = (s1 * cd + c1 * sd, c1 * cd - s1 * sd);
+            let a = s.amplitude[i];
+            v[0][i] += a * s0;
+            v[1][i] += a * s1;
+            v[2][i] += a * s2;
+            (self.sin[i], self.cos[i]) = (s2, c2);
+        }
+        self.step += 1;
+        v
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,29 +188,40 @@ mod tests {
             assert!((s.value(t) - c.q).abs().max() < 1e-15);
         }
     }
-    /// The rotated stage values against the direct ones: within
-    /// (4 + 2 |ω| (|t| + h) + |ω t + φ|) ε |a| over frequencies of both
-    /// signs, phases that cancel ω t, long times and steps.
+    /// A walk's stage values against the direct ones at the stage times
+    /// of step j (t_j = t + j h, t_j + h/2, t_j + h): within
+    /// (4 + 2 m + 2 |ω| (|t| + m h/2) + |ω t + φ|) ε |a| at half step m
+    /// (measured 0.79 of it), over frequencies of both signs, phases that
+    /// cancel ω t, long times, steps and walks of 1, 10 and 2,000 steps
+    /// (the drift term 2 m dominates the last: without it 47 × the rest).
     #[test]
     fn rk4_times_by_angle_addition_match_direct_values() {
         if hydro_core::real::F64_LIBM {
             return; // the direct values themselves
         }
         let mut worst = 0.0_f64; // in units of the bound
-        let mut check = |w: f64, phase: f64, amplitude: f64, t: f64, h: f64| {
+        let mut check = |w: f64, phase: f64, amplitude: f64, t: f64, h: f64, steps: u32| {
             let s = Sinusoid::<1> {
                 amplitude: Vector1::new(amplitude),
                 omega_rad_s: Vector1::new(w),
                 phase_rad: Vector1::new(phase),
                 offset: Vector1::new(0.5),
             };
-            let v = s.at_rk4_times(t, h);
-            let bound = (4.0 + 2.0 * w.abs() * (t.abs() + h) + (w * t + phase).abs())
-                * f64::EPSILON
-                * amplitude.abs();
-            for (got, at) in v.iter().zip([t, t + h / 2.0, t + h]) {
-                let d = (got[0] - s.value(at)[0]).abs();
-                worst = worst.max(if bound > 0.0 { d / bound } else { d });
+            let mut walk = s.walk(t, h);
+            for j in 0..steps {
+                let tj = t + f64::from(j) * h;
+                let v = walk.next_step();
+                for (half, (got, at)) in v.iter().zip([tj, tj + h / 2.0, tj + h]).enumerate() {
+                    let m = f64::from(2 * j) + half as f64;
+                    let bound = (4.0
+                        + 2.0 * m
+                        + 2.0 * w.abs() * (t.abs() + m * h / 2.0)
+                        + (w * t + phase).abs())
+                        * f64::EPSILON
+                        * amplitude.abs();
+                    let d = (got[0] - s.value(at)[0]).abs();
+                    worst = worst.max(if bound > 0.0 { d / bound } else { d });
+                }
             }
         };
         for (k, w) in [0.1, 1.2, 2.0, 7.5, 40.0, -2.4, -7.5, 1e3]
@@ -163,17 +229,20 @@ mod tests {
             .enumerate()
         {
             for h in [1e-5, 1e-4, 1e-3] {
-                for j in 0..5_000 {
+                for j in 0..2_000 {
                     let t = j as f64 * 0.0173 + (j % 7) as f64 * 400.0;
                     let a = 150.0 / (k as f64 + 1.0);
-                    check(w, 0.3 * k as f64, a, t, h);
-                    check(w, 5.57 - 0.7 * k as f64, a, t, h);
+                    let steps = if j % 2 == 0 { 1 } else { 10 };
+                    check(w, 0.3 * k as f64, a, t, h, steps);
+                    check(w, 5.57 - 0.7 * k as f64, a, t, h, steps);
                     // A phase that cancels ω t (the review's worst case).
-                    check(w, -w * t.round(), a, t, h);
+                    check(w, -w * t.round(), a, t, h, steps);
                 }
+                check(w, 0.3, 150.0, 7.0, h, 2_000);
             }
         }
-        check(1.0, 0.0, 0.0, 3.0, 1e-4); // zero amplitude: the offset exactly
+        check(1.0, 0.0, 0.0, 3.0, 1e-4, 3); // zero amplitude: the offset exactly
+        println!("walk against the direct values: worst {worst:.3} of the bound");
         assert!(worst <= 1.0, "{worst} of the bound");
     }
 }

@@ -55,7 +55,7 @@
 //! as above.
 
 use crate::hydraulic_arm::{ArmState, HydraulicArm};
-use crate::integrate::{AdaptiveError, AdaptiveStats, DormandPrince, Integrator, Rk4};
+use crate::integrate::{AdaptiveError, AdaptiveStats, DormandPrince};
 use crate::metrics::{JointMetrics, LimitSample, MetricsAccumulator, Sample};
 use crate::plant::{JointPlant, Plant};
 use crate::record::{Frame, Recording};
@@ -481,6 +481,19 @@ impl<P: JointPlant<N>, H: Hooks<S, N, P::State, D>, S, D, const N: usize> Plant
         crate::integrate::rk4(t, x, h, |_, t, x| self.derivative(t, x, u))
     }
 
+    /// The plant's own sub-steps ([`Plant::rk4_steps`]) while the hooks
+    /// cannot push; `n` calls of [`rk4_step`](Self::rk4_step) otherwise.
+    fn rk4_steps(&self, t: f64, x: &P::State, u: &SVector<f64, N>, h: f64, n: u32) -> P::State {
+        if !self.hooks.has_torque() {
+            return self.plant.rk4_steps(t, x, u, h, n);
+        }
+        let mut x = *x;
+        for j in 0..n {
+            x = self.rk4_step(t + f64::from(j) * h, &x, u, h);
+        }
+        x
+    }
+
     fn output(&self, t: f64, x: &P::State) -> Measurement<f64, N> {
         self.plant.output(t, x)
     }
@@ -855,11 +868,7 @@ where
             Method::Rk4 => {
                 let substeps = self.substeps;
                 let h = ts / f64::from(substeps);
-                let mut x = self.x;
-                for j in 0..substeps {
-                    x = Rk4.step(&plant, t + f64::from(j) * h, &x, &u_plant, h);
-                }
-                self.x = x;
+                self.x = plant.rk4_steps(t, &self.x, &u_plant, h, substeps);
             }
             Method::DormandPrince { .. } => {
                 match self.dp.integrate(
