@@ -444,15 +444,21 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
         let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
         let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
-        self.rk4_step_with(&tau1, &tau2, x, u, h)
+        let series = AirSeries::new(self.physics.fluid.polytropic_index);
+        self.rk4_step_with(&tau1, &tau2, x, u, h, &mut AirAnchor::new(), &series, true)
     }
 
-    /// [`rk4_step`](Self::rk4_step)'s disturbance values by one
-    /// [`SinusoidWalk`](crate::reference::SinusoidWalk) per disturbance
-    /// over the `n` steps (one sin_cos per frequency for all of them,
-    /// within the walk's stated bound of the direct values); the rest of
-    /// each step as in `rk4_step`. With `f64-libm` the walk evaluates
-    /// every value directly at t + j h: `n` calls of `rk4_step` bit for bit.
+    /// [`rk4_step`](Self::rk4_step) `n` times with what the steps can
+    /// share: the disturbances by one
+    /// [`SinusoidWalk`](crate::reference::SinusoidWalk) each (one sin_cos
+    /// per frequency for all `n` steps, within the walk's stated bound of
+    /// the direct values), and one anchor for the free air's series and
+    /// the angles' `sin_cos_near`, set by the first step's first stage:
+    /// every later stage, the later steps' first ones included, is the
+    /// series or the angle addition about it, within the same bounds as in
+    /// `rk4_step` (they hold about the anchor's exact values at any
+    /// distance within their radii; `powf` or `sin_cos` beyond). With
+    /// `f64-libm` every stage is direct: `n` calls of `rk4_step` bit for bit.
     fn rk4_steps(
         &self,
         t: f64,
@@ -463,9 +469,12 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     ) -> ArmState<N> {
         let mut tau1 = self.disturbance.tau1.walk(t, h);
         let mut tau2 = self.disturbance.tau2.walk(t, h);
+        let series = AirSeries::new(self.physics.fluid.polytropic_index);
+        let mut anchor = AirAnchor::new();
         let mut x = *x;
-        for _ in 0..n {
-            x = self.rk4_step_with(&tau1.next_step(), &tau2.next_step(), &x, u, h);
+        for j in 0..n {
+            let (t1, t2) = (tau1.next_step(), tau2.next_step());
+            x = self.rk4_step_with(&t1, &t2, &x, u, h, &mut anchor, &series, j == 0);
         }
         x
     }
@@ -482,8 +491,14 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 
 impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
     /// One RK4 step of [`Plant::rk4_step`] given the disturbances' values
-    /// at its three stage times (t, t + h/2, t + h).
+    /// at its three stage times (t, t + h/2, t + h). With `fresh` its first
+    /// stage sets `anchor` (one `sin_cos` per angle, one `powf` per
+    /// chamber); otherwise every stage takes the series and `sin_cos_near`
+    /// about the anchor an earlier step set (their bounds are about the
+    /// anchor's exact values, whatever the distance within their radii;
+    /// beyond a radius the direct function again).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)] // a step's inputs and the anchor it shares
     fn rk4_step_with(
         &self,
         tau1: &[SVector<f64, N>; 3],
@@ -491,6 +506,9 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
         x: &ArmState<N>,
         u: &SVector<f64, N>,
         h: f64,
+        anchor: &mut AirAnchor<N>,
+        series: &AirSeries,
+        fresh: bool,
     ) -> ArmState<N> {
         let t = 0.0; // the stages' times enter through τ1, τ2 alone
         if hydro_core::real::F64_LIBM {
@@ -499,8 +517,22 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
                 self.derivative_with(&tau1[at], &tau2[at], x, u, Air::Direct)
             });
         }
-        let series = AirSeries::new(self.physics.fluid.polytropic_index);
-        let mut anchor = AirAnchor {
+        crate::integrate::rk4(t, x, h, |s, _, x| {
+            let at = RK4_STAGE_TIMES[s & 3];
+            let air = if s == 0 && fresh {
+                Air::Anchor(anchor)
+            } else {
+                Air::Near(anchor, series)
+            };
+            self.derivative_with(&tau1[at], &tau2[at], x, u, air)
+        })
+    }
+}
+
+impl<const N: usize> AirAnchor<N> {
+    /// Unset (the first stage of a fresh step sets every field).
+    fn new() -> Self {
+        Self {
             pg: [[0.0; N]; 2],
             inv_pg: [[0.0; N]; 2],
             x: [[0.0; N]; 2],
@@ -508,16 +540,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
             sin: [0.0; N],
             cos: [0.0; N],
             arm: TrigAnchor::default(),
-        };
-        crate::integrate::rk4(t, x, h, |s, _, x| {
-            let at = RK4_STAGE_TIMES[s & 3];
-            let air = if s == 0 {
-                Air::Anchor(&mut anchor)
-            } else {
-                Air::Near(&anchor, &series)
-            };
-            self.derivative_with(&tau1[at], &tau2[at], x, u, air)
-        })
+        }
     }
 }
 
@@ -664,11 +687,13 @@ mod tests {
     }
 
     /// A sample's sub-steps by [`Plant::rk4_steps`] (the disturbances by
-    /// one walk) against `n` calls of [`Plant::rk4_step`], open loop with
+    /// one walk, one anchor of the free air and the angles for all steps)
+    /// against `n` calls of [`Plant::rk4_step`], open loop with
     /// the command held: one step bit for bit; ten and a thousand within
     /// 1e-12 of |x| + 1 rad (rad/s, MPa) per component (the walk's values
     /// differ from the per-step ones by a few ε of the disturbances'
-    /// amplitudes; measured 1.1e-14 after a thousand steps, where the
+    /// amplitudes, and the series and angle additions differ by a few ε
+    /// from the direct values; measured 1.0e-14 after a thousand steps, where the
     /// held command has amplified them); bit for bit with `f64-libm`.
     #[test]
     fn rk4_steps_match_single_steps() {
