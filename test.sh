@@ -54,7 +54,13 @@ if [ -f crates/hydro-py/pyproject.toml ] && [ -d crates/hydro-py/tests ]; then
   HYDRO_CLI="$PWD/target/release/hydro" "$PY" -m pytest -q crates/hydro-py/tests
 
   step "peers smoke test: the RK4 peers agree with hydro to 1e-9 rad (scripts/peers.py --quick)"
-  "$PY" scripts/peers.py --quick
+  peers_json=$(mktemp)
+  "$PY" scripts/peers.py --quick --json "$peers_json"
+  "$PY" -c 'import json, sys; d = json.load(open(sys.argv[1])); assert d["checks_passed"] and len(d["rows"]) >= 6, d' "$peers_json"
+  rm -f "$peers_json"
+
+  step "BENCHMARKS.md's renderer on fixtures (scripts/render_benchmarks.py --self-test)"
+  "$PY" scripts/render_benchmarks.py --self-test
 
   # The published artefacts as a user gets them: the manylinux2014 wheel into
   # a fresh venv without Rust, the sdist built by pip in another, the README

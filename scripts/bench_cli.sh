@@ -7,7 +7,11 @@
 #   - the same with `--plant ideal` (the paper's plant (8)) right after it,
 #     in the same session: the cost of the physical plant;
 #   - `hydro paper` (three controllers, CSVs, metrics, SVG figures), all
-#     cores, median of 5.
+#     cores, median of 5;
+#   - Monte-Carlo throughput: `hydro study --scenario paper --runs 10
+#     --threads 1` (10 runs of 20 s at Ts = 1 ms, 10 RK4 steps per sample,
+#     the physical plant) on one core, the user time of 5, in runs per
+#     core-second.
 # Usage: scripts/bench_cli.sh   (builds the release binary first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +29,14 @@ wall() { # command... -> seconds
 run=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --out "$out/run"; done | median)
 ideal=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --plant ideal --out "$out/run"; done | median)
 paper=$(for _ in 1 2 3 4 5; do wall "$bin" paper --out "$out/paper"; done | median)
+user() { # command... -> user seconds (bash's time keyword)
+  local TIMEFORMAT=%3U
+  { time "$@" >/dev/null 2>&1; } 2>&1
+}
+studies=$(for _ in 1 2 3 4 5; do user taskset -c 0 "$bin" study --scenario paper --runs 10 --threads 1; done)
 printf 'hydro run (paper, ppf-rise-nn, one core), median of 7: %.3f s (%.0fx real time)\n' "$run" "$(echo "20 / $run" | bc -l)"
 printf 'hydro run --plant ideal (the paper plant (8), same otherwise), median of 7: %.3f s (physical / ideal %.2f)\n' "$ideal" "$(echo "$run / $ideal" | bc -l)"
 printf 'hydro paper (3 controllers, CSVs, figures), median of 5: %.3f s\n' "$paper"
+mc=$(median <<<"$studies")
+printf 'Monte-Carlo: hydro study --scenario paper --runs 10 --threads 1 (one core), user time of 5: %s s; median %.2f s user: %.2f runs per core-second\n' \
+  "$(tr '\n' ' ' <<<"$studies" | sed 's/ $//')" "$mc" "$(echo "10 / $mc" | bc -l)"

@@ -30,7 +30,9 @@
 # paper scenario, it runs `hydro run` with both builds and compares every
 # output file (the CSV of every recorded signal and metrics.json) byte for
 # byte, wall times and output paths excepted.
-# It also compares `hydro paper`: its stdout table, CSVs, JSON and SVG figures.
+# It also compares `hydro paper`: its stdout table, CSVs, JSON and SVG figures;
+# and `hydro study` in the Monte-Carlo setting (3 runs, Ts = 1 ms, 10 RK4
+# sub-steps per sample): its report, JSON and run 0 replayed as a CSV.
 # Exit status 0 only if every file is identical.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -257,8 +259,8 @@ sys.exit(0 if json.dumps(strip(a)) == json.dumps(strip(b)) else 1)
 PY
       ;;
     *.stdout)
-      cmp -s <(sed -E 's/\([0-9.]+ s\)//; s#/out/(base|head)/#/out/#' "$1") \
-        <(sed -E 's/\([0-9.]+ s\)//; s#/out/(base|head)/#/out/#' "$2")
+      cmp -s <(sed -E 's/\([0-9.]+ s\)//; s/[0-9.]+ s wall//; s#/out/(base|head)/#/out/#' "$1") \
+        <(sed -E 's/\([0-9.]+ s\)//; s/[0-9.]+ s wall//; s#/out/(base|head)/#/out/#' "$2")
       ;;
     *) cmp -s "$1" "$2" ;;
   esac
@@ -311,6 +313,32 @@ for f in "$WORK/out/base/paper-cmd"/*.csv "$WORK/out/base/paper-cmd"/*.json "$WO
   fi
 done
 
+# The Monte-Carlo setting (Ts = 1 ms, 10 RK4 sub-steps per sample, the
+# perturbed physical plant and sensors): a 3-run study's report and run 0
+# replayed with its time series (the sub-steps' shared disturbance walk and
+# anchors are compared here; every run above has one sub-step per sample).
+for side in base head; do
+  bin=$BASE_BIN
+  [ "$side" = head ] && bin=$HEAD_BIN
+  d="$WORK/out/$side/study-cmd"
+  rm -rf "$d"
+  mkdir -p "$d"
+  rc=0
+  "$bin" study --scenario paper --runs 3 --seed 1 --threads 1 --json "$d/study.json" >"$d.stdout" 2>&1 || rc=$?
+  # The replay prints run 0's metrics at full precision (study.json has them):
+  # kept apart from the compared stdout, which the tolerance mode compares exactly.
+  "$bin" study --scenario paper --runs 3 --seed 1 --threads 1 --replay 0 --csv "$d/replay.csv" >"$d.replay.log" 2>&1 || rc=$?
+  echo "exit status $rc" >>"$d.stdout"
+done
+for f in "$WORK/out/base/study-cmd/study.json" "$WORK/out/base/study-cmd/replay.csv" "$WORK/out/base/study-cmd.stdout"; do
+  g=${f/\/base\//\/head\/}
+  n=$((n + 1))
+  if [ ! -e "$f" ] || [ ! -e "$g" ] || ! same "$f" "$g"; then
+    echo "DIFFERS: hydro study: ${f#"$WORK/out/base/"}"
+    fail=1
+  fi
+done
+
 if [ "$(ls "$WORK/out/base/paper-cmd" 2>/dev/null | wc -l)" != "$(ls "$WORK/out/head/paper-cmd" 2>/dev/null | wc -l)" ] ||
   [ -z "$(ls "$WORK/out/base/paper-cmd" 2>/dev/null)" ]; then
   echo "DIFFERS: hydro paper: the file lists differ or are empty"
@@ -341,14 +369,14 @@ print(max(worst or [0.0]), sum(counts), len(lines), sum("; bit-identical; " in l
     fi
   fi
   if [ "$fail" = 0 ]; then
-    echo "within $TOL rad: max |dq|, |de| = $worst rad over $n_gated gated values, ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
+    echo "within $TOL rad: max |dq|, |de| = $worst rad over $n_gated gated values, ${#cases[@]} runs, hydro paper and a hydro study (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
   else
     echo "outputs differ beyond $TOL rad or prove nothing (files in $WORK/out; report above)"
   fi
   exit "$fail"
 fi
 if [ "$fail" = 0 ]; then
-  echo "identical: $n files over ${#cases[@]} runs and hydro paper (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
+  echo "identical: $n files over ${#cases[@]} runs, hydro paper and a hydro study (base $(git rev-parse --short "$BASE"), head ${HEAD_REV:-working tree})"
 else
   echo "outputs differ (files in $WORK/out)"
 fi

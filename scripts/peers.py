@@ -60,6 +60,7 @@ Usage (needs numpy, scipy, numba, control and the release binary):
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
 import platform
@@ -179,6 +180,9 @@ def main() -> int:
     ap.add_argument("--tol", type=float, default=1e-9, help="max |q_peer - q_hydro| allowed for RK4 peers (1e-9 rad)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke test: 0.5 s simulated (solve_ivp 0.01 s, python-control 0.005 s), 1 run each")
+    ap.add_argument("--json", default=None,
+                    help="also write the table (CPU, versions, and per peer its walls, median per full run, "
+                         "ratio to hydro run and max|dq|) to this file, for scripts/render_benchmarks.py")
     args = ap.parse_args()
     if args.quick:
         args.duration, args.numpy_duration, args.ivp_duration, args.control_duration = 0.5, 0.5, 0.01, 0.005
@@ -340,6 +344,18 @@ def main() -> int:
     print(rhs_note)
     print(f"load average at end {load_avg()}; whole script {time.perf_counter() - t_start:.0f} s; "
           f"{'all checks passed' if ok else 'A CHECK FAILED'}")
+    if args.json:
+        table = [{"name": row.name, "simulated_s": row.duration, "walls_s": row.walls,
+                  "median_s": statistics.median(row.walls),
+                  "per_full_s": statistics.median(row.walls) * full / row.duration,
+                  "extrapolated": row.duration < full,
+                  "over_hydro_run": statistics.median(row.walls) * full / row.duration / hydro_wall,
+                  "max_dq_rad": row.max_dq, "rk4": row.rk4, "note": row.note} for row in rows]
+        pathlib.Path(args.json).write_text(json.dumps({
+            "cpu": cpu_name(), "logical_cpus": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
+            "control": ct.__version__, "full_s": full, "tol_rad": args.tol, "checks_passed": ok,
+            "plant_rhs": rhs_note, "rows": table}, indent=1))
     return 0 if ok else 1
 
 
