@@ -229,8 +229,9 @@ pub const AIR_SERIES_RADIUS: f64 = 1.0 / 128.0;
 /// the Horner sum the result is within 4 ε_mach (ε_mach = 2⁻⁵²) of
 /// x_a (p_ga / p_g)^(1/n) evaluated exactly (tested against `powf`). The RK4
 /// step of [`crate::hydraulic_arm::HydraulicArm`] anchors its stages 2–4 at
-/// stage 1, whose pressures differ by less than 2⁻⁸ relative in the
-/// shipped scenarios' closed loops.
+/// stage 1, and the sub-steps of one sample all at the first sub-step's
+/// stage 1 ([`crate::plant::Plant::rk4_steps`]); a pressure that moved by
+/// more than the radius takes `powf`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AirSeries {
     /// C(−1/n, k) for k = 1..=7.

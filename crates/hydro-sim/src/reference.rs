@@ -113,12 +113,14 @@ impl<const N: usize> Sinusoid<N> {
 /// sin θ_{m+1} = sin θ_m cos δ + cos θ_m sin δ, cos θ_{m+1} = cos θ_m cos δ
 /// − sin θ_m sin δ, from sin_cos(θ_0) and the Taylor polynomials of δ
 /// ([`small_sin_cos`]). Each rotation adds at most a few ε (ε = 2⁻⁵²) to
-/// the error of (sin θ_m, cos θ_m), so after m half steps the value differs
-/// from the direct evaluation by at most
-/// (4 + 2 m + 2 |ω| (|t| + m h/2) + |ω t + φ|) ε |amplitude|: the drift
-/// is linear in m and starts again with every walk (the closed loop starts
-/// one per sample, m ≤ 2 × substeps). The direct evaluation's own error
-/// is in the bound too: it rounds ω t_m, the phase's sum and t + m h/2.
+/// the error of (sin θ_m, cos θ_m), so after m half steps the value v
+/// differs from the direct evaluation by at most
+/// (4 + 2 m + 2 |ω| (|t| + m |h|/2) + |ω t + φ|) ε |amplitude| + ε |v|:
+/// the drift is linear in m and starts again with every walk (the closed
+/// loop starts one per sample, m ≤ 2 × substeps). The direct evaluation's
+/// own error is in the bound too: it rounds ω t_m, the phase's sum and
+/// t + m h/2; and both round the sum with the offset (ε |v|, which
+/// dominates where the offset dwarfs the amplitude).
 /// With hydro-core's `f64-libm` ([`hydro_core::real::F64_LIBM`]) every
 /// value is evaluated directly at t + j h (+ h/2, + h), the library's
 /// results bit for bit.
@@ -190,10 +192,12 @@ mod tests {
     }
     /// A walk's stage values against the direct ones at the stage times
     /// of step j (t_j = t + j h, t_j + h/2, t_j + h): within
-    /// (4 + 2 m + 2 |ω| (|t| + m h/2) + |ω t + φ|) ε |a| at half step m
-    /// (measured 0.79 of it), over frequencies of both signs, phases that
-    /// cancel ω t, long times, steps and walks of 1, 10 and 2,000 steps
-    /// (the drift term 2 m dominates the last: without it 47 × the rest).
+    /// (4 + 2 m + 2 |ω| (|t| + m |h|/2) + |ω t + φ|) ε |a| + ε |v| at half
+    /// step m (measured 0.86 of it), over frequencies of both signs, phases
+    /// that cancel ω t, offsets of 1e3 amplitudes, long times, steps of
+    /// both signs and walks of 1, 10 and 2,000 steps (the drift term 2 m
+    /// dominates the last: without it 47 × the rest); a zero amplitude
+    /// gives the offset exactly.
     #[test]
     fn rk4_times_by_angle_addition_match_direct_values() {
         if hydro_core::real::F64_LIBM {
@@ -201,11 +205,18 @@ mod tests {
         }
         let mut worst = 0.0_f64; // in units of the bound
         let mut check = |w: f64, phase: f64, amplitude: f64, t: f64, h: f64, steps: u32| {
+            // An offset far above the amplitude every third case (the
+            // rounding of the sum, the ε |v| term, then dominates).
+            let offset = if (t * 7.0).fract() < 0.33 {
+                1e3 * amplitude.abs().max(1.0)
+            } else {
+                0.5
+            };
             let s = Sinusoid::<1> {
                 amplitude: Vector1::new(amplitude),
                 omega_rad_s: Vector1::new(w),
                 phase_rad: Vector1::new(phase),
-                offset: Vector1::new(0.5),
+                offset: Vector1::new(offset),
             };
             let mut walk = s.walk(t, h);
             for j in 0..steps {
@@ -213,14 +224,19 @@ mod tests {
                 let v = walk.next_step();
                 for (half, (got, at)) in v.iter().zip([tj, tj + h / 2.0, tj + h]).enumerate() {
                     let m = f64::from(2 * j) + half as f64;
+                    let want = s.value(at)[0];
                     let bound = (4.0
                         + 2.0 * m
-                        + 2.0 * w.abs() * (t.abs() + m * h / 2.0)
+                        + 2.0 * w.abs() * (t.abs() + m * h.abs() / 2.0)
                         + (w * t + phase).abs())
                         * f64::EPSILON
-                        * amplitude.abs();
-                    let d = (got[0] - s.value(at)[0]).abs();
-                    worst = worst.max(if bound > 0.0 { d / bound } else { d });
+                        * amplitude.abs()
+                        + f64::EPSILON * want.abs();
+                    let d = (got[0] - want).abs();
+                    if amplitude == 0.0 {
+                        assert_eq!(got[0], offset, "zero amplitude: the offset exactly");
+                    }
+                    worst = worst.max(d / bound);
                 }
             }
         };
@@ -239,6 +255,7 @@ mod tests {
                     check(w, -w * t.round(), a, t, h, steps);
                 }
                 check(w, 0.3, 150.0, 7.0, h, 2_000);
+                check(w, 0.3, 150.0, 7.0, -h, 50); // a walk backwards in time
             }
         }
         check(1.0, 0.0, 0.0, 3.0, 1e-4, 3); // zero amplitude: the offset exactly
