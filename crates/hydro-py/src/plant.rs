@@ -8,7 +8,6 @@
 
 use hydro_sim::hydraulic_arm::ArmState;
 use hydro_sim::hydro_core::ArmDynamics;
-use hydro_sim::integrate::{Integrator, Rk4};
 use hydro_sim::plant::Plant;
 use hydro_sim::scenario::Setup;
 use numpy::{PyArray1, PyArray2};
@@ -60,12 +59,14 @@ impl<const N: usize> PlantOf<N> {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
         dt: f64,
+        substeps: u32,
     ) -> Result<Arr1<'py>> {
         let x = Self::state(x)?;
         let u = to_vector::<N>(u, "u")?;
+        let h = dt / f64::from(substeps);
         Ok(array1(
             py,
-            &Rk4.step(&self.setup.plant, t, &x, &u, dt).to_flat(),
+            &self.setup.plant.rk4_steps(t, &x, &u, h, substeps).to_flat(),
         ))
     }
 
@@ -197,22 +198,29 @@ impl PyPlant {
         crate::dispatch!(AnyPlant: &self.inner, p => p.derivative(py, t, x, u))
     }
 
-    /// One classical RK4 step from ``t`` to ``t + dt`` with ``u`` held,
-    /// the step :func:`simulate` takes (``sim.substeps`` of them per sample
-    /// period, each of ``sim.ts_s / sim.substeps``).
+    /// From ``t`` to ``t + dt`` with ``u`` held by ``substeps`` classical
+    /// RK4 steps of ``dt / substeps`` each: with ``dt = sim.ts_s`` and
+    /// ``substeps = sim.substeps``, one sample period of :func:`simulate`,
+    /// bit for bit (its sub-steps share the disturbances' sines and the
+    /// plant's anchors, so ``substeps`` calls of one step each differ from
+    /// it by rounding).
     ///
     /// Args:
     ///     t (float): time (s).
     ///     x: state, shape (4n,).
     ///     u: valve command (V), shape (n,).
     ///     dt (float): step (s).
+    ///     substeps (int): RK4 steps within ``dt`` (≥ 1; default 1).
     ///
     /// Returns:
     ///     numpy.ndarray: the state at ``t + dt``, float64 of shape (4n,).
     ///
     /// Raises:
-    ///     ValueError: an array has the wrong shape, or ``t``/``dt`` is not finite.
+    ///     ValueError: an array has the wrong shape, ``t``/``dt`` is not
+    ///         finite, or ``substeps`` is 0.
     ///     TypeError: an argument is not a numeric array-like.
+    ///     OverflowError: ``substeps`` is negative or above 2³² − 1.
+    #[pyo3(signature = (t, x, u, dt, substeps = 1))]
     fn step<'py>(
         &self,
         py: Python<'py>,
@@ -220,9 +228,13 @@ impl PyPlant {
         x: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
         dt: f64,
+        substeps: u32,
     ) -> Result<Arr1<'py>> {
         let (t, dt) = (finite(t, "t")?, finite(dt, "dt")?);
-        crate::dispatch!(AnyPlant: &self.inner, p => p.step(py, t, x, u, dt))
+        if substeps == 0 {
+            return Err(Error::Value("substeps: must be at least 1, got 0".into()));
+        }
+        crate::dispatch!(AnyPlant: &self.inner, p => p.step(py, t, x, u, dt, substeps))
     }
 
     /// The inertia matrix M(q) of the arm (true parameters), symmetric

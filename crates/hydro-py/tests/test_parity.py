@@ -97,12 +97,12 @@ def stepped(s: hydro.Scenario, kind: str) -> hydro.SimulationResult:
     """The run stepped from Python one sample at a time, with the
     Controller and Plant bindings checked at every sample against the loop:
     Controller.update on the stepper's state and reference gives its
-    command, and Plant.step from its state with that command gives its next
-    state, bit for bit."""
+    command, and Plant.step from its state with that command (over the
+    sample period, in the scenario's sub-steps) gives its next state, bit
+    for bit."""
     c, p = hydro.Controller(s, kind), hydro.Plant(s)
     sim = hydro.Simulator(s, kind)
     n, ts, sub = p.n_joints, s.sim.ts_s, s.sim.substeps
-    h = ts / sub
     while True:
         t, x, ref = sim.t, sim.state, sim.reference()
         u = sim.sample()
@@ -110,8 +110,7 @@ def stepped(s: hydro.Scenario, kind: str) -> hydro.SimulationResult:
         assert np.array_equal(bits(u), bits(want)), t
         if not sim.step():
             break
-        for j in range(sub):
-            x = p.step(t + j * h, x, u, h)
+        x = p.step(t, x, u, ts, substeps=sub)
         assert np.array_equal(bits(sim.state), bits(x)), t
     return sim.result()
 

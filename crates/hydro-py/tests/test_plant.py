@@ -46,6 +46,24 @@ def test_step_is_one_classical_rk4_step(paper) -> None:
     np.testing.assert_array_less(np.abs(p.step(t, x, u, h) - want), 2e-15 * scale + 1e-300)
 
 
+def test_substeps_are_single_steps_sharing_their_sines(paper) -> None:
+    p = hydro.Plant(paper)
+    x, u, t, h = p.initial_state(), np.array([0.8, -0.5]), 3.7, 1e-4
+    np.testing.assert_array_equal(p.step(t, x, u, h, substeps=1), p.step(t, x, u, h))
+    one = x
+    for j in range(10):
+        one = p.step(t + j * h, one, u, h)
+    # The sub-steps share one walk of the disturbances' sines and one anchor
+    # of the free air and the angles (hydro-sim's rk4_steps_match_single_steps,
+    # same bound: 1e-12 of |x| + 1 rad, rad/s or MPa).
+    unit = np.array([1.0] * 4 + [1e6] * 4)
+    np.testing.assert_array_less(np.abs(p.step(t, x, u, 10 * h, substeps=10) - one), 1e-12 * (np.abs(one) + unit))
+    with pytest.raises(ValueError, match="substeps: must be at least 1"):
+        p.step(t, x, u, h, substeps=0)
+    with pytest.raises(OverflowError):
+        p.step(t, x, u, h, substeps=-1)
+
+
 def test_reference_is_the_scenario_trajectory(paper) -> None:
     p = hydro.Plant(paper)
     tr = paper.trajectory
