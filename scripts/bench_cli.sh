@@ -29,14 +29,15 @@ wall() { # command... -> seconds
 run=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --out "$out/run"; done | median)
 ideal=$(for _ in 1 2 3 4 5 6 7; do wall taskset -c 0 "$bin" run --scenario paper --controller ppf-rise-nn --plant ideal --out "$out/run"; done | median)
 paper=$(for _ in 1 2 3 4 5; do wall "$bin" paper --out "$out/paper"; done | median)
-user() { # command... -> user seconds (bash's time keyword)
-  local TIMEFORMAT=%3U
-  { time "$@" >/dev/null 2>&1; } 2>&1
+user() { # command... -> user seconds (bash's time keyword); a failed run stops the script
+  local TIMEFORMAT=%3U rc=0
+  { time "$@" >/dev/null 2>&1 || rc=$?; } 2>&1
+  [ "$rc" = 0 ] || { echo "bench_cli.sh: '$*' failed (exit status $rc)" >&2; exit 1; }
 }
 studies=$(for _ in 1 2 3 4 5; do user taskset -c 0 "$bin" study --scenario paper --runs 10 --threads 1; done)
 printf 'hydro run (paper, ppf-rise-nn, one core), median of 7: %.3f s (%.0fx real time)\n' "$run" "$(echo "20 / $run" | bc -l)"
 printf 'hydro run --plant ideal (the paper plant (8), same otherwise), median of 7: %.3f s (physical / ideal %.2f)\n' "$ideal" "$(echo "$run / $ideal" | bc -l)"
 printf 'hydro paper (3 controllers, CSVs, figures), median of 5: %.3f s\n' "$paper"
 mc=$(median <<<"$studies")
-printf 'Monte-Carlo: hydro study --scenario paper --runs 10 --threads 1 (one core), user time of 5: %s s; median %.2f s user: %.2f runs per core-second\n' \
+printf 'Monte-Carlo: hydro study --scenario paper --runs 10 --threads 1 (one core), user time of 5: %s s; median %.3f s user: %.2f runs per core-second\n' \
   "$(tr '\n' ' ' <<<"$studies" | sed 's/ $//')" "$mc" "$(echo "10 / $mc" | bc -l)"

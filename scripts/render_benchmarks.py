@@ -49,12 +49,17 @@ def find(pattern: str, text: str, what: str) -> re.Match[str]:
     return m
 
 
-def criterion(root: pathlib.Path) -> dict[str, dict[str, float]]:
-    """Every criterion benchmark's median and its 95 % interval (ns), by full id."""
+def criterion(root: pathlib.Path, since: float = 0.0) -> dict[str, dict[str, float]]:
+    """Every criterion benchmark's median and its 95 % interval (ns), by full id;
+    an estimate written before `since` (seconds since the epoch: the session's
+    start) is an error, not a figure of the session."""
     res: dict[str, dict[str, float]] = {}
     for b in root.glob("**/new/benchmark.json"):
         meta = json.loads(b.read_text())
-        est = json.loads((b.parent / "estimates.json").read_text())["median"]
+        e = b.parent / "estimates.json"
+        if e.stat().st_mtime < since:
+            raise Missing(f"{e}: written before this session's start (a stale criterion estimate)")
+        est = json.loads(e.read_text())["median"]
         ci = est["confidence_interval"]
         res[meta["full_id"]] = {"median": est["point_estimate"], "lo": ci["lower_bound"], "hi": ci["upper_bound"]}
     return res
@@ -79,7 +84,7 @@ def block(text: str) -> str:
 def render(out: pathlib.Path, crit_root: pathlib.Path) -> str:
     meta = json.loads(read(out, "meta.json"))
     peers = json.loads(read(out, "peers.json"))
-    crit = criterion(crit_root)
+    crit = criterion(crit_root, float(meta.get("start_epoch", 0)))
     if not crit:
         raise Missing(f"{crit_root}: no criterion estimates (cargo bench)")
 
@@ -101,8 +106,8 @@ def render(out: pathlib.Path, crit_root: pathlib.Path) -> str:
     scalar = peer("Python, scalar math")
     numpy_rows = peer("NumPy arrays")
     cli = read(out, "cli.txt")
-    mc = find(r"^Monte-Carlo: .*median ([0-9.]+) s user: ([0-9.]+) runs per core-second", cli, "cli.txt")
-    mc_rate = float(mc.group(2))
+    mc = find(r"^Monte-Carlo: .*--runs (\d+) .*median ([0-9.]+) s user", cli, "cli.txt")
+    mc_rate = int(mc.group(1)) / float(mc.group(2))
     emb = read(out, "embedded.txt")
     fw_instr = int(find(r"^instructions per update \(thumbv7em, qemu\): (\d+)", emb, "embedded.txt").group(1))
     fw_flash = int(find(r"^flash \(.*\): (\d+) bytes", emb, "embedded.txt").group(1))
@@ -118,19 +123,20 @@ def render(out: pathlib.Path, crit_root: pathlib.Path) -> str:
 
     numba_x = numba["per_full_s"] / hydro_run["per_full_s"]
     strongest = min(scalar, numpy_rows, key=lambda r: r["over_hydro_run"])
+
+    def python_peer(r: dict) -> str:
+        x = f"{r['over_hydro_run']:.0f}×{' (extrapolated)' if r['extrapolated'] else ''}"
+        return f"{r['name']}: " + (f"**{x}**" if r is strongest else x)
     targets = [
         ("≥ 4× the Numba port, 20 s paper loop with outputs",
          f"Numba {numba['median_s']:.3f} s, `hydro run` {hydro_run['median_s']:.3f} s (medians of "
          f"{len(numba['walls_s'])} and {len(hydro_run['walls_s'])}): **{numba_x:.2f}×**", numba_x >= 4),
         ("≥ 300× the NumPy implementation (the strongest Python peer)",
-         f"{scalar['name']}: **{scalar['over_hydro_run']:.0f}×**; {numpy_rows['name']}: "
-         f"{numpy_rows['over_hydro_run']:.0f}×{' (extrapolated)' if numpy_rows['extrapolated'] else ''}",
-         strongest["over_hydro_run"] >= 300),
+         f"{python_peer(scalar)}; {python_peer(numpy_rows)}", strongest["over_hydro_run"] >= 300),
         ("`update` 2-DOF f64 ≤ 0.3 µs",
          f"{ns(upd['median'])} (criterion median), {upd_instr:,} instructions (callgrind)", upd["median"] <= 300),
-        ("one RK4 plant step ≤ 0.15 µs",
-         f"physical plant {ns(rk4['median'])}, ideal plant (8) {ns(rk4_ideal['median'])}",
-         min(rk4["median"], rk4_ideal["median"]) <= 150),
+        ("one RK4 plant step ≤ 0.15 µs (the default, physical plant)",
+         f"**{ns(rk4['median'])}** (the ideal plant (8): {ns(rk4_ideal['median'])})", rk4["median"] <= 150),
         ("Monte-Carlo ≥ 10 runs of 20 s at 1 ms per core-second", f"**{mc_rate:.2f}** runs per core-second",
          mc_rate >= 10),
         ("firmware ≤ 6,000 instructions per f32 update, flash and RAM no larger",
@@ -163,7 +169,7 @@ def render(out: pathlib.Path, crit_root: pathlib.Path) -> str:
              "time goes; docs/performance.md says why.\n")
 
     s.append("## Criterion medians\n")
-    s.append("`cargo bench` (each benchmark's median and its 95 % confidence interval; unpinned).\n")
+    s.append("`taskset -c 0 cargo bench` (each benchmark's median and its 95 % confidence interval).\n")
     s.append("| benchmark | median | interval |\n|---|---|---|")
     for k in sorted(crit):
         v = crit[k]
@@ -196,14 +202,16 @@ def render(out: pathlib.Path, crit_root: pathlib.Path) -> str:
 
 
 def self_test() -> None:
-    """Renders fixtures in the formats the steps print (one target met by a
-    hair, one missed by a hair, per side of each threshold) and checks the
-    marks; then removes one figure and checks that rendering refuses."""
+    """Renders fixtures in the formats the steps print, every target once
+    exactly at its threshold (met) and once just beyond it (missed), and
+    checks the marks; then checks that criterion estimates older than the
+    session and a missing figure are refused."""
     import tempfile
 
-    def fixture(d: pathlib.Path, numba_s: float, scalar_s: float, mc_rate: float, fw: int) -> None:
+    def fixture(d: pathlib.Path, numba_s: float, scalar_s: float, upd: float, rk4: float, mc_rate: float, fw: int,
+                gate: float) -> None:
         crit = d / "criterion"
-        for full_id, med in [("controller_update/f64/N=2/ppf-rise-nn", 300.0), ("plant/rk4_step", 151.0),
+        for full_id, med in [("controller_update/f64/N=2/ppf-rise-nn", upd), ("plant/rk4_step", rk4),
                              ("plant/rk4_step_ideal", 900.0), ("plant_batch/scalar_x4", 4000.0),
                              ("plant_batch/soa4", 2000.0)]:
             b = crit / full_id.replace("/", "_") / "new"
@@ -228,12 +236,13 @@ def self_test() -> None:
             "control": "0", "full_s": 20.0, "tol_rad": 1e-9, "checks_passed": True, "plant_rhs": "",
             "rows": [row("hydro run (process, CSV)", 0.1), row("Numba @njit", numba_s),
                      row("Python, scalar math (RK4)", scalar_s), row("NumPy arrays, numpy_peer.py (RK4)", 50.0, 2.0)]}))
-        (out / "cli.txt").write_text("hydro run ...: 0.5 s\nMonte-Carlo: hydro study ... user time of 5: 1 1 1 1 1 s; "
-                                     f"median {10 / mc_rate:.2f} s user: {mc_rate:.2f} runs per core-second\n")
+        (out / "cli.txt").write_text("hydro run ...: 0.5 s\nMonte-Carlo: hydro study --scenario paper --runs 10 "
+                                     "--threads 1 (one core), user time of 5: 1 1 1 1 1 s; "
+                                     f"median {10 / mc_rate!r} s user: {mc_rate:.2f} runs per core-second\n")
         (out / "embedded.txt").write_text(f"flash (.vector_table+.text+.rodata): 42000 bytes (41.0 KiB)\n"
                                           f"static RAM (.data+.bss): 8 bytes\n"
                                           f"instructions per update (thumbv7em, qemu): {fw}\n")
-        (out / "fast_math.txt").write_text("within 1e-9 rad: max |dq|, |de| = 3.2e-12 rad over 2160108 gated "
+        (out / "fast_math.txt").write_text(f"within 1e-9 rad: max |dq|, |de| = {gate!r} rad over 2160108 gated "
                                            "values, 45 runs and hydro paper\n")
         (out / "instructions.txt").write_text("scalar variant instr/update\nf64    ppf-rise-nn          7043\n")
         for f in ["python.txt", "breakdown.txt", "peers.txt"]:
@@ -245,16 +254,25 @@ def self_test() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         a, b = pathlib.Path(tmp) / "a", pathlib.Path(tmp) / "b"
-        # Numba exactly 4x, Python exactly 300x, MC exactly 10, firmware exactly 6,000: met.
-        fixture(a, 0.4, 30.0, 10.0, 6000)
-        fixture(b, 0.39, 29.9, 9.99, 6001)
+        # Each target exactly at its threshold (met) in a, just beyond it (missed) in b.
+        fixture(a, 0.4, 30.0, 300.0, 150.0, 10.0, 6000, 1e-9)
+        fixture(b, 0.39, 29.9, 300.5, 150.5, 9.99, 6001, 1.01e-9)
         got_a = marks(render(a / "out", a / "criterion"))
         got_b = marks(render(b / "out", b / "criterion"))
-        # Numba, NumPy, update (300 ns: met), RK4 (151 ns: missed), MC, firmware, 1e-9 (met).
-        want_a = [True, True, True, False, True, True, True]
-        want_b = [False, False, True, False, False, False, True]
+        # Numba, NumPy, update, RK4, MC, firmware, 1e-9.
+        want_a = [True] * 7
+        want_b = [False] * 7
         assert got_a == want_a, f"{got_a} != {want_a}"
         assert got_b == want_b, f"{got_b} != {want_b}"
+        meta = json.loads((a / "out" / "meta.json").read_text())
+        (a / "out" / "meta.json").write_text(json.dumps({**meta, "start_epoch": 4e9}))  # after every estimate
+        try:
+            render(a / "out", a / "criterion")
+        except Missing as e:
+            assert "stale" in str(e), e
+        else:
+            raise AssertionError("rendered criterion estimates older than the session")
+        (a / "out" / "meta.json").write_text(json.dumps(meta))
         (a / "out" / "fast_math.txt").write_text("no figure here\n")
         try:
             render(a / "out", a / "criterion")
@@ -262,7 +280,8 @@ def self_test() -> None:
             assert "fast_math.txt" in str(e), e
         else:
             raise AssertionError("rendered without the agreement figure")
-    print("render_benchmarks self-test: the marks of 14 fixture targets and a refused hole: ok")
+    print("render_benchmarks self-test: every target met at its threshold and missed just beyond it, "
+          "stale estimates and a hole refused: ok")
 
 
 def main() -> int:

@@ -78,7 +78,7 @@ total = max(n for n, _ in incl)
 def part(rx):  # a function's inclusive count: its largest line
     return max((n for n, name in incl if re.search(rx, name)), default=0)
 ctrl = part(r"BacksteppingController<[^>]*>::step\b")
-plant = part(r"as hydro_sim::plant::Plant>::rk4_step\b")
+plant = part(r"as hydro_sim::plant::Plant>::rk4_steps?\b")
 acc = part(r"HydraulicArm<A,_>::acceleration \[")
 sample = part(r"run::Simulator<[^>]*>::sample \[")
 out = part(r"hydro::write_outputs")
@@ -93,6 +93,9 @@ parts = [
     ("output files (CSV, JSON)", out),
     ("start-up checks (gains)", start),
 ]
+zero = [name for name, n in parts if n <= 0]
+if zero:  # a renamed or inlined function: the breakdown would hide a part in "other"
+    sys.exit(f"sample_breakdown: no instructions found for {', '.join(zero)}: update the symbol patterns")
 parts.append(("other (loop, setup)", total - sum(n for _, n in parts)))
 print(f"instructions per sample (callgrind, default build, {samples} samples): {total / samples:,.0f}")
 for name, n in parts:
