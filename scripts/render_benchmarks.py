@@ -264,22 +264,20 @@ def self_test() -> None:
         want_b = [False] * 7
         assert got_a == want_a, f"{got_a} != {want_a}"
         assert got_b == want_b, f"{got_b} != {want_b}"
+        def refused(needle: str, what: str) -> None:
+            try:
+                render(a / "out", a / "criterion")
+            except Missing as e:
+                assert needle in str(e), e
+            else:
+                raise AssertionError(f"rendered {what}")
+
         meta = json.loads((a / "out" / "meta.json").read_text())
         (a / "out" / "meta.json").write_text(json.dumps({**meta, "start_epoch": 4e9}))  # after every estimate
-        try:
-            render(a / "out", a / "criterion")
-        except Missing as e:
-            assert "stale" in str(e), e
-        else:
-            raise AssertionError("rendered criterion estimates older than the session")
+        refused("stale", "criterion estimates older than the session")
         (a / "out" / "meta.json").write_text(json.dumps(meta))
         (a / "out" / "fast_math.txt").write_text("no figure here\n")
-        try:
-            render(a / "out", a / "criterion")
-        except Missing as e:
-            assert "fast_math.txt" in str(e), e
-        else:
-            raise AssertionError("rendered without the agreement figure")
+        refused("fast_math.txt", "without the agreement figure")
     print("render_benchmarks self-test: every target met at its threshold and missed just beyond it, "
           "stale estimates and a hole refused: ok")
 
