@@ -426,8 +426,10 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
         self.derivative_with(&d.tau1.value(t), &d.tau2.value(t), x, u, Air::Direct)
     }
 
-    /// τ1 and τ2 at t, t + h/2 and t + h from one sin_cos per joint for t and
-    /// one for h/2 ([`Sinusoid::at_rk4_times`]). The sines and cosines of
+    /// [`rk4_steps`](Self::rk4_steps) with one step: τ1 and τ2 at t,
+    /// t + h/2 and t + h from one sin_cos per joint for t and one for h/2
+    /// (the first step of a [`SinusoidWalk`](crate::reference::SinusoidWalk),
+    /// as [`Sinusoid::at_rk4_times`]). The sines and cosines of
     /// the cylinders' angles φ = q + θ0 of (6) and of the arm's
     /// ([`ArmDynamics::forward_dynamics_near`]): one `sin_cos` per angle at
     /// the first stage, at the other three the angle addition about it,
@@ -442,10 +444,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
     /// [`crate::physics::Fluid::bulk_modulus`] as [`Plant::derivative`]
     /// does (the library's results bit for bit).
     fn rk4_step(&self, t: f64, x: &ArmState<N>, u: &SVector<f64, N>, h: f64) -> ArmState<N> {
-        let tau1 = self.disturbance.tau1.at_rk4_times(t, h);
-        let tau2 = self.disturbance.tau2.at_rk4_times(t, h);
-        let series = AirSeries::new(self.physics.fluid.polytropic_index);
-        self.rk4_step_with(&tau1, &tau2, x, u, h, &mut AirAnchor::new(), &series, true)
+        self.rk4_steps(t, x, u, h, 1)
     }
 
     /// [`rk4_step`](Self::rk4_step) `n` times with what the steps can
@@ -490,7 +489,7 @@ impl<A: ArmDynamics<f64, N>, const N: usize> Plant for HydraulicArm<A, N> {
 }
 
 impl<A: ArmDynamics<f64, N>, const N: usize> HydraulicArm<A, N> {
-    /// One RK4 step of [`Plant::rk4_step`] given the disturbances' values
+    /// One RK4 step of [`Plant::rk4_steps`] given the disturbances' values
     /// at its three stage times (t, t + h/2, t + h). With `fresh` its first
     /// stage sets `anchor` (one `sin_cos` per angle, one `powf` per
     /// chamber); otherwise every stage takes the series and `sin_cos_near`
